@@ -16,9 +16,10 @@ Prints JSON lines:
   started from the true initial orientation, no magnetometer.
 * ``ekf_predict_update``, ``ekf_predict``, ``ekf_update_imu``: ``p50_us``/``p99_us`` per
   control period on this machine (noisy on a shared machine).
-* ``ekf_closed_loop`` (twice): the ``ball_robot`` law fed by the EKF versus by the true
-  state in the offline simulator (``ekf_closed_loop.py``), the estimator dead-reckoning
-  with the model's radius and with the plant's.
+* ``ekf_closed_loop`` (three times): the ``ball_robot`` law fed by the EKF versus by the
+  true state in the offline simulator (``ekf_closed_loop.py``), the estimator
+  dead-reckoning with the design radius, with the radius of a calibration roll and with
+  the plant's.
 
 Usage: ``python benchmarks/bench_ekf.py [--runs 50] [--duration 10] [--out FILE]``.
 """
@@ -209,8 +210,8 @@ def main(argv: list[str] | None = None) -> int:
               for q in args.nees_jerk_psd]
     lines.append(anchors_study(args.anchor_runs, args.duration, args.seed + 500, spec, est))
     if args.closed_loop > 0:
-        lines += [closed_loop_run("ball_robot", args.closed_loop, 1, true_radius=tr)
-                  for tr in (False, True)]
+        lines += [closed_loop_run("ball_robot", args.closed_loop, 1, radius=r)
+                  for r in ("model", "calibrated", "plant")]
     text = "\n".join(json.dumps(line) for line in lines)
     print(text, flush=True)
     if args.out is not None:

@@ -3,11 +3,14 @@
     firmware-py run --config F [--interface socketcan] [--channel can0] [--lockstep]
                     [--record FILE] [--duration S] [--max-steps N]
     firmware-py command {arm,disarm,clear,release,estop} [--interface ...] [--channel ...]
+    firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
+                    [--start S] [--end S]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from collections.abc import Sequence
@@ -50,6 +53,18 @@ def _build_parser() -> argparse.ArgumentParser:
                      "release (an E-stop), estop")
     add_bus_arguments(cmd)
     cmd.set_defaults(func=_do_command)
+    cal = sub.add_parser("calibrate-radius",
+                         help="rolling-radius scale from a recorded roll between two marks")
+    cal.add_argument("--config", required=True, help="scenario / controller TOML file")
+    cal.add_argument("--trace", required=True, help="recorded roll (.log/.asc/.blf/.csv)")
+    cal.add_argument("--distance", type=float, required=True, metavar="M",
+                     help="tape-measured distance between the start and end marks [m]")
+    cal.add_argument("--distance-std", type=float, default=0.002, metavar="M",
+                     help="standard deviation of that measurement [m] (default 0.002)")
+    cal.add_argument("--start", type=float, metavar="S",
+                     help="roll starts S s after the trace's first frame (at rest)")
+    cal.add_argument("--end", type=float, metavar="S", help="roll ends S s after it")
+    cal.set_defaults(func=_do_calibrate)
     return parser
 
 
@@ -70,6 +85,27 @@ def _do_command(args: argparse.Namespace) -> int:
     with make_bus(args.interface, args.channel) as bus:
         msg = send_command(bus, args.what)
     print(f"firmware-py: sent {args.what} ({msg.arbitration_id:03X}#{bytes(msg.data).hex()})",
+          file=sys.stderr)
+    return 0
+
+
+def _do_calibrate(args: argparse.Namespace) -> int:
+    from firmware_py.estimation.calibration import CalibrationError
+    from firmware_py.runtime.calibrate import calibrate_from_trace
+
+    config = load_controller_config(args.config)
+    try:
+        result, imu = calibrate_from_trace(config, args.trace, args.distance,
+                                           args.distance_std, args.start, args.end)
+    except CalibrationError as exc:
+        print(f"firmware-py: calibration failed: {exc}", file=sys.stderr)
+        return 1
+    report = result.as_dict()
+    report.update(trace_frames=imu.frames, rejected_imu_frames=dict(imu.rejected),
+                  unpaired_accel_frames=imu.unpaired_accel)
+    print(json.dumps(report))
+    print(f"firmware-py: put this in [estimator]: rolling_radius_scale = {result.scale:.5f}"
+          f"  (+- {result.scale_std:.5f}; effective radius {result.radius_m:.4f} m)",
           file=sys.stderr)
     return 0
 

@@ -120,9 +120,16 @@ class EstimatorParams:
     random walk driven by white jerk of this density. Gating uses the chi-square
     quantile ``gate_probability`` for each 3-vector measurement. Bounds in rad, rad/s,
     s; initial standard deviations in rad, rad/s, rad/s^2, m.
+
+    ``rolling_radius_scale`` multiplies the model's shell radius ``R`` in the rolling
+    constraint and the accelerometer model (the effective rolling radius, like
+    ``wheel_radius_multiplier`` of a wheel odometry): 1 uses the design radius; a value
+    measured by a calibration roll (``firmware-py calibrate-radius``, docs/estimation.md)
+    removes the dead-reckoning drift a radius error causes.
     """
 
     angular_jerk_psd: float = 100.0
+    rolling_radius_scale: float = 1.0
     gate_probability: float = 0.9999
     gate_fault_count: int = 50
     stale_imu_s: float = 0.02
@@ -138,6 +145,10 @@ class EstimatorParams:
 
     def __post_init__(self) -> None:
         _positive("angular_jerk_psd", self.angular_jerk_psd)
+        require(math.isfinite(self.rolling_radius_scale)
+                and 0.5 <= self.rolling_radius_scale <= 2.0, "rolling_radius_scale",
+                f"must be in [0.5, 2] (a calibration of the design radius), "
+                f"got {self.rolling_radius_scale!r}")
         require(0.5 < self.gate_probability < 1.0, "gate_probability",
                 f"must be in (0.5, 1), got {self.gate_probability!r}")
         require(self.gate_fault_count >= 1, "gate_fault_count",

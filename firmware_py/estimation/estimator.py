@@ -86,7 +86,8 @@ class ShellEstimator:
         self._mount_T = self._mount.T
         gate = float(chi2.ppf(self.cfg.gate_probability, 3))
         self.ekf = ShellEKF(
-            R_shell=params.R, g=params.g, lever_arm=np.asarray(imu.lever_arm, float),
+            R_shell=params.R * self.cfg.rolling_radius_scale, g=params.g,
+            lever_arm=np.asarray(imu.lever_arm, float),
             gyro_var=imu.gyro_sample_std**2, accel_var=imu.accel_sample_std**2,
             mag_var=imu.mag_noise_std**2, mag_field=np.asarray(imu.mag_field, float),
             jerk_psd=self.cfg.angular_jerk_psd, gyro_rw_psd=imu.gyro_bias_random_walk**2,
@@ -295,6 +296,18 @@ class ShellEstimator:
             "gyro_bias": Mt @ n[10:13], "accel_bias": Mt @ n[13:16], "cov": cov,
             "tilt_std": math.sqrt(max(p00 + p11, 0.0)),
             "yaw_std": math.sqrt(max(p22, 0.0)), "health": self.health()})
+
+    @property
+    def rolling_radius(self) -> float:
+        """Effective rolling radius of the dead reckoning and accelerometer model [m]."""
+        return self.ekf.R_shell
+
+    @rolling_radius.setter
+    def rolling_radius(self, value: float) -> None:
+        value = float(value)
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"rolling_radius must be a positive finite length, got {value!r}")
+        self.ekf.R_shell = value
 
     @property
     def blocks(self) -> dict[str, slice]:

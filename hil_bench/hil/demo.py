@@ -47,6 +47,10 @@ def metrics(res: HilResult, sim: Any | None, scenario: Scenario) -> dict[str, An
         "max_abs_e": float(err.max()) if n else None,
         "max_abs_tau": float(np.abs(res.tau_cmd).max()) if n else 0.0,
         "estimator_position_error_max": float(est.max()) if n else None,
+        # what a tape measure between marks at the start and end positions would read:
+        # the input of `firmware-py calibrate-radius` (scenarios/radius_roll.toml)
+        "true_displacement_m": float(np.hypot(*(res.y[-1, 0:2] - res.y[0, 0:2]))) if n
+        else None,
         "control_periods": res.steps,
         "wall_s": res.wall_s,
         "realtime_factor": res.realtime_factor,
@@ -58,6 +62,11 @@ def metrics(res: HilResult, sim: Any | None, scenario: Scenario) -> dict[str, An
             idx = np.clip(np.searchsorted(res.t, sim.t - 1e-9), 0, n - 1)
             dev = np.hypot(res.y[idx, 0] - sim.plant[:, 0], res.y[idx, 1] - sim.plant[:, 1])
             out["max_position_deviation_from_sim"] = float(dev.max())
+        sim_rms = out["offline_sim"].get("rms_e_tail")
+        if n and sim_rms:
+            # the estimator's cost to the loop: the law fed by the EKF over the bus versus
+            # fed by the true state offline (issue goal: within 2x)
+            out["rms_e_tail_ratio_vs_true_state"] = float(out["rms_e_tail"] / sim_rms)
     return out
 
 
@@ -156,6 +165,10 @@ def _markdown(m: dict[str, Any]) -> str:
          f"{mm(m['rms_e_tail'])} (offline simulation {mm(sim.get('rms_e_tail'))})"),
         ("position error max, last quarter",
          f"{mm(m['max_abs_e_tail'])} (offline simulation {mm(sim.get('max_abs_e_tail'))})"),
+        ("tracking error, EKF-fed over true-state-fed (RMS, last quarter)",
+         "-" if m.get("rms_e_tail_ratio_vs_true_state") is None
+         else f"{m['rms_e_tail_ratio_vs_true_state']:.2f}"),
+        ("estimator position error, max", mm(m.get("estimator_position_error_max"))),
         ("max position deviation from the offline run",
          mm(m.get("max_position_deviation_from_sim"))),
         ("max torque magnitude", f"{m['max_abs_tau']:.2f} N m"),

@@ -12,10 +12,12 @@ from hil_bench.sim import simulate_scenario
 
 def _match_scenario():
     # what differs between the HIL loop and the offline simulation by design is removed:
-    # the controller dead-reckons with the MODEL radius (the sim measures the true
-    # position), and the drives' lag is not in the sim. Every other mismatch (masses,
-    # lengths, inertia, slope, friction, bumps) stays.
-    return scenario_with({"plant.params": {"R": 0.2}, "motors": {"lag_s": 0.0}})
+    # the controller dead-reckons with its calibrated radius (the sim measures the true
+    # position): the plant gets the model's radius and the estimator no calibration; the
+    # drives' lag is not in the sim. Every other mismatch (masses, lengths, inertia, slope,
+    # friction, bumps) stays.
+    return scenario_with({"plant.params": {"R": 0.2}, "motors": {"lag_s": 0.0},
+                          "estimator": {"rolling_radius_scale": 1.0}})
 
 
 def test_noise_free_hil_matches_offline_simulation() -> None:
@@ -55,11 +57,29 @@ def test_with_noise_it_still_tracks(demo_scenario) -> None:
     rms_ideal = _tail_rms(ideal.t, ideal.pos_err, 6.0)
     print(f"\nHIL demo scenario, position error RMS over 6-12 s: sensor noise on "
           f"{rms_noisy * 1e3:.1f} mm, off {rms_ideal * 1e3:.1f} mm "
-          f"(the rest is dead reckoning with the model radius), "
+          f"(the estimator dead-reckons with the calibrated radius), "
           f"{noisy.realtime_factor:.1f}x real time")
     assert noisy.final_state == "running"
     assert rms_noisy <= 1.2 * rms_ideal + 2e-3
     assert np.max(np.abs(noisy.tau_cmd)) <= 2.5 + 1e-9
+
+
+@pytest.mark.slow
+def test_demo_ekf_fed_loop_tracks_like_the_true_state_fed_one(demo_scenario) -> None:
+    # the demo as shipped: 10 % mismatch, drive lag, noise, calibrated rolling radius
+    hil = run_hil(demo_scenario, noise=True)
+    sim = simulate_scenario(demo_scenario, duration_s=float(hil.t[-1]))
+    tail = 0.75 * hil.t[-1]
+    rms_hil, rms_sim = _tail_rms(hil.t, hil.pos_err, tail), _tail_rms(sim.t, sim.pos_err, tail)
+    rms_all = float(np.sqrt(np.mean(hil.pos_err**2)))
+    rms_all_sim = float(np.sqrt(np.mean(sim.pos_err**2)))
+    print(f"\ndemo, law fed by the EKF over CAN vs by the true state offline: position error "
+          f"RMS last quarter {rms_hil * 1e3:.1f} / {rms_sim * 1e3:.1f} mm "
+          f"({rms_hil / rms_sim:.2f}x), whole run {rms_all * 1e3:.1f} / "
+          f"{rms_all_sim * 1e3:.1f} mm ({rms_all / rms_all_sim:.2f}x)")
+    assert hil.final_state == "running"
+    assert rms_hil <= 1.5 * rms_sim
+    assert rms_all <= 1.5 * rms_all_sim
 
 
 @pytest.mark.slow

@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.estimation import ShellEstimator
+from firmware_py.estimation.calibration import ImuSample
 from firmware_py.model.params import BallParams
 from hil_bench.emulator.sensors import ImuModel, quat_matrix
 
@@ -75,3 +76,39 @@ def run_circle(duration: float, seed: int, spec: ImuSpec | None = None,
             errs.append(err)
             covs.append(e.ekf.P.copy())
     return e, np.array(errs), np.array(covs), tilt
+
+
+TRUE_R = 0.21  # the plant rolls on 5 % more than the model's 0.20 m
+
+
+def straight_roll(duration: float = 10.0, rest: float = 0.5, ramp: float = 1.0,
+                  w_max: float = 1.0, R: float = TRUE_R, dt: float = 0.002):
+    """Rolling along -y from rest: omega = (w(t), 0, 0), w a smoothstep from 0 to
+    ``w_max`` over ``ramp`` s after ``rest`` s; returns t, quat, omega, alpha, pos."""
+    t = np.arange(0.0, duration, dt)
+    s = np.clip((t - rest) / ramp, 0.0, 1.0)
+    w = w_max * (3 * s**2 - 2 * s**3)
+    dw = np.where((t > rest) & (t < rest + ramp), w_max * (6 * s - 6 * s**2) / ramp, 0.0)
+    # theta = integral of w, exact for the cubic smoothstep
+    theta = np.where(t <= rest, 0.0, np.where(
+        t < rest + ramp, w_max * ramp * (s**3 - 0.5 * s**4),
+        w_max * (0.5 * ramp + (t - rest - ramp))))
+    q0 = Rotation.from_rotvec([0.1, -0.2, 0.3])  # any start orientation
+    quat = wxyz(Rotation.from_rotvec(np.outer(theta, [1.0, 0.0, 0.0])) * q0)
+    zeros = np.zeros_like(t)
+    omega = np.stack([w, zeros, zeros], axis=1)
+    alpha = np.stack([dw, zeros, zeros], axis=1)
+    pos = np.stack([zeros, -R * theta], axis=1)  # p' = R (omega_y, -omega_x)
+    return t, quat, omega, alpha, pos
+
+
+def imu_samples(seed: int, spec: ImuSpec | None = None, **roll) -> tuple[list, np.ndarray]:
+    """Emulator IMU samples of :func:`straight_roll` and the true positions."""
+    spec = spec or ImuSpec()
+    t, quat, omega, alpha, pos = straight_roll(**roll)
+    model = ImuModel(spec, R=roll.get("R", TRUE_R), g=BALL.g, seed=seed)
+    out = []
+    for k in range(len(t)):
+        m = model.measure(quat[k], omega[k], alpha[k])
+        out.append(ImuSample(float(t[k]), m.gyro, m.accel))
+    return out, pos
