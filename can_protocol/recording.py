@@ -16,7 +16,8 @@ suffix    writer                                     tail on ``SIGKILL``
 
 A path without a suffix gets ``.log``.  ``max_bytes`` rotates by size through
 :class:`can.SizedRotatingLogger`: the current file keeps the given name and full
-parts are renamed ``<stem>_<YYYY-mm-ddTHHMMSS>_#<n>.<suffix>``.
+parts are renamed ``<stem>_<YYYY-mm-ddTHHMMSS>_#<n>.<suffix>``.  The command lines'
+``--record-max-bytes`` reads sizes such as ``10M`` with :func:`size_argument`.
 
 Text formats are flushed to the operating system after every frame, so a process
 that dies in any way (even ``SIGKILL``) leaves every frame it logged on disk.  On
@@ -32,9 +33,11 @@ This module imports only python-can and the standard library.
 
 from __future__ import annotations
 
+import argparse
 import atexit
 import logging
 import os
+import re
 import signal
 import threading
 import weakref
@@ -44,7 +47,8 @@ from typing import Any
 
 import can
 
-__all__ = ["Recorder", "RecordingError", "open_recorder", "SUPPORTED_SUFFIXES"]
+__all__ = ["Recorder", "RecordingError", "open_recorder", "parse_size", "size_argument",
+           "SUPPORTED_SUFFIXES", "MIN_ROTATION_BYTES"]
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +56,12 @@ log = logging.getLogger(__name__)
 SUPPORTED_SUFFIXES: tuple[str, ...] = (".log", ".asc", ".blf", ".csv")
 _TEXT_SUFFIXES = (".log", ".asc", ".csv")
 _HANDLED_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+#: Smallest rotation size the command lines accept: below it a part would hold only a
+#: few dozen frames and a run would leave thousands of files.
+MIN_ROTATION_BYTES = 1024
+_SIZE_RE = re.compile(r"\s*(\d+)\s*(?:([kmgt])(ib|b)?|b)?\s*", re.IGNORECASE)
+_SIZE_POWER = {"": 0, "k": 1, "m": 2, "g": 3, "t": 4}
 
 
 class RecordingError(ValueError):
@@ -162,6 +172,9 @@ class _SignalGuard:
         self._recorders: weakref.WeakSet[Recorder] = weakref.WeakSet()
         self._previous: dict[int, Any] = {}
         self._lock = threading.Lock()
+        # one bound method, kept: each ``self._handle`` access makes a new object, and
+        # the identity tests below must recognise the handler this guard installed
+        self._handler = self._handle
         atexit.register(self.close_all)
 
     def track(self, recorder: Recorder) -> None:
@@ -172,9 +185,9 @@ class _SignalGuard:
                 return
             for signum in _HANDLED_SIGNALS:
                 current = signal.getsignal(signum)
-                if current is not self._handle:
+                if current is not self._handler:
                     self._previous[signum] = current
-                    signal.signal(signum, self._handle)
+                    signal.signal(signum, self._handler)
 
     def forget(self, recorder: Recorder) -> None:
         with self._lock:
@@ -182,7 +195,7 @@ class _SignalGuard:
             if self._recorders or threading.current_thread() is not threading.main_thread():
                 return
             for signum, previous in list(self._previous.items()):
-                if signal.getsignal(signum) is self._handle:
+                if signal.getsignal(signum) is self._handler:
                     signal.signal(signum, previous)
                 del self._previous[signum]
 
@@ -210,6 +223,44 @@ class _SignalGuard:
 
 
 _GUARD = _SignalGuard()
+
+
+def parse_size(text: str) -> int:
+    """A byte count: ``50000000`` (or ``50000000B``), ``10K``/``10M``/``1G``/``1T`` (powers
+    of 1024, as ``split -b``), ``10KiB``/``10MiB`` (the same) or ``10KB``/``10MB``/``1GB``
+    (powers of 1000); case and a blank before the unit do not matter.
+
+    Raises
+    ------
+    RecordingError
+        Not a count of that form, or zero.
+
+    >>> parse_size("10M"), parse_size("10MB"), parse_size("4096")
+    (10485760, 10000000, 4096)
+    """
+    m = _SIZE_RE.fullmatch(text)
+    if m is None:
+        raise RecordingError(f"not a size: {text!r} (bytes, or a number with K, M, G, T; "
+                             "e.g. 50000000, 10M, 1G, 500KB)")
+    digits, unit, tail = m.group(1), (m.group(2) or "").lower(), (m.group(3) or "").lower()
+    base = 1000 if tail == "b" else 1024  # 10MB is decimal, 10M and 10MiB binary
+    value = int(digits) * base ** _SIZE_POWER[unit]
+    if value <= 0:
+        raise RecordingError(f"size must be positive, got {text!r}")
+    return value
+
+
+def size_argument(text: str) -> int:
+    """``argparse`` type of ``--record-max-bytes``: :func:`parse_size`, at least
+    :data:`MIN_ROTATION_BYTES`; a bad value is an ``argparse`` usage error."""
+    try:
+        value = parse_size(text)
+    except RecordingError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if value < MIN_ROTATION_BYTES:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is below the smallest rotation size, {MIN_ROTATION_BYTES} bytes")
+    return value
 
 
 def open_recorder(path: str | os.PathLike[str], max_bytes: int | None = None) -> Recorder:

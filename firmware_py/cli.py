@@ -1,7 +1,7 @@
 """``firmware-py``: the controller process of the sphere robot.
 
     firmware-py run --config F [--interface socketcan] [--channel can0] [--lockstep]
-                    [--record FILE] [--duration S] [--max-steps N]
+                    [--record FILE [--record-max-bytes N]] [--duration S] [--max-steps N]
     firmware-py command {arm,disarm,clear,release,estop} [--interface ...] [--channel ...]
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 
 from can_protocol import BusConfig
+from can_protocol.recording import RecordingError, size_argument
 from firmware_py.config.controller import load_controller_config
 from firmware_py.config.typed import ConfigError
 from firmware_py.runtime.bus import BusSpecError, add_bus_arguments, make_bus
@@ -41,6 +42,10 @@ def _build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--realtime", dest="lockstep", action="store_const", const=False,
                       help="fixed-rate loop on the wall clock")
     run.add_argument("--record", metavar="FILE", help="record the bus (.log/.asc/.blf/.csv)")
+    run.add_argument("--record-max-bytes", type=size_argument, metavar="N",
+                     help="rotate the recording at N bytes (e.g. 50000000, 10M, 1G; K/M/G are "
+                          "powers of 1024, KB/MB/GB of 1000); full parts are renamed "
+                          "<stem>_<time>_#<n><suffix>")
     run.add_argument("--duration", type=float, metavar="S", help="real time: stop after S s")
     run.add_argument("--max-steps", type=int, metavar="N", help="lock-step: stop after N steps")
     run.add_argument("--kernel-filters", action="store_true",
@@ -69,11 +74,15 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _do_run(args: argparse.Namespace) -> int:
+    if args.record_max_bytes is not None and args.record is None:
+        print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
+        return 2
     config = load_controller_config(args.config)
     filters = receive_filters(getattr(config, "bus", None) or BusConfig()) \
         if args.kernel_filters else None
     with make_bus(args.interface, args.channel, can_filters=filters) as bus:
         core = run_controller(config, bus, lockstep=args.lockstep, record=args.record,
+                              record_max_bytes=args.record_max_bytes,
                               duration_s=args.duration, max_steps=args.max_steps,
                               idle_timeout_s=args.idle_timeout)
     print(f"firmware-py: final state {core.state}"
@@ -117,7 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, BusSpecError, OSError) as exc:
+    except (ConfigError, BusSpecError, RecordingError, OSError) as exc:
         print(f"firmware-py: error: {exc}", file=sys.stderr)
         return 2
 

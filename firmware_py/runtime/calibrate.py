@@ -12,7 +12,7 @@ from pathlib import Path
 import can_protocol as cp
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
-from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
+from firmware_py.config.sensors import EstimatorParams
 from firmware_py.estimation import ShellEstimator
 from firmware_py.estimation.calibration import (
     CalibrationError,
@@ -20,6 +20,7 @@ from firmware_py.estimation.calibration import (
     calibrate_rolling_radius,
     dead_reckon_roll,
 )
+from firmware_py.runtime.build import shell_estimator
 from firmware_py.runtime.imu_trace import ImuTrace, read_imu_trace
 
 __all__ = ["calibrate_from_trace", "calibrated_estimator_params", "estimator_for"]
@@ -27,11 +28,7 @@ __all__ = ["calibrate_from_trace", "calibrated_estimator_params", "estimator_for
 
 def estimator_for(config: ControllerConfig) -> ShellEstimator:
     """The shell estimator the controller would run with ``config``."""
-    rt = config.runtime or RuntimeConfig()
-    return ShellEstimator(getattr(config, "imu", None) or ImuSpec(),
-                          getattr(config, "encoders", None) or EncoderSpec(), config.model,
-                          estimator=getattr(config, "estimator", None) or EstimatorParams(),
-                          dt=rt.period_s)
+    return shell_estimator(config, (config.runtime or RuntimeConfig()).period_s)
 
 
 def calibrate_from_trace(config: ControllerConfig, trace: str | Path, distance_m: float,

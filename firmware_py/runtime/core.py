@@ -15,6 +15,12 @@ encode:
    lock-step, the step-done frame are encoded.
 
 Given the same frames at the same times, the frames out are bit-identical.
+
+The core is one object over four files: this one holds the state machine and the
+period (supervise, estimate, control, encode); :mod:`firmware_py.runtime.intake` the
+frame validation, the per-type handlers and the operator's commands;
+:mod:`firmware_py.runtime.output` the status/timing and exit frames;
+:mod:`firmware_py.runtime.build` the estimator's construction and the kernels' warm-up.
 """
 
 from __future__ import annotations
@@ -28,7 +34,6 @@ import numpy as np
 import can_protocol as cp
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
-from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError
 from firmware_py.control import registry
 from firmware_py.control.interface import (
@@ -37,10 +42,11 @@ from firmware_py.control.interface import (
     FAULT_SINGULAR_GAIN,
     fault_reason,
 )
-from firmware_py.estimation import ShellEstimator
 from firmware_py.model.kinematics import contact_to_quat
+from firmware_py.runtime.build import make_estimator, warm_up
+from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
 from firmware_py.runtime.limits import TorqueLimiter
-from firmware_py.runtime.passthrough import PassThroughEstimator
+from firmware_py.runtime.output import FrameOutput, reason_code
 from firmware_py.runtime.stats import LoopStats
 from firmware_py.runtime.supervisor import Supervisor
 
@@ -48,52 +54,8 @@ __all__ = ["ControllerCore", "STREAMS", "reason_code", "receive_filters"]
 
 log = logging.getLogger(__name__)
 
-#: Sensor streams that must all be fresh to arm and to keep running.
-STREAMS: tuple[str, ...] = ("imu_gyro", "imu_accel", "encoder_0", "encoder_1")
-_STREAM_FUNCTION = {"imu_gyro": cp.Function.IMU_GYRO, "imu_accel": cp.Function.IMU_ACCEL,
-                    "encoder_0": cp.Function.ENCODER, "encoder_1": cp.Function.ENCODER}
-_REASON_PREFIX = {
-    "estop": cp.FaultReason.ESTOP, "sensor_stale": cp.FaultReason.SENSOR_STALE,
-    "e2e": cp.FaultReason.E2E, "estimator_nonfinite": cp.FaultReason.ESTIMATOR_NONFINITE,
-    "estimator": cp.FaultReason.ESTIMATOR_NONFINITE,
-    "law_nonfinite": cp.FaultReason.LAW_NONFINITE, "singularity": cp.FaultReason.SINGULARITY,
-    "bus_error": cp.FaultReason.BUS_ERROR, "overrun": cp.FaultReason.OVERRUN,
-    "motor_fault": cp.FaultReason.MOTOR_FAULT, "law_fault": cp.FaultReason.OTHER,
-}
 
-
-def reason_code(reason: str | None) -> cp.FaultReason:
-    """The status frame's FaultReason code of a reason string such as ``"e2e:crc"``."""
-    if reason is None:
-        return cp.FaultReason.NONE
-    return _REASON_PREFIX.get(reason.split(":")[0], cp.FaultReason.OTHER)
-
-
-def receive_filters(bus: cp.BusConfig) -> list[dict[str, int]]:
-    """python-can ``can_filters`` for exactly the frames the controller consumes (installed
-    in the kernel on socketcan)."""
-    F = cp.Function
-    wanted = [(F.IMU_GYRO, bus.imu), (F.IMU_ACCEL, bus.imu), (F.IMU_MAG, bus.imu),
-              (F.STEP, bus.bench), (F.ARM_CMD, bus.controller)]
-    wanted += [(F.ENCODER, n) for n in bus.motors] + [(F.MOTOR_STATUS, n) for n in bus.motors]
-    ids = [cp.frame_id(bus, f, n) for f, n in wanted]
-    ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
-    return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))]
-
-
-def _make_estimator(config: ControllerConfig, rt: RuntimeConfig, dt: float,
-                    quat0: np.ndarray, pos0: np.ndarray):
-    imu = getattr(config, "imu", None)
-    mount = imu.mount_quat if imu is not None else (1.0, 0.0, 0.0, 0.0)
-    if rt.estimator == "passthrough":
-        return PassThroughEstimator(config.model.R, mount, quat0, pos0)
-    return ShellEstimator(imu or ImuSpec(), getattr(config, "encoders", None) or EncoderSpec(),
-                          config.model,
-                          estimator=getattr(config, "estimator", None) or EstimatorParams(),
-                          dt=dt, quat0=tuple(quat0), position0=tuple(pos0))
-
-
-class ControllerCore:
+class ControllerCore(FrameIntake, FrameOutput):
     """State machine + estimator + law + limits between two sets of CAN frames.
 
     Parameters
@@ -113,42 +75,22 @@ class ControllerCore:
         self.tx = cp.Sender(self.bus, own_node=self.bus.controller)
         self.rx = cp.Receiver(self.bus)
         self.motors = tuple(self.bus.motors)
-        self._step_id = cp.frame_id(self.bus, cp.Function.STEP, self.bus.bench)
         self.law = registry.make_law(config, self.dt)
         self.z = self.law.reset()
         self.limiter = TorqueLimiter(self.rt.torque_limit_nm, self.rt.slew_limit_nm_per_s,
                                      self.law.n_tau)
         x0 = np.asarray(self.law.reference.at(0.0), dtype=float)[:5]
-        self.estimator = _make_estimator(config, self.rt, self.dt, contact_to_quat(x0), x0[:2])
+        self.estimator = make_estimator(config, self.rt, self.dt, contact_to_quat(x0), x0[:2])
         if self.rt.estimator == "passthrough":
             log.warning("estimator: pass-through (gyro integrated, no filtering)")
-        self._warm_up(config, x0)
+        warm_up(self.law, config, self.rt, self.dt, x0)
         self.sup = Supervisor(STREAMS, self.dt, self.rt.stale_periods, self.rt.e2e_reject_limit,
                               self.rt.e2e_window_periods, self.rt.overrun_limit)
-        self._gyro: np.ndarray | None = None
-        self._accel: np.ndarray | None = None
-        self._gyro_buf = np.zeros(3)
-        self._accel_buf = np.zeros(3)
-        self._last_seen = self.sup.last_seen
-        self._encoder_slot = {n: (j, f"encoder_{j}") for j, n in enumerate(self.motors)}
-        self._dispatch = cp.Dispatcher({cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
-                      cp.Encoder: self._take_encoder, cp.Step: self._take_step,
-                      cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
-                      cp.MotorStatus: self._take_motor_status})
-        self._imu_new = False
-        self._q = np.zeros(2)
-        self._dq = np.zeros(2)
-        self._enc_new = False
-        self._motor_seen = {n: -math.inf for n in self.motors}
+        self._init_intake()
+        self._init_output()
         self._fault_detail = 0
-        self._last_rejected_function = 0
-        self._pending_step: tuple[int, float] | None = None
-        self._events: list[can.Message] = []
         self._t_run0 = 0.0
         self._last_tick: float | None = None
-        self._last_status = -math.inf
-        self._reported_state = ""
-        self._status_period = self.rt.status_period_s
         self.loop = LoopStats()
         self.overruns = 0
         self.bus_errors = 0
@@ -156,18 +98,6 @@ class ControllerCore:
         self.tau = np.zeros(self.law.n_tau)
         self.meas = np.zeros(12)
         self.diag = np.zeros(len(self.law.diag_names))
-
-    def _warm_up(self, config: ControllerConfig, x0: np.ndarray) -> None:
-        # compile the law's and the estimator's kernels now, on scratch copies: the first
-        # call otherwise costs a JIT compilation inside the first real-time period
-        meas = np.zeros(12)
-        meas[0:5] = x0
-        self.law.step(0.0, meas, self.law.reset())
-        scratch = _make_estimator(config, self.rt, self.dt, contact_to_quat(x0), x0[:2])
-        scratch.predict(self.dt)
-        scratch.update_imu(np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.0)
-        scratch.update_encoders(np.zeros(2), np.zeros(2), 0.0)
-        scratch.estimate()
 
     # -- read-only views ----------------------------------------------------------------
     @property
@@ -187,98 +117,7 @@ class ControllerCore:
         """Time since the law was (re)started [s]."""
         return (self._last_tick or 0.0) - self._t_run0
 
-    def step_of(self, msg: can.Message) -> tuple[int, float] | None:
-        """(step index, virtual time [s]) if ``msg`` is a valid lock-step frame, else None.
-
-        Stateless (no counter check): the shell uses it to learn a step's time before
-        handing the step's frames to :meth:`handle`.
-        """
-        if msg.arbitration_id != self._step_id or msg.is_extended_id:
-            return None
-        try:
-            step = cp.decode_step(self.bus.bench, bytes(msg.data))
-        except cp.FrameRejected:
-            return None
-        return step.step_index, step.virtual_time_us * 1e-6
-
-    # -- inputs -------------------------------------------------------------------------
-    def handle(self, msg: can.Message, now: float) -> None:
-        """Validate and take one received frame (``now`` = receive time [s])."""
-        try:
-            value = self.rx.decode(msg)
-        except cp.FrameRejected as exc:
-            if exc.reason.integrity:
-                self._last_rejected_function = int(exc.function) if exc.function is not None else 0
-                self.sup.rejected(exc.reason.value, now)
-                log.debug("rejected %s", exc)
-            return
-        self._dispatch(value, now)
-
-    # the per-type handlers of :meth:`handle`; sensor values go into preallocated buffers
-    # (the estimator copies what it keeps), freshness straight into the supervisor's table
-    def _take_gyro(self, value: cp.ImuGyro, now: float) -> None:
-        g = self._gyro_buf
-        g[0] = value.wx
-        g[1] = value.wy
-        g[2] = value.wz
-        self._gyro = g
-        self._imu_new = True
-        self._last_seen["imu_gyro"] = now
-
-    def _take_accel(self, value: cp.ImuAccel, now: float) -> None:
-        a = self._accel_buf
-        a[0] = value.ax
-        a[1] = value.ay
-        a[2] = value.az
-        self._accel = a
-        self._last_seen["imu_accel"] = now
-
-    def _take_encoder(self, value: cp.Encoder, now: float) -> None:
-        slot = self._encoder_slot.get(value.node)
-        if slot is not None:
-            j, stream = slot
-            self._q[j] = value.angle_rad
-            self._dq[j] = value.velocity_rad_s
-            self._enc_new = True
-            self._last_seen[stream] = now
-
-    def _take_step(self, value: cp.Step, now: float) -> None:
-        if value.node == self.bus.bench:
-            self._pending_step = (value.step_index, value.virtual_time_us * 1e-6)
-
-    def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
-        if value.node == self.bus.controller:
-            self._command(value.command, now)
-
-    def _take_estop(self, value: cp.EStop, now: float) -> None:
-        if value.node != self.bus.controller:
-            self.sup.estop()
-
-    def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
-        if value.node in self._motor_seen:
-            self._motor_seen[value.node] = now
-            if (value.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP)
-                    and self.sup.state in ("armed", "running")):
-                self._fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
-                            detail=value.node)
-
-    def _command(self, command: cp.ArmCommand, now: float) -> None:
-        if command == cp.ArmCommand.ARM:
-            if self.sup.arm(now):
-                self._to_motors(cp.ArmCommand.ARM, now)
-        elif command == cp.ArmCommand.DISARM:
-            self.sup.disarm()
-            self._to_motors(cp.ArmCommand.DISARM, now)
-        elif command == cp.ArmCommand.CLEAR_FAULT:
-            if self.sup.state == "fault":
-                self.sup.disarm()
-        elif command == cp.ArmCommand.RELEASE_ESTOP:
-            self.sup.release()
-            self._to_motors(cp.ArmCommand.RELEASE_ESTOP, now)
-
-    def _to_motors(self, command: cp.ArmCommand, now: float) -> None:
-        self._events.extend(self.tx.arm_cmd(n, command, timestamp=now) for n in self.motors)
-
+    # -- faults and the shell's reports -------------------------------------------------
     def _fault(self, reason: str, detail: int = 0) -> None:
         if self.sup.state not in ("fault", "estop"):
             self._fault_detail = detail
@@ -298,20 +137,6 @@ class ControllerCore:
     def report_loop(self, stats: LoopStats) -> None:
         """Loop statistics for the timing frame."""
         self.loop = stats
-
-    def hello_frames(self, now: float) -> list[can.Message]:
-        """Status frames sent before the first lock-step step, so that the bench knows
-        the controller is listening (they do not change the state or the torques)."""
-        self._reported_state = ""
-        return self._status(now)
-
-    def shutdown_frames(self, now: float) -> list[can.Message]:
-        """Frames for a clean exit: zero torque (IDLE) and disarm the drives."""
-        self.sup.disarm()
-        frames = [self.tx.torque_cmd(n, 0.0, mode=cp.TorqueMode.IDLE, timestamp=now)
-                  for n in self.motors]
-        frames += [self.tx.arm_cmd(n, cp.ArmCommand.DISARM, timestamp=now) for n in self.motors]
-        return frames
 
     # -- one control period -------------------------------------------------------------
     def tick(self, now: float) -> list[can.Message]:
@@ -361,7 +186,7 @@ class ControllerCore:
         if state == "fault" and before != "fault":
             reason = sup.fault_reason or ""
             if reason.startswith("sensor_stale") and stale:
-                self._fault_detail = int(_STREAM_FUNCTION[stale[0]])
+                self._fault_detail = int(STREAM_FUNCTION[stale[0]])
             elif reason.startswith("e2e"):
                 self._fault_detail = self._last_rejected_function
         timeout = self.rt.motor_heartbeat_timeout_s
@@ -410,21 +235,3 @@ class ControllerCore:
             return None
         self.z = z_new
         return self.limiter.apply(tau_raw, self.dt)
-
-    def _status(self, now: float) -> list[can.Message]:
-        state = self.sup.state
-        if state == self._reported_state and now - self._last_status < self.rt.status_period_s:
-            return []
-        self._reported_state = state
-        self._last_status = now
-        rejected = sum(self.rx.rejections.values())
-        s = self.loop
-        return [
-            self.tx.controller_status(cp.ControllerState[state.upper()],
-                                      reason_code(self.sup.fault_reason),
-                                      fault_detail=self._fault_detail if state == "fault" else 0,
-                                      overruns=self.overruns, frames_rejected=rejected,
-                                      timestamp=now),
-            self.tx.controller_timing(s.compute_p50_us, s.compute_p99_us, s.compute_max_us,
-                                      s.jitter_max_us, timestamp=now),
-        ]

@@ -52,7 +52,7 @@ class PassThroughEstimator:
 
     Parameters
     ----------
-    R : shell radius [m] (the controller's model value).
+    R : rolling radius [m] (the model's R times ``[estimator] rolling_radius_scale``).
     mount_quat : (4,) sensor -> body rotation of the IMU.
     quat0 : (4,) initial shell orientation, body -> world.
     position0 : (2,) initial centre position [m].

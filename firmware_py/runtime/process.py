@@ -7,13 +7,12 @@ zero torque and a disarm, and the recorder is closed.
 from __future__ import annotations
 
 import logging
-import signal
 import threading
 from pathlib import Path
 
 import can
 
-from can_protocol.recording import open_recorder
+from can_protocol.shell import process_shell
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.runtime.core import ControllerCore
@@ -29,47 +28,38 @@ log = logging.getLogger(__name__)
 def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool | None = None,
                    record: str | Path | None = None, duration_s: float | None = None,
                    max_steps: int | None = None, idle_timeout_s: float = 10.0,
-                   stop: threading.Event | None = None) -> ControllerCore:
+                   stop: threading.Event | None = None,
+                   record_max_bytes: int | None = None) -> ControllerCore:
     """Run the controller on ``bus`` until stopped; return the core (for its final state).
 
     lockstep : None = ``[runtime] timing``; record : trace file (suffix picks the format);
-    duration_s : real-time mode stops after this long; max_steps / idle_timeout_s :
-    lock-step mode stops after this many steps / this long without a frame.
+    record_max_bytes : rotate the recording at this size (None = one file); duration_s :
+    real-time mode stops after this long; max_steps / idle_timeout_s : lock-step mode
+    stops after this many steps / this long without a frame.
     """
     rt = config.runtime or RuntimeConfig()
     use_lockstep = rt.timing == "lockstep" if lockstep is None else lockstep
     core = ControllerCore(config)
-    stop = stop or threading.Event()
-    recorder = None
-    if record is not None:
-        recorder = open_recorder(record)
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            previous[sig] = signal.signal(sig, lambda *_: stop.set())
-    try:
-        if use_lockstep:
-            log.info("controller: lock-step on %s", bus.channel_info)
-            steps = run_lockstep(core, bus, max_steps=max_steps, idle_timeout_s=idle_timeout_s,
-                                 listener=recorder, stop=stop)
-            log.info("controller: %d steps, state %s, fault %s", steps, core.state,
-                     core.fault_reason)
-        else:
-            applied = harden(rt.sched_fifo_priority, rt.mlockall, rt.cpu_affinity)
-            log.info("controller: real time at %.0f Hz on %s (hardening: %s)", rt.rate_hz,
-                     bus.channel_info, ", ".join(applied) or "none")
-            stats = run_realtime(core, bus, core.dt, duration_s=duration_s, stop=stop,
-                                 listener=recorder)
-            log.info("controller: %d ticks, jitter p50/p99/max %.0f/%.0f/%.0f us, compute "
-                     "p50/p99/max %.0f/%.0f/%.0f us, overruns %d", stats.ticks,
-                     stats.jitter_p50_us, stats.jitter_p99_us, stats.jitter_max_us,
-                     stats.compute_p50_us, stats.compute_p99_us, stats.compute_max_us,
-                     stats.overruns)
-    finally:
-        now = core.law_time
-        send_frames(core, bus, core.shutdown_frames(now), now, recorder)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if recorder is not None:
-            recorder.stop()
+    with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):
+        try:
+            if use_lockstep:
+                log.info("controller: lock-step on %s", bus.channel_info)
+                steps = run_lockstep(core, bus, max_steps=max_steps, idle_timeout_s=idle_timeout_s,
+                                     listener=recorder, stop=stop)
+                log.info("controller: %d steps, state %s, fault %s", steps, core.state,
+                         core.fault_reason)
+            else:
+                applied = harden(rt.sched_fifo_priority, rt.mlockall, rt.cpu_affinity)
+                log.info("controller: real time at %.0f Hz on %s (hardening: %s)", rt.rate_hz,
+                         bus.channel_info, ", ".join(applied) or "none")
+                stats = run_realtime(core, bus, core.dt, duration_s=duration_s, stop=stop,
+                                     listener=recorder)
+                log.info("controller: %d ticks, jitter p50/p99/max %.0f/%.0f/%.0f us, compute "
+                         "p50/p99/max %.0f/%.0f/%.0f us, overruns %d", stats.ticks,
+                         stats.jitter_p50_us, stats.jitter_p99_us, stats.jitter_max_us,
+                         stats.compute_p50_us, stats.compute_p99_us, stats.compute_max_us,
+                         stats.overruns)
+        finally:
+            now = core.law_time
+            send_frames(core, bus, core.shutdown_frames(now), now, recorder)
     return core

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from can_protocol import BusConfig
+from can_protocol.recording import RecordingError, size_argument
 from firmware_py.config.typed import ConfigError
 from hil_bench.buses import BusSpecError, add_bus_arguments, make_bus
 from hil_bench.emulator.config import parse_fault_spec
@@ -28,6 +29,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     mode.add_argument("--realtime", dest="lockstep", action="store_const", const=False,
                       help="wall clock")
     p.add_argument("--record", metavar="FILE", help="record the bus (.log/.asc/.blf/.csv)")
+    p.add_argument("--record-max-bytes", type=size_argument, metavar="N",
+                   help="rotate the recording at N bytes (e.g. 50000000, 10M, 1G; K/M/G are "
+                        "powers of 1024, KB/MB/GB of 1000); full parts are renamed "
+                        "<stem>_<time>_#<n><suffix>")
     p.add_argument("--duration", type=float, metavar="S",
                    help="plant time after release (default [scenario] duration_s)")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
@@ -46,6 +51,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _do_emulate(args: argparse.Namespace) -> int:
+    if args.record_max_bytes is not None and args.record is None:
+        print("hil-bench emulate: error: --record-max-bytes needs --record FILE",
+              file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.config)
         faults = tuple(parse_fault_spec(s) for s in args.fault)
@@ -53,9 +62,10 @@ def _do_emulate(args: argparse.Namespace) -> int:
             if args.kernel_filters else None
         with make_bus(args.interface, args.channel, can_filters=filters) as bus:
             emu = run_emulator(scenario, bus, lockstep=args.lockstep, record=args.record,
+                               record_max_bytes=args.record_max_bytes,
                                duration_s=args.duration, extra_faults=faults, noise=args.noise,
                                seed=args.seed, auto_arm=args.auto_arm, timeout_s=args.timeout)
-    except (ConfigError, BusSpecError, OSError) as exc:
+    except (ConfigError, BusSpecError, RecordingError, OSError) as exc:
         print(f"hil-bench emulate: error: {exc}", file=sys.stderr)
         return 2
     state = emu.controller_state.name if emu.controller_state is not None else "unknown"

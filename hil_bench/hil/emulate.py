@@ -7,13 +7,12 @@ SIGINT stop the run; the recorder is closed on the way out.
 from __future__ import annotations
 
 import logging
-import signal
 import threading
 from pathlib import Path
 
 import can
 
-from can_protocol.recording import open_recorder
+from can_protocol.shell import process_shell
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
 from hil_bench.emulator.lockstep import run_emulator_lockstep, run_emulator_realtime
@@ -29,11 +28,13 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
                  record: str | Path | None = None, duration_s: float | None = None,
                  extra_faults: tuple[FaultEvent, ...] = (), noise: bool = True, seed: int = 1,
                  auto_arm: bool = True, timeout_s: float = 2.0,
-                 stop: threading.Event | None = None) -> EmulatorCore:
+                 stop: threading.Event | None = None,
+                 record_max_bytes: int | None = None) -> EmulatorCore:
     """Emulate the scenario's robot on ``bus``; return the core (final state, counters).
 
     lockstep : None = ``[runtime] timing``; duration_s : plant time after release
-    (default ``[scenario] duration_s``); extra_faults : added to ``[faults]``.
+    (default ``[scenario] duration_s``); extra_faults : added to ``[faults]``;
+    record_max_bytes : rotate the recording at this size (None = one file).
     """
     timing = scenario.runtime.timing if scenario.runtime else "realtime"
     use_lockstep = timing == "lockstep" if lockstep is None else lockstep
@@ -42,15 +43,7 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
     emu = EmulatorCore(scenario, y0=initial_state(scenario), noise=noise, seed=seed,
                        faults=faults, auto_arm=auto_arm)
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
-    stop = stop or threading.Event()
-    recorder = None
-    if record is not None:
-        recorder = open_recorder(record)
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            previous[sig] = signal.signal(sig, lambda *_: stop.set())
-    try:
+    with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):
         if use_lockstep:
             unanswered = run_emulator_lockstep(emu, bus, T, timeout_s=timeout_s,
                                                listener=recorder, stop=stop)
@@ -64,9 +57,4 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
             run_emulator_realtime(emu, bus, duration_s=1e9, stop=stop, listener=recorder,
                                   on_tick=until)
             log.info("emulator: real time done at plant time %.3f s", emu.plant_time)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        if recorder is not None:
-            recorder.stop()
     return emu

@@ -10,7 +10,10 @@ suffix                    reader
                           ``.log``, this project's recorder)
 ``.csv``                  python-can :class:`can.CSVWriter` layout, read here
                           line by line so a bad line is reported, not fatal
-``.asc`` ``.blf`` ``.trc``  python-can's readers (:class:`can.LogReader`)
+``.asc``                  :func:`hil_bench.trace.asc.read_asc_lines`: python-can's
+                          :class:`can.ASCReader`, fed line by line so that the
+                          lines it passes over are reported, not lost quietly
+``.blf`` ``.trc``         python-can's readers (:class:`can.LogReader`)
 ``.mf4``
 ``<any>.gz``              the same, gzip-compressed
 ========================  =================================================
@@ -32,6 +35,7 @@ from pathlib import Path
 
 import can
 
+from hil_bench.trace.asc import read_asc_lines
 from hil_bench.trace.candump import read_candump_text
 from hil_bench.trace.fastlog import parse_clean_log
 from hil_bench.trace.frames import (
@@ -46,7 +50,7 @@ from hil_bench.trace.frames import (
 
 __all__ = ["read_trace", "read_traces", "rotated_parts", "TraceFormatError"]
 
-_PYTHON_CAN_SUFFIXES = (".asc", ".blf", ".trc", ".mf4")
+_PYTHON_CAN_SUFFIXES = (".blf", ".trc", ".mf4")
 
 
 class TraceFormatError(ValueError):
@@ -134,7 +138,7 @@ def read_trace(path: str | os.PathLike[str], *, timestamps: str = "auto") -> Tra
             return _read_python_can(p, source)
         except (ValueError, OSError) as exc:
             raise TraceFormatError(f"{p}: {exc}") from exc
-    if suffix != ".csv" and not compressed:
+    if suffix not in (".csv", ".asc") and not compressed:
         buf = p.read_bytes()
         fast = parse_clean_log(buf, source)
         if fast is not None:
@@ -142,6 +146,8 @@ def read_trace(path: str | os.PathLike[str], *, timestamps: str = "auto") -> Tra
         return read_candump_text(buf.decode("utf-8", "replace"), source=source,
                                  timestamps=timestamps)
     with _open_text(p, compressed) as f:
+        if suffix == ".asc":
+            return read_asc_lines(f, source)
         if suffix == ".csv":
             return _read_csv(f, source)
         return read_candump_text(f.read(), source=source, timestamps=timestamps)

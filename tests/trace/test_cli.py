@@ -6,6 +6,7 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil_bench.cli import main as cli_main
@@ -25,7 +26,9 @@ def test_summary_table_and_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli_main.main(["trace", "summary", "--json", str(DATA / "candump_L.log")]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["frames"] == 22 and summary["error_frames"] == 1
-    assert summary["e2e_rejections"]  # the hand-written sample has no valid CRCs
+    assert summary["e2e_rejections"] == {}  # the sample is the protocol encoder's output
+    steps = {x["name"]: x for x in summary["ids"]}["Step"]
+    assert steps["count"] == 2 and steps["median_period_s"] == pytest.approx(0.002001, abs=1e-6)
 
 
 def test_decode_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -87,3 +90,104 @@ def test_replay_to_a_virtual_bus(capsys: pytest.CaptureFixture[str]) -> None:
     assert stats["sent"] == 18 and stats["loops"] == 2
     assert got[:9] == [0x0C2, 0x0C3, 0x104, 0x144, 0x1C5, 0x0C2, 0x0C3, 0x12345678, 0x123]
     assert got[9:] == got[:9]
+
+
+@pytest.fixture(scope="module")
+def demo_config(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("cfg") / "hil_demo.toml"
+    assert cli_main.main(["demo", "--dump-config", str(path)]) == 0
+    return path
+
+
+def test_record_max_bytes_rotates_the_recordings_of_both_processes(
+        demo_config: Path, tmp_path: Path) -> None:
+    """A lock-step run of ``firmware-py run`` against ``hil-bench emulate``, both recording
+    with rotation: the parts are cut at the size and together hold every frame."""
+    import threading
+    import uuid
+
+    from firmware_py import cli as firmware_cli
+    from hil_bench.hil.run import torque_frames
+    from hil_bench.trace.decode import decode_trace, load_dbc
+    from hil_bench.trace.readers import read_traces, rotated_parts
+
+    max_bytes = 16 * 1024
+    channel = f"rot-{uuid.uuid4().hex}"
+    ctrl_log, emu_asc = tmp_path / "controller.log", tmp_path / "emulator.asc"
+    codes: dict[str, int] = {}
+
+    def controller() -> None:
+        codes["ctrl"] = firmware_cli.main(
+            ["run", "--config", str(demo_config), "--interface", "virtual", "--channel",
+             channel, "--lockstep", "--record", str(ctrl_log), "--record-max-bytes", "16K",
+             "--idle-timeout", "5"])
+
+    th = threading.Thread(target=controller)
+    th.start()
+    codes["emu"] = cli_main.main(
+        ["emulate", "--config", str(demo_config), "--interface", "virtual", "--channel",
+         channel, "--lockstep", "--duration", "0.3", "--record", str(emu_asc),
+         "--record-max-bytes", "16KiB", "--timeout", "30"])
+    th.join(timeout=60)  # the controller stops 5 s after the last step
+    assert codes == {"ctrl": 0, "emu": 0}
+
+    db = load_dbc()
+    joined = {}
+    for current in (ctrl_log, emu_asc):
+        parts = rotated_parts(current)
+        assert len(parts) >= 3 and parts[-1] == current, parts
+        sizes = [p.stat().st_size for p in parts]
+        # the logger rolls over before the frame that would start at or past the size
+        assert all(max_bytes <= s < max_bytes + 200 for s in sizes[:-1]), sizes
+        assert 0 < sizes[-1] < max_bytes + 200
+        trace = read_traces(parts)
+        assert not trace.issues, trace.issues[:3]
+        joined[current.suffix] = trace
+        # no frame lost or doubled at a cut: the step indices run on without a hole
+        steps = decode_trace(trace, db)["Step"].signals["StepIndex"]
+        assert steps.size > 150
+        assert (steps == steps[0] + np.arange(steps.size)).all()
+    ctrl, emu = joined[".log"], joined[".asc"]
+    ctrl_torques = torque_frames([ctrl.message(i) for i in range(len(ctrl))])
+    emu_torques = torque_frames([emu.message(i) for i in range(len(emu))])
+    # the controller also logs its zero-torque shutdown, sent after the emulator stopped
+    assert len(emu_torques) > 300 and ctrl_torques[:len(emu_torques)] == emu_torques
+
+
+@pytest.mark.parametrize("value, message", [
+    ("10X", "not a size: '10X'"), ("1.5M", "not a size"), ("0", "size must be positive"),
+    ("100", "'100' is below the smallest rotation size, 1024 bytes")])
+def test_a_bad_record_max_bytes_is_a_usage_error(demo_config: Path, value: str, message: str,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    from firmware_py import cli as firmware_cli
+
+    for main, argv in ((firmware_cli.main, ["run"]), (cli_main.main, ["emulate"])):
+        with pytest.raises(SystemExit) as exc:
+            main(argv + ["--config", str(demo_config), "--interface", "virtual", "--channel",
+                         "unused", "--record", "x.log", "--record-max-bytes", value])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert "argument --record-max-bytes: " + message in err, err
+
+
+def test_record_max_bytes_needs_record(demo_config: Path,
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    from firmware_py import cli as firmware_cli
+
+    assert firmware_cli.main(["run", "--config", str(demo_config), "--interface", "virtual",
+                              "--channel", "unused", "--record-max-bytes", "1M"]) == 2
+    assert "--record-max-bytes needs --record" in capsys.readouterr().err
+    assert cli_main.main(["emulate", "--config", str(demo_config), "--interface", "virtual",
+                          "--channel", "unused", "--record-max-bytes", "1M"]) == 2
+    assert "--record-max-bytes needs --record" in capsys.readouterr().err
+
+
+def test_an_unknown_record_suffix_is_a_clear_error(demo_config: Path, tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from firmware_py import cli as firmware_cli
+
+    for main, argv in ((firmware_cli.main, ["run"]), (cli_main.main, ["emulate"])):
+        assert main(argv + ["--config", str(demo_config), "--interface", "virtual",
+                            "--channel", "unused", "--record", str(tmp_path / "x.txt"),
+                            "--duration", "0.1"]) == 2
+        assert "unknown suffix '.txt'" in capsys.readouterr().err

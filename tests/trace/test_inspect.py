@@ -62,14 +62,23 @@ def test_csv_has_one_row_per_decoded_frame_with_its_own_columns(tmp_path: Path) 
     assert rows == len(table) == 10  # the extended and the remote frame are not in the DBC
     first = table[0]
     assert first["message"] == "Encoder_M0" and first["id"] == "0x0C2"
-    expected = DB.decode_message(0x0C2, bytes.fromhex("5A31F40100E0"), decode_choices=False)
-    assert float(first["Encoder_M0.Angle"]) == pytest.approx(expected["Angle"])
+    assert float(first["Encoder_M0.Angle"]) == pytest.approx(0.2)  # the sample's q1 [rad]
+    assert float(first["Encoder_M0.Velocity"]) == pytest.approx(1.5)
     assert first["ImuGyro.GyroX"] == ""
     assert table[5]["direction"] == "tx"
+    # step 5000 at 10 s (sphere-1.2 layout; read as 1.1 the same bytes give other numbers)
+    step = table[4]
+    assert step["message"] == "Step" and step["Encoder_M0.Angle"] == ""
+    assert float(step["Step.StepIndex"]) == 5000 and float(step["Step.VirtualTime"]) == 1e7
+    assert float(table[7]["StepDone.StepIndex"]) == 5000
 
 
 def test_signal_lookup_by_short_and_full_name() -> None:
     decoded = decode_trace(read_trace(DATA / "candump_L.log"), DB)
+    label, t, v, unit = signal_series(decoded, "VirtualTime")
+    assert label == "Step.VirtualTime" and unit == "us" and v.tolist() == [10_000_000, 10_002_000]
+    assert signal_series(decoded, "Step.StepIndex")[2].tolist() == [5000, 5001]
+    assert signal_series(decoded, "GyroX")[2].tolist() == pytest.approx([0.0495, 0.0517])
     label, t, v, unit = signal_series(decoded, "GyroX")
     assert label == "ImuGyro.GyroX" and unit == "rad/s" and t.size == v.size == 2
     with pytest.raises(KeyError, match="ambiguous"):
@@ -129,8 +138,9 @@ def test_sample_summary_counts_unknown_ids_errors_and_issues() -> None:
     s = summarize(read_trace(DATA / "corrupt.log"), DB)
     assert (s.frames, s.parse_issues) == (3, 5)
     assert s.first_issues[0].startswith("line 2: truncated")
-    s = summarize(read_trace(DATA / "candump_L.log"), DB)
+    s = summarize(read_trace(DATA / "candump_L.log"), DB, e2e_check=protocol_e2e_checker())
     assert s.error_frames == 1 and s.unknown_ids == 4  # 12345678, 2 x 123 remote, 2A1 FD
+    assert s.e2e_rejections == {}  # written by the protocol's encoder: CRCs and counters hold
     s = summarize(read_trace(DATA / "candump_default.txt"), DB)
     assert s.span_s is None and s.load is None
 

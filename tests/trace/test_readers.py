@@ -1,4 +1,5 @@
-"""Readers: candump's formats (hand-written samples), python-can's, corrupt lines."""
+"""Readers: candump's formats, python-can's (and the ASC lines its reader passes over),
+corrupt lines; the samples' protocol frames decoded in the current layout."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import can
 import numpy as np
 import pytest
 
+import can_protocol as cp
 from can_protocol.recording import open_recorder
 from hil_bench.trace import candump, fastlog
 from hil_bench.trace.candump import read_candump_lines, read_candump_text
@@ -27,13 +29,33 @@ from hil_bench.trace.readers import TraceFormatError, read_trace
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "traces"
 BASE = 1702540800.0
+BENCH, M0 = cp.BusConfig().bench, cp.BusConfig().motors[0]
+
+
+def _sphere_1_1_step(payload: bytes) -> tuple[int, int]:
+    """(StepIndex, VirtualTime) as the sphere-1.1 layout (12|16, 28|36) read a Step."""
+    raw = int.from_bytes(payload, "little")
+    return (raw >> 12) & 0xFFFF, raw >> 28
+
+
+def _check_steps(payloads: list[bytes], first: int = 5000) -> None:
+    """The samples' steps are k = 5000, 5001, ... at virtual time k * 2 ms, in the
+    current layout (StepIndex 16|16, VirtualTime 32|32) with a valid CRC."""
+    for n, payload in enumerate(payloads):
+        k = first + n
+        assert cp.decode_step(BENCH, payload) == cp.Step(BENCH, n, k, 2000 * k)
+        assert _sphere_1_1_step(payload) != (k, 2000 * k)  # a 1.1 frame would not pass
 
 
 def test_candump_L_sample_every_kind_of_frame() -> None:
     tr = read_trace(DATA / "candump_L.log")
     assert len(tr) == 22 and not tr.issues and tr.format == "candump-log"
     assert tr.channels == ("vcan0",)
-    assert int(tr.arbitration_id[0]) == 0x0C2 and tr.payload(0) == bytes.fromhex("5A31F40100E0")
+    assert int(tr.arbitration_id[0]) == 0x0C2
+    assert cp.decode_encoder(M0, tr.payload(0)) == cp.Encoder(M0, 0, 0.2, 1.5)
+    assert [int(x) for x in tr.arbitration_id[[4, 12]]] == [0x1C5, 0x1C5]
+    _check_steps([tr.payload(4), tr.payload(12)])
+    assert cp.decode_step_done(cp.BusConfig().controller, tr.payload(15)).step_index == 5001
     assert tr.t[5] == pytest.approx(BASE + 0.000902, abs=1e-7)
     assert (tr.direction == DIR_UNKNOWN).all()  # candump -L does not say
     ext = 17
@@ -127,7 +149,10 @@ def test_python_can_written_samples_hold_the_same_frames(suffix: str) -> None:
     assert ids[:10] == [0x0C2, 0x0C3, 0x104, 0x144, 0x1C5, 0x042, 0x043, 0x201, 0x0C2, 0x0C3]
     assert ids[10] == 0x12345678 and tr.flags[10] & FLAG_EXTENDED
     assert tr.flags[11] & FLAG_REMOTE
-    assert tr.payload(5) == bytes.fromhex("D6110A00")
+    assert cp.decode_torque_cmd(M0, tr.payload(5)).torque_nm == pytest.approx(0.35)
+    _check_steps([tr.payload(4)])
+    assert cp.decode_step_done(cp.BusConfig().controller, tr.payload(7)).step_index == 5000
+    assert cp.decode_encoder(M0, tr.payload(8)) == pytest.approx(cp.Encoder(M0, 1, 0.2032, 1.5))
     if suffix != ".csv":
         assert tr.direction[5:8].tolist() == [DIR_TX] * 3
     offset = tr.t - tr.t[0]
@@ -189,3 +214,49 @@ def test_fast_message_factory_equals_message() -> None:
         a, b = make(i), tr.message(i)
         assert payload(i) == tr.payload(i)
         assert a.equals(b, timestamp_delta=0.0, check_channel=True, check_direction=True)
+
+
+def test_an_asc_line_python_can_passes_over_is_reported_with_its_number() -> None:
+    path = DATA / "asc_bad_line.asc"
+    assert len(list(can.LogReader(str(path)))) == 11  # python-can: one frame fewer, no word
+    tr = read_trace(path)
+    assert len(tr) == 11 and tr.format == "asc"
+    (issue,) = tr.issues  # the comment, statistics and chip status lines are ASC, not issues
+    assert (issue.line, issue.reason) == (11, "unrecognised")
+    assert issue.text == " 0.000470 1  1C5                  d 8 F6 00 88 13 80 96 98 00"
+    assert path.read_text().splitlines()[issue.line - 1] == issue.text
+    assert 0x1C5 not in tr.arbitration_id.tolist()
+    reference = read_trace(DATA / "python_can.asc")
+    kept = [i for i in range(len(reference)) if i != 4]  # every other frame is there
+    assert [reference.payload(i) for i in kept] == [tr.payload(i) for i in range(len(tr))]
+    assert tr.t.tolist() == [reference.t[i] for i in kept]
+
+
+def test_asc_lines_python_can_fails_on_are_reported_and_the_rest_is_read(
+        tmp_path: Path) -> None:
+    lines = (DATA / "python_can.asc").read_text().splitlines(keepends=True)
+    assert lines[5].startswith(" 0.000000 1  C2 ") and lines[7].startswith(" 0.000230 1  104 ")
+    lines[5] = lines[5].replace("42 00 F4", "42 0Z F4")  # python-can raises: bad hex
+    lines[7] = lines[7][:lines[7].index("2D") + 2] + "\n"  # 3 of 8 bytes: python-can keeps 3
+    lines.insert(8, " 0.000300 1  104             Rx\n")  # python-can raises: no DLC
+    path = tmp_path / "damaged.asc.gz"
+    path.write_bytes(gzip.compress("".join(lines).encode()))
+    tr = read_trace(path)
+    assert [(x.line, x.reason) for x in tr.issues] == [
+        (6, "bad_hex"), (8, "truncated"), (9, "truncated")]
+    assert tr.issues[0].text == lines[5].rstrip("\n")
+    # reading went on after each bad line, with the file's number base and time origin
+    assert [int(x) for x in tr.arbitration_id[:3]] == [0x0C3, 0x144, 0x1C5]
+    assert len(tr) == 10  # 12 less the two damaged
+    _check_steps([tr.payload(2)])
+    assert tr.t[2] == pytest.approx(0.000470, abs=1e-9)
+
+
+def test_asc_in_decimal_base_resumes_in_decimal(tmp_path: Path) -> None:
+    path = tmp_path / "dec.asc"
+    path.write_text("date Thu Dec 14 08:00:00.0 2023\nbase dec  timestamps absolute\n"
+                    "internal events logged\n 0.0 1  194 Rx d 2 10 20\n 0.1 1  XX Rx d 1 01\n"
+                    " 0.2 1  194 Rx d 2 10 20\n 0.3 1  some event python-can does not know\n")
+    tr = read_trace(path)
+    assert [(x.line, x.reason) for x in tr.issues] == [(5, "bad_hex"), (7, "unrecognised")]
+    assert tr.arbitration_id.tolist() == [194, 194] and tr.payload(1) == bytes([10, 20])

@@ -13,7 +13,7 @@ from pathlib import Path
 import can
 import pytest
 
-from can_protocol.recording import RecordingError, open_recorder
+from can_protocol.recording import RecordingError, open_recorder, parse_size, size_argument
 from hil_bench.trace.readers import read_trace, read_traces, rotated_parts
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -71,6 +71,24 @@ def test_size_rotation_keeps_every_frame_in_order(tmp_path: Path) -> None:
     assert len(trace) == 400
     assert [trace.payload(i)[:4] for i in range(400)] == [i.to_bytes(4, "little")
                                                          for i in range(400)]
+
+
+@pytest.mark.parametrize("text, size", [
+    ("50000000", 50_000_000), ("4096B", 4096), ("10K", 10 * 1024), ("10k", 10 * 1024),
+    ("10KiB", 10 * 1024), ("10KB", 10_000), ("10M", 10 * 1024 ** 2), ("10 MB", 10 ** 7),
+    ("1G", 1024 ** 3), ("1gb", 10 ** 9), ("2T", 2 * 1024 ** 4)])
+def test_sizes_with_and_without_a_unit(text: str, size: int) -> None:
+    assert parse_size(text) == size
+
+
+@pytest.mark.parametrize("text", ["", "M", "1.5M", "-5", "10X", "10Mi", "10 M B", "0", "0K"])
+def test_what_is_not_a_size(text: str) -> None:
+    import argparse
+
+    with pytest.raises(RecordingError):
+        parse_size(text)
+    with pytest.raises(argparse.ArgumentTypeError):
+        size_argument(text)
 
 
 def test_two_threads_writing_at_once_lose_nothing(tmp_path: Path) -> None:
@@ -162,3 +180,25 @@ def test_sigterm_while_writing_leaves_a_clean_contiguous_file(tmp_path: Path) ->
     assert len(trace) >= 2000
     assert [trace.payload(i) for i in range(len(trace))] == [
         i.to_bytes(4, "little") for i in range(len(trace))]
+
+
+def test_closing_the_last_recorder_puts_the_process_handler_back(tmp_path: Path) -> None:
+    calls: list[int] = []
+
+    def handler(signum: int, frame: object) -> None:
+        calls.append(signum)
+
+    saved = signal.signal(signal.SIGTERM, handler)
+    try:
+        first = open_recorder(tmp_path / "a.log")
+        second = open_recorder(tmp_path / "b.log")     # two open: the guard is not chained
+        assert signal.getsignal(signal.SIGTERM) is not handler
+        os.kill(os.getpid(), signal.SIGTERM)           # flushes both, then the handler runs
+        assert calls == [signal.SIGTERM]
+        first.stop()
+        second.stop()
+        assert signal.getsignal(signal.SIGTERM) is handler
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert calls == [signal.SIGTERM] * 2
+    finally:
+        signal.signal(signal.SIGTERM, saved)

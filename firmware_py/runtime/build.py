@@ -1,0 +1,62 @@
+"""What :class:`~firmware_py.runtime.core.ControllerCore` is built from: the estimator of
+``[runtime] estimator`` and a warm-up of the law's and the estimator's kernels.
+
+Construction only: nothing here runs in a control period.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from firmware_py.config.controller import ControllerConfig
+from firmware_py.config.runtime import RuntimeConfig
+from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
+from firmware_py.control.interface import Law
+from firmware_py.estimation import ShellEstimator
+from firmware_py.model.kinematics import contact_to_quat
+from firmware_py.runtime.passthrough import PassThroughEstimator
+
+__all__ = ["make_estimator", "shell_estimator", "warm_up"]
+
+
+def shell_estimator(config: ControllerConfig, dt: float,
+                    quat0: np.ndarray | tuple[float, ...] = (1.0, 0.0, 0.0, 0.0),
+                    pos0: np.ndarray | tuple[float, ...] = (0.0, 0.0)) -> ShellEstimator:
+    """The shell EKF of ``config`` (``[imu]``, ``[encoders]``, ``[model]``, ``[estimator]``,
+    defaults for absent tables) for period ``dt``, at ``quat0`` and ``pos0``."""
+    return ShellEstimator(getattr(config, "imu", None) or ImuSpec(),
+                          getattr(config, "encoders", None) or EncoderSpec(), config.model,
+                          estimator=getattr(config, "estimator", None) or EstimatorParams(),
+                          dt=dt, quat0=tuple(quat0), position0=tuple(pos0))
+
+
+def make_estimator(config: ControllerConfig, rt: RuntimeConfig, dt: float,
+                   quat0: np.ndarray, pos0: np.ndarray) -> ShellEstimator | PassThroughEstimator:
+    """The estimator of ``rt.estimator``, started at orientation ``quat0`` and contact
+    point ``pos0``: the shell EKF, or the pass-through stand-in (no filtering; it
+    dead-reckons with the same calibrated rolling radius)."""
+    if rt.estimator == "passthrough":
+        imu = getattr(config, "imu", None)
+        mount = imu.mount_quat if imu is not None else (1.0, 0.0, 0.0, 0.0)
+        est = getattr(config, "estimator", None) or EstimatorParams()
+        return PassThroughEstimator(config.model.R * est.rolling_radius_scale, mount, quat0,
+                                    pos0)
+    return shell_estimator(config, dt, quat0, pos0)
+
+
+def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
+            x0: np.ndarray) -> None:
+    """Call the law and a scratch estimator once, at the reference's start ``x0`` (5,).
+
+    The first call of a numba kernel compiles it; done here, that cost stays out of the
+    first real-time period. The scratch copies leave the core's own law state and
+    estimator untouched.
+    """
+    meas = np.zeros(12)
+    meas[0:5] = x0
+    law.step(0.0, meas, law.reset())
+    scratch = make_estimator(config, rt, dt, contact_to_quat(x0), x0[:2])
+    scratch.predict(dt)
+    scratch.update_imu(np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.0)
+    scratch.update_encoders(np.zeros(2), np.zeros(2), 0.0)
+    scratch.estimate()

@@ -1,0 +1,180 @@
+"""Frames into :class:`~firmware_py.runtime.core.ControllerCore`: validation, the per-type
+handlers and the operator's commands.
+
+:class:`FrameIntake` is the part of the core that :meth:`~FrameIntake.handle` runs for
+each received frame: the E2E receiver validates it (integrity rejections feed the fault
+monitor), then one handler per frame type puts its values into preallocated buffers,
+which the next tick reads, and marks the stream fresh in the supervisor's table. Arm,
+disarm, clear and release act on the state machine at once and queue the matching
+commands to the drives for the next tick's frames.
+
+It is a base class of the core, not an object of its own, so that a frame costs one
+method call and the tick reads the buffers as the core's own attributes (the hot path
+has no extra indirection).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+
+import can
+import numpy as np
+
+import can_protocol as cp
+from firmware_py.runtime.supervisor import Supervisor
+
+__all__ = ["STREAMS", "STREAM_FUNCTION", "FrameIntake", "receive_filters"]
+
+# the core's logger: a rejected frame is logged under the name it always had
+log = logging.getLogger("firmware_py.runtime.core")
+
+#: Sensor streams that must all be fresh to arm and to keep running.
+STREAMS: tuple[str, ...] = ("imu_gyro", "imu_accel", "encoder_0", "encoder_1")
+#: The function code of each stream (the status frame's fault detail of a stale stream).
+STREAM_FUNCTION = {"imu_gyro": cp.Function.IMU_GYRO, "imu_accel": cp.Function.IMU_ACCEL,
+                   "encoder_0": cp.Function.ENCODER, "encoder_1": cp.Function.ENCODER}
+
+
+def receive_filters(bus: cp.BusConfig) -> list[dict[str, int]]:
+    """python-can ``can_filters`` for exactly the frames the controller consumes (installed
+    in the kernel on socketcan)."""
+    F = cp.Function
+    wanted = [(F.IMU_GYRO, bus.imu), (F.IMU_ACCEL, bus.imu), (F.IMU_MAG, bus.imu),
+              (F.STEP, bus.bench), (F.ARM_CMD, bus.controller)]
+    wanted += [(F.ENCODER, n) for n in bus.motors] + [(F.MOTOR_STATUS, n) for n in bus.motors]
+    ids = [cp.frame_id(bus, f, n) for f, n in wanted]
+    ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
+    return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))]
+
+
+class FrameIntake:
+    """The receiving half of the controller core (a base class of ``ControllerCore``).
+
+    Uses the core's ``bus``, ``motors``, ``rx``, ``tx``, ``sup`` and ``_fault``; owns the
+    state set up by :meth:`_init_intake`.
+    """
+
+    # set by ControllerCore.__init__ before _init_intake
+    bus: cp.BusConfig
+    motors: tuple[int, ...]
+    rx: cp.Receiver
+    tx: cp.Sender
+    sup: Supervisor
+    _fault: Callable[..., None]
+
+    def _init_intake(self) -> None:
+        self._step_id = cp.frame_id(self.bus, cp.Function.STEP, self.bus.bench)
+        # the latest IMU sample (None until one arrived) and its preallocated buffers
+        self._gyro: np.ndarray | None = None
+        self._accel: np.ndarray | None = None
+        self._gyro_buf = np.zeros(3)
+        self._accel_buf = np.zeros(3)
+        self._last_seen = self.sup.last_seen
+        self._encoder_slot = {n: (j, f"encoder_{j}") for j, n in enumerate(self.motors)}
+        self._dispatch = cp.Dispatcher({cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
+                      cp.Encoder: self._take_encoder, cp.Step: self._take_step,
+                      cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
+                      cp.MotorStatus: self._take_motor_status})
+        # new-sample flags, cleared by the tick that hands the samples to the estimator
+        self._imu_new = False
+        self._q = np.zeros(2)
+        self._dq = np.zeros(2)
+        self._enc_new = False
+        self._motor_seen = {n: -math.inf for n in self.motors}
+        self._last_rejected_function = 0
+        self._pending_step: tuple[int, float] | None = None
+        # commands to the drives queued between ticks; the next tick sends them first
+        self._events: list[can.Message] = []
+
+    def step_of(self, msg: can.Message) -> tuple[int, float] | None:
+        """(step index, virtual time [s]) if ``msg`` is a valid lock-step frame, else None.
+
+        Stateless (no counter check): the shell uses it to learn a step's time before
+        handing the step's frames to :meth:`handle`.
+        """
+        if msg.arbitration_id != self._step_id or msg.is_extended_id:
+            return None
+        try:
+            step = cp.decode_step(self.bus.bench, bytes(msg.data))
+        except cp.FrameRejected:
+            return None
+        return step.step_index, step.virtual_time_us * 1e-6
+
+    def handle(self, msg: can.Message, now: float) -> None:
+        """Validate and take one received frame (``now`` = receive time [s])."""
+        try:
+            value = self.rx.decode(msg)
+        except cp.FrameRejected as exc:
+            if exc.reason.integrity:
+                self._last_rejected_function = int(exc.function) if exc.function is not None else 0
+                self.sup.rejected(exc.reason.value, now)
+                log.debug("rejected %s", exc)
+            return
+        self._dispatch(value, now)
+
+    # the per-type handlers of :meth:`handle`; sensor values go into preallocated buffers
+    # (the estimator copies what it keeps), freshness straight into the supervisor's table
+    def _take_gyro(self, value: cp.ImuGyro, now: float) -> None:
+        g = self._gyro_buf
+        g[0] = value.wx
+        g[1] = value.wy
+        g[2] = value.wz
+        self._gyro = g
+        self._imu_new = True
+        self._last_seen["imu_gyro"] = now
+
+    def _take_accel(self, value: cp.ImuAccel, now: float) -> None:
+        a = self._accel_buf
+        a[0] = value.ax
+        a[1] = value.ay
+        a[2] = value.az
+        self._accel = a
+        self._last_seen["imu_accel"] = now
+
+    def _take_encoder(self, value: cp.Encoder, now: float) -> None:
+        slot = self._encoder_slot.get(value.node)
+        if slot is not None:
+            j, stream = slot
+            self._q[j] = value.angle_rad
+            self._dq[j] = value.velocity_rad_s
+            self._enc_new = True
+            self._last_seen[stream] = now
+
+    def _take_step(self, value: cp.Step, now: float) -> None:
+        if value.node == self.bus.bench:
+            self._pending_step = (value.step_index, value.virtual_time_us * 1e-6)
+
+    def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
+        if value.node == self.bus.controller:
+            self._command(value.command, now)
+
+    def _take_estop(self, value: cp.EStop, now: float) -> None:
+        if value.node != self.bus.controller:
+            self.sup.estop()
+
+    def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
+        if value.node in self._motor_seen:
+            self._motor_seen[value.node] = now
+            if (value.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP)
+                    and self.sup.state in ("armed", "running")):
+                self._fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
+                            detail=value.node)
+
+    def _command(self, command: cp.ArmCommand, now: float) -> None:
+        if command == cp.ArmCommand.ARM:
+            if self.sup.arm(now):
+                self._to_motors(cp.ArmCommand.ARM, now)
+        elif command == cp.ArmCommand.DISARM:
+            self.sup.disarm()
+            self._to_motors(cp.ArmCommand.DISARM, now)
+        elif command == cp.ArmCommand.CLEAR_FAULT:
+            if self.sup.state == "fault":
+                self.sup.disarm()
+        elif command == cp.ArmCommand.RELEASE_ESTOP:
+            self.sup.release()
+            self._to_motors(cp.ArmCommand.RELEASE_ESTOP, now)
+
+    def _to_motors(self, command: cp.ArmCommand, now: float) -> None:
+        self._events.extend(self.tx.arm_cmd(n, command, timestamp=now) for n in self.motors)

@@ -1,0 +1,99 @@
+"""Frames out of :class:`~firmware_py.runtime.core.ControllerCore` besides the per-tick
+torques: status and timing, the lock-step hello, the clean-exit frames.
+
+:class:`FrameOutput` is a base class of the core. The status and timing frames go out on
+a state change and otherwise every ``[runtime] status_period_s``; the status frame
+carries the state, the fault reason's code (:func:`reason_code`), the fault detail (the
+function code of the stale or rejected stream, the node of a faulted drive), the overrun
+count and the receiver's rejections; the timing frame the loop's compute and jitter
+figures. The torque commands and the step-done frame of every period are encoded in
+:meth:`ControllerCore.tick <firmware_py.runtime.core.ControllerCore.tick>` itself, where
+a method call per period would be pure cost.
+"""
+
+from __future__ import annotations
+
+import math
+
+import can
+
+import can_protocol as cp
+from firmware_py.config.runtime import RuntimeConfig
+from firmware_py.runtime.stats import LoopStats
+from firmware_py.runtime.supervisor import Supervisor
+
+__all__ = ["FrameOutput", "reason_code"]
+
+_REASON_PREFIX = {
+    "estop": cp.FaultReason.ESTOP, "sensor_stale": cp.FaultReason.SENSOR_STALE,
+    "e2e": cp.FaultReason.E2E, "estimator_nonfinite": cp.FaultReason.ESTIMATOR_NONFINITE,
+    "estimator": cp.FaultReason.ESTIMATOR_NONFINITE,
+    "law_nonfinite": cp.FaultReason.LAW_NONFINITE, "singularity": cp.FaultReason.SINGULARITY,
+    "bus_error": cp.FaultReason.BUS_ERROR, "overrun": cp.FaultReason.OVERRUN,
+    "motor_fault": cp.FaultReason.MOTOR_FAULT, "law_fault": cp.FaultReason.OTHER,
+}
+
+
+def reason_code(reason: str | None) -> cp.FaultReason:
+    """The status frame's FaultReason code of a reason string such as ``"e2e:crc"``."""
+    if reason is None:
+        return cp.FaultReason.NONE
+    return _REASON_PREFIX.get(reason.split(":")[0], cp.FaultReason.OTHER)
+
+
+class FrameOutput:
+    """The status/timing and exit frames of the controller core (a base class of
+    ``ControllerCore``).
+
+    Uses the core's ``rt``, ``tx``, ``rx``, ``sup``, ``motors``, ``loop``, ``overruns`` and
+    ``_fault_detail``; owns the state set up by :meth:`_init_output`.
+    """
+
+    # set by ControllerCore.__init__
+    rt: RuntimeConfig
+    tx: cp.Sender
+    rx: cp.Receiver
+    sup: Supervisor
+    motors: tuple[int, ...]
+    loop: LoopStats
+    overruns: int
+    _fault_detail: int
+
+    def _init_output(self) -> None:
+        # the state last announced and when: the tick sends status frames on a change or
+        # when the period is up (its inline test mirrors the one in :meth:`_status`)
+        self._last_status = -math.inf
+        self._reported_state = ""
+        self._status_period = self.rt.status_period_s
+
+    def hello_frames(self, now: float) -> list[can.Message]:
+        """Status frames sent before the first lock-step step, so that the bench knows
+        the controller is listening (they do not change the state or the torques)."""
+        self._reported_state = ""
+        return self._status(now)
+
+    def shutdown_frames(self, now: float) -> list[can.Message]:
+        """Frames for a clean exit: zero torque (IDLE) and disarm the drives."""
+        self.sup.disarm()
+        frames = [self.tx.torque_cmd(n, 0.0, mode=cp.TorqueMode.IDLE, timestamp=now)
+                  for n in self.motors]
+        frames += [self.tx.arm_cmd(n, cp.ArmCommand.DISARM, timestamp=now) for n in self.motors]
+        return frames
+
+    def _status(self, now: float) -> list[can.Message]:
+        state = self.sup.state
+        if state == self._reported_state and now - self._last_status < self.rt.status_period_s:
+            return []
+        self._reported_state = state
+        self._last_status = now
+        rejected = sum(self.rx.rejections.values())
+        s = self.loop
+        return [
+            self.tx.controller_status(cp.ControllerState[state.upper()],
+                                      reason_code(self.sup.fault_reason),
+                                      fault_detail=self._fault_detail if state == "fault" else 0,
+                                      overruns=self.overruns, frames_rejected=rejected,
+                                      timestamp=now),
+            self.tx.controller_timing(s.compute_p50_us, s.compute_p99_us, s.compute_max_us,
+                                      s.jitter_max_us, timestamp=now),
+        ]

@@ -1,0 +1,116 @@
+"""The process shell of both bus processes: stop signals, recorder, clean-up."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from pathlib import Path
+
+import can
+import pytest
+
+from can_protocol.shell import STOP_SIGNALS, process_shell
+
+
+@pytest.fixture
+def own_handlers():
+    """Known handlers on the stop signals for the test, the test runner's back after."""
+    calls: list[int] = []
+
+    def handler(signum, frame):
+        calls.append(signum)
+
+    saved = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+    yield handler, calls
+    for sig, previous in saved.items():
+        signal.signal(sig, previous)
+
+
+def _frame(k: int) -> can.Message:
+    return can.Message(arbitration_id=0x100 + k % 16, data=bytes([k % 256] * 8),
+                       is_extended_id=False, timestamp=k * 0.002)
+
+
+@pytest.mark.parametrize("sig", STOP_SIGNALS, ids=lambda s: s.name)
+def test_a_stop_signal_sets_the_event_and_the_handlers_come_back(own_handlers, sig) -> None:
+    handler, calls = own_handlers
+    with process_shell() as (stop, recorder):
+        assert recorder is None
+        assert not stop.is_set()
+        os.kill(os.getpid(), sig)
+        assert stop.wait(2.0)
+    assert calls == []                       # the shell's handler took it, not the old one
+    for s in STOP_SIGNALS:
+        assert signal.getsignal(s) is handler
+
+
+def test_the_given_event_is_the_one_yielded(own_handlers) -> None:
+    mine = threading.Event()
+    with process_shell(stop=mine) as (stop, _):
+        assert stop is mine
+        signal.raise_signal(signal.SIGTERM)
+    assert mine.is_set()
+
+
+def test_the_handlers_come_back_before_the_recorder_closes(own_handlers, monkeypatch) -> None:
+    handler, _ = own_handlers
+    seen: list[object] = []
+
+    class FakeRecorder:
+        def stop(self) -> None:
+            seen.append(signal.getsignal(signal.SIGTERM))
+
+    opened: list[tuple[object, object]] = []
+
+    def fake_open(path, max_bytes=None):
+        opened.append((path, max_bytes))
+        return FakeRecorder()
+
+    monkeypatch.setattr("can_protocol.shell.open_recorder", fake_open)
+    with pytest.raises(RuntimeError, match="loop failed"):
+        with process_shell("run.log", max_bytes=4096) as (_, recorder):
+            assert isinstance(recorder, FakeRecorder)
+            assert signal.getsignal(signal.SIGTERM) is not handler
+            raise RuntimeError("loop failed")
+    assert opened == [("run.log", 4096)]
+    assert seen == [handler]             # closed once, after the signals were given back
+
+
+def test_a_recording_is_closed_after_an_error_and_holds_every_frame(
+        own_handlers, tmp_path: Path) -> None:
+    path = tmp_path / "run.log"
+    with pytest.raises(RuntimeError, match="loop failed"):
+        with process_shell(path) as (_, recorder):
+            assert recorder is not None and not recorder.closed
+            for k in range(5):
+                recorder.on_message_received(_frame(k))
+            raise RuntimeError("loop failed")
+    assert recorder.closed
+    recorder.on_message_received(_frame(5))
+    assert recorder.frames == 5 and recorder.dropped == 1
+    assert len(path.read_text().splitlines()) == 5
+
+
+def test_max_bytes_rotates_the_recording(own_handlers, tmp_path: Path) -> None:
+    with process_shell(tmp_path / "run.log", max_bytes=2048) as (_, recorder):
+        for k in range(400):
+            recorder.on_message_received(_frame(k))
+        rotations = recorder.rollover_count
+    assert rotations >= 3
+    assert len(list(tmp_path.iterdir())) == rotations + 1
+
+
+def test_off_the_main_thread_no_handler_is_touched(own_handlers) -> None:
+    handler, _ = own_handlers
+    seen: dict[str, object] = {}
+
+    def body() -> None:
+        with process_shell() as (stop, _):
+            seen.update({s.name: signal.getsignal(s) for s in STOP_SIGNALS}, stop=stop)
+
+    th = threading.Thread(target=body)
+    th.start()
+    th.join(5.0)
+    assert isinstance(seen.pop("stop"), threading.Event)
+    assert seen == {s.name: handler for s in STOP_SIGNALS}
