@@ -2,6 +2,7 @@
 
     firmware-py run --config F [--interface socketcan] [--channel can0] [--lockstep]
                     [--record FILE [--record-max-bytes N]] [--duration S] [--max-steps N]
+                    [--idle-timeout S] [--startup-timeout S]
     firmware-py command {arm,disarm,clear,release,estop} [--interface ...] [--channel ...]
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
@@ -52,6 +53,8 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="receive only the controller's frames (kernel filters on socketcan)")
     run.add_argument("--idle-timeout", type=float, default=10.0, metavar="S",
                      help="lock-step: stop after S s without a frame (default 10)")
+    run.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+                     help="lock-step: wait up to S s for the bench's first frame (default 60)")
     run.set_defaults(func=_do_run)
     cmd = sub.add_parser("command", help="send an operator command to the controller")
     cmd.add_argument("what", choices=sorted(COMMANDS), help="arm, disarm, clear (a fault), "
@@ -84,7 +87,8 @@ def _do_run(args: argparse.Namespace) -> int:
         core = run_controller(config, bus, lockstep=args.lockstep, record=args.record,
                               record_max_bytes=args.record_max_bytes,
                               duration_s=args.duration, max_steps=args.max_steps,
-                              idle_timeout_s=args.idle_timeout)
+                              idle_timeout_s=args.idle_timeout,
+                              startup_timeout_s=args.startup_timeout)
     print(f"firmware-py: final state {core.state}"
           + (f", fault {core.fault_reason}" if core.fault_reason else ""), file=sys.stderr)
     return 0

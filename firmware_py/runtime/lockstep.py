@@ -52,11 +52,15 @@ class LockstepServer:
 def run_lockstep(core: Any, bus: can.BusABC, *, max_steps: int | None = None,
                  idle_timeout_s: float | None = 5.0,
                  listener: can.Listener | None = None,
-                 stop: threading.Event | None = None) -> int:
+                 stop: threading.Event | None = None,
+                 startup_timeout_s: float | None = 60.0) -> int:
     """Serve step frames until ``max_steps`` steps or no frame for ``idle_timeout_s``
-    of wall time (``None`` waits forever). Returns the number of steps served."""
+    of wall time (``None`` waits forever). Until the first frame arrives the wait is
+    ``startup_timeout_s`` instead (the bench may still be starting: loading, compiling).
+    Returns the number of steps served."""
     server = LockstepServer(core)
     last_rx = time.monotonic()
+    timeout_s = startup_timeout_s
     next_hello = 0.0
     while max_steps is None or server.steps < max_steps:
         if stop is not None and stop.is_set():
@@ -66,18 +70,19 @@ def run_lockstep(core: Any, bus: can.BusABC, *, max_steps: int | None = None,
             send_frames(core, bus, core.hello_frames(0.0), 0.0, listener)
             next_hello = time.monotonic() + 0.5
         try:
-            msg = bus.recv(timeout=0.5 if idle_timeout_s is None else min(0.5, idle_timeout_s))
+            msg = bus.recv(timeout=0.5 if timeout_s is None else min(0.5, timeout_s))
         except (can.CanError, OSError) as exc:
             core.report_bus_error(bus_error_kind(exc), server.t_k)
             time.sleep(0.1)
             continue
         if msg is None:
-            if idle_timeout_s is not None and time.monotonic() - last_rx > idle_timeout_s:
+            if timeout_s is not None and time.monotonic() - last_rx > timeout_s:
                 log.warning("lock-step: no frame for %.1f s, stopping after %d steps",
-                            idle_timeout_s, server.steps)
+                            timeout_s, server.steps)
                 break
             continue
         last_rx = time.monotonic()
+        timeout_s = idle_timeout_s
         if listener is not None:
             listener.on_message_received(msg)
         frames = server.feed(msg)

@@ -29,13 +29,15 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
                    record: str | Path | None = None, duration_s: float | None = None,
                    max_steps: int | None = None, idle_timeout_s: float = 10.0,
                    stop: threading.Event | None = None,
-                   record_max_bytes: int | None = None) -> ControllerCore:
+                   record_max_bytes: int | None = None,
+                   startup_timeout_s: float | None = 60.0) -> ControllerCore:
     """Run the controller on ``bus`` until stopped; return the core (for its final state).
 
     lockstep : None = ``[runtime] timing``; record : trace file (suffix picks the format);
     record_max_bytes : rotate the recording at this size (None = one file); duration_s :
     real-time mode stops after this long; max_steps / idle_timeout_s : lock-step mode
-    stops after this many steps / this long without a frame.
+    stops after this many steps / this long without a frame (``startup_timeout_s`` before
+    the first frame).
     """
     rt = config.runtime or RuntimeConfig()
     use_lockstep = rt.timing == "lockstep" if lockstep is None else lockstep
@@ -45,7 +47,8 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
             if use_lockstep:
                 log.info("controller: lock-step on %s", bus.channel_info)
                 steps = run_lockstep(core, bus, max_steps=max_steps, idle_timeout_s=idle_timeout_s,
-                                     listener=recorder, stop=stop)
+                                     listener=recorder, stop=stop,
+                                     startup_timeout_s=startup_timeout_s)
                 log.info("controller: %d steps, state %s, fault %s", steps, core.state,
                          core.fault_reason)
             else:

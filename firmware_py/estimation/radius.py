@@ -1,0 +1,542 @@
+"""Online estimate of the shell's rolling radius from the IMU (a small Kalman filter).
+
+Why a separate, slow estimator and not an EKF state: the accelerometer sees the radius
+only through the centre acceleration ``R_s (alpha x e_z)``; as an EKF state its regressor
+is the EKF's own angular acceleration, whose noise biases the estimate low (errors in
+variables), and the EKF's tilt (and accelerometer bias) absorbs a radius error.  Here
+the regressor is built from the gyro alone and both sides of the regression go through
+the same band-pass filter, in the world frame, where the nuisances are slow.
+
+Measurement (world frame, horizontal components).  ``R`` is the estimator's own attitude
+(below), ``M`` the mount (sensor -> body), ``b_g``, ``b_a`` the shell estimator's biases
+(sensor frame) smoothed over ``bias_tau_s``, ``p`` the lever arm (body):
+
+    omega_b = M (gyro - b_g),   f_w = R M (accel - b_a),   p_w = R p
+    alpha_w = R (d/dt omega_b)                       (first difference of the gyro)
+    z = [f_w - alpha_w x p_w - omega_w x (omega_w x p_w)]_xy = R_s x + nuisance + noise
+    x = [alpha_w x e_z]_xy = (alpha_wy, -alpha_wx)
+
+(the rolling-without-slip centre acceleration, the accelerometer equation of
+``kernels.py`` rotated to the world).  The difference quotient belongs to the midpoint of
+two samples, so ``f_w``, ``omega_w``, ``p_w`` and ``R`` enter as two-sample means.
+
+Own attitude: ``R`` is propagated with the bias-corrected gyro and pulled towards the
+shell estimator's attitude with the time constant ``attitude_tau_s``.  The shell
+estimator's attitude (and its bias states) absorb part of a radius mismatch at the
+regressor's frequencies; the slow pull keeps that out of ``R`` and ``b``, so the
+estimate is not dragged towards the radius the shell estimator is using.
+
+Band-pass ``G`` (high-pass ``hp_hz``, low-pass ``lp_hz``, Butterworth biquads, bilinear
+with prewarping) on ``z`` and ``x`` alike:
+
+* the term that competes is ``g [tilt error]``: a gyro-bias error along the body's mean
+  rotation axis makes a world tilt error that turns with the heading, exactly like the
+  centripetal term of a steady circle, so at the circle's own frequency the radius is
+  confounded with the gyro bias.  Tilt errors are slow in the world frame and the
+  high-pass removes them; the radius is identified from the faster angular
+  accelerations (floor bumps, control action) only;
+* the low-pass bounds the differentiated gyro noise in ``x``;
+* the same linear filter on both sides keeps ``z = R_s x`` exact (same phase and gain).
+
+Excitation gate.  Gyro noise ``n`` biases the regression twice: errors in variables
+(``-R_s var(G s n) / E[x_f^2]``) and through the attitude, which integrates the same
+noise (``g [tilt]`` and ``x`` then share ``n``: about ``2 g sigma_g^2 sum(h^2) / E[x_f^2]``).
+Both are ``noise_bias_coeff / E[x_f^2]``; the filter updates only while the running mean
+``E[x_f^2]`` (over ``var_tau_s``) keeps that below ``max_noise_bias``.  Without in-band
+excitation (a steady circle) the estimate therefore stays at its prior, with its prior
+standard deviation, instead of drifting (measured: on the steady kinematic circle an
+ungated filter drifted from 0.21 to 0.13 m in 40 s).
+
+Remaining bias (measured, benchmarks/radius_online.py): with floor bumps the shell's
+attitude oscillates by ``phi = -alpha / omega^2``, which turns any vertical specific-force
+error ``e`` (accelerometer bias along the vertical, attitude error times ``g``) into a
+horizontal ``e phi`` in phase with ``alpha``: a radius error ``-e / omega^2`` (0.05 s^2
+at 4.4 rad/s: 0.02 m/s^2 of vertical error is 1 mm).  The shell estimator's early
+attitude and bias errors (25 mrad and 0.05 m/s^2 in the first second) bias the first
+seconds' estimate by several percent; it decays as they converge.  The options
+``estimate_accel_bias`` / ``estimate_attitude_error`` add these as nuisance parameters
+(3 each, regressors through the same ``G``); they did not improve the closed loop and are
+off by default.
+
+Kalman filter on ``theta = (R_s[, bias residual][, attitude error])``, ``R_s`` a random
+walk of density ``q_psd`` [m^2/s], one scalar update per horizontal axis and sample:
+
+    S = h P h^T + r,   K = P h^T / S,   theta += K (z_f - h theta),   P -= K h P
+
+The band-passed residual is coloured, so its per-sample variance ``v`` (exponential mean
+over ``var_tau_s``) is turned into the white-noise equivalent ``r = v / sum(h_k^2)``
+(``h_k`` the impulse response of ``G``): a white input of per-sample variance ``r`` gives
+``v`` at the filter's output.  Where ``v`` is dominated by slow leakage rather than white
+noise this makes the reported standard deviation conservative (measured: actual error
+0.3 to 0.6 of it in the first 20 s, about 1.0 at 40 to 60 s).  A residual beyond ``gate``
+standard deviations is skipped, so a gross radius error is gated rather than learnt
+(measured on kinematic data: true radii 10 % to 50 % above the prior are learnt; ten
+times the prior stalled the estimate at 1.05 times the prior).  The radius is clamped to
+``[min_scale, max_scale] radius0``.
+
+Fed back (``ShellEstimator.rolling_radius = radius``), the shell estimator's tilt stops
+absorbing the mismatch.  One :meth:`update` call is one IMU sample; the per-sample work
+is one compiled kernel (``_radius_kernel``), no allocation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+
+__all__ = ["RollingRadiusEstimator", "ST_REJECTED", "ST_WARMUP", "ST_UPDATED", "ST_GATED",
+           "ST_LOW_EXCITATION"]
+
+#: status codes of :meth:`RollingRadiusEstimator.update`
+ST_REJECTED = 0   # non-finite input, nothing changed
+ST_WARMUP = 1     # filters running, no radius update yet
+ST_UPDATED = 2    # radius updated from both axes
+ST_GATED = 3      # at least one axis skipped by the gate
+ST_LOW_EXCITATION = 4  # band-passed regressor too weak against its own noise: no update
+
+# state layout (float64 vector)
+_NX = 7          # radius, accelerometer bias residual (3), attitude error (3)
+_THETA = 0       # 7: the parameters (module docstring)
+_P = 7           # 49: their covariance, row-major
+_V, _N, _XPOW = 56, 57, 58
+_PREV_W = 59     # 3: previous body omega
+_PREV_F = 62     # 3: previous world specific force
+_Q0 = 65         # 4: own attitude (w, x, y, z) body -> world
+_BIAS = 69       # 6: smoothed gyro and accelerometer biases of the shell estimator
+_FILT = 75       # 16 channels (z 2, x 2, bias 6, attitude 6) x up to 4 biquads x 2 states
+_N_STATE = _FILT + 128
+
+# parameter layout
+(_DT, _RMIN, _RMAX, _Q, _KAPPA, _BETA, _GATE2, _NWARM, _KPULL, _XMIN, _NHP, _NLP, _NB, _QB,
+ _KBIAS, _NE, _QE, _B0H, _B1H, _B2H, _A1H,
+ _A2H, _B0L, _B1L, _B2L, _A1L, _A2L) = range(27)
+
+
+def _butter2(fc_hz: float, fs_hz: float, highpass: bool) -> tuple[float, ...]:
+    """Second-order Butterworth biquad ``(b0, b1, b2, a1, a2)``, bilinear with prewarping."""
+    k = math.tan(math.pi * fc_hz / fs_hz)
+    q = 1.0 / math.sqrt(2.0)
+    norm = 1.0 / (1.0 + k / q + k * k)
+    a1 = 2.0 * (k * k - 1.0) * norm
+    a2 = (1.0 - k / q + k * k) * norm
+    if highpass:
+        return norm, -2.0 * norm, norm, a1, a2
+    b0 = k * k * norm
+    return b0, 2.0 * b0, b0, a1, a2
+
+
+def _impulse_energy(stages: list[tuple[float, ...]], n: int, diff_dt: float = 0.0) -> float:
+    """``sum(h_k^2)`` over ``n`` samples of the biquad cascade ``stages`` (direct form II
+    transposed), preceded by ``(u_k - u_{k-1}) / diff_dt`` if ``diff_dt > 0``."""
+    s = [[0.0, 0.0] for _ in stages]
+    total = 0.0
+    for i in range(n):
+        y = 1.0 if i == 0 else 0.0
+        if diff_dt > 0.0:
+            y = (y - (1.0 if i == 1 else 0.0)) / diff_dt
+        for (b0, b1, b2, a1, a2), sj in zip(stages, s, strict=True):
+            w = b0 * y + sj[0]
+            sj[0] = b1 * y - a1 * w + sj[1]
+            sj[1] = b2 * y - a2 * w
+            y = w
+        total += y * y
+    return total
+
+
+@njit(cache=True)
+def _biquad(u, st, i, b0, b1, b2, a1, a2):
+    y = b0 * u + st[i]
+    st[i] = b1 * u - a1 * y + st[i + 1]
+    st[i + 1] = b2 * u - a2 * y
+    return y
+
+
+@njit(cache=True)
+def _band(u, st, ch, par):
+    """Channel ``ch`` of ``G``: ``_NHP`` high-pass then ``_NLP`` low-pass biquads."""
+    i = _FILT + 8 * ch
+    y = u
+    for _ in range(int(par[_NHP])):
+        y = _biquad(y, st, i, par[_B0H], par[_B1H], par[_B2H], par[_A1H], par[_A2H])
+        i += 2
+    for _ in range(int(par[_NLP])):
+        y = _biquad(y, st, i, par[_B0L], par[_B1L], par[_B2L], par[_A1L], par[_A2L])
+        i += 2
+    return y
+
+
+@njit(cache=True)
+def _quat_matrix(q, Rm):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    Rm[0, 0] = 1 - 2 * (y * y + z * z)
+    Rm[0, 1] = 2 * (x * y - w * z)
+    Rm[0, 2] = 2 * (x * z + w * y)
+    Rm[1, 0] = 2 * (x * y + w * z)
+    Rm[1, 1] = 1 - 2 * (x * x + z * z)
+    Rm[1, 2] = 2 * (y * z - w * x)
+    Rm[2, 0] = 2 * (x * z - w * y)
+    Rm[2, 1] = 2 * (y * z + w * x)
+    Rm[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True)
+def _rotate(st, i0, v0, v1, v2, left):
+    """``q <- Exp(v) q`` (left, world increment) or ``q Exp(v)``; ``q = st[i0:i0+4]``."""
+    ang = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if ang < 1e-12:
+        return
+    s = math.sin(0.5 * ang) / ang
+    ew, ex, ey, ez = math.cos(0.5 * ang), v0 * s, v1 * s, v2 * s
+    qw, qx, qy, qz = st[i0], st[i0 + 1], st[i0 + 2], st[i0 + 3]
+    if left:
+        aw, ax, ay, az, bw, bx, by, bz = ew, ex, ey, ez, qw, qx, qy, qz
+    else:
+        aw, ax, ay, az, bw, bx, by, bz = qw, qx, qy, qz, ew, ex, ey, ez
+    rw = aw * bw - ax * bx - ay * by - az * bz
+    rx = aw * bx + ax * bw + ay * bz - az * by
+    ry = aw * by - ax * bz + ay * bw + az * bx
+    rz = aw * bz + ax * by - ay * bx + az * bw
+    n = 1.0 / math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+    st[i0], st[i0 + 1], st[i0 + 2], st[i0 + 3] = rw * n, rx * n, ry * n, rz * n
+
+
+@njit(cache=True)
+def _radius_kernel(st, par, quat, M, lever, gyro, accel, bg, ba, Rm, Rn, work):
+    """One IMU sample (module docstring). Returns an ``ST_*`` code; state ``st`` in place.
+
+    ``Rm``, ``Rn`` (3, 3) and ``work`` (3 _NX,) work arrays.
+    """
+    for i in range(3):
+        if not (math.isfinite(gyro[i]) and math.isfinite(accel[i]) and math.isfinite(bg[i])
+                and math.isfinite(ba[i])):
+            return ST_REJECTED
+    qn = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
+    if not (math.isfinite(qn) and qn > 1e-12):
+        return ST_REJECTED
+    n = 1.0 / math.sqrt(qn)
+    ew, ex, ey, ez = quat[0] * n, quat[1] * n, quat[2] * n, quat[3] * n
+    # the estimator's biases, smoothed: their fast part follows its accelerometer
+    # innovations, which carry the radius mismatch at the regressor's frequencies
+    count = st[_N]
+    kb = 1.0 if count == 0.0 else par[_KBIAS]
+    for i in range(3):
+        st[_BIAS + i] += kb * (bg[i] - st[_BIAS + i])
+        st[_BIAS + 3 + i] += kb * (ba[i] - st[_BIAS + 3 + i])
+    # body-frame rate and specific force (mount applied, biases removed)
+    g0, g1, g2 = gyro[0] - st[_BIAS], gyro[1] - st[_BIAS + 1], gyro[2] - st[_BIAS + 2]
+    a0 = accel[0] - st[_BIAS + 3]
+    a1 = accel[1] - st[_BIAS + 4]
+    a2 = accel[2] - st[_BIAS + 5]
+    w0 = M[0, 0] * g0 + M[0, 1] * g1 + M[0, 2] * g2
+    w1 = M[1, 0] * g0 + M[1, 1] * g1 + M[1, 2] * g2
+    w2 = M[2, 0] * g0 + M[2, 1] * g1 + M[2, 2] * g2
+    f0 = M[0, 0] * a0 + M[0, 1] * a1 + M[0, 2] * a2
+    f1 = M[1, 0] * a0 + M[1, 1] * a1 + M[1, 2] * a2
+    f2 = M[2, 0] * a0 + M[2, 1] * a1 + M[2, 2] * a2
+    st[_N] = count + 1.0
+    if count == 0.0:
+        # first sample: attitude from the estimator, filters at rest (zero in, zero out)
+        st[_Q0], st[_Q0 + 1], st[_Q0 + 2], st[_Q0 + 3] = ew, ex, ey, ez
+        _quat_matrix(st[_Q0:_Q0 + 4], Rn)
+        for i in range(3):
+            st[_PREV_F + i] = Rn[i, 0] * f0 + Rn[i, 1] * f1 + Rn[i, 2] * f2
+        st[_PREV_W], st[_PREV_W + 1], st[_PREV_W + 2] = w0, w1, w2
+        return ST_WARMUP
+    dt = par[_DT]
+    _quat_matrix(st[_Q0:_Q0 + 4], Rm)                       # attitude at t_{k-1}
+    m0 = 0.5 * (w0 + st[_PREV_W])
+    m1 = 0.5 * (w1 + st[_PREV_W + 1])
+    m2 = 0.5 * (w2 + st[_PREV_W + 2])
+    d0 = (w0 - st[_PREV_W]) / dt
+    d1 = (w1 - st[_PREV_W + 1]) / dt
+    d2 = (w2 - st[_PREV_W + 2]) / dt
+    st[_PREV_W], st[_PREV_W + 1], st[_PREV_W + 2] = w0, w1, w2
+    # own attitude: the gyro's increment, then a slow pull towards the estimator's
+    _rotate(st, _Q0, m0 * dt, m1 * dt, m2 * dt, False)
+    cw, cx, cy, cz = st[_Q0], -st[_Q0 + 1], -st[_Q0 + 2], -st[_Q0 + 3]
+    rw = ew * cw - ex * cx - ey * cy - ez * cz              # e = q_est conj(q_own)
+    rx = ew * cx + ex * cw + ey * cz - ez * cy
+    ry = ew * cy - ex * cz + ey * cw + ez * cx
+    rz = ew * cz + ex * cy - ey * cx + ez * cw
+    sg = 2.0 * par[_KPULL] * dt * (1.0 if rw >= 0.0 else -1.0)
+    _rotate(st, _Q0, sg * rx, sg * ry, sg * rz, True)
+    _quat_matrix(st[_Q0:_Q0 + 4], Rn)                       # attitude at t_k
+    # world specific force at t_k; midpoint rotation = mean of the two matrices
+    # (orthogonal to O(|omega dt|^2)) for the difference quotient, rate and lever arm
+    fm0 = fm1 = fm2 = am0 = am1 = am2 = wm0 = wm1 = wm2 = pm0 = pm1 = pm2 = 0.0
+    for i in range(3):
+        fwi = Rn[i, 0] * f0 + Rn[i, 1] * f1 + Rn[i, 2] * f2
+        fmi = 0.5 * (fwi + st[_PREV_F + i])
+        st[_PREV_F + i] = fwi
+        r0 = 0.5 * (Rm[i, 0] + Rn[i, 0])
+        r1 = 0.5 * (Rm[i, 1] + Rn[i, 1])
+        r2 = 0.5 * (Rm[i, 2] + Rn[i, 2])
+        ai = r0 * d0 + r1 * d1 + r2 * d2
+        wi = r0 * m0 + r1 * m1 + r2 * m2
+        pi = r0 * lever[0] + r1 * lever[1] + r2 * lever[2]
+        if i == 0:
+            fm0, am0, wm0, pm0 = fmi, ai, wi, pi
+        elif i == 1:
+            fm1, am1, wm1, pm1 = fmi, ai, wi, pi
+        else:
+            fm2, am2, wm2, pm2 = fmi, ai, wi, pi
+    # lever-arm terms alpha x p + omega x (omega x p), horizontal components
+    c0 = wm1 * pm2 - wm2 * pm1
+    c1 = wm2 * pm0 - wm0 * pm2
+    c2 = wm0 * pm1 - wm1 * pm0
+    l0 = (am1 * pm2 - am2 * pm1) + (wm1 * c2 - wm2 * c1)
+    l1 = (am2 * pm0 - am0 * pm2) + (wm2 * c0 - wm0 * c2)
+    z0 = _band(fm0 - l0, st, 0, par)
+    z1 = _band(fm1 - l1, st, 1, par)
+    x0 = _band(am1, st, 2, par)
+    x1 = _band(-am0, st, 3, par)
+    nb = int(par[_NB])
+    ne = int(par[_NE])
+    n = 1 + nb + ne
+    H = work[0:2 * _NX]  # regressor rows: axis i -> H[_NX i : _NX (i + 1)]
+    Ph = work[2 * _NX:3 * _NX]
+    H[0] = x0
+    H[_NX] = x1
+    for j in range(3):
+        # world force of a sensor-frame bias: C; of a body-frame attitude error
+        # (R_true = R Exp(e)): R (f_b x e) = hat(f_w) R e.  Midpoint values, rows x, y.
+        c0 = 0.0
+        c1 = 0.0
+        for m in range(3):
+            c0 += 0.5 * (Rm[0, m] + Rn[0, m]) * M[m, j]
+            c1 += 0.5 * (Rm[1, m] + Rn[1, m]) * M[m, j]
+        r0j = 0.5 * (Rm[0, j] + Rn[0, j])
+        r1j = 0.5 * (Rm[1, j] + Rn[1, j])
+        r2j = 0.5 * (Rm[2, j] + Rn[2, j])
+        if nb:
+            H[1 + j] = _band(c0, st, 4 + j, par)
+            H[_NX + 1 + j] = _band(c1, st, 7 + j, par)
+        if ne:
+            H[1 + nb + j] = _band(-fm2 * r1j + fm1 * r2j, st, 10 + j, par)
+            H[_NX + 1 + nb + j] = _band(fm2 * r0j - fm0 * r2j, st, 13 + j, par)
+    P = st[_P:_P + _NX * _NX]
+    P[0] += par[_Q] * dt
+    for j in range(1, 1 + nb):
+        P[(_NX + 1) * j] += par[_QB] * dt
+    for j in range(1 + nb, n):
+        P[(_NX + 1) * j] += par[_QE] * dt
+    v = st[_V]
+    beta = par[_BETA]
+    xpow = st[_XPOW] + beta * (x0 * x0 + x1 * x1 - st[_XPOW])
+    st[_XPOW] = xpow
+    warm = count < par[_NWARM]
+    weak = xpow < par[_XMIN]
+    status = ST_WARMUP if warm else (ST_LOW_EXCITATION if weak else ST_UPDATED)
+    for i in range(2):
+        h = H[_NX * i:_NX * (i + 1)]
+        r = z0 if i == 0 else z1
+        sp = 0.0
+        for a in range(n):
+            r -= h[a] * st[_THETA + a]
+            acc = 0.0
+            for b in range(n):
+                acc += P[_NX * a + b] * h[b]
+            Ph[a] = acc
+            sp += h[a] * acc
+        if not warm and r * r > par[_GATE2] * (sp + v):
+            status = ST_GATED
+            continue
+        v += beta * (r * r - v)
+        if warm or weak:
+            continue
+        S = sp + v * par[_KAPPA]
+        for a in range(n):
+            st[_THETA + a] += Ph[a] / S * r
+        for a in range(n):
+            for b in range(n):
+                P[_NX * a + b] -= Ph[a] * Ph[b] / S
+    theta = st[_THETA]
+    if theta < par[_RMIN]:
+        st[_THETA] = par[_RMIN]
+    elif theta > par[_RMAX]:
+        st[_THETA] = par[_RMAX]
+    st[_V] = v
+    return status
+
+
+class RollingRadiusEstimator:
+    """Slow Kalman filter on the rolling radius from gyro, accelerometer and the shell
+    estimator's attitude and biases (module docstring).
+
+    Parameters
+    ----------
+    radius0 : prior radius [m] (the design radius); prior_std : its standard deviation
+        [m] (default 10 % of ``radius0``).
+    dt : IMU sample period [s]; lever_arm : (3,) IMU position from the centre, body [m];
+    mount : (3, 3) sensor -> body rotation (identity if None).
+    hp_hz, lp_hz, hp_order, lp_order : band-pass corners [Hz] and orders (2 or 4).
+    q_psd : radius random-walk density [m^2/s].
+    var_tau_s : averaging time of the residual variance and the excitation [s];
+    noise0 : initial per-sample residual std [m/s^2]; warmup_s : filter settling before
+    updates [s]; gate : residual gate [standard deviations].
+    attitude_tau_s : pull of the own attitude towards the shell estimator's [s].
+    gyro_noise_std : per-sample gyro noise [rad/s] (``ImuSpec.gyro_sample_std``);
+    max_noise_bias : excitation gate, the admitted gyro-noise bias [m]; g [m/s^2].
+    estimate_accel_bias, accel_bias_std, accel_bias_psd : optional residual
+    accelerometer bias parameters (sensor frame) [m/s^2, (m/s^2)^2/s].
+    bias_tau_s : smoothing of the shell estimator's biases [s].
+    estimate_attitude_error, attitude_error_std, attitude_error_psd : optional body-frame
+    attitude error parameters [rad, rad^2/s].
+    min_scale, max_scale : output clamp as fractions of ``radius0``.
+    """
+
+    def __init__(self, radius0: float, dt: float, lever_arm: Sequence[float],
+                 mount: np.ndarray | None = None, prior_std: float | None = None,
+                 hp_hz: float = 0.3, lp_hz: float = 2.5, hp_order: int = 2, lp_order: int = 4,
+                 q_psd: float = 1e-9,
+                 var_tau_s: float = 2.0, noise0: float = 5e-3, warmup_s: float = 1.0,
+                 gate: float = 5.0, attitude_tau_s: float = 5.0,
+                 gyro_noise_std: float = 5.5e-3, max_noise_bias: float = 2e-4,
+                 g: float = 9.81, estimate_accel_bias: bool = False,
+                 accel_bias_std: float = 0.03, accel_bias_psd: float = 1e-4,
+                 bias_tau_s: float = 1.0, estimate_attitude_error: bool = False,
+                 attitude_error_std: float = 0.01, attitude_error_psd: float = 1e-5,
+                 min_scale: float = 0.5, max_scale: float = 2.0) -> None:
+        radius0 = float(radius0)
+        dt = float(dt)
+        if not (math.isfinite(radius0) and radius0 > 0.0):
+            raise ValueError(f"radius0 must be a positive finite length, got {radius0!r}")
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a positive finite period, got {dt!r}")
+        fs = 1.0 / dt
+        if not (0.0 < hp_hz < lp_hz < 0.45 * fs):
+            raise ValueError(f"need 0 < hp_hz < lp_hz < 0.45 fs, got {hp_hz!r}, {lp_hz!r}")
+        hp_order, lp_order = int(hp_order), int(lp_order)
+        if hp_order not in (2, 4) or lp_order not in (2, 4):
+            raise ValueError(f"filter orders must be 2 or 4, got {hp_order!r}, {lp_order!r}")
+        if not (0.0 < min_scale <= 1.0 <= max_scale):
+            raise ValueError("need 0 < min_scale <= 1 <= max_scale")
+        for name, val in (("q_psd", q_psd), ("var_tau_s", var_tau_s), ("noise0", noise0),
+                          ("warmup_s", warmup_s), ("gate", gate),
+                          ("gyro_noise_std", gyro_noise_std),
+                          ("g", g), ("accel_bias_std", accel_bias_std),
+                          ("accel_bias_psd", accel_bias_psd),
+                          ("attitude_error_std", attitude_error_std),
+                          ("attitude_error_psd", attitude_error_psd)):
+            if not (math.isfinite(val) and val >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {val!r}")
+        if not (math.isfinite(max_noise_bias) and max_noise_bias > 0.0):
+            raise ValueError(f"max_noise_bias must be positive, got {max_noise_bias!r}")
+        for name, val in (("attitude_tau_s", attitude_tau_s), ("bias_tau_s", bias_tau_s)):
+            if not (math.isfinite(val) and val > 0.0):
+                raise ValueError(f"{name} must be positive, got {val!r}")
+        self.radius0 = radius0
+        self.prior_std = 0.1 * radius0 if prior_std is None else float(prior_std)
+        if not (math.isfinite(self.prior_std) and self.prior_std > 0.0):
+            raise ValueError(f"prior_std must be positive, got {prior_std!r}")
+        self.dt = dt
+        self.noise0 = float(noise0)
+        self.accel_bias_std = float(accel_bias_std)
+        self.attitude_error_std = float(attitude_error_std)
+        self._n_bias = 3 if estimate_accel_bias else 0
+        self._lever = np.ascontiguousarray(lever_arm, dtype=float)
+        if self._lever.shape != (3,):
+            raise ValueError("lever_arm must be a (3,) vector")
+        self._mount = np.ascontiguousarray(np.eye(3) if mount is None else mount, dtype=float)
+        if self._mount.shape != (3, 3):
+            raise ValueError("mount must be a (3, 3) rotation")
+        hp = _butter2(hp_hz, fs, highpass=True)
+        lp = _butter2(lp_hz, fs, highpass=False)
+        # impulse response long enough for the high-pass pole to decay (~e^-20)
+        n_imp = int(20.0 / (2.0 * math.pi * hp_hz * dt)) + 16
+        stages = [hp] * (hp_order // 2) + [lp] * (lp_order // 2)
+        self.kappa = 1.0 / _impulse_energy(stages, n_imp)
+        # band-passed regressor noise from white gyro noise, both axes [(rad/s^2)^2], and
+        # the two noise biases it causes (module docstring, "Excitation")
+        self.regressor_noise_var = 2.0 * gyro_noise_std**2 * _impulse_energy(stages, n_imp, dt)
+        self.noise_bias_coeff = (radius0 * self.regressor_noise_var
+                                 + 2.0 * g * gyro_noise_std**2 / self.kappa)
+        self.min_excitation = self.noise_bias_coeff / max_noise_bias
+        self._par = np.array([
+            dt, min_scale * radius0, max_scale * radius0, q_psd, self.kappa,
+            1.0 - math.exp(-0.5 * dt / max(var_tau_s, dt)), gate * gate,
+            max(1.0, round(warmup_s / dt)), 1.0 / attitude_tau_s, self.min_excitation,
+            hp_order // 2, lp_order // 2, 3 if estimate_accel_bias else 0, accel_bias_psd,
+            1.0 - math.exp(-dt / bias_tau_s), 3 if estimate_attitude_error else 0,
+            attitude_error_psd,
+            *hp, *lp])
+        self._st = np.zeros(_N_STATE)
+        self._zero3 = np.zeros(3)
+        self._Rm = np.zeros((3, 3))
+        self._Rn = np.zeros((3, 3))
+        self._work = np.zeros(3 * _NX)
+        self.reset()
+
+    def reset(self, radius0: float | None = None) -> None:
+        """Back to the prior (``radius0`` or the constructor's), filters at rest."""
+        r0 = self.radius0 if radius0 is None else float(radius0)
+        if not (math.isfinite(r0) and r0 > 0.0):
+            raise ValueError(f"radius0 must be a positive finite length, got {r0!r}")
+        self._st[:] = 0.0
+        self._st[_THETA] = r0
+        self._st[_P] = self.prior_std**2
+        for j in range(1, _NX):
+            std = self.accel_bias_std if j <= self._n_bias else self.attitude_error_std
+            self._st[_P + (_NX + 1) * j] = std**2
+        self._st[_V] = self.noise0**2
+        self.counts = {"samples": 0, "rejected": 0, "gated": 0, "low_excitation": 0}
+
+    def update(self, gyro: np.ndarray, accel: np.ndarray, quat: np.ndarray,
+               gyro_bias: np.ndarray | None = None,
+               accel_bias: np.ndarray | None = None) -> int:
+        """One IMU sample: sensor-frame gyro [rad/s] and accel [m/s^2], attitude ``quat``
+        (w, x, y, z) body -> world and sensor-frame biases from the shell estimator.
+
+        Returns an ``ST_*`` code; a non-finite input changes nothing (``ST_REJECTED``).
+        """
+        z3 = self._zero3
+        st = _radius_kernel(self._st, self._par, np.asarray(quat, dtype=float), self._mount,
+                            self._lever, np.asarray(gyro, dtype=float),
+                            np.asarray(accel, dtype=float),
+                            z3 if gyro_bias is None else np.asarray(gyro_bias, dtype=float),
+                            z3 if accel_bias is None else np.asarray(accel_bias, dtype=float),
+                            self._Rm, self._Rn, self._work)
+        c = self.counts
+        if st == ST_REJECTED:
+            c["rejected"] += 1
+        else:
+            c["samples"] += 1
+            if st == ST_GATED:
+                c["gated"] += 1
+            elif st == ST_LOW_EXCITATION:
+                c["low_excitation"] += 1
+        return st
+
+    @property
+    def radius(self) -> float:
+        """Current radius estimate [m]."""
+        return float(self._st[_THETA])
+
+    @property
+    def std(self) -> float:
+        """Its standard deviation [m] (from the white-noise-equivalent model)."""
+        return math.sqrt(max(float(self._st[_P]), 0.0))
+
+    @property
+    def accel_bias_residual(self) -> np.ndarray:
+        """Estimated accelerometer bias left after the shell estimator's, sensor frame
+        [m/s^2] (zero unless ``estimate_accel_bias``)."""
+        return (self._st[_THETA + 1:_THETA + 4].copy() if self._n_bias else np.zeros(3))
+
+    @property
+    def excitation(self) -> float:
+        """Mean power of the band-passed regressor, both axes [(rad/s^2)^2]."""
+        return float(self._st[_XPOW])
+
+    @property
+    def residual_std(self) -> float:
+        """Per-sample standard deviation of the band-passed residual [m/s^2]."""
+        return math.sqrt(max(float(self._st[_V]), 0.0))
+
+    @property
+    def attitude(self) -> np.ndarray:
+        """The estimator's own attitude quaternion (w, x, y, z) body -> world."""
+        return self._st[_Q0:_Q0 + 4].copy()
