@@ -54,7 +54,8 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--idle-timeout", type=float, default=10.0, metavar="S",
                      help="lock-step: stop after S s without a frame (default 10)")
     run.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
-                     help="lock-step: wait up to S s for the bench's first frame (default 60)")
+                     help="lock-step: wait at least S s for the bench's first frame "
+                          "(default 60)")
     run.set_defaults(func=_do_run)
     cmd = sub.add_parser("command", help="send an operator command to the controller")
     cmd.add_argument("what", choices=sorted(COMMANDS), help="arm, disarm, clear (a fault), "

@@ -55,12 +55,13 @@ def run_lockstep(core: Any, bus: can.BusABC, *, max_steps: int | None = None,
                  stop: threading.Event | None = None,
                  startup_timeout_s: float | None = 60.0) -> int:
     """Serve step frames until ``max_steps`` steps or no frame for ``idle_timeout_s``
-    of wall time (``None`` waits forever). Until the first frame arrives the wait is
-    ``startup_timeout_s`` instead (the bench may still be starting: loading, compiling).
-    Returns the number of steps served."""
+    of wall time (``None`` waits forever). Until the first frame arrives the wait is the
+    longer of the two, ``startup_timeout_s`` and ``idle_timeout_s`` (the bench may still
+    be starting: loading, compiling). Returns the number of steps served."""
     server = LockstepServer(core)
     last_rx = time.monotonic()
-    timeout_s = startup_timeout_s
+    timeout_s = (None if idle_timeout_s is None or startup_timeout_s is None
+                 else max(idle_timeout_s, startup_timeout_s))
     next_hello = 0.0
     while max_steps is None or server.steps < max_steps:
         if stop is not None and stop.is_set():

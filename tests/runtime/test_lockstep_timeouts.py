@@ -83,3 +83,10 @@ def test_no_startup_timeout_falls_back_to_waiting_forever_until_stopped(clock: F
     lockstep.run_lockstep(IdleCore(), StoppingBus(clock, []), idle_timeout_s=2.0,
                           startup_timeout_s=None, stop=stop)
     assert clock.t > 1000.0
+
+
+def test_a_long_idle_timeout_is_not_shortened_by_the_startup_timeout(clock: FakeClock) -> None:
+    t0 = clock.t
+    lockstep.run_lockstep(IdleCore(), ScriptedBus(clock, []), idle_timeout_s=300.0,
+                          startup_timeout_s=60.0)
+    assert 300.0 < clock.t - t0 <= 301.0

@@ -141,8 +141,10 @@ def case_bcm_periodic() -> dict:
 @case
 def case_enobufs() -> dict:
     """A token-bucket qdisc on vcan0 makes sends fail with ENOBUFS; count, no crash."""
+    # 10 kbit/s drains under 80 frames/s, far below what even a slow guest sends, so
+    # the queue fills whatever the host's load
     add = sh("tc", "qdisc", "add", "dev", CHANNEL, "root", "tbf",
-             "rate", "100kbit", "burst", "1600", "limit", "3000")
+             "rate", "10kbit", "burst", "1600", "limit", "3000")
     tx = bus()
     sent = 0
     codes: dict[str, int] = {}
@@ -286,25 +288,59 @@ def _dbc_frames(rounds: int) -> list[can.Message]:
 
 @case
 def case_candump_log() -> dict:
-    """``candump -L`` beside the sender records every frame; the host decodes the log."""
+    """``candump -L`` beside the sender records every frame; the host decodes the log.
+
+    Nothing here waits a fixed time (the guest runs under software emulation on a shared
+    host): the frames go out once candump's socket is in the kernel's receive list, and
+    ``-n`` makes candump exit after exactly that many frames, so none is lost in its
+    socket queue at a signal."""
     out_dir = Path(os.environ.get("VMCAN_OUT", "/tmp"))
     log_path = out_dir / "candump_session.log"
     frames = _dbc_frames(rounds=3)
+    before = _receivers(CHANNEL)
     with open(log_path, "w") as sink:
-        dump = subprocess.Popen(["candump", "-L", CHANNEL], stdout=sink)
-        time.sleep(0.5)  # candump binds before the first frame is sent
+        dump = subprocess.Popen(["candump", "-L", "-n", str(len(frames)), CHANNEL],
+                                stdout=sink)
+        bound = _wait_for_receiver(CHANNEL, before, dump)
         tx = bus()
         for msg in frames:
             tx.send(msg)
-        time.sleep(0.3)
-        dump.send_signal(signal.SIGINT)
-        rc = dump.wait(timeout=5)
+        try:
+            rc = dump.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            dump.send_signal(signal.SIGINT)
+            rc = dump.wait(timeout=5)
         tx.shutdown()
     return {
         "log": str(log_path),
         "candump_rc": rc,
+        "candump_bound": bound,
         "sent": [[m.arbitration_id, m.data.hex()] for m in frames],
     }
+
+
+def _receivers(channel: str) -> int:
+    """Receive-list entries of ``channel`` in /proc/net/can/rcvlist_all (-1 if absent)."""
+    try:
+        text = Path("/proc/net/can/rcvlist_all").read_text()
+    except OSError:
+        return -1
+    return sum(1 for line in text.splitlines() if line.split()[:1] == [channel])
+
+
+def _wait_for_receiver(channel: str, before: int, proc: subprocess.Popen,
+                       limit_s: float = 20.0) -> bool:
+    """Wait until a new receiver of ``channel`` is registered (candump has bound)."""
+    end = time.monotonic() + limit_s
+    while time.monotonic() < end and proc.poll() is None:
+        now = _receivers(channel)
+        if now < 0:          # no proc listing in this kernel: fall back to a generous wait
+            time.sleep(2.0)
+            return False
+        if now > before:
+            return True
+        time.sleep(0.02)
+    return False
 
 
 def _alarm(_signum, _frame):

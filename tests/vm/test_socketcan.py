@@ -92,6 +92,7 @@ def test_interface_down_fails_send_and_recv_then_recovers(vm_case) -> None:
 def test_candump_log_holds_every_frame_in_order(vm_case) -> None:
     data = vm_case("candump_log")
     assert data["candump_rc"] == 0
+    assert data["candump_bound"], "candump never showed up in the receive list"
     frames = list(can.LogReader(Path(data["log"])))
     assert [[m.arbitration_id, m.data.hex()] for m in frames] == data["sent"]
 
