@@ -87,6 +87,8 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
+from firmware_py.model.rotations import quat_to_matrix
+
 __all__ = ["RollingRadiusEstimator", "ST_REJECTED", "ST_WARMUP", "ST_UPDATED", "ST_GATED",
            "ST_LOW_EXCITATION"]
 
@@ -169,20 +171,6 @@ def _band(u, st, ch, par):
 
 
 @njit(cache=True)
-def _quat_matrix(q, Rm):
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    Rm[0, 0] = 1 - 2 * (y * y + z * z)
-    Rm[0, 1] = 2 * (x * y - w * z)
-    Rm[0, 2] = 2 * (x * z + w * y)
-    Rm[1, 0] = 2 * (x * y + w * z)
-    Rm[1, 1] = 1 - 2 * (x * x + z * z)
-    Rm[1, 2] = 2 * (y * z - w * x)
-    Rm[2, 0] = 2 * (x * z - w * y)
-    Rm[2, 1] = 2 * (y * z + w * x)
-    Rm[2, 2] = 1 - 2 * (x * x + y * y)
-
-
-@njit(cache=True)
 def _rotate(st, i0, v0, v1, v2, left):
     """``q <- Exp(v) q`` (left, world increment) or ``q Exp(v)``; ``q = st[i0:i0+4]``."""
     ang = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
@@ -240,13 +228,13 @@ def _radius_kernel(st, par, quat, M, lever, gyro, accel, bg, ba, Rm, Rn, work):
     if count == 0.0:
         # first sample: attitude from the estimator, filters at rest (zero in, zero out)
         st[_Q0], st[_Q0 + 1], st[_Q0 + 2], st[_Q0 + 3] = ew, ex, ey, ez
-        _quat_matrix(st[_Q0:_Q0 + 4], Rn)
+        Rn[:, :] = quat_to_matrix(st[_Q0:_Q0 + 4])
         for i in range(3):
             st[_PREV_F + i] = Rn[i, 0] * f0 + Rn[i, 1] * f1 + Rn[i, 2] * f2
         st[_PREV_W], st[_PREV_W + 1], st[_PREV_W + 2] = w0, w1, w2
         return ST_WARMUP
     dt = par[_DT]
-    _quat_matrix(st[_Q0:_Q0 + 4], Rm)                       # attitude at t_{k-1}
+    Rm[:, :] = quat_to_matrix(st[_Q0:_Q0 + 4])              # attitude at t_{k-1}
     m0 = 0.5 * (w0 + st[_PREV_W])
     m1 = 0.5 * (w1 + st[_PREV_W + 1])
     m2 = 0.5 * (w2 + st[_PREV_W + 2])
@@ -263,7 +251,7 @@ def _radius_kernel(st, par, quat, M, lever, gyro, accel, bg, ba, Rm, Rn, work):
     rz = ew * cz + ex * cy - ey * cx + ez * cw
     sg = 2.0 * par[_KPULL] * dt * (1.0 if rw >= 0.0 else -1.0)
     _rotate(st, _Q0, sg * rx, sg * ry, sg * rz, True)
-    _quat_matrix(st[_Q0:_Q0 + 4], Rn)                       # attitude at t_k
+    Rn[:, :] = quat_to_matrix(st[_Q0:_Q0 + 4])              # attitude at t_k
     # world specific force at t_k; midpoint rotation = mean of the two matrices
     # (orthogonal to O(|omega dt|^2)) for the difference quotient, rate and lever arm
     fm0 = fm1 = fm2 = am0 = am1 = am2 = wm0 = wm1 = wm2 = pm0 = pm1 = pm2 = 0.0
