@@ -6,14 +6,11 @@ Glue between a trace on disk, the controller's configuration and the pure calibr
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import can_protocol as cp
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
-from firmware_py.config.sensors import EstimatorParams
-from firmware_py.estimation import ShellEstimator
 from firmware_py.estimation.calibration import (
     CalibrationError,
     RadiusCalibration,
@@ -23,12 +20,7 @@ from firmware_py.estimation.calibration import (
 from firmware_py.runtime.build import shell_estimator
 from firmware_py.runtime.imu_trace import ImuTrace, read_imu_trace
 
-__all__ = ["calibrate_from_trace", "calibrated_estimator_params", "estimator_for"]
-
-
-def estimator_for(config: ControllerConfig) -> ShellEstimator:
-    """The shell estimator the controller would run with ``config``."""
-    return shell_estimator(config, (config.runtime or RuntimeConfig()).period_s)
+__all__ = ["calibrate_from_trace"]
 
 
 def calibrate_from_trace(config: ControllerConfig, trace: str | Path, distance_m: float,
@@ -46,12 +38,6 @@ def calibrate_from_trace(config: ControllerConfig, trace: str | Path, distance_m
     if len(imu.samples) < 2:
         raise CalibrationError(f"{trace}: {len(imu.samples)} IMU samples in the window "
                                f"({imu.frames} frames read, rejected {dict(imu.rejected)})")
-    track = dead_reckon_roll(estimator_for(config), imu.samples)
+    estimator = shell_estimator(config, (config.runtime or RuntimeConfig()).period_s)
+    track = dead_reckon_roll(estimator, imu.samples)
     return calibrate_rolling_radius(track, distance_m, distance_std_m, config.model.R), imu
-
-
-def calibrated_estimator_params(config: ControllerConfig,
-                                result: RadiusCalibration) -> EstimatorParams:
-    """``config``'s estimator settings with the calibrated ``rolling_radius_scale``."""
-    base = getattr(config, "estimator", None) or EstimatorParams()
-    return dataclasses.replace(base, rolling_radius_scale=result.scale)
