@@ -21,6 +21,7 @@ from firmware_py.config.controller import (
     ReferenceConfig,
     ScenarioInfo,
     build_composite,
+    check_reference,
     params_class,
 )
 from firmware_py.config.runtime import RuntimeConfig
@@ -142,16 +143,17 @@ def _build_initial(data: Any, where: str, system: str) -> InitialConfig:
 SCENARIO_SPECIAL = {**SPECIAL, "plant": _build_plant, "initial": _build_initial}
 
 
-def scenario_from_mapping(raw: Mapping[str, Any]) -> Scenario:
-    """:class:`Scenario` from an already parsed mapping (tables as in the TOML file)."""
-    return build_composite(Scenario, raw, SCENARIO_SPECIAL)
+def scenario_from_mapping(raw: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
+    """:class:`Scenario` from an already parsed mapping (tables as in the TOML file);
+    ``base_dir`` is where a relative ``[reference] file`` is read from."""
+    return check_reference(build_composite(Scenario, raw, SCENARIO_SPECIAL), base_dir)
 
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file; errors name the file and ``table.key``."""
     raw = load_toml(path)
     try:
-        return scenario_from_mapping(raw)
+        return scenario_from_mapping(raw, Path(path).parent)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 

@@ -24,12 +24,13 @@ from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.control import registry
 from firmware_py.control.basis import BasisConfig
+from firmware_py.control.paths import PATH_KINDS, PathLimits, path_from_config
 from firmware_py.model.params import BallParams, HoopParams
 
 __all__ = [
     "ScenarioInfo", "ReferenceConfig", "LimitsConfig", "AdaptationConfig", "LawConfig",
     "ControllerConfig", "load_controller_config", "controller_config_from_mapping",
-    "build_composite", "BENCH_ONLY_TABLES", "params_class",
+    "build_composite", "BENCH_ONLY_TABLES", "params_class", "check_reference",
 ]
 
 # Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
@@ -54,17 +55,35 @@ class ReferenceConfig:
     """``[reference]``.
 
     kind "quintic" (hoop): rest-to-rest ``s_r`` from ``start`` to ``stop`` [m] in
-    ``duration_s``, then held. kind "rolling" (ball): ``x_r' = A(x_r) omega_r`` with
-    ``omega_r = omega_amp (cos(omega_rate t), -sin(omega_rate t), 0)`` from ``x0`` (Figs 5-6).
+    ``duration_s``, then held. kind "circle" (ball; "rolling" is its old name):
+    ``x_r' = A(x_r) omega_r`` with ``omega_r = omega_amp (cos(omega_rate t), -sin(omega_rate t),
+    0)`` from ``x0`` (Figs 5-6). Planar paths of the ball robot law, from ``x0[0:2]``
+    (firmware_py.control.paths, docs/ball-robot.md "Paths"): "line" (``length`` [m] at
+    ``heading_deg``), "lemniscate" (figure-eight of half-width ``size`` [m], peak ``speed``,
+    smooth start over ``ramp_s``), "waypoints" (``points`` [[x, y], ...] in m) and
+    "path_file" (CSV ``file``, header ``x,y`` or ``t,x,y``, relative to the scenario file);
+    ``speed`` the cruise speed [m/s], ``corner_tolerance`` how far [m] a corner blend may pass
+    from a waypoint (0: stop at each), ``[reference.limits]`` the speed, acceleration and
+    jerk limits (defaults from the model).
     """
 
-    kind: Literal["quintic", "rolling"]
+    kind: Literal["quintic", "rolling", "circle", "line", "lemniscate", "waypoints",
+                  "path_file"]
     start: float = 0.0
     stop: float = 1.0
     duration_s: float = 5.0
     omega_amp: float = 1.0
     omega_rate: float = math.pi / 10.0
     x0: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    speed: float = 0.2
+    length: float = 1.0
+    heading_deg: float = 0.0
+    size: float = 1.0
+    ramp_s: float | None = None
+    points: tuple[tuple[float, float], ...] = ()
+    file: str = ""
+    corner_tolerance: float = 0.01
+    limits: PathLimits = field(default_factory=PathLimits)
 
     def __post_init__(self) -> None:
         require(self.duration_s > 0.0, "duration_s", f"must be > 0, got {self.duration_s!r}")
@@ -202,12 +221,34 @@ def build_composite(cls: type, raw: Mapping[str, Any], special: Special,
     return cls(**kwargs)
 
 
-def controller_config_from_mapping(raw: Mapping[str, Any]) -> ControllerConfig:
-    """:class:`ControllerConfig` from an already parsed scenario mapping."""
+def controller_config_from_mapping(raw: Mapping[str, Any], base_dir: Path | None = None
+                                   ) -> ControllerConfig:
+    """:class:`ControllerConfig` from an already parsed scenario mapping (``base_dir``: the
+    folder a relative ``[reference] file`` is read from; None = the working directory)."""
     from_scenario = tuple(t for t in raw if t not in {f.name for f in
                                                        dataclasses.fields(ControllerConfig)})
     ignore = tuple(t for t in from_scenario if t in BENCH_ONLY_TABLES)
-    return build_composite(ControllerConfig, raw, SPECIAL, ignore)
+    cfg = build_composite(ControllerConfig, raw, SPECIAL, ignore)
+    return check_reference(cfg, base_dir)
+
+
+def check_reference(cfg: Any, base_dir: Path | None = None) -> Any:
+    """Plan the path reference of ``cfg`` (a composite with ``reference``, ``model`` and
+    ``law``: :class:`ControllerConfig` or the bench's scenario) once at load, so an
+    infeasible path or a malformed file is a :class:`ConfigError` here
+    (firmware_py.control.paths), not at the first control step;
+    a relative ``[reference] file`` is made absolute (from ``base_dir``)."""
+    ref = cfg.reference
+    if ref.kind not in PATH_KINDS:
+        return cfg
+    require(cfg.law.kind == "ball_robot", "reference.kind",
+            f"{ref.kind!r} is a path of the ball_robot law, not of {cfg.law.kind!r}")
+    if ref.file and not Path(ref.file).is_absolute():
+        f = (base_dir / ref.file) if base_dir is not None else Path(ref.file)
+        ref = dataclasses.replace(ref, file=str(f.resolve()))
+        cfg = dataclasses.replace(cfg, reference=ref)
+    path_from_config(ref, cfg.model, cfg.law.gains)
+    return cfg
 
 
 def load_controller_config(path: str | Path) -> ControllerConfig:
@@ -217,6 +258,6 @@ def load_controller_config(path: str | Path) -> ControllerConfig:
     """
     raw = load_toml(path)
     try:
-        return controller_config_from_mapping(raw)
+        return controller_config_from_mapping(raw, Path(path).parent)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None

@@ -14,7 +14,9 @@ Departures from the paper's ball law (eqs. 23-41), each explained in docs/ball-r
 * tilt, per-axis travel, tilt-rate, torque and torque-slew limits; a singularity guard on the
   smallest singular values of the cascade gain (tilt -> shell acceleration) and of the joint
   gain ``M`` of (21a); the paper's ``sigma_min(H)`` is reported as a diagnostic;
-* the position reference is evaluated in closed form (no table, so no horizon for long runs).
+* the position reference is evaluated from data in the kernel: the paper's circle and the
+  lemniscate in closed form, other planar paths (firmware_py.control.paths) from a table of
+  polynomial pieces, so no horizon for long runs.
 
 Kernels: firmware_py/control/ball_robot_kernels.py.
 """
@@ -30,13 +32,14 @@ import numpy as np
 from firmware_py.config.typed import require
 from firmware_py.control import ball_robot_kernels as K
 from firmware_py.control.basis import n_basis
+from firmware_py.control.paths import REF_CIRCLE, PathReference
 from firmware_py.control.reference import RollingReference
 from firmware_py.model.ball import ball_param_vector
 
 if TYPE_CHECKING:
     from firmware_py.config.controller import ControllerConfig
 
-__all__ = ["SYSTEM", "Gains", "BallRobotLaw", "make_law", "BALL_ROBOT_DIAG"]
+__all__ = ["SYSTEM", "Gains", "BallRobotLaw", "make_law", "default_window_s", "BALL_ROBOT_DIAG"]
 
 SYSTEM = "ball"
 BALL_ROBOT_DIAG = K.BALL_ROBOT_DIAG
@@ -115,7 +118,8 @@ class BallRobotLaw:
     n_tau = 2
     diag_names = BALL_ROBOT_DIAG
 
-    def __init__(self, pv: np.ndarray, gv: np.ndarray, reference: RollingReference, dt: float,
+    def __init__(self, pv: np.ndarray, gv: np.ndarray,
+                 reference: RollingReference | PathReference, dt: float,
                  adaptive: bool = True, basis_code: int = 2, basis_order: int = 1,
                  basis_param: float = 20.0) -> None:
         self.pv = np.ascontiguousarray(pv, dtype=np.float64)
@@ -123,8 +127,16 @@ class BallRobotLaw:
         self.reference, self.dt, self.adaptive = reference, float(dt), bool(adaptive)
         self.bkind, self.border, self.bparam = int(basis_code), int(basis_order), float(basis_param)
         self.nb = int(n_basis(self.bkind, self.border))
-        # start of the position reference; the law evaluates p_r in closed form from it
-        self.p0 = (float(reference.kx[0, 0]), float(reference.kx[0, 1]))
+        if isinstance(reference, PathReference):
+            self.rkind, self.rp, self.rtab = (reference.kind_code, reference.params,
+                                              reference.table)
+            self.p0 = reference.start
+        else:
+            # the circle from the start of its table, evaluated in closed form by the kernel
+            self.p0 = (float(reference.kx[0, 0]), float(reference.kx[0, 1]))
+            self.rkind = REF_CIRCLE
+            self.rp = np.array([reference.amp, reference.rate, reference.R, *self.p0])
+            self.rtab = np.zeros((1, 12))
         self.n_state = K.z_size(self.nb)
         a0 = K.Z_ADAPT
         self.adapt_slices = {"ahat": slice(a0, a0 + 2 * self.nb),
@@ -138,11 +150,10 @@ class BallRobotLaw:
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One sampled period: ``(tau (2,) [N m], z_new, diag)``; zero torque on a fault."""
         tau, znew, diag = np.empty(2), np.empty(self.n_state), np.empty(len(BALL_ROBOT_DIAG))
-        r = self.reference
         K.ball_robot_step(float(t), np.ascontiguousarray(meas, dtype=np.float64),
                           np.ascontiguousarray(z, dtype=np.float64), self.pv, self.gv,
                           self.bkind, self.border, self.nb, self.bparam, self.adaptive, self.dt,
-                          r.amp, r.rate, r.R, self.p0[0], self.p0[1], tau, znew, diag)
+                          self.rkind, self.rp, self.rtab, tau, znew, diag)
         return tau, znew, diag
 
     def desired_velocity(self, t: float, meas: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -151,8 +162,7 @@ class BallRobotLaw:
         from firmware_py.control.basis import basis_eval
 
         ref = np.empty(15)
-        r = self.reference
-        K.circle_position_eval(float(t), r.amp, r.rate, r.R, self.p0[0], self.p0[1], ref)
+        K.reference_position_eval(float(t), self.rkind, self.rp, self.rtab, ref)
         phi, dphi = np.empty(self.nb), np.empty(self.nb)
         basis_eval(self.bkind, self.border, self.bparam, float(t), phi, dphi)
         ahat = np.asarray(z[self.adapt_slices["ahat"]]).reshape(self.nb, 2)
@@ -166,14 +176,30 @@ class BallRobotLaw:
         raise NotImplementedError("ball_robot is a sampled law (command filter, slew limit)")
 
 
+def default_window_s(reference: RollingReference | PathReference) -> float:
+    """The basis window a reference calls for when ``[law.basis] window_s`` is left out:
+    the period of a periodic path (circle, lemniscate), else the time the path takes to its
+    end (docs/ball-robot.md, "Basis for paths")."""
+    if isinstance(reference, PathReference):
+        if reference.period_s is not None:
+            return float(reference.period_s)
+        return max(float(reference.t_end), 1.0)
+    return 2.0 * math.pi / abs(reference.rate) if reference.rate != 0.0 else 20.0
+
+
 def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
     """Registry factory: the ball robot law from a controller configuration."""
+    from firmware_py.control.paths import PATH_KINDS, path_from_config
     from firmware_py.control.reference import reference_from_config
 
     law = config.law
-    ref = reference_from_config(config.reference, "ball", config.model.R,
-                                config.scenario.duration_s)
-    lim, ad, b = law.limits, law.adaptation, law.basis
+    if config.reference.kind in PATH_KINDS:
+        ref = path_from_config(config.reference, config.model, law.gains)
+    else:
+        ref = reference_from_config(config.reference, "ball", config.model.R,
+                                    config.scenario.duration_s)
+    lim, ad = law.limits, law.adaptation
+    b = law.basis.with_window(default_window_s(ref))
     gv = pack_gains(law.gains, gain=ad.gain, sigma=ad.sigma, bound=ad.bound,
                     tau_max=lim.tau_max, tau_rate_max=lim.tau_rate_max,
                     sigma_min=lim.sigma_min)

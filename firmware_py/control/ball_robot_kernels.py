@@ -28,7 +28,9 @@ Step 3 (tilt inversion and joint loop)::
     tau = M (q_c'' + k_d (q_c' - q') + k_q (q_c - q)) - b,  then slew and magnitude limits.
 
 The kernel uses only the position rows of the reference row; :func:`ball_robot_step`
-evaluates them in closed form, so the law has no time horizon.
+evaluates them from the reference's data (the circle and the lemniscate in closed form, other
+paths from a table of polynomial pieces, firmware_py.control.paths), so the law has no time
+horizon.
 
 Law state ``z`` (``Z_*`` offsets): ``[init, qc(2), qcd(2), tau_prev(2), ahat(nb*2),
 dhat(nb*2)]``; ``ahat``/``dhat`` rows are basis functions, columns the two axes.
@@ -45,11 +47,13 @@ from firmware_py.control.basis import basis_eval
 from firmware_py.control.blocks import guard_sigma, limit_torque, project_norm
 from firmware_py.control.interface import FAULT_NONE, FAULT_NONFINITE, FAULT_SINGULAR_GAIN
 from firmware_py.control.linalg import inv3, sigma_min_3x2, sigma_min_sym2
+from firmware_py.control.path_kernels import lemniscate_eval, pieces_eval
 from firmware_py.model.ball import BP_G, BP_L, BP_MP, BP_R, ball_terms_into
 
 __all__ = [
     "BALL_ROBOT_DIAG", "Z_INIT", "Z_QC", "Z_QCD", "Z_TAU", "Z_ADAPT", "z_size",
-    "sigma_min_2x2", "circle_position_eval", "ball_robot_kernel", "ball_robot_step",
+    "sigma_min_2x2", "circle_position_eval", "reference_position_eval", "ball_robot_kernel",
+    "ball_robot_step",
     "GI_KP", "GI_KW", "GI_WF", "GI_ZETA", "GI_KQ", "GI_KD", "GI_TILT", "GI_QMAX", "GI_DQMAX",
     "GI_GA", "GI_GD", "GI_SIGMA", "GI_BOUND", "GI_TAUMAX", "GI_TAURATE", "GI_SGUARD",
     "GI_MGUARD", "GI_BOUND_POS", "N_GAINS",
@@ -297,14 +301,28 @@ def circle_position_eval(t: float, amp: float, rate: float, R: float, u0: float,
 
 
 @njit(cache=True)
+def reference_position_eval(t: float, rkind: int, rp: np.ndarray, rtab: np.ndarray,
+                            out: np.ndarray) -> None:
+    """Position rows of the law's reference at ``t`` from its data: ``rkind`` 0 the circle
+    (:func:`circle_position_eval`, ``rp = [amp, rate, R, u0, v0]``), 1 the lemniscate
+    (``rp``, :func:`~firmware_py.control.path_kernels.lemniscate_eval`), 2 a table of
+    polynomial pieces (``rtab``, :func:`~firmware_py.control.path_kernels.pieces_eval`)."""
+    if rkind == 0:
+        circle_position_eval(t, rp[0], rp[1], rp[2], rp[3], rp[4], out)
+    elif rkind == 1:
+        lemniscate_eval(t, rp, out)
+    else:
+        pieces_eval(t, rtab, out)
+
+
+@njit(cache=True)
 def ball_robot_step(t: float, meas: np.ndarray, z: np.ndarray, pv: np.ndarray,
                     gv: np.ndarray, bkind: int, border: int, nb: int, bparam: float,
-                    adaptive: bool, dt: float, ramp: float, rrate: float, rR: float,
-                    u0: float, v0: float, tau_out: np.ndarray, z_out: np.ndarray,
-                    diag: np.ndarray) -> None:
-    """Position reference (closed form, :func:`circle_position_eval`) at ``t`` plus
-    :func:`ball_robot_kernel`, with no Python in between."""
+                    adaptive: bool, dt: float, rkind: int, rp: np.ndarray, rtab: np.ndarray,
+                    tau_out: np.ndarray, z_out: np.ndarray, diag: np.ndarray) -> None:
+    """Position reference at ``t`` (:func:`reference_position_eval`, exact, no horizon)
+    plus :func:`ball_robot_kernel`, with no Python in between."""
     ref = np.empty(15)
-    circle_position_eval(t, ramp, rrate, rR, u0, v0, ref)
+    reference_position_eval(t, rkind, rp, rtab, ref)
     ball_robot_kernel(t, meas, ref, z, pv, gv, bkind, border, nb, bparam, adaptive, dt,
                       tau_out, z_out, diag)

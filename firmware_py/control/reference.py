@@ -167,6 +167,6 @@ def reference_from_config(cfg, system: str, R: float, duration_s: float):
         if cfg.kind != "quintic":
             raise ValueError(f"reference.kind: {cfg.kind!r} is not a hoop reference")
         return QuinticRestToRest(cfg.start, cfg.stop, cfg.duration_s)
-    if cfg.kind != "rolling":
+    if cfg.kind not in ("rolling", "circle"):
         raise ValueError(f"reference.kind: {cfg.kind!r} is not a ball reference")
     return RollingReference(R, cfg.x0, cfg.omega_amp, cfg.omega_rate, duration_s)
