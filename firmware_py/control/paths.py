@@ -291,6 +291,12 @@ def spline_pieces(t: list[float], x: list[float], y: list[float], lim: ResolvedL
     """Piece table of the clamped cubic spline through ``(t_k, x_k, y_k)`` (at rest at both
     ends), then held; refused (:class:`ConfigError` naming the row) where it exceeds ``lim``."""
     n = len(t)
+    for k in range(n - 1):                           # a jump: faster than the limit on average
+        v = math.hypot(x[k + 1] - x[k], y[k + 1] - y[k]) / (t[k + 1] - t[k])
+        if v > lim.speed:
+            raise ConfigError(f"{where}: rows {k + 1}-{k + 2} (t = {t[k]:.3f}-{t[k + 1]:.3f} s): "
+                              f"a jump, {v:.3g} m/s on average, above the speed limit "
+                              f"{lim.speed:.3g} m/s")
     Mx, My = _clamped_second_derivatives(t, x), _clamped_second_derivatives(t, y)
     rows = []
     for k in range(n - 1):
