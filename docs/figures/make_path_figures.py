@@ -1,0 +1,180 @@
+"""Figures and numbers of docs/ball-robot.md, "Paths" (figure-eight and waypoints).
+
+Usage::
+
+    python docs/figures/make_path_figures.py [--out docs/figures] [--quick]
+
+Writes ``paths_figure8.png``, ``paths_waypoints.png``, ``paths_basis.png`` and
+``paths_metrics.json`` (every number the section quotes) into ``--out``: offline closed loop
+with the true state (``hil_bench.sim``) on ``hil_bench/scenarios/{figure8,waypoints}.toml``,
+adaptive and non-adaptive, and the basis choices measured for each path. ``--quick``
+shortens the runs (smoke test only). The runs over the bus are ``hil-bench demo --config``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from firmware_py.control.basis import BasisConfig  # noqa: E402
+from hil_bench.scenario import load_scenario, scenario_path  # noqa: E402
+from hil_bench.sim import build_law, simulate_scenario  # noqa: E402
+
+HERE = Path(__file__).parent
+
+
+def _with_basis(sc: Any, **basis: Any) -> Any:
+    return dataclasses.replace(sc, law=dataclasses.replace(sc.law, basis=BasisConfig(**basis)))
+
+
+def summary(sc: Any, res: Any) -> dict[str, Any]:
+    """Tracking and limit figures of one run; waypoint figures when the path has them."""
+    m = res.metrics()
+    out = {k: (round(v, 5) if isinstance(v, float) else v) for k, v in m.items()}
+    q = res.meas[:, 8:10]
+    out["max_tilt_deg"] = round(float(np.degrees(np.arccos(np.cos(q[:, 0]) * np.cos(q[:, 1]))
+                                                 .max())), 2)
+    out["max_abs_q_deg"] = round(float(np.degrees(np.abs(q).max())), 2)
+    names = list(res.diag_names)
+    out["saturated_fraction"] = round(float((res.diag[:, names.index("saturated")] > 0).mean()),
+                                      4)
+    out["rms_e_all"] = round(float(np.sqrt(np.mean(res.pos_err ** 2))), 5)
+    ref = build_law(sc).reference
+    if sc.reference.kind == "waypoints":
+        p = res.plant[:, 0:2]
+        pts = np.array(ref.waypoints)
+        miss = [float(np.min(np.hypot(p[:, 0] - x, p[:, 1] - y))) for x, y in pts]
+        out["waypoint_miss_m"] = [round(v, 4) for v in miss]
+        out["max_waypoint_miss_m"] = round(max(miss), 4)
+        hold = res.t >= min(ref.t_end + 5.0, float(res.t[-1]))
+        d_end = np.hypot(p[hold, 0] - pts[-1, 0], p[hold, 1] - pts[-1, 1])
+        out["path_end_s"] = round(ref.t_end, 3)
+        out["max_end_error_held_m"] = round(float(d_end.max()), 4)
+        out["max_speed_held_m_s"] = round(float(np.max(np.hypot(
+            sc.plant.params.R * res.meas[hold, 6], sc.plant.params.R * res.meas[hold, 5]))), 4)
+    return out
+
+
+def _profile_axes(ax: Any, ref: Any, t_end: float, lim: Any) -> None:
+    ts = np.arange(0.0, t_end, 0.01)
+    r = ref.sample(ts)
+    ax.plot(ts, np.hypot(r[:, 5], r[:, 6]), label="speed [m/s]")
+    ax.plot(ts, np.hypot(r[:, 10], r[:, 11]), label="acceleration [m/s^2]")
+    ax.axhline(lim.acc, color="C1", ls=":", lw=0.8, label=f"acc. limit {lim.acc:.2f}")
+    ax.set_xlabel("t [s]")
+    ax.set_title("reference profile")
+    ax.legend(fontsize=7)
+
+
+def path_figure(sc: Any, runs: dict[str, Any], out: Path, title: str) -> None:
+    """Path on the plane, reference profile, position error, pendulum tilt."""
+    law = build_law(sc)
+    ref, lim = law.reference, law.reference.limits
+    res = runs["adaptive"]
+    fig, axs = plt.subplots(2, 2, figsize=(11, 8.5))
+    ax = axs[0, 0]
+    ax.plot(res.ref[:, 0], res.ref[:, 1], "k--", lw=1, label="reference")
+    for name, r in runs.items():
+        ax.plot(r.plant[:, 0], r.plant[:, 1], lw=0.9, label=name)
+    if ref.waypoints:
+        w = np.array(ref.waypoints)
+        ax.plot(w[:, 0], w[:, 1], "o", mfc="none", color="C3", label="waypoints")
+    ax.set_aspect("equal")
+    ax.set_xlabel("u_b [m]")
+    ax.set_ylabel("v_b [m]")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    _profile_axes(axs[0, 1], ref, float(res.t[-1]), lim)
+    ax = axs[1, 0]
+    for name, r in runs.items():
+        ax.semilogy(r.t, np.maximum(r.pos_err, 1e-5), lw=0.8, label=name)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("|p_r - p| [m]")
+    ax.set_title("position error (true state)")
+    ax.legend(fontsize=7)
+    ax = axs[1, 1]
+    for name, r in runs.items():
+        q = r.meas[:, 8:10]
+        ax.plot(r.t, np.degrees(np.arccos(np.cos(q[:, 0]) * np.cos(q[:, 1]))), lw=0.8,
+                label=name)
+    ax.axhline(math.degrees(sc.law.gains.tilt_max), color="k", ls=":", lw=0.8,
+               label="tilt_max")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("pendulum tilt [deg]")
+    ax.set_title("pendulum tilt")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+BASES = {
+    "figure8": [("fourier N=2 (default)", {"kind": "fourier", "order": 2}),
+                ("fourier N=1", {"kind": "fourier", "order": 1}),
+                ("fourier N=3", {"kind": "fourier", "order": 3}),
+                ("fourier N=2, 20 s", {"kind": "fourier", "order": 2, "window_s": 20.0}),
+                ("chebyshev N=4", {"kind": "chebyshev", "order": 4}),
+                ("constant", {"kind": "chebyshev", "order": 0})],
+    "waypoints": [("constant (default)", {"kind": "chebyshev", "order": 0}),
+                  ("chebyshev N=2", {"kind": "chebyshev", "order": 2}),
+                  ("fourier N=1", {"kind": "fourier", "order": 1}),
+                  ("fourier N=1, 20 s", {"kind": "fourier", "order": 1, "window_s": 20.0})],
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=HERE)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    metrics: dict[str, Any] = {}
+    for name, title in (("figure8", "figure-eight, 0.3 m/s peak"),
+                        ("waypoints", "10 waypoints, 90-degree turns")):
+        sc = load_scenario(scenario_path(name))
+        T = 12.0 if args.quick else None
+        runs = {lab: simulate_scenario(sc, adaptive=ad, duration_s=T)
+                for lab, ad in (("adaptive", True), ("non-adaptive", False))}
+        metrics[name] = {lab: summary(sc, r) for lab, r in runs.items()}
+        law = build_law(sc)
+        lim = law.reference.limits
+        metrics[name]["limits"] = {"speed": lim.speed, "acc": round(lim.acc, 4),
+                                   "jerk": round(lim.jerk, 4), "basis_window_s":
+                                   round(law.bparam, 4)}
+        path_figure(sc, runs, args.out / f"paths_{name}.png", title)
+        study = {}
+        for lab, b in BASES[name]:
+            r = simulate_scenario(_with_basis(sc, **b), adaptive=True, duration_s=T)
+            s = summary(_with_basis(sc, **b), r)
+            study[lab] = {k: s[k] for k in ("rms_e_tail", "rms_e_all", "max_abs_e_tail")
+                          if k in s}
+            if "max_waypoint_miss_m" in s:
+                study[lab]["max_waypoint_miss_m"] = s["max_waypoint_miss_m"]
+        metrics[name]["basis"] = study
+        print(name, json.dumps(metrics[name]["adaptive"]), flush=True)
+    fig, axs = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, (name, key) in zip(axs, (("figure8", "rms_e_tail"), ("waypoints", "rms_e_all")),
+                               strict=True):
+        study = metrics[name]["basis"]
+        labs = list(study)
+        ax.barh(labs, [study[k][key] * 1e3 for k in labs])
+        ax.set_xlabel(f"{key} [mm]")
+        ax.set_title(f"{name}: adaptive, by basis")
+    fig.tight_layout()
+    fig.savefig(args.out / "paths_basis.png", dpi=110)
+    plt.close(fig)
+    (args.out / "paths_metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
