@@ -132,12 +132,53 @@ BASES = {
 }
 
 
+def hil_metrics(path: Path, duration_s: float | None) -> None:
+    """The same scenarios over the bus (``hil_bench.hil.run.run_hil``: the controller's EKF
+    with the calibrated radius, drives, sensor noise), true position against the path."""
+    from hil_bench.hil.run import run_hil
+
+    metrics = json.loads(path.read_text()) if path.exists() else {}
+    for name in ("figure8", "waypoints"):
+        sc = load_scenario(scenario_path(name))
+        res = run_hil(sc, duration_s=duration_s)
+        ref = build_law(sc).reference
+        p = res.y[:, 0:2]
+        r = ref.sample(res.t)
+        err = np.hypot(r[:, 0] - p[:, 0], r[:, 1] - p[:, 1])
+        tail = res.t >= res.t[-1] - 0.25 * (res.t[-1] - res.t[0])
+        q = res.y[:, 9:11]
+        out: dict[str, Any] = {
+            "final_state": res.final_state, "fault_reason": res.fault_reason,
+            "rms_e_tail": round(float(np.sqrt(np.mean(err[tail] ** 2))), 5),
+            "rms_e_all": round(float(np.sqrt(np.mean(err ** 2))), 5),
+            "max_abs_tau": round(float(np.abs(res.tau_cmd).max()), 4),
+            "max_tilt_deg": round(float(np.degrees(np.arccos(np.cos(q[:, 0]) * np.cos(q[:, 1]))
+                                                   .max())), 2),
+            "max_abs_q_deg": round(float(np.degrees(np.abs(q).max())), 2)}
+        if ref.waypoints:
+            pts = np.array(ref.waypoints)
+            miss = [float(np.min(np.hypot(p[:, 0] - x, p[:, 1] - y))) for x, y in pts]
+            out["waypoint_miss_m"] = [round(v, 4) for v in miss]
+            out["max_waypoint_miss_m"] = round(max(miss), 4)
+            hold = res.t >= min(ref.t_end + 5.0, float(res.t[-1]))
+            out["max_end_error_held_m"] = round(float(np.max(np.hypot(
+                p[hold, 0] - pts[-1, 0], p[hold, 1] - pts[-1, 1]))), 4)
+        metrics.setdefault(name, {})["hil"] = out
+        print(name, "hil", json.dumps(out), flush=True)
+    path.write_text(json.dumps(metrics, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=HERE)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--hil", action="store_true",
+                    help="only the runs over the bus (EKF-fed), merged into paths_metrics.json")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.hil:
+        hil_metrics(args.out / "paths_metrics.json", 12.0 if args.quick else None)
+        return
     metrics: dict[str, Any] = {}
     for name, title in (("figure8", "figure-eight, 0.3 m/s peak"),
                         ("waypoints", "10 waypoints, 90-degree turns")):
