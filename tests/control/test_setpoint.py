@@ -1,0 +1,124 @@
+"""Live velocity setpoints (firmware_py.control.setpoint): within the path limits whatever
+arrives, a timeout brakes to rest in the predicted distance (state holding), and the ball
+robot law follows the result on the realistic plant."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firmware_py.control.ball_robot import BallRobotLaw
+from firmware_py.control.paths import ResolvedLimits
+from firmware_py.control.setpoint import (
+    BRAKING,
+    DRIVING,
+    HOLDING,
+    SetpointGenerator,
+    braking_distance,
+)
+from hil_bench.scenario import load_scenario
+from hil_bench.sim import build_law, make_adapter
+
+LIM = ResolvedLimits(speed=0.5, acc=1.0, jerk=8.0)
+DT = 0.002
+SCEN = Path(__file__).parents[2] / "hil_bench" / "scenarios" / "waypoints.toml"
+
+
+def _run(gen: SetpointGenerator, n: int, operator) -> np.ndarray:
+    rows = []
+    for k in range(n):
+        t = k * DT
+        operator(gen, t)
+        gen.advance(t)
+        rows.append(np.concatenate([gen.reference.at(t), [t]]))
+    return np.array(rows)
+
+
+def test_fuzzed_setpoints_never_leave_the_limits():
+    rng = np.random.default_rng(3)
+    gen = SetpointGenerator((0.0, 0.0), LIM, DT)
+    junk = [math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0]
+
+    def operator(g, t):
+        if rng.random() < 0.05:
+            vx, vy = rng.normal(0.0, 2.0, 2)
+            if rng.random() < 0.2:
+                vx = junk[rng.integers(len(junk))]
+            accepted = g.command(t, float(vx), float(vy))
+            assert accepted == (math.isfinite(vx) and math.isfinite(vy))
+
+    r = _run(gen, 20000, operator)
+    v = np.hypot(r[:, 5], r[:, 6])
+    a = np.hypot(r[:, 10], r[:, 11])
+    jerk = np.hypot(*(np.diff(r[:, 10:12], axis=0) / DT).T)
+    assert np.all(np.isfinite(r))
+    assert v.max() <= LIM.speed * (1 + 1e-6) + LIM.jerk * DT * DT
+    assert a.max() <= LIM.acc * (1 + 1e-9)
+    assert jerk.max() <= LIM.jerk * (1 + 1e-6)
+    # positions are the integral of the velocities (the reference is one smooth motion)
+    dp = np.diff(r[:, 0:2], axis=0)
+    np.testing.assert_allclose(dp, 0.5 * (r[1:, 5:7] + r[:-1, 5:7]) * DT, atol=1e-6)
+
+
+@pytest.mark.parametrize("speed", [0.05, 0.3, 0.5])
+def test_timeout_brakes_to_rest_within_the_predicted_distance_then_resumes(speed):
+    gen = SetpointGenerator((0.0, 0.0), LIM, DT, timeout_s=0.3)
+    states = []
+
+    def operator(g, t):
+        if t < 3.0 or t >= 6.0:
+            g.command(t, speed, 0.0) if t < 3.0 else g.command(t, 0.0, 0.1)
+        states.append(g.state)
+
+    r = _run(gen, 3500, operator)
+    t = r[:, -1]
+    last_cmd = np.searchsorted(t, 3.0) - 1
+    x_at_timeout = r[np.searchsorted(t, t[last_cmd] + 0.3), 0]
+    x_stop = r[np.searchsorted(t, 5.9), 0]
+    predicted = braking_distance(speed, LIM)
+    assert x_stop - x_at_timeout == pytest.approx(predicted, rel=0.02, abs=2e-4)
+    k = np.searchsorted(t, 5.9)
+    assert states[k] == HOLDING and abs(r[k, 5]) < 1e-9
+    assert BRAKING in states[:k] and DRIVING in states[k:]
+    assert r[-1, 6] > 0.05                          # resumed, in +y
+
+
+@pytest.mark.slow
+def test_the_law_follows_setpoints_and_stops_on_timeout():
+    sc = load_scenario(SCEN)
+    base = build_law(sc)
+    lim = base.reference.limits
+    gen = SetpointGenerator((0.0, 0.0), lim, base.dt, timeout_s=0.3)
+    law = BallRobotLaw(base.pv, base.gv, gen.reference, base.dt, base.adaptive, base.bkind,
+                       base.border, base.bparam)
+    adapter = make_adapter(sc)
+    z = law.reset()
+    y = adapter.initial(sc.initial, gen.reference.at(0.0), law, z)
+    n_sub = int(round(sc.sim.plant_hz / sc.sim.control_hz))
+    log = []
+    for k in range(int(14.0 / law.dt)):
+        t = k * law.dt
+        if t < 6.0:
+            gen.command(t, 0.25, 0.1)
+        elif 10.0 <= t < 12.0:
+            gen.command(t, -0.2, 0.0)
+        gen.advance(t)
+        tau, z, diag = law.step(t, adapter.measure(y), z)
+        assert diag[0] == 0
+        log.append((t, *y[0:2], *gen.reference.at(t)[0:2], gen.state, *tau))
+        y = adapter.rk4(y, t, tau, law.dt / n_sub, n_sub)
+    t = np.array([e[0] for e in log])
+    p, pr = np.array([e[1:3] for e in log]), np.array([e[3:5] for e in log])
+    err = np.hypot(*(p - pr).T)
+    assert np.abs([e[6:8] for e in log]).max() <= sc.law.limits.tau_max
+    k_stop = np.searchsorted(t, 9.9)
+    assert log[k_stop][5] == HOLDING
+    # stopped where the reference stopped (the predicted braking distance after the timeout)
+    v = math.hypot(0.25, 0.1)
+    travelled = np.hypot(*(pr[k_stop] - pr[np.searchsorted(t, 6.3)]))
+    assert travelled == pytest.approx(braking_distance(v, lim), rel=0.05)
+    assert err[np.searchsorted(t, 8.0):k_stop].max() < 0.03
+    assert pr[-1, 0] < pr[k_stop, 0] - 0.2           # resumed on the next setpoints
