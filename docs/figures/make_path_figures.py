@@ -168,14 +168,66 @@ def hil_metrics(path: Path, duration_s: float | None) -> None:
     path.write_text(json.dumps(metrics, indent=1) + "\n")
 
 
+def setpoint_metrics(out: Path) -> None:
+    """Scripted operator (hil_bench.sim.operator): drive at ``v`` for 6 s, stop sending, the
+    timeout (0.3 s) brakes to rest; travel after the timeout against the computed braking
+    distance, then a new setpoint resumes. Waypoints scenario plant, true state."""
+    from firmware_py.control.setpoint import braking_distance
+    from hil_bench.sim.operator import run_setpoints
+
+    path = out / "paths_metrics.json"
+    metrics = json.loads(path.read_text()) if path.exists() else {}
+    sc = load_scenario(scenario_path("waypoints"))
+    rows = {}
+    fig, axs = plt.subplots(1, 2, figsize=(11, 3.8))
+    for v in (0.1, 0.3, 0.6):
+        def script(t: float, v: float = v) -> tuple[float, float] | None:
+            if t < 6.0:
+                return v * 0.8, v * 0.6
+            return (0.0, 0.15) if 10.0 <= t < 12.0 else None
+
+        run = run_setpoints(sc, script, 14.0, timeout_s=0.3)
+        k_out, k_stop = np.searchsorted(run.t, 6.3), np.searchsorted(run.t, 9.9)
+        err = np.hypot(*(run.p - run.p_ref).T)
+        rows[f"{v:g} m/s"] = {
+            "braking_computed_m": round(braking_distance(v, run.limits), 4),
+            "braking_reference_m": round(float(np.hypot(*(run.p_ref[k_stop]
+                                                          - run.p_ref[k_out]))), 4),
+            "braking_robot_m": round(float(np.hypot(*(run.p[k_stop] - run.p[k_out]))), 4),
+            "state_at_9.9s": run.states[k_stop], "faults": run.faults,
+            "max_err_holding_m": round(float(err[np.searchsorted(run.t, 8.0):k_stop].max()), 4),
+            "resumed_m": round(float(run.p[-1, 1] - run.p[k_stop, 1]), 4),
+            "max_abs_tau": round(float(np.abs(run.tau).max()), 3)}
+        axs[0].plot(run.t, np.hypot(*run.v_ref.T), lw=0.9, label=f"reference, {v:g} m/s")
+        axs[1].semilogy(run.t, np.maximum(err, 1e-5), lw=0.8, label=f"{v:g} m/s")
+    axs[0].axvline(6.3, color="k", ls=":", lw=0.8)
+    axs[0].set_xlabel("t [s] (setpoints stop at 6 s, timeout 0.3 s, resume at 10 s)")
+    axs[0].set_ylabel("reference speed [m/s]")
+    axs[0].legend(fontsize=7)
+    axs[1].set_xlabel("t [s]")
+    axs[1].set_ylabel("|p_r - p| [m]")
+    axs[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "paths_setpoint.png", dpi=110)
+    plt.close(fig)
+    metrics["setpoint"] = rows
+    print("setpoint", json.dumps(rows), flush=True)
+    path.write_text(json.dumps(metrics, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=HERE)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--setpoint", action="store_true",
+                    help="only the scripted-operator runs, merged into paths_metrics.json")
     ap.add_argument("--hil", action="store_true",
                     help="only the runs over the bus (EKF-fed), merged into paths_metrics.json")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.setpoint:
+        setpoint_metrics(args.out)
+        return
     if args.hil:
         hil_metrics(args.out / "paths_metrics.json", 12.0 if args.quick else None)
         return

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_py.control.ball_robot import BallRobotLaw
 from firmware_py.control.paths import ResolvedLimits
 from firmware_py.control.setpoint import (
     BRAKING,
@@ -20,7 +19,6 @@ from firmware_py.control.setpoint import (
     braking_distance,
 )
 from hil_bench.scenario import load_scenario
-from hil_bench.sim import build_law, make_adapter
 
 LIM = ResolvedLimits(speed=0.5, acc=1.0, jerk=8.0)
 DT = 0.002
@@ -88,37 +86,30 @@ def test_timeout_brakes_to_rest_within_the_predicted_distance_then_resumes(speed
 
 @pytest.mark.slow
 def test_the_law_follows_setpoints_and_stops_on_timeout():
+    from hil_bench.sim.operator import run_setpoints
+
     sc = load_scenario(SCEN)
-    base = build_law(sc)
-    lim = base.reference.limits
-    gen = SetpointGenerator((0.0, 0.0), lim, base.dt, timeout_s=0.3)
-    law = BallRobotLaw(base.pv, base.gv, gen.reference, base.dt, base.adaptive, base.bkind,
-                       base.border, base.bparam)
-    adapter = make_adapter(sc)
-    z = law.reset()
-    y = adapter.initial(sc.initial, gen.reference.at(0.0), law, z)
-    n_sub = int(round(sc.sim.plant_hz / sc.sim.control_hz))
-    log = []
-    for k in range(int(14.0 / law.dt)):
-        t = k * law.dt
+
+    def script(t):
         if t < 6.0:
-            gen.command(t, 0.25, 0.1)
-        elif 10.0 <= t < 12.0:
-            gen.command(t, -0.2, 0.0)
-        gen.advance(t)
-        tau, z, diag = law.step(t, adapter.measure(y), z)
-        assert diag[0] == 0
-        log.append((t, *y[0:2], *gen.reference.at(t)[0:2], gen.state, *tau))
-        y = adapter.rk4(y, t, tau, law.dt / n_sub, n_sub)
-    t = np.array([e[0] for e in log])
-    p, pr = np.array([e[1:3] for e in log]), np.array([e[3:5] for e in log])
-    err = np.hypot(*(p - pr).T)
-    assert np.abs([e[6:8] for e in log]).max() <= sc.law.limits.tau_max
-    k_stop = np.searchsorted(t, 9.9)
-    assert log[k_stop][5] == HOLDING
-    # stopped where the reference stopped (the predicted braking distance after the timeout)
+            return 0.25, 0.1
+        if 10.0 <= t < 12.0:
+            return -0.2, 0.0
+        return None
+
+    run = run_setpoints(sc, script, 14.0, timeout_s=0.3)
+    t, lim = run.t, run.limits
+    assert run.faults == 0
+    assert np.abs(run.tau).max() <= sc.law.limits.tau_max
+    assert np.abs(run.q).max() <= sc.law.gains.q_max
+    k_out, k_stop = np.searchsorted(t, 6.3), np.searchsorted(t, 9.9)
+    assert run.states[k_stop] == HOLDING and BRAKING in run.states[k_out:k_stop]
     v = math.hypot(0.25, 0.1)
-    travelled = np.hypot(*(pr[k_stop] - pr[np.searchsorted(t, 6.3)]))
-    assert travelled == pytest.approx(braking_distance(v, lim), rel=0.05)
-    assert err[np.searchsorted(t, 8.0):k_stop].max() < 0.03
-    assert pr[-1, 0] < pr[k_stop, 0] - 0.2           # resumed on the next setpoints
+    predicted = braking_distance(v, lim)
+    ref_travel = np.hypot(*(run.p_ref[k_stop] - run.p_ref[k_out]))
+    robot_travel = np.hypot(*(run.p[k_stop] - run.p[k_out]))
+    assert ref_travel == pytest.approx(predicted, rel=0.05)
+    assert robot_travel == pytest.approx(predicted, abs=0.03)   # within the tracking error
+    err = np.hypot(*(run.p - run.p_ref).T)
+    assert err[np.searchsorted(t, 8.0):k_stop].max() < 0.03    # held where it stopped
+    assert run.p_ref[-1, 0] < run.p_ref[k_stop, 0] - 0.2        # resumed on the next setpoints
