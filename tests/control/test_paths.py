@@ -230,3 +230,16 @@ def test_malformed_and_infeasible_files_are_refused_with_the_reason(tmp_path, te
     f = _file_scenario(tmp_path, text)
     with pytest.raises(ConfigError, match=match):
         load_controller_config(f)
+
+
+def test_a_line_goes_from_rest_to_rest_and_holds_its_end():
+    raw = _raw("waypoints")
+    raw["reference"] = {"kind": "line", "length": 1.5, "heading_deg": 90.0, "speed": 0.4,
+                        "x0": [0.2, 0.1, 0.0, 0.0, 0.0]}
+    ref = registry.make_law(controller_config_from_mapping(raw), 0.002).reference
+    ts, r = _profile(ref, ref.t_end + 1.0)
+    assert np.all(np.abs(r[:, 0] - 0.2) < 1e-12)                # straight, along +y
+    assert np.hypot(r[:, 5], r[:, 6]).max() == pytest.approx(0.4)
+    np.testing.assert_allclose(ref.at(ref.t_end + 1.0)[[0, 1, 6, 11]], [0.2, 1.6, 0.0, 0.0],
+                               atol=1e-12)
+    assert r[0, 6] == 0.0 and r[0, 11] == 0.0                    # starts at rest
