@@ -23,6 +23,7 @@ __all__ = [
     "ArmCmd",
     "ControllerStatus",
     "ControllerTiming",
+    "Setpoint",
     "DBC_NAMES",
     "EStop",
     "Encoder",
@@ -164,8 +165,18 @@ class ControllerTiming(NamedTuple):
     jitter_max_us: int
 
 
+class Setpoint(NamedTuple):
+    """Operator's velocity setpoint [m/s] in the plane to controller ``node``."""
+
+    node: int
+    counter: int
+    mode: int
+    vx: float
+    vy: float
+
+
 Frame = (EStop | TorqueCmd | ArmCmd | Encoder | ImuGyro | ImuAccel | ImuMag | Step | StepDone
-         | MotorStatus | ControllerStatus | ControllerTiming)
+         | MotorStatus | ControllerStatus | ControllerTiming | Setpoint)
 
 FRAME_TYPES: dict[Function, type] = {
     Function.ESTOP: EStop,
@@ -180,6 +191,7 @@ FRAME_TYPES: dict[Function, type] = {
     Function.MOTOR_STATUS: MotorStatus,
     Function.CONTROLLER_STATUS: ControllerStatus,
     Function.CONTROLLER_TIMING: ControllerTiming,
+    Function.SETPOINT: Setpoint,
 }
 
 # DBC message name (or name prefix before "_<instance>") of each function.
@@ -196,6 +208,7 @@ DBC_NAMES: dict[Function, str] = {
     Function.MOTOR_STATUS: "MotorStatus",
     Function.CONTROLLER_STATUS: "ControllerStatus",
     Function.CONTROLLER_TIMING: "ControllerTiming",
+    Function.SETPOINT: "Setpoint",
 }
 
 # Value fields after (node, counter): (field, DBC signal, enum returned or None).
@@ -224,4 +237,5 @@ FIELDS: dict[Function, tuple[tuple[str, str, type | None], ...]] = {
                                  ("compute_p99_us", "ComputeP99", None),
                                  ("compute_max_us", "ComputeMax", None),
                                  ("jitter_max_us", "JitterMax", None)),
+    Function.SETPOINT: (("mode", "Mode", None), ("vx", "Vx", None), ("vy", "Vy", None)),
 }

@@ -50,6 +50,7 @@ class Function(enum.IntEnum):
     MOTOR_STATUS = 9
     CONTROLLER_STATUS = 10
     CONTROLLER_TIMING = 11
+    SETPOINT = 13
 
 
 # The priority classes of the requirement, highest first; within a class order is free.
@@ -62,6 +63,7 @@ PRIORITY_CLASSES: tuple[tuple[str, frozenset[Function]], ...] = (
     ("lockstep", frozenset({Function.STEP, Function.STEP_DONE})),
     ("status", frozenset({Function.MOTOR_STATUS, Function.CONTROLLER_STATUS,
                           Function.CONTROLLER_TIMING})),
+    ("setpoint", frozenset({Function.SETPOINT})),
 )
 
 
@@ -144,7 +146,7 @@ def id_table(config: BusConfig) -> list[tuple[Function, int, int]]:
     """Every (function, node, arbitration id) the contract uses under ``config``.
 
     Per function the node in the id is the sender, except for the commands
-    (TORQUE_CMD, ARM_CMD), where it is the receiving node.
+    (TORQUE_CMD, ARM_CMD, SETPOINT), where it is the receiving node.
     """
     m0, m1 = config.motors
     nodes: dict[Function, tuple[int, ...]] = {
@@ -160,6 +162,7 @@ def id_table(config: BusConfig) -> list[tuple[Function, int, int]]:
         Function.MOTOR_STATUS: (m0, m1),
         Function.CONTROLLER_STATUS: (config.controller,),
         Function.CONTROLLER_TIMING: (config.controller,),
+        Function.SETPOINT: (config.controller,),
     }
     return [(f, n, frame_id(config, f, n)) for f in Function for n in nodes[f]]
 

@@ -102,6 +102,10 @@ class Sender:
         """Arm/disarm/clear/release command to ``node``."""
         return self._build(Function.ARM_CMD, node, (command,), timestamp)
 
+    def setpoint(self, node: int, vx: float, vy: float, timestamp: float = 0.0) -> can.Message:
+        """Operator's velocity setpoint [m/s] to controller ``node``."""
+        return self._build(Function.SETPOINT, node, (0, vx, vy), timestamp)
+
     def encoder(self, node: int, angle_rad: float, velocity_rad_s: float,
                 timestamp: float = 0.0) -> can.Message:
         """Joint angle [rad] and velocity [rad/s] of motor controller ``node``."""
