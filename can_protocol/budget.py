@@ -13,11 +13,11 @@ data rate. This is an upper estimate of the standard's exact count.
 
 Schedule (which frames at which rate): the per-period frames (2 torque commands, 2
 encoders, gyro, accel; plus Step and StepDone in the ``"hil"`` schedule) at the control
-rate, the fixed-rate frames at the DBC's cycle time, event frames (E-stop, arm) at an
+rate, the fixed-rate frames at the DBC's cycle time, event frames (E-stop, arm, setpoint) at an
 allowance of ``EVENT_ALLOWANCE_HZ`` per instance.
 
 >>> round(busload(500.0)["worst_case_load"], 3)
-0.487
+0.489
 """
 
 from __future__ import annotations

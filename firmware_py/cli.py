@@ -4,6 +4,8 @@
                     [--record FILE [--record-max-bytes N]] [--duration S] [--max-steps N]
                     [--idle-timeout S] [--startup-timeout S]
     firmware-py command {arm,disarm,clear,release,estop} [--interface ...] [--channel ...]
+    firmware-py command drive --vx VX --vy VY [--for S] [--interface ...] [--channel ...]
+    firmware-py teleop [--step V] [--max-speed V] [--interface ...] [--channel ...]
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
 """
@@ -13,7 +15,9 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
+import time
 from collections.abc import Sequence
 
 from can_protocol import BusConfig
@@ -58,10 +62,22 @@ def _build_parser() -> argparse.ArgumentParser:
                           "(default 60)")
     run.set_defaults(func=_do_run)
     cmd = sub.add_parser("command", help="send an operator command to the controller")
-    cmd.add_argument("what", choices=sorted(COMMANDS), help="arm, disarm, clear (a fault), "
-                     "release (an E-stop), estop")
+    cmd.add_argument("what", choices=sorted(COMMANDS) + ["drive"],
+                     help="arm, disarm, clear (a fault), release (an E-stop), estop, drive "
+                          "(velocity setpoints for --for S, then the robot brakes to rest)")
+    cmd.add_argument("--vx", type=float, default=0.0, help="drive: velocity along x [m/s]")
+    cmd.add_argument("--vy", type=float, default=0.0, help="drive: velocity along y [m/s]")
+    cmd.add_argument("--for", dest="for_s", type=float, default=1.0, metavar="S",
+                     help="drive: send setpoints for S s (default 1)")
     add_bus_arguments(cmd)
     cmd.set_defaults(func=_do_command)
+    tel = sub.add_parser("teleop", help="drive the robot with the arrow keys (setpoints)")
+    tel.add_argument("--step", type=float, default=0.05, metavar="V",
+                     help="velocity change per key press [m/s] (default 0.05)")
+    tel.add_argument("--max-speed", type=float, default=0.5, metavar="V",
+                     help="speed limit of the keys [m/s] (default 0.5)")
+    add_bus_arguments(tel)
+    tel.set_defaults(func=_do_teleop)
     cal = sub.add_parser("calibrate-radius",
                          help="rolling-radius scale from a recorded roll between two marks")
     cal.add_argument("--config", required=True, help="scenario / controller TOML file")
@@ -96,10 +112,52 @@ def _do_run(args: argparse.Namespace) -> int:
 
 
 def _do_command(args: argparse.Namespace) -> int:
+    if args.what == "drive":
+        from firmware_py.runtime.operator import send_setpoints
+
+        try:
+            with make_bus(args.interface, args.channel) as bus:
+                n = send_setpoints(bus, args.vx, args.vy, args.for_s)
+        except ValueError as exc:
+            print(f"firmware-py command drive: error: {exc}", file=sys.stderr)
+            return 2
+        print(f"firmware-py: sent {n} setpoints ({args.vx:g}, {args.vy:g}) m/s", file=sys.stderr)
+        return 0
     with make_bus(args.interface, args.channel) as bus:
         msg = send_command(bus, args.what)
     print(f"firmware-py: sent {args.what} ({msg.arbitration_id:03X}#{bytes(msg.data).hex()})",
           file=sys.stderr)
+    return 0
+
+
+def _do_teleop(args: argparse.Namespace) -> int:
+    import curses
+
+    from firmware_py.runtime.operator import SETPOINT_RATE_HZ, send_setpoints, teleop_key
+
+    def loop(screen) -> None:
+        screen.nodelay(True)
+        screen.keypad(True)
+        vx = vy = 0.0
+        with make_bus(args.interface, args.channel) as bus:
+            while True:
+                key = ""
+                try:
+                    key = screen.getkey()
+                except curses.error:
+                    pass
+                vx, vy, done = teleop_key(vx, vy, key, args.step, args.max_speed)
+                if done:
+                    return
+                screen.erase()
+                screen.addstr(0, 0, "arrows: velocity, space: stop, q: quit")
+                screen.addstr(1, 0, f"vx {vx:+.2f} m/s  vy {vy:+.2f} m/s  speed "
+                                    f"{math.hypot(vx, vy):.2f} m/s")
+                screen.refresh()
+                send_setpoints(bus, vx, vy, 0.0)
+                time.sleep(1.0 / SETPOINT_RATE_HZ)
+
+    curses.wrapper(loop)
     return 0
 
 

@@ -64,11 +64,12 @@ class ReferenceConfig:
     "path_file" (CSV ``file``, header ``x,y`` or ``t,x,y``, relative to the scenario file);
     ``speed`` the cruise speed [m/s], ``corner_tolerance`` how far [m] a corner blend may pass
     from a waypoint (0: stop at each), ``[reference.limits]`` the speed, acceleration and
-    jerk limits (defaults from the model).
+    jerk limits (defaults from the model). "setpoint": velocity setpoints from an operator
+    (``Setpoint`` frames), braking to rest when none arrives for ``timeout_s`` [s].
     """
 
     kind: Literal["quintic", "rolling", "circle", "line", "lemniscate", "waypoints",
-                  "path_file"]
+                  "path_file", "setpoint"]
     start: float = 0.0
     stop: float = 1.0
     duration_s: float = 5.0
@@ -84,8 +85,10 @@ class ReferenceConfig:
     file: str = ""
     corner_tolerance: float = 0.01
     limits: PathLimits = field(default_factory=PathLimits)
+    timeout_s: float = 0.3
 
     def __post_init__(self) -> None:
+        require(self.timeout_s > 0.0, "timeout_s", f"must be > 0, got {self.timeout_s!r}")
         require(self.duration_s > 0.0, "duration_s", f"must be > 0, got {self.duration_s!r}")
         require(abs(self.x0[3]) < 1.4, "x0",
                 f"v_o = {self.x0[3]!r} too near the chart singularity |v_o| = pi/2")

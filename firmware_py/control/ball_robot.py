@@ -127,6 +127,8 @@ class BallRobotLaw:
         self.reference, self.dt, self.adaptive = reference, float(dt), bool(adaptive)
         self.bkind, self.border, self.bparam = int(basis_code), int(basis_order), float(basis_param)
         self.nb = int(n_basis(self.bkind, self.border))
+        # live setpoints (firmware_py.control.setpoint) when the reference is an operator's
+        self.setpoints = None
         if isinstance(reference, PathReference):
             self.rkind, self.rp, self.rtab = (reference.kind_code, reference.params,
                                               reference.table)
@@ -193,7 +195,14 @@ def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
     from firmware_py.control.reference import reference_from_config
 
     law = config.law
-    if config.reference.kind in PATH_KINDS:
+    gen = None
+    if config.reference.kind == "setpoint":
+        from firmware_py.control.setpoint import SetpointGenerator
+
+        held = path_from_config(config.reference, config.model, law.gains)
+        gen = SetpointGenerator(held.start, held.limits, dt, config.reference.timeout_s)
+        ref = gen.reference
+    elif config.reference.kind in PATH_KINDS:
         ref = path_from_config(config.reference, config.model, law.gains)
     else:
         ref = reference_from_config(config.reference, "ball", config.model.R,
@@ -203,5 +212,7 @@ def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
     gv = pack_gains(law.gains, gain=ad.gain, sigma=ad.sigma, bound=ad.bound,
                     tau_max=lim.tau_max, tau_rate_max=lim.tau_rate_max,
                     sigma_min=lim.sigma_min)
-    return BallRobotLaw(ball_param_vector(config.model), gv, ref, dt, adaptive=law.adaptive,
-                        basis_code=b.code, basis_order=b.order, basis_param=b.param)
+    out = BallRobotLaw(ball_param_vector(config.model), gv, ref, dt, adaptive=law.adaptive,
+                       basis_code=b.code, basis_order=b.order, basis_param=b.param)
+    out.setpoints = gen
+    return out

@@ -38,7 +38,7 @@ __all__ = ["PathLimits", "PATH_KINDS", "ResolvedLimits", "robot_limits", "resolv
            "PathReference", "plan_waypoints", "spline_pieces", "read_path_csv",
            "path_from_config", "REF_CIRCLE", "REF_LEMNISCATE", "REF_PIECES"]
 
-PATH_KINDS = ("line", "lemniscate", "waypoints", "path_file")
+PATH_KINDS = ("line", "lemniscate", "waypoints", "path_file", "setpoint")
 REF_CIRCLE, REF_LEMNISCATE, REF_PIECES = 0, 1, 2
 BLEND_DEV = 0.09375          # integral of (3 s^2 - 2 s^3) over s in [0, 1/2]
 DEFAULT_SPEED_MAX = 1.0      # m/s: a lab default, not a limit of the pendulum (docs)
@@ -451,6 +451,12 @@ def path_from_config(cfg: Any, model: Any, gains: Any, base_dir: Path | None = N
     tol = cfg.corner_tolerance
     if cfg.kind == "lemniscate":
         return _lemniscate(cfg, lim, start)
+    if cfg.kind == "setpoint":                        # held until setpoints arrive
+        table = plan_waypoints([start, (start[0] + 1.0, start[1])], lim.speed, 0.0, lim)
+        table = np.ascontiguousarray(table[-1:])
+        table[0, 2:] = 0.0
+        table[0, 2], table[0, 7] = start
+        return PathReference("setpoint", REF_PIECES, np.zeros(5), table, lim, 0.0)
     if cfg.kind == "line":
         require(cfg.length > 0, "reference.length", f"must be > 0, got {cfg.length!r}")
         h = math.radians(cfg.heading_deg)

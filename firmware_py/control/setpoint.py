@@ -58,15 +58,20 @@ class SetpointGenerator:
     def __init__(self, start: tuple[float, float], limits: ResolvedLimits, dt: float,
                  timeout_s: float = 0.3) -> None:
         self.lim, self.dt, self.timeout_s = limits, float(dt), float(timeout_s)
-        self.p = [float(start[0]), float(start[1])]
+        self.start = (float(start[0]), float(start[1]))
+        self.table = np.zeros((1, N_PIECE_COLS))
+        self.reference = PathReference("setpoint", REF_PIECES, np.zeros(5), self.table, limits,
+                                       math.inf)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start, at rest, ``holding``, no setpoint (the run restarts at t = 0)."""
+        self.p = list(self.start)
         self.v = [0.0, 0.0]
         self.a = [0.0, 0.0]
         self.cmd = [0.0, 0.0]
         self.t_cmd = -math.inf
         self.state = HOLDING
-        self.table = np.zeros((1, N_PIECE_COLS))
-        self.reference = PathReference("setpoint", REF_PIECES, np.zeros(5), self.table, limits,
-                                       math.inf)
         self._t: float | None = None
         self._write(0.0, [0.0, 0.0])
 

@@ -150,6 +150,8 @@ class ControllerCore(FrameIntake, FrameOutput):
         est = self._estimate(dt, now)
         if sup.state == "armed":
             self.z = self.law.reset()
+            if getattr(self.law, "setpoints", None) is not None:
+                self.law.setpoints.reset()
             self.limiter.reset()
             self._t_run0 = now
             sup.start_running()
@@ -220,6 +222,8 @@ class ControllerCore(FrameIntake, FrameOutput):
         if not math.isfinite(float(meas.sum())):      # NaN and inf propagate into the sum
             self._fault("estimator_nonfinite")
             return None
+        if getattr(self.law, "setpoints", None) is not None:
+            self.law.setpoints.advance(now - self._t_run0)
         tau_raw, z_new, diag = self.law.step(now - self._t_run0, meas, self.z)
         self.diag = diag
         code = int(diag[0])

@@ -42,7 +42,7 @@ def receive_filters(bus: cp.BusConfig) -> list[dict[str, int]]:
     in the kernel on socketcan)."""
     F = cp.Function
     wanted = [(F.IMU_GYRO, bus.imu), (F.IMU_ACCEL, bus.imu), (F.IMU_MAG, bus.imu),
-              (F.STEP, bus.bench), (F.ARM_CMD, bus.controller)]
+              (F.STEP, bus.bench), (F.ARM_CMD, bus.controller), (F.SETPOINT, bus.controller)]
     wanted += [(F.ENCODER, n) for n in bus.motors] + [(F.MOTOR_STATUS, n) for n in bus.motors]
     ids = [cp.frame_id(bus, f, n) for f, n in wanted]
     ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
@@ -76,7 +76,8 @@ class FrameIntake:
         self._dispatch = cp.Dispatcher({cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
                       cp.Encoder: self._take_encoder, cp.Step: self._take_step,
                       cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
-                      cp.MotorStatus: self._take_motor_status})
+                      cp.MotorStatus: self._take_motor_status,
+                      cp.Setpoint: self._take_setpoint})
         # new-sample flags, cleared by the tick that hands the samples to the estimator
         self._imu_new = False
         self._q = np.zeros(2)
@@ -145,6 +146,14 @@ class FrameIntake:
     def _take_step(self, value: cp.Step, now: float) -> None:
         if value.node == self.bus.bench:
             self._pending_step = (value.step_index, value.virtual_time_us * 1e-6)
+
+    def _take_setpoint(self, value: cp.Setpoint, now: float) -> None:
+        # velocity setpoints drive a [reference] kind = "setpoint" law while running only
+        # (the law's clock starts at the release); other modes are reserved
+        gen = getattr(self.law, "setpoints", None)
+        if (gen is not None and value.node == self.bus.controller and value.mode == 0
+                and self.sup.state == "running"):
+            gen.command(now - self._t_run0, value.vx, value.vy)
 
     def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
         if value.node == self.bus.controller:

@@ -1,4 +1,5 @@
-"""Operator commands to the controller from a shell: arm, disarm, clear, release, E-stop.
+"""Operator commands to the controller from a shell: arm, disarm, clear, release, E-stop,
+and velocity setpoints (``drive`` for a time, ``teleop`` from the arrow keys).
 
 Each command is one E2E-protected frame. Its alive counter must follow the previous
 command's (the receiver rejects a repeated counter and a jump), so the counter of each
@@ -10,14 +11,20 @@ re-synchronises and the next one is accepted).
 from __future__ import annotations
 
 import json
+import math
 import os
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import can
 
 import can_protocol as cp
 
-__all__ = ["COMMANDS", "send_command", "default_state_file"]
+__all__ = ["COMMANDS", "send_command", "default_state_file", "send_setpoints", "teleop_key",
+           "SETPOINT_RATE_HZ"]
+
+SETPOINT_RATE_HZ = 20.0  # the DBC's allowance for Setpoint; the controller's timeout is longer
 
 COMMANDS: dict[str, cp.ArmCommand | None] = {
     "arm": cp.ArmCommand.ARM, "disarm": cp.ArmCommand.DISARM,
@@ -58,3 +65,56 @@ def send_command(bus: can.BusABC, command: str, config: cp.BusConfig | None = No
     except OSError:
         pass
     return msg
+
+
+def _counters(state_file: Path) -> dict:
+    try:
+        return json.loads(state_file.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def send_setpoints(bus: can.BusABC, vx: float, vy: float, duration_s: float,
+                   config: cp.BusConfig | None = None, state_file: Path | None = None,
+                   rate_hz: float = SETPOINT_RATE_HZ,
+                   sleep: Callable[[float], None] = time.sleep) -> int:
+    """Send the velocity setpoint ``(vx, vy)`` [m/s] at ``rate_hz`` for ``duration_s``; the
+    controller brakes to rest once they stop (its setpoint timeout). Returns frames sent."""
+    if not (math.isfinite(vx) and math.isfinite(vy)) or not duration_s >= 0:
+        raise ValueError(f"setpoint ({vx!r}, {vy!r}) for {duration_s!r} s is not valid")
+    cfg = config or cp.BusConfig()
+    state_file = state_file or default_state_file()
+    counters = _counters(state_file)
+    fid = cp.frame_id(cfg, cp.Function.SETPOINT, cfg.controller)
+    n = max(1, int(round(duration_s * rate_hz)))
+    start = int(counters.get("setpoint", 0)) % 16     # the alive counter of the last call
+    for k in range(n):
+        data = cp.encode_payload(cp.Setpoint(cfg.controller, (start + k) % 16, 0, vx, vy))
+        bus.send(can.Message(arbitration_id=fid, is_extended_id=False, data=data,
+                             dlc=len(data)))
+        if k + 1 < n:
+            sleep(1.0 / rate_hz)
+    counters["setpoint"] = (start + n) % 16
+    try:
+        state_file.write_text(json.dumps(counters))
+    except OSError:
+        pass
+    return n
+
+
+def teleop_key(vx: float, vy: float, key: str, step: float, vmax: float
+               ) -> tuple[float, float, bool]:
+    """New ``(vx, vy, quit)`` after a key: arrows change the velocity by ``step`` (up/down
+    along +x/-x, left/right along +y/-y, the robot's plane), space stops, q quits; the speed
+    stays within ``vmax``."""
+    dx, dy = {"KEY_UP": (step, 0.0), "KEY_DOWN": (-step, 0.0), "KEY_LEFT": (0.0, step),
+              "KEY_RIGHT": (0.0, -step)}.get(key, (0.0, 0.0))
+    if key in ("q", "Q"):
+        return 0.0, 0.0, True
+    if key == " ":
+        return 0.0, 0.0, False
+    vx, vy = vx + dx, vy + dy
+    n = math.hypot(vx, vy)
+    if n > vmax:
+        vx, vy = vx * vmax / n, vy * vmax / n
+    return vx, vy, False

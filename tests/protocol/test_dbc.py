@@ -83,12 +83,12 @@ def test_data_ids_unique_and_equal_dbc_attribute(db):
 
 
 def test_cycle_times_match_the_busload_schedule(db):
-    from can_protocol.budget import schedule
+    from can_protocol.budget import EVENT_ALLOWANCE_HZ, schedule
 
     rates = {f: rate for f, _, rate in schedule(500.0, "hil")}
     for m in db.messages:
         function, _ = cp.split_frame_id(cp.BusConfig(), m.frame_id)
-        if function in (cp.Function.ESTOP, cp.Function.ARM_CMD):
+        if function in EVENT_ALLOWANCE_HZ:
             assert not m.cycle_time  # event frames
         else:
             assert m.cycle_time == round(1000.0 / rates[function]), m.name
