@@ -1,0 +1,83 @@
+"""Setpoint frames end to end in the controller core: `firmware-py command drive` frames,
+the core's intake while running, braking to `holding` when they stop (not a fault)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+import can_protocol as cp
+from firmware_py.runtime.core import ControllerCore
+from firmware_py.runtime.operator import send_setpoints, teleop_key
+from hil_bench.hil.setup import scenario_with
+
+BUS = cp.BusConfig()
+T = 0.002
+
+
+def test_drive_sends_protected_setpoints_with_continuing_counters(tmp_path: Path) -> None:
+    state = tmp_path / "operator.json"
+    with can.Bus(interface="virtual", channel="sp-test", ignore_config=True) as tx, \
+            can.Bus(interface="virtual", channel="sp-test", ignore_config=True) as rxbus:
+        rx = cp.Receiver(BUS)
+        n1 = send_setpoints(tx, 0.25, -0.1, 0.5, state_file=state, sleep=lambda s: None)
+        n2 = send_setpoints(tx, 0.0, 0.3, 0.1, state_file=state, sleep=lambda s: None)
+        got = [rx.decode(rxbus.recv(timeout=1.0)) for _ in range(n1 + n2)]
+    assert (n1, n2) == (10, 2)
+    assert [g.counter for g in got] == [k % 16 for k in range(12)]
+    assert all(isinstance(g, cp.Setpoint) and g.node == BUS.controller for g in got)
+    assert (got[0].vx, got[0].vy, got[-1].vx, got[-1].vy) == (0.25, -0.1, 0.0, 0.3)
+
+
+def test_teleop_keys_change_the_velocity_within_the_limit() -> None:
+    v = (0.0, 0.0)
+    for key in ["KEY_UP"] * 20 + ["KEY_LEFT"]:
+        v = teleop_key(*v, key, 0.05, 0.5)[:2]
+    assert np.hypot(*v) <= 0.5 + 1e-12 and v[1] > 0
+    assert teleop_key(*v, " ", 0.05, 0.5) == (0.0, 0.0, False)
+    assert teleop_key(*v, "q", 0.05, 0.5)[2] is True
+
+
+class Robot:
+    def __init__(self) -> None:
+        self.tx = cp.Sender(BUS, own_node=BUS.bench)
+
+    def frames(self, t: float) -> list[can.Message]:
+        return ([self.tx.imu_gyro(0.0, 0.0, 0.0, timestamp=t),
+                 self.tx.imu_accel(0.0, 0.0, 9.81, timestamp=t)]
+                + [self.tx.encoder(n, 0.0, 0.0, timestamp=t) for n in BUS.motors]
+                + [self.tx.motor_status(n, cp.MotorState.ARMED, cp.MotorFault.NONE, 0.0, 0.0,
+                                        24.0, timestamp=t) for n in BUS.motors])
+
+
+def test_the_core_drives_on_setpoints_and_holds_when_they_stop() -> None:
+    config = scenario_with({"scenario": {"duration_s": 1.0},
+                            "reference": {"kind": "setpoint", "timeout_s": 0.2}}).controller
+    core, robot = ControllerCore(config), Robot()
+    gen = core.law.setpoints
+    assert gen is not None
+
+    def tick(k: int, extra=()) -> None:
+        t = k * T
+        for m in robot.frames(t) + list(extra):
+            core.handle(m, t)
+        core.tick(t)
+
+    tick(0, [robot.tx.setpoint(BUS.controller, 0.3, 0.0, timestamp=0.0)])  # before running
+    assert gen.state == "holding"
+    tick(1, [robot.tx.arm_cmd(BUS.controller, cp.ArmCommand.ARM, timestamp=T)])
+    assert core.state == "running"
+    speeds, states = [], []
+    for k in range(2, 1000):
+        extra = [robot.tx.setpoint(BUS.controller, 0.2, 0.1)] if k < 400 and k % 25 == 0 else []
+        tick(k, extra)
+        r = core.law.reference.at(core.law_time)
+        speeds.append(float(np.hypot(r[5], r[6])))
+        states.append(gen.state)
+    assert core.state == "running" and core.fault_reason is None
+    assert max(speeds) == pytest.approx(np.hypot(0.2, 0.1), abs=1e-9)
+    assert "driving" in states and "braking" in states and states[-1] == "holding"
+    assert speeds[-1] == 0.0
