@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -129,15 +130,19 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
             seed: int = 1, faults: FaultsConfig | None = None, realtime: bool = False,
             listener: can.Listener | None = None, keep_frames: bool = False,
             channel: str | None = None, controller_config: Any = None,
-            kill_controller_at: float | None = None) -> HilResult:
+            kill_controller_at: float | None = None,
+            operator: Callable[[float], list[can.Message]] | None = None) -> HilResult:
     """Run the scenario closed loop over CAN for ``duration_s`` of plant time.
 
     noise : emulator sensor noise/bias; faults : overrides ``[faults]``; listener : gets
     every frame (a recorder); keep_frames : keep them in the result; controller_config :
     override the controller's view (e.g. another gain); kill_controller_at : plant time
     at which the controller stops (it sends nothing more), to exercise the drives'
-    watchdog.
+    watchdog; operator : ``operator(plant_time) -> frames`` sent with each step's sensor
+    frames once the robot is released (lock-step only; hil_bench.hil.operator).
     """
+    if operator is not None and realtime:
+        raise ValueError("a scripted operator runs in lock-step only")
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
     ctrl = ControllerCore(controller_config or scenario.controller)
     emu = EmulatorCore(scenario, y0=initial_state(scenario, ctrl.law), noise=noise, seed=seed,
@@ -164,7 +169,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
             # no tap at all when nobody listens: two calls per frame saved
             steps = _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler,
                               tap if keep_frames or listener is not None else None,
-                              kill_controller_at)
+                              kill_controller_at, operator)
     finally:
         ctrl_bus.shutdown()
         emu_bus.shutdown()
@@ -179,7 +184,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     return res
 
 
-def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
+def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=None) -> int:
     server = LockstepServer(ctrl)
     bench = LockstepBench(emu)
     parts = sampler.parts
@@ -189,6 +194,8 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
     while k < max_steps:
         t0 = clock()
         frames = bench.begin(k)
+        if operator is not None and emu.t_release is not None:
+            frames = operator(emu.plant_time) + frames    # before the step's Step frame
         t1 = clock()
         send = emu_bus.send
         for frame in frames:

@@ -1,0 +1,54 @@
+"""A scripted operator over the bus (lock-step HIL, realistic plant, EKF-fed controller):
+setpoints drive the robot, their timeout brakes it to rest within the predicted distance
+(no fault), the next setpoints resume (docs/ball-robot.md §10)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from firmware_py.control.ball_robot import make_law
+from firmware_py.control.setpoint import braking_distance
+from hil_bench.hil.operator import ScriptedOperator
+from hil_bench.hil.run import run_hil
+from hil_bench.scenario import load_scenario, scenario_path
+
+
+def script(t: float):
+    if t < 6.0:
+        return 0.25, 0.1
+    if 10.0 <= t < 12.0:
+        return -0.2, 0.0
+    return None
+
+
+@pytest.mark.slow
+def test_setpoints_over_the_bus_drive_stop_and_resume():
+    sc = load_scenario(scenario_path("teleop"))
+    op = ScriptedOperator(script)
+    res = run_hil(sc, duration_s=14.0, operator=op)
+    assert res.final_state == "running" and res.fault_reason is None
+    assert 150 <= op.sent <= 170                     # 20 Hz over 8 s of setpoints
+    t, y, ref = res.t - res.t[0], res.y[:, 0:2], res.ref[:, 0:2]
+    lim = make_law(sc.controller, 0.002).reference.limits
+    predicted = braking_distance(math.hypot(0.25, 0.1), lim)
+    # braking starts when the reference slows (the timeout, on the controller's clock)
+    v_ref = np.hypot(*np.gradient(ref, t, axis=0).T)
+    k_stop = np.searchsorted(t, 9.9)
+    k_out = np.searchsorted(t, 5.9) + int(np.argmax(v_ref[np.searchsorted(t, 5.9):]
+                                                    < 0.99 * math.hypot(0.25, 0.1))) - 1
+    print(f"braking starts at t = {t[k_out]:.3f} s (setpoints stop at 6 s, timeout 0.3 s)")
+    # (the run samples the reference at plant time, a few periods from the law's clock, so
+    # its moving part is extrapolated; the robot's travel is the measured figure)
+    robot_travel = float(np.hypot(*(y[k_stop] - y[k_out])))
+    stop_err = float(np.hypot(*(y[k_stop] - ref[k_stop])))
+    print(f"braking computed {predicted:.4f} m, robot {robot_travel:.4f} m, "
+          f"stopped {stop_err:.4f} m from the reference's rest point")
+    assert robot_travel == pytest.approx(predicted, abs=0.02)
+    assert stop_err < 0.02
+    held = float(np.max(np.hypot(*(y[np.searchsorted(t, 8.0):k_stop] - y[k_stop]).T)))
+    print(f"moved while holding {held:.4f} m")
+    assert held < 0.02
+    assert y[-1, 0] < y[k_stop, 0] - 0.2             # resumed along -x
