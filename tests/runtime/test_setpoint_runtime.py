@@ -81,3 +81,35 @@ def test_the_core_drives_on_setpoints_and_holds_when_they_stop() -> None:
     assert max(speeds) == pytest.approx(np.hypot(0.2, 0.1), abs=1e-9)
     assert "driving" in states and "braking" in states and states[-1] == "holding"
     assert speeds[-1] == 0.0
+
+
+def test_fuzzed_setpoint_frames_keep_the_reference_within_the_limits() -> None:
+    config = scenario_with({"scenario": {"duration_s": 1.0},
+                            "reference": {"kind": "setpoint", "timeout_s": 0.2}}).controller
+    core, robot = ControllerCore(config), Robot()
+    lim = core.law.setpoints.lim
+    rng = np.random.default_rng(7)
+    fid = cp.frame_id(BUS, cp.Function.SETPOINT, BUS.controller)
+
+    def tick(k: int, extra=()) -> None:
+        t = k * T
+        for m in robot.frames(t) + list(extra):
+            core.handle(m, t)
+        core.tick(t)
+
+    tick(0)
+    tick(1, [robot.tx.arm_cmd(BUS.controller, cp.ArmCommand.ARM, timestamp=T)])
+    rows = []
+    for k in range(2, 1500):
+        extra = []
+        if rng.random() < 0.3:                        # valid frames with any in-range values
+            extra.append(robot.tx.setpoint(BUS.controller, *rng.uniform(-2.0, 2.0, 2)))
+        if rng.random() < 0.3:                        # random payloads (CRC mostly wrong)
+            data = bytes(rng.integers(0, 256, int(rng.integers(0, 9))).tolist())
+            extra.append(can.Message(arbitration_id=fid, is_extended_id=False, data=data))
+        tick(k, extra)
+        rows.append(core.law.reference.at(core.law_time))
+    r = np.array(rows)
+    assert np.hypot(r[:, 5], r[:, 6]).max() <= lim.speed * (1 + 1e-6) + lim.jerk * T * T
+    assert np.hypot(r[:, 10], r[:, 11]).max() <= lim.acc * (1 + 1e-9)
+    assert core.state in ("running", "fault")
