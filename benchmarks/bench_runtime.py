@@ -41,34 +41,52 @@ def _line(name: str, samples_us: np.ndarray | None = None, **extra: float) -> No
     print(json.dumps(row), flush=True)
 
 
-def bench_control_cycle(seconds: float) -> None:
-    """Replay the frames the controller received in a lock-step HIL run into a fresh core
-    and time each period: handle(sensor frames) + tick."""
+def controller_frames(seconds: float) -> list[can.Message]:
+    """The frames the controller received in a lock-step HIL run of the demo scenario, in
+    bus order (sensor, motor status, arm and step frames)."""
     scenario = scenario_with({})
     res = run_hil(scenario, duration_s=seconds, noise=True, keep_frames=True)
-    core = ControllerCore(scenario.controller)
-    server = LockstepServer(core)
+    bus = cp.BusConfig()
     to_controller = {cp.Function.IMU_GYRO, cp.Function.IMU_ACCEL, cp.Function.ENCODER,
                      cp.Function.MOTOR_STATUS, cp.Function.STEP, cp.Function.ARM_CMD}
-    bench = core.bus.bench
-    samples = []
-    t0 = time.perf_counter()
+    out = []
     for m in res.frames:
-        split = cp.split_frame_id(core.bus, m.arbitration_id)
+        split = cp.split_frame_id(bus, m.arbitration_id)
         if split is None or split[0] not in to_controller:
             continue
-        if split[0] == cp.Function.ARM_CMD and split[1] != core.bus.controller:
+        if split[0] == cp.Function.ARM_CMD and split[1] != bus.controller:
             continue
-        is_step = split == (cp.Function.STEP, bench)
+        out.append(m)
+    return out
+
+
+def control_cycle_samples(frames: list[can.Message]) -> np.ndarray:
+    """Replay ``frames`` (:func:`controller_frames`) into a fresh core and time each period,
+    handle(sensor frames) + tick [us]; the first tenth (start-up) left out."""
+    scenario = scenario_with({})
+    core = ControllerCore(scenario.controller)
+    server = LockstepServer(core)
+    step_id = cp.frame_id(core.bus, cp.Function.STEP, core.bus.bench)
+    samples = []
+    t0 = time.perf_counter()
+    for m in frames:
+        is_step = m.arbitration_id == step_id
         server.feed(m)
         if is_step:
             now = time.perf_counter()
             samples.append((now - t0) * 1e6)
-        t0 = time.perf_counter() if is_step else t0
+            t0 = time.perf_counter()
     assert core.state == "running", core.fault_reason
     arr = np.array(samples)
-    _line("control_cycle", arr[len(arr) // 10:], estimator=scenario.runtime.estimator,
-          law=scenario.law.kind)
+    return arr[len(arr) // 10:]
+
+
+def bench_control_cycle(seconds: float) -> None:
+    """Replay the frames the controller received in a lock-step HIL run into a fresh core
+    and time each period: handle(sensor frames) + tick."""
+    scenario = scenario_with({})
+    _line("control_cycle", control_cycle_samples(controller_frames(seconds)),
+          estimator=scenario.runtime.estimator, law=scenario.law.kind)
 
 
 class ReplayBus(can.BusABC):
@@ -151,14 +169,28 @@ def bench_jitter(rate_hz: float, seconds: float) -> None:
           flush=True)
 
 
-def bench_lockstep(seconds: float) -> None:
+def lockstep_row(seconds: float) -> dict[str, object]:
+    """One lock-step HIL run of the demo scenario: wall time per step [us] (p50, p99,
+    max), the speed as a multiple of real time and the per-step share of each part."""
     scenario = scenario_with({})
     res = run_hil(scenario, duration_s=seconds, noise=True)
     steps = max(len(res.step_wall_s), 1)
-    per_step = {f"{k[:-2]}_us_per_step": v / steps * 1e6 for k, v in res.parts_s.items()}
-    _line("lockstep_500hz", res.step_wall_s * 1e6, realtime_factor=res.realtime_factor,
-          realtime_factor_cpu=res.realtime_factor_cpu, simulated_s=float(res.t[-1]),
-          wall_s=res.wall_s, cpu_s=res.cpu_s, **per_step)
+    samples = res.step_wall_s * 1e6
+    row: dict[str, object] = {
+        "p50_us": float(np.percentile(samples, 50)), "p99_us": float(np.percentile(samples, 99)),
+        "max_us": float(np.max(samples)), "n": int(samples.size),
+        "mean_us": float(np.mean(samples)), "realtime_factor": res.realtime_factor,
+        "realtime_factor_cpu": res.realtime_factor_cpu, "simulated_s": float(res.t[-1]),
+        "wall_s": res.wall_s, "cpu_s": res.cpu_s}
+    row.update({f"{k[:-2]}_us_per_step": v / steps * 1e6 for k, v in res.parts_s.items()})
+    return row
+
+
+def bench_lockstep(seconds: float) -> None:
+    row = lockstep_row(seconds)
+    print(json.dumps({"name": "lockstep_500hz",
+                      **{k: (round(v, 3) if isinstance(v, float) else v)
+                         for k, v in row.items()}}), flush=True)
 
 
 def main() -> None:
