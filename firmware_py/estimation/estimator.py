@@ -297,6 +297,27 @@ class ShellEstimator:
             "tilt_std": math.sqrt(max(p00 + p11, 0.0)),
             "yaw_std": math.sqrt(max(p22, 0.0)), "health": self.health()})
 
+    def measured_state(self, out: np.ndarray) -> str | None:
+        """The law's measured state, what the controller takes of :meth:`estimate` each
+        period: ``out`` (12,) <- chart x (5,) of eq. (1), world omega (3,), q (2), dq (2),
+        the same values bit for bit as ``estimate().chart``, ``.omega``, ``.q``, ``.dq``.
+
+        Returns the latched fault reason, ``out`` untouched, or None (healthy). Why: the
+        snapshot's covariance, biases and health record cost most of a control period's
+        estimator time, and the law uses none of them.
+        """
+        reason = self.fault_reason
+        if reason is not None:
+            return reason
+        n = self.ekf.nominal
+        Rm = quat_to_matrix(n[0:4])
+        out[0:2] = n[16:18]
+        out[2:5] = matrix_to_chart(Rm)
+        out[5:8] = Rm @ n[4:7]
+        out[8:10] = self.q
+        out[10:12] = self.dq
+        return None
+
     @property
     def rolling_radius(self) -> float:
         """Effective rolling radius of the dead reckoning and accelerometer model [m]."""

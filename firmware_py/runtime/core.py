@@ -7,7 +7,8 @@ encode:
    :meth:`ControllerCore.handle` (integrity rejections feed the fault monitor) and their
    values buffered;
 2. the estimator predicts over the elapsed time and takes the buffered IMU/encoder
-   readings; its estimate is the law's measured state ``(x(5), omega(3), q(2), dq(2))``;
+   readings; its estimate is the law's measured state ``(x(5), omega(3), q(2), dq(2))``
+   (``measured_state``: the values of ``estimate()`` the law reads);
 3. the law (``[law] kind`` from the registry) gives the torque of eq. (41) or of the
    robot variant, held over the period (zero-order hold);
 4. the final torque clamp and slew limit are applied whatever the law did;
@@ -147,13 +148,13 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.ticks += 1
         sup = self.sup
         self._supervise(now)
-        est = self._estimate(dt, now)
+        self._estimate(dt, now)
         if sup.state == "armed":
             self.z = self.law.reset()
             self.limiter.reset()
             self._t_run0 = now
             sup.start_running()
-        tau = self._control(est, now) if sup.state == "running" else None
+        tau = self._control(now) if sup.state == "running" else None
         running = sup.state == "running"
         if tau is None or not running:
             tau = np.zeros(self.law.n_tau)
@@ -198,7 +199,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         if before in ("armed", "running") and sup.state == "fault":
             self._to_motors(cp.ArmCommand.DISARM, now)
 
-    def _estimate(self, dt: float, now: float):
+    def _estimate(self, dt: float, now: float) -> None:
         est = self.estimator
         est.predict(dt)
         if self._imu_new and self._gyro is not None and self._accel is not None:
@@ -207,17 +208,18 @@ class ControllerCore(FrameIntake, FrameOutput):
             est.update_encoders(self._q, self._dq, now)
         self._imu_new = False
         self._enc_new = False
-        return est.estimate()
 
-    def _control(self, est, now: float) -> np.ndarray | None:
-        # None: a fault was raised, the tick sends zero torque
-        health = est.health
-        if not health.ok:
-            self._fault(health.fault_reason or "estimator_nonfinite")
-            return None
+    def _control(self, now: float) -> np.ndarray | None:
+        # None: a fault was raised, the tick sends zero torque. The law's measured state
+        # (x, omega, q, dq) comes straight from the estimator, without the full snapshot
+        # of ``estimate()`` (covariance, biases, health record), which the law never reads.
         meas = self.meas
-        np.concatenate((est.chart, est.omega, est.q, est.dq), out=meas)
-        if not math.isfinite(float(meas.sum())):      # NaN and inf propagate into the sum
+        reason = self.estimator.measured_state(meas)
+        if reason is not None:
+            self._fault(reason)
+            return None
+        # NaN and inf propagate into the sum (a plain sum: numpy's costs microseconds)
+        if not math.isfinite(sum(meas.tolist())):
             self._fault("estimator_nonfinite")
             return None
         tau_raw, z_new, diag = self.law.step(now - self._t_run0, meas, self.z)

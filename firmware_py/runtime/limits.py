@@ -30,25 +30,24 @@ class TorqueLimiter:
     def __init__(self, tau_max: float, slew: float, n: int = 2) -> None:
         self.tau_max = float(tau_max)
         self.slew = float(slew)
-        self._prev = np.zeros(n)
+        self._n = n
+        # the previous output as plain floats: for two joints several times cheaper than
+        # numpy calls
+        self._prev = [0.0] * n
 
     def reset(self) -> None:
         """Forget the previous output: the next step starts from zero torque."""
-        self._prev[:] = 0.0
+        self._prev = [0.0] * self._n
 
     def apply(self, tau: np.ndarray, dt: float) -> np.ndarray:
         """Return the limited torque, shape (n,), for the raw law torque ``tau`` [N m]."""
-        # plain floats: for two joints this is several times cheaper than numpy calls
         values = tau.tolist() if type(tau) is np.ndarray else [float(v) for v in tau]
         if not math.isfinite(sum(values)):
             values = [0.0] * len(values)
         step = self.slew * dt
         lim = self.tau_max
         nlim = -lim
-        prev = self._prev
-        out = []
-        for v, p in zip(values, prev.tolist(), strict=True):
-            v = min(max(v, p - step), p + step)
-            out.append(min(max(v, nlim), lim))
-        prev[:] = out
-        return prev.copy()
+        out = [min(max(min(max(v, p - step), p + step), nlim), lim)
+               for v, p in zip(values, self._prev, strict=True)]
+        self._prev = out
+        return np.array(out)

@@ -107,6 +107,15 @@ class PassThroughEstimator:
         self.q = np.array(q, dtype=float)
         self.dq = np.array(dq, dtype=float)
 
+    def measured_state(self, out: np.ndarray) -> str | None:
+        """``out`` (12,) <- (chart, omega, q, dq) of :meth:`estimate`; returns the fault
+        reason (``out`` untouched) or None, as ``ShellEstimator.measured_state``."""
+        est = self.estimate()
+        if not est.health.ok:
+            return est.health.fault_reason or "estimator_nonfinite"
+        np.concatenate((est.chart, est.omega, est.q, est.dq), out=out)
+        return None
+
     def estimate(self) -> PassThroughEstimate:
         chart = np.empty(5)
         chart[0:2] = self.position

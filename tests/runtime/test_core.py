@@ -165,14 +165,14 @@ def test_law_faults_give_zero_torque_at_once(config, tau, code, reason) -> None:
 
 def test_nonfinite_estimate_faults(config) -> None:
     core, robot = running_core(config)
-    real = core.estimator.estimate
+    real = core.estimator.measured_state
 
-    class Broken:
-        def __getattr__(self, name):
-            value = getattr(real(), name)
-            return np.full_like(value, np.nan) if name == "omega" else value
+    def broken(out):
+        reason = real(out)
+        out[5:8] = np.nan                       # omega
+        return reason
 
-    core.estimator.estimate = Broken
+    core.estimator.measured_state = broken
     out = step(core, robot, 2)
     assert core.fault_reason == "estimator_nonfinite"
     assert all(c.torque_nm == 0 for c in torques(out))
