@@ -90,6 +90,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self._init_intake()
         self._init_output()
         self._fault_detail = 0
+        self._heartbeat_timeout = self.rt.motor_heartbeat_timeout_s
         self._t_run0 = 0.0
         self._last_tick: float | None = None
         self.loop = LoopStats()
@@ -181,8 +182,7 @@ class ControllerCore(FrameIntake, FrameOutput):
     def _supervise(self, now: float) -> None:
         sup = self.sup
         before = sup.state
-        stale = sup.stale_streams(now)
-        sup.update(now)
+        stale = sup.update(now)
         state = sup.state
         if state == "fault" and before != "fault":
             reason = sup.fault_reason or ""
@@ -190,13 +190,13 @@ class ControllerCore(FrameIntake, FrameOutput):
                 self._fault_detail = int(STREAM_FUNCTION[stale[0]])
             elif reason.startswith("e2e"):
                 self._fault_detail = self._last_rejected_function
-        timeout = self.rt.motor_heartbeat_timeout_s
-        if timeout > 0 and state in ("armed", "running"):
+        timeout = self._heartbeat_timeout
+        if timeout > 0 and (state == "armed" or state == "running"):
             for node, seen in self._motor_seen.items():
                 if now - seen > timeout:
                     self._fault(f"motor_fault:{node}:heartbeat", detail=node)
                     break
-        if before in ("armed", "running") and sup.state == "fault":
+        if (before == "armed" or before == "running") and sup.state == "fault":
             self._to_motors(cp.ArmCommand.DISARM, now)
 
     def _estimate(self, dt: float, now: float) -> None:

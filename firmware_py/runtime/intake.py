@@ -77,6 +77,7 @@ class FrameIntake:
                       cp.Encoder: self._take_encoder, cp.Step: self._take_step,
                       cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
                       cp.MotorStatus: self._take_motor_status})
+        self._decode = self.rx.decode
         # new-sample flags, cleared by the tick that hands the samples to the estimator
         self._imu_new = False
         self._q = np.zeros(2)
@@ -87,6 +88,11 @@ class FrameIntake:
         self._pending_step: tuple[int, float] | None = None
         # commands to the drives queued between ticks; the next tick sends them first
         self._events: list[can.Message] = []
+
+    @property
+    def step_frame_id(self) -> int:
+        """Identifier of the bench's lock-step frame (the only id :meth:`step_of` accepts)."""
+        return self._step_id
 
     def step_of(self, msg: can.Message) -> tuple[int, float] | None:
         """(step index, virtual time [s]) if ``msg`` is a valid lock-step frame, else None.
@@ -105,7 +111,7 @@ class FrameIntake:
     def handle(self, msg: can.Message, now: float) -> None:
         """Validate and take one received frame (``now`` = receive time [s])."""
         try:
-            value = self.rx.decode(msg)
+            value = self._decode(msg)
         except cp.FrameRejected as exc:
             if exc.reason.integrity:
                 self._last_rejected_function = int(exc.function) if exc.function is not None else 0

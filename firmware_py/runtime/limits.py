@@ -47,7 +47,14 @@ class TorqueLimiter:
         step = self.slew * dt
         lim = self.tau_max
         nlim = -lim
-        out = [min(max(min(max(v, p - step), p + step), nlim), lim)
-               for v, p in zip(values, self._prev, strict=True)]
+        out = []
+        for v, p in zip(values, self._prev, strict=True):
+            # min(max(v, p - step), p + step), then clamp: the same choices as the
+            # builtins (ties keep v), as comparisons instead of four calls per joint
+            lo, hi = p - step, p + step
+            v = lo if lo > v else v
+            v = hi if hi < v else v
+            v = nlim if nlim > v else v
+            out.append(lim if lim < v else v)
         self._prev = out
         return np.array(out)

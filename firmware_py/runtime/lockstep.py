@@ -33,20 +33,29 @@ class LockstepServer:
         self._pending: list[can.Message] = []
         self.steps = 0
         self.t_k = 0.0
+        # a frame with another id is no step frame: it is queued without the core's
+        # step_of call (most frames of a period)
+        self._step_id = getattr(core, "step_frame_id", None)
 
     def feed(self, msg: can.Message) -> list[can.Message] | None:
         """Take one received frame; on a step frame return the frames to send."""
-        step = self.core.step_of(msg)
+        step_id = self._step_id
+        if step_id is not None and msg.arbitration_id != step_id:
+            self._pending.append(msg)
+            return None
+        core = self.core
+        step = core.step_of(msg)
         if step is None:
             self._pending.append(msg)
             return None
-        self.t_k = step[1]
+        t_k = self.t_k = step[1]
+        handle = core.handle
         for m in self._pending:
-            self.core.handle(m, self.t_k)
+            handle(m, t_k)
         self._pending.clear()
-        self.core.handle(msg, self.t_k)
+        handle(msg, t_k)
         self.steps += 1
-        return self.core.tick(self.t_k)
+        return core.tick(t_k)
 
 
 def run_lockstep(core: Any, bus: can.BusABC, *, max_steps: int | None = None,

@@ -132,30 +132,38 @@ class Supervisor:
         self._set("fault")
 
     # -- once per tick ------------------------------------------------------------------
-    def update(self, now: float) -> None:
-        """Advance the state machine at the start of a tick at ``now``."""
-        while self._rejections and now - self._rejections[0][0] > self.e2e_window_s:
-            self._rejections.popleft()
+    def update(self, now: float) -> list[str]:
+        """Advance the state machine at the start of a tick at ``now``.
+
+        Returns the stale streams it judged by (:meth:`stale_streams`; empty in
+        ``fault`` and ``estop``, where freshness is not checked), so that the caller
+        needs no second pass over the table.
+        """
+        rejections = self._rejections
+        while rejections and now - rejections[0][0] > self.e2e_window_s:
+            rejections.popleft()
         if self.state == "boot":
             self._set("waiting_for_sensors")
-        if self.state in ("fault", "estop"):
-            return
+        state = self.state
+        if state == "fault" or state == "estop":
+            return []
         stale = self.stale_streams(now)
-        if self.state in ("armed", "running"):
+        if state == "armed" or state == "running":
             if stale:
                 self.fault(f"sensor_stale:{stale[0]}")
-                return
+                return stale
             if self.overruns_in_row >= self.overrun_limit:
                 self.fault("overrun")
-                return
-        if self.state != "waiting_for_sensors" and len(self._rejections) > self.e2e_reject_limit:
-            self.fault(f"e2e:{self._rejections[-1][1]}")
-            return
-        if self.state == "waiting_for_sensors" and not stale:
+                return stale
+        if state != "waiting_for_sensors" and len(rejections) > self.e2e_reject_limit:
+            self.fault(f"e2e:{rejections[-1][1]}")
+            return stale
+        if state == "waiting_for_sensors" and not stale:
             self._set("ready")
-        elif self.state == "ready" and stale:
+        elif state == "ready" and stale:
             log.warning("sensors lost while disarmed (%s)", ", ".join(stale))
             self._set("waiting_for_sensors")
+        return stale
 
     def start_running(self) -> None:
         """``armed -> running`` once the law has been reset."""
