@@ -61,6 +61,7 @@ def _clip(x: float, limit: float) -> float:
     return limit if x > limit else -limit if x < -limit else x
 
 
+
 class EmulatorCore:
     """The emulated robot: plant, drives, sensors, fault injection.
 
@@ -120,6 +121,11 @@ class EmulatorCore:
         self._n_enc = 0
         self._n_status = 0
         self._tau = np.zeros(len(self.drives))
+        # the sensor models' output buffers (the frames take plain floats from them)
+        self._imu_reading = np.empty(9)
+        self._enc_q = np.empty(2)
+        self._enc_dq = np.empty(2)
+        self._zero3 = np.zeros(3)
         self.controller_state: cp.ControllerState | None = None
         self.controller_fault: cp.FaultReason | None = None
         self.step_done: int | None = None
@@ -286,28 +292,30 @@ class EmulatorCore:
 
     def _imu_frames(self, t: float, out: list[can.Message]) -> None:
         y = self.plant.y
-        alpha = self.plant.accel(self._tau)[0:3] if self.t_release is not None else np.zeros(3)
-        s = self.imu.measure(y[2:6], y[6:9], alpha)
-        status = 1 if s.saturated else 0
+        alpha = self.plant.accel(self._tau)[0:3] if self.t_release is not None else self._zero3
+        reading = self._imu_reading
+        saturated = self.imu.measure_into(y[2:6], y[6:9], alpha, reading)
+        status = 1 if saturated else 0
         # clipped to the frames' ranges; saturation is flagged in the status bits
-        g = s.gyro.tolist()
-        a = s.accel.tolist()
+        r = reading.tolist()
         tx = self.tx
-        self._emit(out, "imu", tx.imu_gyro(_clip(g[0], 15.99), _clip(g[1], 15.99),
-                                           _clip(g[2], 15.99), status=status, timestamp=t), t)
-        self._emit(out, "imu", tx.imu_accel(_clip(a[0], 156.8), _clip(a[1], 156.8),
-                                            _clip(a[2], 156.8), status=status, timestamp=t), t)
-        if self.has_mag and s.mag is not None and (self._n_imu - 1) % 10 == 0:
-            self._emit(out, "imu", tx.imu_mag(*map(float, s.mag), timestamp=t), t)
+        emit = self._emit
+        emit(out, "imu", tx.imu_gyro(_clip(r[0], 15.99), _clip(r[1], 15.99), _clip(r[2], 15.99),
+                                     status=status, timestamp=t), t)
+        emit(out, "imu", tx.imu_accel(_clip(r[3], 156.8), _clip(r[4], 156.8),
+                                      _clip(r[5], 156.8), status=status, timestamp=t), t)
+        if self.has_mag and (self._n_imu - 1) % 10 == 0:
+            emit(out, "imu", tx.imu_mag(r[6], r[7], r[8], timestamp=t), t)
 
     def _encoder_frames(self, t: float, out: list[can.Message]) -> None:
         y = self.plant.y
-        q, dq = self.enc.measure(y[9:11], y[11:13])
-        q, dq = q.tolist(), dq.tolist()
-        for j, node in enumerate(self.nodes):
-            angle = _clip(q[j], 12.5)
-            rate = _clip(dq[j], 60.0)
-            self._emit(out, "encoder", self.tx.encoder(node, angle, rate, timestamp=t), t)
+        q, dq = self._enc_q, self._enc_dq
+        self.enc.measure_into(y[9:11], y[11:13], q, dq)
+        encoder = self.tx.encoder
+        emit = self._emit
+        for node, angle, rate in zip(self.nodes, q.tolist(), dq.tolist(), strict=True):
+            emit(out, "encoder", encoder(node, _clip(angle, 12.5), _clip(rate, 60.0),
+                                         timestamp=t), t)
 
     def _status_frames(self, t: float, out: list[can.Message]) -> None:
         for node, drive in zip(self.nodes, self.drives, strict=True):

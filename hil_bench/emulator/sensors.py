@@ -128,6 +128,16 @@ class ImuModel:
     def measure(self, quat: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
                 centre_accel: np.ndarray | None = None) -> ImuSample:
         """One output sample from the true quaternion (4,), world omega and alpha (3,)."""
+        out = np.empty(9)
+        saturated = self.measure_into(quat, omega, alpha, out, centre_accel)
+        return ImuSample(gyro=out[0:3], accel=out[3:6],
+                         mag=out[6:9] if self._has_mag else None, saturated=saturated)
+
+    def measure_into(self, quat: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
+                     out: np.ndarray, centre_accel: np.ndarray | None = None) -> bool:
+        """:meth:`measure` into ``out`` (9,) <- gyro, accel, mag (the same draws and
+        values); returns the saturation flag. The emulator's per-sample path: no sample
+        object is built."""
         if self.noise:
             z = self._rng.standard_normal(self._n_draws)
         else:
@@ -136,13 +146,10 @@ class ImuModel:
             ca, use_ca = self._zero3, False
         else:
             ca, use_ca = np.asarray(centre_accel, dtype=float), True
-        out = np.empty(9)
-        saturated = _imu_kernel(np.asarray(quat, dtype=float), np.asarray(omega, dtype=float),
-                                np.asarray(alpha, dtype=float), ca, use_ca, self._mount,
-                                self._lever, self._mag_w, self._par, z, self.noise,
-                                self._has_mag, self.gyro_bias, self.accel_bias, out)
-        return ImuSample(gyro=out[0:3], accel=out[3:6],
-                         mag=out[6:9] if self._has_mag else None, saturated=saturated)
+        return _imu_kernel(np.asarray(quat, dtype=float), np.asarray(omega, dtype=float),
+                           np.asarray(alpha, dtype=float), ca, use_ca, self._mount,
+                           self._lever, self._mag_w, self._par, z, self.noise,
+                           self._has_mag, self.gyro_bias, self.accel_bias, out)
 
 
 @njit(cache=True, error_model="numpy")
@@ -234,14 +241,19 @@ class EncoderModel:
 
     def measure(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, dq) (2,) true -> (q_meas, dq_meas) (2,) [rad, rad/s]."""
+        q_m = np.empty(2)
+        dq_m = np.empty(2)
+        self.measure_into(q, dq, q_m, dq_m)
+        return q_m, dq_m
+
+    def measure_into(self, q: np.ndarray, dq: np.ndarray, q_out: np.ndarray,
+                     dq_out: np.ndarray) -> None:
+        """:meth:`measure` into ``q_out``, ``dq_out`` (2,) (the same draws and values)."""
         spec = self.spec
         noisy = self.noise and spec.rate_noise_std > 0.0
         z = self._rng.standard_normal(2) if noisy else self._no_draws
-        q_m = np.empty(2)
-        dq_m = np.empty(2)
         _encoder_kernel(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), z, noisy,
-                        spec.angle_lsb, spec.rate_noise_std, spec.rate_range, q_m, dq_m)
-        return q_m, dq_m
+                        spec.angle_lsb, spec.rate_noise_std, spec.rate_range, q_out, dq_out)
 
 
 @njit(cache=True, error_model="numpy")
