@@ -34,6 +34,13 @@ from can_protocol.ids import BusConfig, Function, id_table
 __all__ = ["Sender"]
 
 _FUNCTION_OF = {cls: f for f, cls in FRAME_TYPES.items()}
+# The functions as module constants: in Python 3.11 each ``Function.X`` is a descriptor
+# call (about ten dict look-ups), and every frame built names one.
+_ESTOP, _TORQUE_CMD, _ARM_CMD, _ENCODER = (Function.ESTOP, Function.TORQUE_CMD,
+                                           Function.ARM_CMD, Function.ENCODER)
+_IMU_GYRO, _IMU_ACCEL, _IMU_MAG = Function.IMU_GYRO, Function.IMU_ACCEL, Function.IMU_MAG
+_STEP, _STEP_DONE, _MOTOR_STATUS = Function.STEP, Function.STEP_DONE, Function.MOTOR_STATUS
+_CONTROLLER_STATUS, _CONTROLLER_TIMING = Function.CONTROLLER_STATUS, Function.CONTROLLER_TIMING
 _STAT_MAX = 8191
 _Message = can.Message
 
@@ -91,61 +98,61 @@ class Sender:
 
     def estop(self, reason: FaultReason, timestamp: float = 0.0) -> can.Message:
         """E-stop from this node."""
-        return self._build(Function.ESTOP, self.own_node, (reason,), timestamp)
+        return self._build(_ESTOP, self.own_node, (reason,), timestamp)
 
     def torque_cmd(self, node: int, torque_nm: float, mode: TorqueMode = TorqueMode.TORQUE,
                    timestamp: float = 0.0) -> can.Message:
         """Torque set point [N m] to motor controller ``node``."""
-        return self._build(Function.TORQUE_CMD, node, (mode, torque_nm), timestamp)
+        return self._build(_TORQUE_CMD, node, (mode, torque_nm), timestamp)
 
     def arm_cmd(self, node: int, command: ArmCommand, timestamp: float = 0.0) -> can.Message:
         """Arm/disarm/clear/release command to ``node``."""
-        return self._build(Function.ARM_CMD, node, (command,), timestamp)
+        return self._build(_ARM_CMD, node, (command,), timestamp)
 
     def encoder(self, node: int, angle_rad: float, velocity_rad_s: float,
                 timestamp: float = 0.0) -> can.Message:
         """Joint angle [rad] and velocity [rad/s] of motor controller ``node``."""
-        return self._build(Function.ENCODER, node, (angle_rad, velocity_rad_s), timestamp)
+        return self._build(_ENCODER, node, (angle_rad, velocity_rad_s), timestamp)
 
     def imu_gyro(self, wx: float, wy: float, wz: float, status: int = 0,
                  timestamp: float = 0.0) -> can.Message:
         """Angular rate in the IMU frame [rad/s] from node ``config.imu``."""
-        return self._build(Function.IMU_GYRO, self.config.imu, (status, wx, wy, wz), timestamp)
+        return self._build(_IMU_GYRO, self.config.imu, (status, wx, wy, wz), timestamp)
 
     def imu_accel(self, ax: float, ay: float, az: float, status: int = 0,
                   timestamp: float = 0.0) -> can.Message:
         """Specific force in the IMU frame [m/s^2] from node ``config.imu``."""
-        return self._build(Function.IMU_ACCEL, self.config.imu, (status, ax, ay, az), timestamp)
+        return self._build(_IMU_ACCEL, self.config.imu, (status, ax, ay, az), timestamp)
 
     def imu_mag(self, mx: float, my: float, mz: float, status: int = 0,
                 timestamp: float = 0.0) -> can.Message:
         """Magnetic flux density in the IMU frame [uT] from node ``config.imu``."""
-        return self._build(Function.IMU_MAG, self.config.imu, (status, mx, my, mz), timestamp)
+        return self._build(_IMU_MAG, self.config.imu, (status, mx, my, mz), timestamp)
 
     def step(self, step_index: int, virtual_time_us: int, timestamp: float = 0.0
              ) -> can.Message:
         """Lock-step frame k (index taken modulo 65536) at virtual time [us]."""
-        return self._build(Function.STEP, self.own_node,
+        return self._build(_STEP, self.own_node,
                            (step_index & 0xFFFF, virtual_time_us), timestamp)
 
     def step_done(self, step_index: int, status: StepStatus = StepStatus.OK,
                   timestamp: float = 0.0) -> can.Message:
         """Lock-step answer for step k (index taken modulo 65536)."""
-        return self._build(Function.STEP_DONE, self.own_node, (status, step_index & 0xFFFF),
+        return self._build(_STEP_DONE, self.own_node, (status, step_index & 0xFFFF),
                            timestamp)
 
     def motor_status(self, node: int, state: MotorState, fault: MotorFault, torque_nm: float,
                      current_a: float, bus_voltage_v: float, timestamp: float = 0.0
                      ) -> can.Message:
         """Motor-controller heartbeat of ``node``: torque [N m], current [A], bus [V]."""
-        return self._build(Function.MOTOR_STATUS, node,
+        return self._build(_MOTOR_STATUS, node,
                            (state, fault, torque_nm, current_a, bus_voltage_v), timestamp)
 
     def controller_status(self, state: ControllerState, fault_reason: FaultReason,
                           fault_detail: int = 0, overruns: int = 0, frames_rejected: int = 0,
                           timestamp: float = 0.0) -> can.Message:
         """Controller heartbeat; the two counts are sent modulo 65536."""
-        return self._build(Function.CONTROLLER_STATUS, self.own_node,
+        return self._build(_CONTROLLER_STATUS, self.own_node,
                            (state, fault_reason, fault_detail, overruns & 0xFFFF,
                             frames_rejected & 0xFFFF), timestamp)
 
@@ -157,4 +164,4 @@ class Sender:
         if not all(math.isfinite(v) for v in raw):
             raise EncodeError(f"loop statistics must be finite, got {raw!r}")
         values = tuple(min(max(round(v), 0), _STAT_MAX) for v in raw)
-        return self._build(Function.CONTROLLER_TIMING, self.own_node, values, timestamp)
+        return self._build(_CONTROLLER_TIMING, self.own_node, values, timestamp)

@@ -55,6 +55,11 @@ __all__ = ["ControllerCore", "STREAMS", "reason_code", "receive_filters"]
 
 log = logging.getLogger(__name__)
 
+# enum members of every tick, looked up once (``cp.TorqueMode.TORQUE`` is a descriptor
+# call in Python 3.11)
+_TORQUE, _IDLE = cp.TorqueMode.TORQUE, cp.TorqueMode.IDLE
+_STEP_OK, _STEP_FAULT = cp.StepStatus.OK, cp.StepStatus.FAULT
+
 
 class ControllerCore(FrameIntake, FrameOutput):
     """State machine + estimator + law + limits between two sets of CAN frames.
@@ -164,7 +169,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.tau = tau
         frames = self._events
         self._events = []
-        mode = cp.TorqueMode.TORQUE if running else cp.TorqueMode.IDLE
+        mode = _TORQUE if running else _IDLE
         torque_cmd = self.tx.torque_cmd
         for node, value in zip(self.motors, tau.tolist(), strict=True):
             frames.append(torque_cmd(node, value, mode=mode, timestamp=now))
@@ -174,7 +179,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         pending = self._pending_step
         if pending is not None:
             faulted = sup.state in ("fault", "estop")
-            status = cp.StepStatus.FAULT if faulted else cp.StepStatus.OK
+            status = _STEP_FAULT if faulted else _STEP_OK
             frames.append(self.tx.step_done(pending[0], status=status, timestamp=now))
             self._pending_step = None
         return frames

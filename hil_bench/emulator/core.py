@@ -42,6 +42,7 @@ MOTOR_STATE = {"idle": cp.MotorState.DISARMED, "closed_loop": cp.MotorState.ARME
                "fault": cp.MotorState.FAULT, "estop": cp.MotorState.ESTOP}
 MOTOR_FAULT = {"none": cp.MotorFault.NONE, "watchdog": cp.MotorFault.WATCHDOG,
                "estop": cp.MotorFault.ESTOP, "overtorque": cp.MotorFault.OTHER}
+_TORQUE = cp.TorqueMode.TORQUE   # looked up once: per command, an enum access is a call
 _EPS = 1e-9
 _TORQUE_CONSTANT = 0.1     # N m / A, for the reported q-axis current
 _BUS_VOLTAGE = 24.0        # V
@@ -105,6 +106,7 @@ class EmulatorCore:
         self.drives = [MotorDrive(self.motors_cfg) for _ in self.bus.motors]
         self._held = self.motors_cfg.lag_s == 0.0 and self.motors_cfg.delay_s == 0.0
         self.nodes = tuple(self.bus.motors)
+        self._drive_of = dict(zip(self.nodes, self.drives, strict=True))
         self.imu = ImuModel(imu_spec, R=params.R, g=params.g, seed=seed, noise=noise)
         self.enc = EncoderModel(enc_spec, seed=seed + 1, noise=noise)
         self.imu_period = 1.0 / imu_spec.rate_hz
@@ -166,9 +168,9 @@ class EmulatorCore:
         self._dispatch(value, now)
 
     def _take_torque(self, value: cp.TorqueCmd, now: float) -> None:
-        if value.node in self.nodes and not self.faults.silent(now):
-            torque = value.torque_nm if value.mode == cp.TorqueMode.TORQUE else 0.0
-            self.drives[self.nodes.index(value.node)].command(torque, now)
+        drive = self._drive_of.get(value.node)
+        if drive is not None and not self.faults.silent(now):
+            drive.command(value.torque_nm if value.mode == _TORQUE else 0.0, now)
             self.commands += 1
 
     def _take_arm(self, value: cp.ArmCmd, now: float) -> None:

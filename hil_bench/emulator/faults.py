@@ -46,6 +46,8 @@ class FaultInjector:
 
     def silent(self, t: float) -> bool:
         """Whether the robot stopped answering at ``t`` (motor drives ignore commands)."""
+        if not self.events:
+            return False
         return any(e.kind == "stop_answering" and e.active(t) for e in self.events)
 
     def process(self, stream: str, msg: can.Message, t: float) -> can.Message | None:
