@@ -30,6 +30,10 @@ __all__ = ["STREAMS", "STREAM_FUNCTION", "FrameIntake", "receive_filters"]
 # the core's logger: a rejected frame is logged under the name it always had
 log = logging.getLogger("firmware_py.runtime.core")
 
+# a drive's states that fault the controller, looked up once (an enum member access is a
+# descriptor call in Python 3.11, and every heartbeat tests them)
+_DRIVE_DOWN = (cp.MotorState.FAULT, cp.MotorState.ESTOP)
+
 #: Sensor streams that must all be fresh to arm and to keep running.
 STREAMS: tuple[str, ...] = ("imu_gyro", "imu_accel", "encoder_0", "encoder_1")
 #: The function code of each stream (the status frame's fault detail of a stale stream).
@@ -163,8 +167,7 @@ class FrameIntake:
     def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
         if value.node in self._motor_seen:
             self._motor_seen[value.node] = now
-            if (value.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP)
-                    and self.sup.state in ("armed", "running")):
+            if value.state in _DRIVE_DOWN and self.sup.state in ("armed", "running"):
                 self._fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
                             detail=value.node)
 

@@ -114,6 +114,7 @@ class EmulatorCore:
         self.has_mag = bool(imu_spec.magnetometer)
         self.tx = cp.Sender(self.bus, own_node=self.bus.bench)
         self.rx = cp.Receiver(self.bus)
+        self._decode = self.rx.decode
         self.faults = FaultInjector(faults if faults is not None
                                     else getattr(scenario, "faults", None), self.bus)
         self.auto_arm = auto_arm
@@ -159,7 +160,7 @@ class EmulatorCore:
     def handle(self, msg: can.Message, now: float) -> None:
         """Take one frame from the bus at ``now`` [s]."""
         try:
-            value = self.rx.decode(msg)
+            value = self._decode(msg)
         except cp.FrameRejected as exc:
             if exc.reason.integrity:
                 self.rejected += 1

@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -119,14 +120,20 @@ def torque_frames(frames: list[can.Message]) -> list[tuple[int, bytes]]:
     return [(m.arbitration_id, bytes(m.data)) for m in frames if m.arbitration_id in ids]
 
 
-def _drain(bus: can.BusABC) -> list[can.Message]:
+def _drainer(bus: can.BusABC) -> Callable[[], list[can.Message]]:
+    """A call that takes every queued frame of ``bus``: its ``drain`` (the project's
+    virtual bus) or polls until empty."""
     drain = getattr(bus, "drain", None)
     if drain is not None:
-        return drain()
-    out = []
-    while (msg := bus.recv(timeout=0.0)) is not None:
-        out.append(msg)
-    return out
+        return drain
+
+    def poll() -> list[can.Message]:
+        out = []
+        while (msg := bus.recv(timeout=0.0)) is not None:
+            out.append(msg)
+        return out
+
+    return poll
 
 
 def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool = True,
@@ -188,31 +195,32 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
     bench = LockstepBench(emu)
     parts = sampler.parts
     clock = time.perf_counter
+    drain_ctrl, drain_emu = _drainer(ctrl_bus), _drainer(emu_bus)
+    feed, receive, send = server.feed, bench.receive, emu_bus.send
     k = 0
     max_steps = int(round(T / emu.period_s)) + 1000      # pre-roll until armed is short
     while k < max_steps:
         t0 = clock()
         frames = bench.begin(k)
         t1 = clock()
-        send = emu_bus.send
         for frame in frames:
             send(frame)
             if tap is not None:
                 tap(frame)
         alive = kill_at is None or emu.t_release is None or emu.plant_time < kill_at - 1e-12
         t_ctrl = 0.0
-        for msg in _drain(ctrl_bus):
+        for msg in drain_ctrl():
             c0 = clock()
-            out = server.feed(msg)
+            out = feed(msg)
             t_ctrl += clock() - c0
             if out and alive:
                 send_frames(ctrl, ctrl_bus, out, server.t_k)
         t_emu = t1 - t0
-        for msg in _drain(emu_bus):
+        for msg in drain_emu():
             if tap is not None:
                 tap(msg)
             c0 = clock()
-            bench.receive(msg)
+            receive(msg)
             t_emu += clock() - c0
         wall = clock() - t0
         sampler.step_wall.append(wall)
