@@ -63,11 +63,17 @@ def controller_frames(seconds: float) -> list[can.Message]:
 def control_cycle_samples(frames: list[can.Message]) -> np.ndarray:
     """Replay ``frames`` (:func:`controller_frames`) into a fresh core and time each period,
     handle(sensor frames) + tick [us]; the first tenth (start-up) left out."""
+    return control_cycle_run(frames)[0]
+
+
+def control_cycle_run(frames: list[can.Message]) -> tuple[np.ndarray, float]:
+    """:func:`control_cycle_samples` and the CPU time of the replay per period [us]."""
     scenario = scenario_with({})
     core = ControllerCore(scenario.controller)
     server = LockstepServer(core)
     step_id = cp.frame_id(core.bus, cp.Function.STEP, core.bus.bench)
     samples = []
+    cpu0 = time.process_time()
     t0 = time.perf_counter()
     for m in frames:
         is_step = m.arbitration_id == step_id
@@ -76,9 +82,10 @@ def control_cycle_samples(frames: list[can.Message]) -> np.ndarray:
             now = time.perf_counter()
             samples.append((now - t0) * 1e6)
             t0 = time.perf_counter()
+    cpu_us = (time.process_time() - cpu0) / max(len(samples), 1) * 1e6
     assert core.state == "running", core.fault_reason
     arr = np.array(samples)
-    return arr[len(arr) // 10:]
+    return arr[len(arr) // 10:], cpu_us
 
 
 def bench_control_cycle(seconds: float) -> None:

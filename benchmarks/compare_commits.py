@@ -10,7 +10,8 @@ replays the same controller frames into a fresh core (``control_cycle``, one sam
 period) and runs the demo lock-step (``lockstep_500hz``, one sample per step).
 
 Output, one JSON line each: per round and side the p50s; per case the pooled p50, p99
-and mean of both sides and ``speedup_*`` = base / head (above 1: this checkout is
+and mean of both sides, the CPU time per period or step (less sensitive to a loaded
+machine than wall time), and ``speedup_*`` = base / head (above 1: this checkout is
 faster); then ``frame_digests`` (benchmarks/frame_digest.py in both checkouts): whether
 every case's frames, logs and results are bit-identical.
 
@@ -104,9 +105,11 @@ def worker_main(args: argparse.Namespace) -> None:
     br.lockstep_row(0.5)                             # warm: imports, first calls
     print(json.dumps({"ready": str(where)}), flush=True)
     for _ in sys.stdin:
-        cycle = br.control_cycle_samples(frames)
+        cycle, cycle_cpu_us = br.control_cycle_run(frames)
         lock = br.lockstep_row(args.lockstep_seconds)
-        print(json.dumps({"control_cycle": cycle.tolist(), "lockstep": lock}), flush=True)
+        lock["cpu_us_per_step"] = lock["cpu_s"] / max(lock["n"], 1) * 1e6
+        print(json.dumps({"control_cycle": cycle.tolist(), "lockstep": lock,
+                          "control_cycle_cpu_us": cycle_cpu_us}), flush=True)
 
 
 def _stats(x: np.ndarray) -> dict[str, float]:
@@ -116,7 +119,7 @@ def _stats(x: np.ndarray) -> dict[str, float]:
 
 
 def _ratios(base: dict[str, float], head: dict[str, float]) -> dict[str, float]:
-    return {f"speedup_{k[:-3]}": round(base[k] / head[k], 3) for k in base}
+    return {"speedup_" + k.removesuffix("_us"): round(base[k] / head[k], 3) for k in base}
 
 
 def digests(python: str, root: Path, seconds: float) -> list[dict]:
@@ -151,11 +154,13 @@ def main() -> None:
              "head": Worker(sys.executable, ROOT, args)}
     cycle: dict[str, list[np.ndarray]] = {"base": [], "head": []}
     steps: dict[str, list[dict]] = {"base": [], "head": []}
+    cycle_cpu: dict[str, list[float]] = {"base": [], "head": []}
     for r in range(args.rounds):
         order = ("base", "head") if r % 2 == 0 else ("head", "base")
         for side in order:
             res = sides[side].round()
             cycle[side].append(np.array(res["control_cycle"]))
+            cycle_cpu[side].append(res["control_cycle_cpu_us"])
             steps[side].append(res["lockstep"])
             print(json.dumps({"name": "round", "round": r, "side": side,
                               "control_cycle_p50_us": round(float(np.median(cycle[side][-1])), 2),
@@ -171,19 +176,23 @@ def main() -> None:
     common = {"base_rev": base_rev, "head_rev": head_rev + ("+dirty" if dirty else ""),
               "rounds": args.rounds}
     b, h = _stats(np.concatenate(cycle["base"])), _stats(np.concatenate(cycle["head"]))
+    b["cpu_us"] = round(float(np.median(cycle_cpu["base"])), 2)
+    h["cpu_us"] = round(float(np.median(cycle_cpu["head"])), 2)
     print(json.dumps({"name": "control_cycle", **common, "base_us": b, "head_us": h,
                       **_ratios(b, h)}), flush=True)
     per_step = {}
     for side in ("base", "head"):
         rows = steps[side]
         per_step[side] = {k: round(float(np.mean([row[k] for row in rows])), 2)
-                          for k in ("p50_us", "p99_us", "mean_us", "realtime_factor",
+                          for k in ("p50_us", "p99_us", "mean_us", "cpu_us_per_step",
+                                    "realtime_factor",
                                     "emulator_us_per_step", "controller_us_per_step",
                                     "bus_and_glue_us_per_step")}
     b, h = per_step["base"], per_step["head"]
     print(json.dumps({"name": "lockstep_500hz", **common, "base": b, "head": h,
                       "speedup_p50": round(b["p50_us"] / h["p50_us"], 3),
                       "speedup_mean": round(b["mean_us"] / h["mean_us"], 3),
+                      "speedup_cpu": round(b["cpu_us_per_step"] / h["cpu_us_per_step"], 3),
                       "speedup_controller": round(b["controller_us_per_step"]
                                                   / h["controller_us_per_step"], 3),
                       "speedup_emulator": round(b["emulator_us_per_step"]
