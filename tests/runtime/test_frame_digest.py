@@ -1,0 +1,45 @@
+"""The frame-digest script that compares two commits' output (benchmarks/frame_digest.py)
+sees what it must: the same run twice gives the same digests, and a changed frame, a
+changed timestamp or a changed log record changes them."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import can
+import pytest
+
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "frame_digest.py"
+
+
+@pytest.fixture(scope="module")
+def digest():
+    spec = importlib.util.spec_from_file_location("frame_digest", _PATH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_scripted_sequence_is_reproducible_and_walks_the_state_machine(digest) -> None:
+    first = digest.scripted_case(periods=400)
+    second = digest.scripted_case(periods=400)
+    assert first == second
+    # the script arms, faults (CRC, stale stream), E-stops, releases and re-arms: the log
+    # records of those transitions are part of what is compared
+    assert first["logs"] >= 20 and first["frames"] > 800
+    assert first["final_state"] == "ready"
+
+
+def test_digest_sees_payload_timestamp_and_log_changes(digest) -> None:
+    frames = [can.Message(arbitration_id=0x43, data=b"\x01\x02\x03\x04", timestamp=0.002),
+              can.Message(arbitration_id=0x44, data=b"\x05\x06\x07\x08", timestamp=0.002)]
+    ref = digest.frames_digest(frames)
+    changed = [can.Message(arbitration_id=0x43, data=b"\x01\x02\x03\x05", timestamp=0.002),
+               frames[1]]
+    later = [frames[0], can.Message(arbitration_id=0x44, data=b"\x05\x06\x07\x08",
+                                    timestamp=0.002 + 1e-15)]
+    assert digest.frames_digest(changed) != ref
+    assert digest.frames_digest(later) != ref
+    assert digest.frames_digest(frames[::-1]) != ref
+    assert digest.lines_digest(["a", "b"]) != digest.lines_digest(["a", "c"])
