@@ -212,3 +212,40 @@ def test_zero_dt_predict_is_a_no_op() -> None:
     np.testing.assert_array_equal(est.ekf.nominal, x)
     np.testing.assert_array_equal(est.ekf.P, P)
     assert est.t == 0.0
+
+
+def test_measured_state_is_the_snapshots_law_input_bit_for_bit() -> None:
+    # the controller's per-period call: the same numbers as estimate(), no snapshot built
+    est = _make()
+    model = _static(est, 50)
+    est.update_encoders([0.1, -0.2], [1.0, 2.0], t=1.0)
+    for k in range(5):
+        s = model.measure(Q_TILT, np.array([0.3, -0.2, 0.1]), np.array([0.5, 0.0, -0.4]))
+        est.predict(DT)
+        est.update_imu(s.gyro, s.accel, 2.0 + k * DT)
+    out = np.full(12, np.nan)
+    assert est.measured_state(out) is None
+    e = est.estimate()
+    expected = np.concatenate((e.chart, e.omega, e.q, e.dq))
+    assert out.tobytes() == expected.tobytes()
+    # a latched fault: its reason, and the buffer is left as it was
+    for _ in range(5000):
+        est.predict(DT)
+        if est.fault_reason is not None:
+            break
+    before = out.copy()
+    assert est.measured_state(out) == est.health().fault_reason == "estimator_covariance"
+    assert out.tobytes() == before.tobytes()
+
+
+def test_pass_through_measured_state_matches_its_estimate() -> None:
+    from firmware_py.runtime.passthrough import PassThroughEstimator
+
+    est = PassThroughEstimator(BALL.R, quat0=Q_TILT)
+    est.predict(DT)
+    est.update_imu(np.array([0.1, -0.2, 0.05]), np.array([0.0, 0.0, BALL.g]), DT)
+    est.update_encoders(np.array([0.1, 0.2]), np.array([-0.3, 0.4]), DT)
+    out = np.zeros(12)
+    assert est.measured_state(out) is None
+    e = est.estimate()
+    assert out.tobytes() == np.concatenate((e.chart, e.omega, e.q, e.dq)).tobytes()
