@@ -7,7 +7,8 @@ encode:
    :meth:`ControllerCore.handle` (integrity rejections feed the fault monitor) and their
    values buffered;
 2. the estimator predicts over the elapsed time and takes the buffered IMU/encoder
-   readings; its estimate is the law's measured state ``(x(5), omega(3), q(2), dq(2))``;
+   readings; its estimate is the law's measured state ``(x(5), omega(3), q(2), dq(2))``
+   (``measured_state``: the values of ``estimate()`` the law reads);
 3. the law (``[law] kind`` from the registry) gives the torque of eq. (41) or of the
    robot variant, held over the period (zero-order hold);
 4. the final torque clamp and slew limit are applied whatever the law did;
@@ -54,6 +55,11 @@ __all__ = ["ControllerCore", "STREAMS", "reason_code", "receive_filters"]
 
 log = logging.getLogger(__name__)
 
+# enum members of every tick, looked up once (``cp.TorqueMode.TORQUE`` is a descriptor
+# call in Python 3.11)
+_TORQUE, _IDLE = cp.TorqueMode.TORQUE, cp.TorqueMode.IDLE
+_STEP_OK, _STEP_FAULT = cp.StepStatus.OK, cp.StepStatus.FAULT
+
 
 class ControllerCore(FrameIntake, FrameOutput):
     """State machine + estimator + law + limits between two sets of CAN frames.
@@ -89,6 +95,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self._init_intake()
         self._init_output()
         self._fault_detail = 0
+        self._heartbeat_timeout = self.rt.motor_heartbeat_timeout_s
         self._t_run0 = 0.0
         self._last_tick: float | None = None
         self.loop = LoopStats()
@@ -147,7 +154,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.ticks += 1
         sup = self.sup
         self._supervise(now)
-        est = self._estimate(dt, now)
+        self._estimate(dt, now)
         if sup.state == "armed":
             self.z = self.law.reset()
             if getattr(self.law, "setpoints", None) is not None:
@@ -155,7 +162,7 @@ class ControllerCore(FrameIntake, FrameOutput):
             self.limiter.reset()
             self._t_run0 = now
             sup.start_running()
-        tau = self._control(est, now) if sup.state == "running" else None
+        tau = self._control(now) if sup.state == "running" else None
         running = sup.state == "running"
         if tau is None or not running:
             tau = np.zeros(self.law.n_tau)
@@ -164,7 +171,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.tau = tau
         frames = self._events
         self._events = []
-        mode = cp.TorqueMode.TORQUE if running else cp.TorqueMode.IDLE
+        mode = _TORQUE if running else _IDLE
         torque_cmd = self.tx.torque_cmd
         for node, value in zip(self.motors, tau.tolist(), strict=True):
             frames.append(torque_cmd(node, value, mode=mode, timestamp=now))
@@ -174,7 +181,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         pending = self._pending_step
         if pending is not None:
             faulted = sup.state in ("fault", "estop")
-            status = cp.StepStatus.FAULT if faulted else cp.StepStatus.OK
+            status = _STEP_FAULT if faulted else _STEP_OK
             frames.append(self.tx.step_done(pending[0], status=status, timestamp=now))
             self._pending_step = None
         return frames
@@ -182,8 +189,7 @@ class ControllerCore(FrameIntake, FrameOutput):
     def _supervise(self, now: float) -> None:
         sup = self.sup
         before = sup.state
-        stale = sup.stale_streams(now)
-        sup.update(now)
+        stale = sup.update(now)
         state = sup.state
         if state == "fault" and before != "fault":
             reason = sup.fault_reason or ""
@@ -191,16 +197,16 @@ class ControllerCore(FrameIntake, FrameOutput):
                 self._fault_detail = int(STREAM_FUNCTION[stale[0]])
             elif reason.startswith("e2e"):
                 self._fault_detail = self._last_rejected_function
-        timeout = self.rt.motor_heartbeat_timeout_s
-        if timeout > 0 and state in ("armed", "running"):
+        timeout = self._heartbeat_timeout
+        if timeout > 0 and (state == "armed" or state == "running"):
             for node, seen in self._motor_seen.items():
                 if now - seen > timeout:
                     self._fault(f"motor_fault:{node}:heartbeat", detail=node)
                     break
-        if before in ("armed", "running") and sup.state == "fault":
+        if (before == "armed" or before == "running") and sup.state == "fault":
             self._to_motors(cp.ArmCommand.DISARM, now)
 
-    def _estimate(self, dt: float, now: float):
+    def _estimate(self, dt: float, now: float) -> None:
         est = self.estimator
         est.predict(dt)
         if self._imu_new and self._gyro is not None and self._accel is not None:
@@ -209,17 +215,18 @@ class ControllerCore(FrameIntake, FrameOutput):
             est.update_encoders(self._q, self._dq, now)
         self._imu_new = False
         self._enc_new = False
-        return est.estimate()
 
-    def _control(self, est, now: float) -> np.ndarray | None:
-        # None: a fault was raised, the tick sends zero torque
-        health = est.health
-        if not health.ok:
-            self._fault(health.fault_reason or "estimator_nonfinite")
-            return None
+    def _control(self, now: float) -> np.ndarray | None:
+        # None: a fault was raised, the tick sends zero torque. The law's measured state
+        # (x, omega, q, dq) comes straight from the estimator, without the full snapshot
+        # of ``estimate()`` (covariance, biases, health record), which the law never reads.
         meas = self.meas
-        np.concatenate((est.chart, est.omega, est.q, est.dq), out=meas)
-        if not math.isfinite(float(meas.sum())):      # NaN and inf propagate into the sum
+        reason = self.estimator.measured_state(meas)
+        if reason is not None:
+            self._fault(reason)
+            return None
+        # NaN and inf propagate into the sum (a plain sum: numpy's costs microseconds)
+        if not math.isfinite(sum(meas.tolist())):
             self._fault("estimator_nonfinite")
             return None
         if getattr(self.law, "setpoints", None) is not None:

@@ -30,6 +30,10 @@ __all__ = ["STREAMS", "STREAM_FUNCTION", "FrameIntake", "receive_filters"]
 # the core's logger: a rejected frame is logged under the name it always had
 log = logging.getLogger("firmware_py.runtime.core")
 
+# a drive's states that fault the controller, looked up once (an enum member access is a
+# descriptor call in Python 3.11, and every heartbeat tests them)
+_DRIVE_DOWN = (cp.MotorState.FAULT, cp.MotorState.ESTOP)
+
 #: Sensor streams that must all be fresh to arm and to keep running.
 STREAMS: tuple[str, ...] = ("imu_gyro", "imu_accel", "encoder_0", "encoder_1")
 #: The function code of each stream (the status frame's fault detail of a stale stream).
@@ -78,6 +82,7 @@ class FrameIntake:
                       cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
                       cp.MotorStatus: self._take_motor_status,
                       cp.Setpoint: self._take_setpoint})
+        self._decode = self.rx.decode
         # new-sample flags, cleared by the tick that hands the samples to the estimator
         self._imu_new = False
         self._q = np.zeros(2)
@@ -88,6 +93,11 @@ class FrameIntake:
         self._pending_step: tuple[int, float] | None = None
         # commands to the drives queued between ticks; the next tick sends them first
         self._events: list[can.Message] = []
+
+    @property
+    def step_frame_id(self) -> int:
+        """Identifier of the bench's lock-step frame (the only id :meth:`step_of` accepts)."""
+        return self._step_id
 
     def step_of(self, msg: can.Message) -> tuple[int, float] | None:
         """(step index, virtual time [s]) if ``msg`` is a valid lock-step frame, else None.
@@ -106,7 +116,7 @@ class FrameIntake:
     def handle(self, msg: can.Message, now: float) -> None:
         """Validate and take one received frame (``now`` = receive time [s])."""
         try:
-            value = self.rx.decode(msg)
+            value = self._decode(msg)
         except cp.FrameRejected as exc:
             if exc.reason.integrity:
                 self._last_rejected_function = int(exc.function) if exc.function is not None else 0
@@ -166,8 +176,7 @@ class FrameIntake:
     def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
         if value.node in self._motor_seen:
             self._motor_seen[value.node] = now
-            if (value.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP)
-                    and self.sup.state in ("armed", "running")):
+            if value.state in _DRIVE_DOWN and self.sup.state in ("armed", "running"):
                 self._fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
                             detail=value.node)
 
