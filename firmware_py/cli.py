@@ -82,7 +82,8 @@ def _do_run(args: argparse.Namespace) -> int:
         print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
         return 2
     config = load_controller_config(args.config)
-    filters = receive_filters(getattr(config, "bus", None) or BusConfig()) \
+    filters = receive_filters(getattr(config, "bus", None) or BusConfig(),
+                              getattr(config, "drives", None)) \
         if args.kernel_filters else None
     with make_bus(args.interface, args.channel, can_filters=filters) as bus:
         core = run_controller(config, bus, lockstep=args.lockstep, record=args.record,

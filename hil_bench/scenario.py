@@ -23,6 +23,7 @@ from firmware_py.config.controller import (
     build_composite,
     params_class,
 )
+from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
@@ -104,6 +105,7 @@ class Scenario:
     encoders: EncoderSpec | None = None
     estimator: EstimatorParams | None = None
     bus: BusConfig | None = None
+    drives: DrivesConfig | None = None
 
     @property
     def controller(self) -> ControllerConfig:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from can_protocol.ids import BusConfig
+from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
@@ -131,6 +132,7 @@ class ControllerConfig:
     encoders: EncoderSpec | None = None
     estimator: EstimatorParams | None = None
     bus: BusConfig | None = None
+    drives: DrivesConfig | None = None
 
 
 def params_class(system: str) -> type:

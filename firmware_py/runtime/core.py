@@ -42,6 +42,7 @@ from firmware_py.control.interface import (
     FAULT_SINGULAR_GAIN,
     fault_reason,
 )
+from firmware_py.drives import make_drives
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.build import make_estimator, warm_up
 from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
@@ -86,6 +87,9 @@ class ControllerCore(FrameIntake, FrameOutput):
         warm_up(self.law, config, self.rt, self.dt, x0)
         self.sup = Supervisor(STREAMS, self.dt, self.rt.stale_periods, self.rt.e2e_reject_limit,
                               self.rt.e2e_window_periods, self.rt.overrun_limit)
+        # the motor-drive family ([drives] kind, firmware_py.drives): torques, arming,
+        # the drives' own frames and faults
+        self.drives = make_drives(config, self)
         self._init_intake()
         self._init_output()
         self._fault_detail = 0
@@ -162,10 +166,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.tau = tau
         frames = self._events
         self._events = []
-        mode = cp.TorqueMode.TORQUE if running else cp.TorqueMode.IDLE
-        torque_cmd = self.tx.torque_cmd
-        for node, value in zip(self.motors, tau.tolist(), strict=True):
-            frames.append(torque_cmd(node, value, mode=mode, timestamp=now))
+        frames.extend(self.drives.torque_frames(tau.tolist(), running, now))
         # the test of :meth:`_status`, here so that a tick without status frames builds no list
         if sup.state != self._reported_state or not now - self._last_status < self._status_period:
             frames.extend(self._status(now))
@@ -181,6 +182,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         sup = self.sup
         before = sup.state
         stale = sup.stale_streams(now)
+        self.drives.check_streams(now, before)
         sup.update(now)
         state = sup.state
         if state == "fault" and before != "fault":
@@ -189,14 +191,7 @@ class ControllerCore(FrameIntake, FrameOutput):
                 self._fault_detail = int(STREAM_FUNCTION[stale[0]])
             elif reason.startswith("e2e"):
                 self._fault_detail = self._last_rejected_function
-        timeout = self.rt.motor_heartbeat_timeout_s
-        if timeout > 0 and state in ("armed", "running"):
-            for node, seen in self._motor_seen.items():
-                if now - seen > timeout:
-                    self._fault(f"motor_fault:{node}:heartbeat", detail=node)
-                    break
-        if before in ("armed", "running") and sup.state == "fault":
-            self._to_motors(cp.ArmCommand.DISARM, now)
+        self._events.extend(self.drives.supervise(now, before, state))
 
     def _estimate(self, dt: float, now: float):
         est = self.estimator

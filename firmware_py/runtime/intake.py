@@ -16,13 +16,15 @@ has no extra indirection).
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
+from typing import Any
 
 import can
 import numpy as np
 
 import can_protocol as cp
+from firmware_py.config.drives import DrivesConfig
+from firmware_py.drives import family_class
 from firmware_py.runtime.supervisor import Supervisor
 
 __all__ = ["STREAMS", "STREAM_FUNCTION", "FrameIntake", "receive_filters"]
@@ -37,14 +39,16 @@ STREAM_FUNCTION = {"imu_gyro": cp.Function.IMU_GYRO, "imu_accel": cp.Function.IM
                    "encoder_0": cp.Function.ENCODER, "encoder_1": cp.Function.ENCODER}
 
 
-def receive_filters(bus: cp.BusConfig) -> list[dict[str, int]]:
+def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None
+                    ) -> list[dict[str, int]]:
     """python-can ``can_filters`` for exactly the frames the controller consumes (installed
-    in the kernel on socketcan)."""
+    in the kernel on socketcan); the drives' frames are those of ``drives``' family."""
     F = cp.Function
     wanted = [(F.IMU_GYRO, bus.imu), (F.IMU_ACCEL, bus.imu), (F.IMU_MAG, bus.imu),
               (F.STEP, bus.bench), (F.ARM_CMD, bus.controller)]
-    wanted += [(F.ENCODER, n) for n in bus.motors] + [(F.MOTOR_STATUS, n) for n in bus.motors]
     ids = [cp.frame_id(bus, f, n) for f, n in wanted]
+    drives = drives or DrivesConfig()
+    ids += family_class(drives.kind).receive_ids(drives, bus)
     ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
     return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))]
 
@@ -62,6 +66,7 @@ class FrameIntake:
     rx: cp.Receiver
     tx: cp.Sender
     sup: Supervisor
+    drives: Any
     _fault: Callable[..., None]
 
     def _init_intake(self) -> None:
@@ -73,16 +78,24 @@ class FrameIntake:
         self._accel_buf = np.zeros(3)
         self._last_seen = self.sup.last_seen
         self._encoder_slot = {n: (j, f"encoder_{j}") for j, n in enumerate(self.motors)}
-        self._dispatch = cp.Dispatcher({cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
-                      cp.Encoder: self._take_encoder, cp.Step: self._take_step,
-                      cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
-                      cp.MotorStatus: self._take_motor_status})
+        handlers = {cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
+                    cp.Encoder: self._take_encoder, cp.Step: self._take_step,
+                    cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
+                    cp.MotorStatus: self._take_motor_status}
+        drives = self.drives
+        if not drives.native:
+            # the contract's motor frames are not the drives' language: not consumed
+            del handlers[cp.Encoder], handlers[cp.MotorStatus]
+        handlers.update(drives.contract_handlers())
+        self._dispatch = cp.Dispatcher(handlers)
+        # ids of the family's own framing, handed to it before the contract's receiver
+        self._drive_ids = drives.raw_ids
         # new-sample flags, cleared by the tick that hands the samples to the estimator
         self._imu_new = False
         self._q = np.zeros(2)
         self._dq = np.zeros(2)
         self._enc_new = False
-        self._motor_seen = {n: -math.inf for n in self.motors}
+        self._motor_seen: dict[int, float] = getattr(self.drives, "seen", {})
         self._last_rejected_function = 0
         self._pending_step: tuple[int, float] | None = None
         # commands to the drives queued between ticks; the next tick sends them first
@@ -104,6 +117,9 @@ class FrameIntake:
 
     def handle(self, msg: can.Message, now: float) -> None:
         """Validate and take one received frame (``now`` = receive time [s])."""
+        if msg.arbitration_id in self._drive_ids:
+            self.drives.handle_raw(msg, now)
+            return
         try:
             value = self.rx.decode(msg)
         except cp.FrameRejected as exc:
@@ -153,6 +169,7 @@ class FrameIntake:
     def _take_estop(self, value: cp.EStop, now: float) -> None:
         if value.node != self.bus.controller:
             self.sup.estop()
+            self._events.extend(self.drives.estop_frames(now))
 
     def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
         if value.node in self._motor_seen:
@@ -164,7 +181,7 @@ class FrameIntake:
 
     def _command(self, command: cp.ArmCommand, now: float) -> None:
         if command == cp.ArmCommand.ARM:
-            if self.sup.arm(now):
+            if self.drives.may_arm(now) and self.sup.arm(now):
                 self._to_motors(cp.ArmCommand.ARM, now)
         elif command == cp.ArmCommand.DISARM:
             self.sup.disarm()
@@ -177,4 +194,16 @@ class FrameIntake:
             self._to_motors(cp.ArmCommand.RELEASE_ESTOP, now)
 
     def _to_motors(self, command: cp.ArmCommand, now: float) -> None:
-        self._events.extend(self.tx.arm_cmd(n, command, timestamp=now) for n in self.motors)
+        self._events.extend(self.drives.command(command, now))
+
+    # the drive family's calls back into the core (firmware_py.drives.base)
+    def joint_sample(self, j: int, q: float, dq: float, now: float) -> None:
+        """Joint ``j``'s angle [rad] and rate [rad/s] in the model's coordinates."""
+        self._q[j] = q
+        self._dq[j] = dq
+        self._enc_new = True
+        self._last_seen[f"encoder_{j}"] = now
+
+    def drive_fault(self, reason: str, node: int) -> None:
+        """A fault named by the drive family (zero torque from the next tick)."""
+        self._fault(reason, detail=node)

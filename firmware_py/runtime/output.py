@@ -14,6 +14,7 @@ a method call per period would be pure cost.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import can
 
@@ -31,6 +32,10 @@ _REASON_PREFIX = {
     "law_nonfinite": cp.FaultReason.LAW_NONFINITE, "singularity": cp.FaultReason.SINGULARITY,
     "bus_error": cp.FaultReason.BUS_ERROR, "overrun": cp.FaultReason.OVERRUN,
     "motor_fault": cp.FaultReason.MOTOR_FAULT, "law_fault": cp.FaultReason.OTHER,
+    # the drive families' own faults (firmware_py.drives): detail = the drive's node
+    "drive_fault": cp.FaultReason.MOTOR_FAULT, "drive_state": cp.FaultReason.MOTOR_FAULT,
+    "drive_stale": cp.FaultReason.MOTOR_FAULT, "drive_conflict": cp.FaultReason.MOTOR_FAULT,
+    "drive_version": cp.FaultReason.MOTOR_FAULT, "drive_value": cp.FaultReason.MOTOR_FAULT,
 }
 
 
@@ -58,6 +63,7 @@ class FrameOutput:
     loop: LoopStats
     overruns: int
     _fault_detail: int
+    drives: Any
 
     def _init_output(self) -> None:
         # the state last announced and when: the tick sends status frames on a change or
@@ -75,10 +81,7 @@ class FrameOutput:
     def shutdown_frames(self, now: float) -> list[can.Message]:
         """Frames for a clean exit: zero torque (IDLE) and disarm the drives."""
         self.sup.disarm()
-        frames = [self.tx.torque_cmd(n, 0.0, mode=cp.TorqueMode.IDLE, timestamp=now)
-                  for n in self.motors]
-        frames += [self.tx.arm_cmd(n, cp.ArmCommand.DISARM, timestamp=now) for n in self.motors]
-        return frames
+        return self.drives.shutdown_frames(now)
 
     def _status(self, now: float) -> list[can.Message]:
         state = self.sup.state

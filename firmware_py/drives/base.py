@@ -1,0 +1,84 @@
+"""The interface between the controller core and a drive family.
+
+The core (the *host*) offers the family three things: ``host.state`` (the supervisor's
+state), ``host.joint_sample(j, q, dq, now)`` (a joint angle [rad] and rate [rad/s] in the
+model's coordinates, for the estimator) and ``host.drive_fault(reason, node)`` (a fault
+named by the drive). The family answers the calls below; every ``*_frames`` method and
+:meth:`command` return the frames to send, the core puts them on the bus in order. A
+family may never raise torque on its own: torque leaves only in
+:meth:`torque_frames` and only with ``running`` true.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any
+
+import can
+
+import can_protocol as cp
+from firmware_py.config.drives import DrivesConfig
+
+__all__ = ["DriveFamily"]
+
+
+class DriveFamily(ABC):
+    """One drive family bound to one controller core."""
+
+    #: True when the family's frames are the sphere contract's (decoded by the core's
+    #: E2E receiver and handed over by :meth:`contract_handlers`).
+    native: bool = False
+    #: Arbitration ids the core hands to :meth:`handle_raw` before its own receiver.
+    raw_ids: frozenset[int] = frozenset()
+
+    def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
+        self.drives = drives
+        self.config = config
+        self.host = host
+
+    def contract_handlers(self) -> dict[type, Callable[[Any, float], None]]:
+        """Handlers for frame types of the sphere contract this family consumes."""
+        return {}
+
+    def handle_raw(self, msg: can.Message, now: float) -> None:
+        """A frame whose id is in :attr:`raw_ids`, received at ``now`` [s]."""
+        return None
+
+    def may_arm(self, now: float) -> bool:
+        """Whether the drives can be armed now (the start checks have passed)."""
+        return True
+
+    @abstractmethod
+    def command(self, command: cp.ArmCommand, now: float) -> list[can.Message]:
+        """Frames of the controller's ARM / DISARM / RELEASE_ESTOP to the drives."""
+
+    def estop_frames(self, now: float) -> list[can.Message]:
+        """Frames when the controller enters E-stop (drives that do not act on the
+        contract's EStop frame themselves need one of their own)."""
+        return []
+
+    def check_streams(self, now: float, state: str) -> None:
+        """Before the supervisor's own update: the drives' streams (a loss is then
+        named by the drive, not as a stale sensor)."""
+        return None
+
+    @abstractmethod
+    def supervise(self, now: float, before: str, state: str) -> list[can.Message]:
+        """After the supervisor's update (``before`` -> ``state`` this tick): timeouts,
+        and the frames that take the drives down after a fault."""
+
+    @abstractmethod
+    def torque_frames(self, tau: list[float], running: bool, now: float) -> list[can.Message]:
+        """The period's torque commands for joint torques ``tau`` [N m]; zero torque
+        unless ``running``."""
+
+    @abstractmethod
+    def shutdown_frames(self, now: float) -> list[can.Message]:
+        """Frames of a clean exit: zero torque, drives disarmed."""
+
+    @classmethod
+    def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:
+        """Ids the controller must receive for this family (kernel filters), besides the
+        IMU, bench and own frames of the contract."""
+        return []

@@ -1,0 +1,77 @@
+"""The native drive family: motor controllers that speak ``sphere.dbc``.
+
+This is the controller's original behaviour behind the drive interface, frame for frame:
+a TorqueCmd per drive every period (mode TORQUE only when running, else IDLE with zero
+torque, so the drives' watchdog is fed in every state), ArmCmd for arm / disarm /
+release, the drives' MotorStatus heartbeat (FAULT or ESTOP while armed or running is
+``motor_fault:<node>:<code>``, silence for ``[runtime] motor_heartbeat_timeout_s`` is
+``motor_fault:<node>:heartbeat``), DISARM after a fault found by the supervision. The
+contract's encoder frames stay in the core's receiver (they carry the joint angle in
+the model's coordinates already). The drives act on the contract's EStop frame
+themselves.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import can
+
+import can_protocol as cp
+from firmware_py.config.drives import DrivesConfig
+from firmware_py.config.runtime import RuntimeConfig
+from firmware_py.drives.base import DriveFamily
+
+__all__ = ["SphereDrives"]
+
+
+class SphereDrives(DriveFamily):
+    """Drives on the sphere contract, node ids ``[bus] motors``."""
+
+    native = True
+
+    def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
+        super().__init__(drives, config, host)
+        self.bus = getattr(config, "bus", None) or cp.BusConfig()
+        self.motors = tuple(self.bus.motors)
+        self.tx: cp.Sender = host.tx
+        rt = getattr(config, "runtime", None) or RuntimeConfig()
+        self.heartbeat_timeout = rt.motor_heartbeat_timeout_s
+        #: last MotorStatus per node [s]; the core's MotorStatus handler writes it
+        self.seen: dict[int, float] = {n: -math.inf for n in self.motors}
+
+    def contract_handlers(self) -> dict[type, Callable[[Any, float], None]]:
+        return {}   # Encoder and MotorStatus keep their handlers in the core's intake
+
+    def command(self, command: cp.ArmCommand, now: float) -> list[can.Message]:
+        arm_cmd = self.tx.arm_cmd
+        return [arm_cmd(n, command, timestamp=now) for n in self.motors]
+
+    def supervise(self, now: float, before: str, state: str) -> list[can.Message]:
+        timeout = self.heartbeat_timeout
+        if timeout > 0 and state in ("armed", "running"):
+            for node, seen in self.seen.items():
+                if now - seen > timeout:
+                    self.host.drive_fault(f"motor_fault:{node}:heartbeat", node)
+                    break
+        if before in ("armed", "running") and self.host.state == "fault":
+            return self.command(cp.ArmCommand.DISARM, now)
+        return []
+
+    def torque_frames(self, tau: list[float], running: bool, now: float) -> list[can.Message]:
+        mode = cp.TorqueMode.TORQUE if running else cp.TorqueMode.IDLE
+        torque_cmd = self.tx.torque_cmd
+        return [torque_cmd(node, value, mode=mode, timestamp=now)
+                for node, value in zip(self.motors, tau, strict=True)]
+
+    def shutdown_frames(self, now: float) -> list[can.Message]:
+        frames = [self.tx.torque_cmd(n, 0.0, mode=cp.TorqueMode.IDLE, timestamp=now)
+                  for n in self.motors]
+        return frames + self.command(cp.ArmCommand.DISARM, now)
+
+    @classmethod
+    def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:
+        F = cp.Function
+        return [cp.frame_id(bus, f, n) for n in bus.motors for f in (F.ENCODER, F.MOTOR_STATUS)]
