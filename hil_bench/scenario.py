@@ -29,6 +29,7 @@ from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.model.params import BallParams, HoopParams
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
+from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
 from hil_bench.plant.effects import PlantEffects
 
 __all__ = ["PlantConfig", "InitialConfig", "SimConfig", "Scenario", "load_scenario",
@@ -106,6 +107,7 @@ class Scenario:
     estimator: EstimatorParams | None = None
     bus: BusConfig | None = None
     drives: DrivesConfig | None = None
+    odrive_emulator: ODriveEmulatorConfig | None = None
 
     @property
     def controller(self) -> ControllerConfig:

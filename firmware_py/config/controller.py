@@ -34,7 +34,8 @@ __all__ = [
 ]
 
 # Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
-BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors")
+BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors",
+                                      "odrive_emulator")
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from can_protocol.recording import RecordingError, size_argument
 from firmware_py.config.typed import ConfigError
 from hil_bench.buses import BusSpecError, add_bus_arguments, make_bus
 from hil_bench.emulator.config import parse_fault_spec
-from hil_bench.emulator.core import receive_filters
+from hil_bench.emulator.factory import emulator_receive_filters
 from hil_bench.hil.emulate import run_emulator
 from hil_bench.scenario import load_scenario
 
@@ -58,7 +58,8 @@ def _do_emulate(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(args.config)
         faults = tuple(parse_fault_spec(s) for s in args.fault)
-        filters = receive_filters(getattr(scenario, "bus", None) or BusConfig()) \
+        filters = emulator_receive_filters(scenario, getattr(scenario, "bus", None)
+                                           or BusConfig()) \
             if args.kernel_filters else None
         with make_bus(args.interface, args.channel, can_filters=filters) as bus:
             emu = run_emulator(scenario, bus, lockstep=args.lockstep, record=args.record,

@@ -15,6 +15,7 @@ import can
 from can_protocol.shell import process_shell
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
+from hil_bench.emulator.factory import make_emulator
 from hil_bench.emulator.lockstep import run_emulator_lockstep, run_emulator_realtime
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
@@ -40,7 +41,7 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
     use_lockstep = timing == "lockstep" if lockstep is None else lockstep
     base = scenario.faults or FaultsConfig()
     faults = FaultsConfig(events=base.events + tuple(extra_faults), seed=base.seed)
-    emu = EmulatorCore(scenario, y0=initial_state(scenario), noise=noise, seed=seed,
+    emu = make_emulator(scenario, y0=initial_state(scenario), noise=noise, seed=seed,
                        faults=faults, auto_arm=auto_arm)
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
     with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):

@@ -26,6 +26,7 @@ from firmware_py.runtime.loop import run_realtime, send_frames
 from hil_bench.buses import make_bus
 from hil_bench.emulator.config import FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
+from hil_bench.emulator.factory import make_emulator
 from hil_bench.emulator.lockstep import LockstepBench, run_emulator_realtime
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
@@ -140,7 +141,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     """
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
     ctrl = ControllerCore(controller_config or scenario.controller)
-    emu = EmulatorCore(scenario, y0=initial_state(scenario, ctrl.law), noise=noise, seed=seed,
+    emu = make_emulator(scenario, y0=initial_state(scenario, ctrl.law), noise=noise, seed=seed,
                        faults=faults)
     chan = channel or f"hil-{uuid.uuid4().hex[:8]}"
     frames: list[can.Message] = []
