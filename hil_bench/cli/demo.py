@@ -45,7 +45,8 @@ def _do_demo(args: argparse.Namespace) -> int:
         print(f"hil-bench demo: error: {exc}", file=sys.stderr)
         return 2
     keys = ("scenario", "law", "mode", "duration_s", "completed", "fault_reason", "rms_e_tail",
-            "max_abs_e_tail", "max_abs_tau", "realtime_factor", "max_position_deviation_from_sim")
+            "max_abs_e_tail", "max_abs_tau", "realtime_factor", "max_position_deviation_from_sim",
+            "rms_e_tail_ratio_vs_native")
     print(json.dumps({k: m.get(k) for k in keys}, indent=2))
     print(f"report written to {args.out}/", file=sys.stderr)
     return 0 if m["completed"] else 1

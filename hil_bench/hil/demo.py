@@ -8,6 +8,7 @@ the bus, runs the offline simulation of the same scenario for comparison and wri
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -143,11 +144,28 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
     sim = simulate_scenario(scenario, duration_s=res.t[-1]) if with_sim and res.t.size else None
     m = metrics(res, sim, scenario)
     m["noise"] = noise
+    drives = getattr(scenario, "drives", None)
+    m["drives"] = drives.kind if drives is not None else "sphere"
+    if drives is not None and drives.kind != "sphere" and res.t.size:
+        m.update(native_comparison(scenario, m, duration_s=res.t[-1], noise=noise, seed=seed))
     m["figures"] = _figures(res, sim, out)
     m["trace"] = "trace.log"
     (out / "metrics.json").write_text(json.dumps(m, indent=2, default=str) + "\n")
     (out / "report.md").write_text(_markdown(m))
     return m
+
+
+def native_comparison(scenario: Scenario, m: dict[str, Any], *, duration_s: float,
+                      noise: bool, seed: int) -> dict[str, Any]:
+    """The same scenario and seed with the native drives (``[drives]`` removed, its
+    drives the ``[motors]`` table): its headline figures and the tracking-error ratio."""
+    native = run_hil(dataclasses.replace(scenario, drives=None), duration_s=duration_s,
+                     noise=noise, seed=seed)
+    nm = metrics(native, None, scenario)
+    keep = ("completed", "fault_reason", "rms_e_tail", "max_abs_e_tail", "max_abs_tau")
+    ratio = (m["rms_e_tail"] / nm["rms_e_tail"] if m.get("rms_e_tail") and nm.get("rms_e_tail")
+             else None)
+    return {"native_profile": {k: nm[k] for k in keep}, "rms_e_tail_ratio_vs_native": ratio}
 
 
 def _markdown(m: dict[str, Any]) -> str:
@@ -169,6 +187,7 @@ def _markdown(m: dict[str, Any]) -> str:
          "-" if m.get("rms_e_tail_ratio_vs_true_state") is None
          else f"{m['rms_e_tail_ratio_vs_true_state']:.2f}"),
         ("estimator position error, max", mm(m.get("estimator_position_error_max"))),
+        ("drive family", m.get("drives", "sphere")),
         ("max position deviation from the offline run",
          mm(m.get("max_position_deviation_from_sim"))),
         ("max torque magnitude", f"{m['max_abs_tau']:.2f} N m"),
@@ -180,6 +199,11 @@ def _markdown(m: dict[str, Any]) -> str:
              "closed over python-can's virtual bus; the offline simulation of the same "
              "scenario (`hil_bench.sim`, true state fed to the law) for comparison. The bus "
              "trace is `trace.log` (candump format).", "", "| | |", "| --- | --- |"]
+    native = m.get("native_profile")
+    if native is not None:
+        rows.insert(5, ("native drive profile, same scenario and seed: position error RMS, "
+                        "last quarter", f"{mm(native['rms_e_tail'])} (this run / native: "
+                        f"{m['rms_e_tail_ratio_vs_native']:.3f})"))
     lines += [f"| {k} | {v} |" for k, v in rows]
     lines += [""] + [f"![{f}]({f})" for f in m["figures"]] + [""]
     return "\n".join(lines)

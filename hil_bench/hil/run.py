@@ -64,6 +64,7 @@ class HilResult:
     step_wall_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     parts_s: dict[str, float] = field(default_factory=dict)
     cpu_s: float = 0.0
+    emulator: Any = None
 
     @property
     def pos_err(self) -> np.ndarray:
@@ -177,6 +178,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     res.step_wall_s = np.array(sampler.step_wall)
     res.parts_s = dict(sampler.parts)
     res.cpu_s = cpu
+    res.emulator = emu
     return res
 
 

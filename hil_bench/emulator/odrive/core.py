@@ -144,13 +144,13 @@ class ODriveEmulatorCore(EmulatorCore):
     def _active(self, kind: str, node: int) -> bool:
         if self.t_release is None:
             return False
-        t = self.plant_time
+        t = self.t - self.t_release
         return any(f.kind == kind and f.node == node and f.active(t) for f in self.ocfg.faults)
 
     def _inject(self, now: float) -> None:
         if self.t_release is None:
             return
-        t = self.plant_time
+        t = now - self.t_release        # plant time at ``now`` (the plant is not there yet)
         for k, f in enumerate(self.ocfg.faults):
             if k in self._applied or not f.start_s <= t + 1e-9:
                 continue
