@@ -31,6 +31,9 @@ class DriveFamily(ABC):
     native: bool = False
     #: Arbitration ids the core hands to :meth:`handle_raw` before its own receiver.
     raw_ids: frozenset[int] = frozenset()
+    #: Extra supervisor streams the family keeps fresh (``host.sup.last_seen``): the
+    #: controller is ``ready`` (armable) only while they are.
+    streams: tuple[str, ...] = ()
 
     def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
         self.drives = drives

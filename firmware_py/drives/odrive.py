@@ -84,6 +84,8 @@ class ODriveDrives(DriveFamily):
     """Two ODrive axes on CANSimple."""
 
     native = False
+    #: fresh once the start checks have passed: until then the controller is not ready
+    streams = ("drives_started",)
 
     def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
         super().__init__(drives, config, host)
@@ -176,19 +178,19 @@ class ODriveDrives(DriveFamily):
         self.host.drive_fault(reason, node)
 
     # -- arming -------------------------------------------------------------------------
+    def _started(self, now: float) -> bool:
+        if self._version_fault or self._t_start is None:
+            return False
+        if self.fw == "0.5":
+            return now - self._t_start >= self.drives.version_timeout_s
+        return self._version_ok
+
     def may_arm(self, now: float) -> bool:
-        if self._version_fault:
-            log.warning("arm refused: an ODrive runs another firmware line than [drives] "
-                        "firmware = %r", self.fw)
-            return False
-        if self.fw == "0.5" and (self._t_start is None
-                                 or now - self._t_start < self.drives.version_timeout_s):
-            log.warning("arm refused: still waiting to see that no drive answers Get_Version")
-            return False
-        if not self._version_ok:
-            log.warning("arm refused: no Get_Version answer from every ODrive yet")
-            return False
-        return True
+        if self._started(now):
+            return True
+        log.warning("arm refused: the ODrive start checks have not passed (Get_Version, "
+                    "[drives] firmware = %r)", self.fw)
+        return False
 
     def command(self, command: cp.ArmCommand, now: float) -> list[can.Message]:
         frames: list[can.Message] = []
@@ -225,6 +227,8 @@ class ODriveDrives(DriveFamily):
 
     # -- supervision --------------------------------------------------------------------
     def check_streams(self, now: float, state: str) -> None:
+        if self._started(now):
+            self.host.sup.last_seen["drives_started"] = now
         if self._t_start is not None and not self._version_ok and not self._version_fault \
                 and now - self._t_start > self.drives.version_timeout_s:
             missing = [ax.joint.node for ax in self.axes if ax.version is None]

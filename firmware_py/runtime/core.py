@@ -85,11 +85,12 @@ class ControllerCore(FrameIntake, FrameOutput):
         if self.rt.estimator == "passthrough":
             log.warning("estimator: pass-through (gyro integrated, no filtering)")
         warm_up(self.law, config, self.rt, self.dt, x0)
-        self.sup = Supervisor(STREAMS, self.dt, self.rt.stale_periods, self.rt.e2e_reject_limit,
-                              self.rt.e2e_window_periods, self.rt.overrun_limit)
         # the motor-drive family ([drives] kind, firmware_py.drives): torques, arming,
-        # the drives' own frames and faults
+        # the drives' own frames and faults, and streams of its own (start checks)
         self.drives = make_drives(config, self)
+        self.sup = Supervisor(STREAMS + self.drives.streams, self.dt, self.rt.stale_periods,
+                              self.rt.e2e_reject_limit, self.rt.e2e_window_periods,
+                              self.rt.overrun_limit)
         self._init_intake()
         self._init_output()
         self._fault_detail = 0

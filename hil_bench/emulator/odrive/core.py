@@ -106,13 +106,13 @@ class ODriveEmulatorCore(EmulatorCore):
             if cmd in _GET[self.fw]:
                 self._answers.append((node, cmd))
             return
+        if cmd in _FEEDS_06 and self._active("watchdog_starve", node):
+            return                     # lost in the host's full transmit queue
         if self.fw == "0.5":
             ax.feed(now)               # 0.5: every frame addressed to the node feeds
         codec = self.codecs.get(cmd)
         if codec is None:
             return
-        if cmd in _FEEDS_06 and self._active("watchdog_starve", node):
-            return                     # lost in the host's full transmit queue
         data = bytes(msg.data)
         if cmd == od.Cmd.SET_INPUT_TORQUE:
             ax.set_input_torque(codec.decode(data).input_torque, now)
