@@ -4,15 +4,29 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from can_protocol.budget import busload
 from can_protocol.ids import BusConfig
+from can_protocol.odrive_budget import lowest_standard_bitrate, odrive_busload
 
 
 def _do_busload(args: argparse.Namespace) -> int:
-    config = BusConfig(bitrate=args.bitrate)
-    result = busload(args.rate, args.schedule, config, fd=args.fd,
-                     data_bitrate=args.data_bitrate)
+    if args.drives == "odrive":
+        if args.fd:
+            print("can-protocol busload: error: CANSimple drives are classic CAN (no --fd)",
+                  file=sys.stderr)
+            return 2
+        result = odrive_busload(args.rate, args.schedule, args.bitrate,
+                                firmware=args.firmware, encoder_hz=args.encoder_hz,
+                                heartbeat_hz=args.heartbeat_hz)
+    else:
+        config = BusConfig(bitrate=args.bitrate)
+        result = busload(args.rate, args.schedule, config, fd=args.fd,
+                         data_bitrate=args.data_bitrate)
+        if not args.fd:
+            result["lowest_standard_bitrate"] = lowest_standard_bitrate(
+                result["worst_case_bits_per_s"])
     if not args.frames:
         result.pop("frames")
     print(json.dumps(result, indent=args.indent))
@@ -35,6 +49,14 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="the CAN FD variant (same payloads, bit-rate switch)")
     parser.add_argument("--data-bitrate", type=float, default=None,
                         help="CAN FD data-phase bit rate (default 5e6)")
+    parser.add_argument("--drives", choices=("sphere", "odrive"), default="sphere",
+                        help="drive family on the bus (default sphere, the contract's)")
+    parser.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
+                        help="ODrive firmware line (with --drives odrive)")
+    parser.add_argument("--encoder-hz", type=float, default=None,
+                        help="ODrive encoder-estimate rate (default: the control rate)")
+    parser.add_argument("--heartbeat-hz", type=float, default=50.0,
+                        help="ODrive heartbeat rate (default 50)")
     parser.add_argument("--frames", action="store_true", help="include the per-frame table")
     parser.add_argument("--check", action="store_true",
                         help="exit status 1 when the load exceeds the 0.5 budget")

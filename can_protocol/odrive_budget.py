@@ -1,0 +1,88 @@
+"""Worst-case bus load with ODrive drives (CANSimple) instead of the contract's drives.
+
+The same rule and frame lengths as :mod:`can_protocol.budget` (classic 11-bit frames,
+worst-case stuffing). Per control period: Set_Input_Torque to each drive (DLC 4), the
+IMU's gyro and accelerometer (DLC 8 each) and, in the ``hil`` schedule, Step and
+StepDone; per encoder period (the control period by default: 2 ms at 500 Hz) each
+drive's Get_Encoder_Estimates (DLC 8); per heartbeat period (20 ms) each drive's
+Heartbeat (DLC 8); the IMU's magnetometer (50 Hz), the controller's status and timing
+(10 Hz); event allowances of 10 Hz per instance for the contract's E-stops and arm
+command and for the ODrive commands of the arm sequence (Set_Controller_Mode DLC 8,
+Clear_Errors DLC 1, Set_Axis_State DLC 4, Estop DLC 0, per drive).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from can_protocol.budget import BUDGET, EVENT_ALLOWANCE_HZ, FIXED_RATE_HZ, classic_frame_bits
+from can_protocol.codecs import CODECS
+from can_protocol.ids import Function
+from can_protocol.odrive import CODECS as OD_CODECS
+from can_protocol.odrive import Cmd
+
+__all__ = ["odrive_busload", "STANDARD_BITRATES", "lowest_standard_bitrate"]
+
+STANDARD_BITRATES = (125_000, 250_000, 500_000, 1_000_000)
+
+
+def lowest_standard_bitrate(bits_per_s: float, budget: float = BUDGET) -> int | None:
+    """The lowest classic CAN bit rate at which ``bits_per_s`` stays within ``budget``."""
+    return next((b for b in STANDARD_BITRATES if bits_per_s <= budget * b), None)
+
+
+def odrive_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hil",
+                   bitrate: int = 1_000_000, *, firmware: str = "0.6",
+                   encoder_hz: float | None = None, heartbeat_hz: float = 50.0,
+                   drives: int = 2) -> dict[str, Any]:
+    """Worst-case load of the schedule above as a JSON-ready dict (keys as
+    :func:`can_protocol.budget.busload`, plus ``lowest_standard_bitrate``)."""
+    if not rate_hz > 0:
+        raise ValueError(f"rate must be > 0 Hz, got {rate_hz!r}")
+    enc_hz = float(rate_hz if encoder_hz is None else encoder_hz)
+    od = OD_CODECS[firmware]
+    rows: list[tuple[str, int, int, float, bool]] = [   # name, count, dlc, rate, per period
+        ("Set_Input_Torque", drives, od[Cmd.SET_INPUT_TORQUE].dlc, rate_hz, True),
+        ("Get_Encoder_Estimates", drives, od[Cmd.GET_ENCODER_ESTIMATES].dlc, enc_hz,
+         encoder_hz is None),
+        ("Heartbeat", drives, od[Cmd.HEARTBEAT].dlc, heartbeat_hz, False),
+        ("ImuGyro", 1, CODECS[Function.IMU_GYRO].dlc, rate_hz, True),
+        ("ImuAccel", 1, CODECS[Function.IMU_ACCEL].dlc, rate_hz, True),
+    ]
+    if kind == "hil":
+        rows += [("Step", 1, CODECS[Function.STEP].dlc, rate_hz, True),
+                 ("StepDone", 1, CODECS[Function.STEP_DONE].dlc, rate_hz, True)]
+    for f in (Function.IMU_MAG, Function.CONTROLLER_STATUS, Function.CONTROLLER_TIMING):
+        rows.append((f.name, 1, CODECS[f].dlc, FIXED_RATE_HZ[f], False))
+    rows += [("ESTOP", 2, CODECS[Function.ESTOP].dlc, EVENT_ALLOWANCE_HZ[Function.ESTOP], False),
+             ("ARM_CMD", 1, CODECS[Function.ARM_CMD].dlc,
+              EVENT_ALLOWANCE_HZ[Function.ARM_CMD], False)]
+    for cmd in (Cmd.SET_CONTROLLER_MODE, Cmd.CLEAR_ERRORS, Cmd.SET_AXIS_STATE, Cmd.ESTOP):
+        rows.append((od[cmd].name, drives, od[cmd].dlc, 10.0, False))
+    busy = per_hz = 0.0
+    frames = []
+    for name, count, dlc, rate, per_period in rows:
+        bits = classic_frame_bits(dlc)
+        load = count * rate * bits / bitrate
+        busy += load
+        if per_period:
+            per_hz += count * bits / bitrate
+        frames.append({"name": name, "instances": count, "dlc": dlc, "rate_hz": rate,
+                       "bits_worst": bits, "load": round(load, 6)})
+    fixed = busy - per_hz * rate_hz
+    return {
+        "drives": "odrive",
+        "firmware": firmware,
+        "rate_hz": float(rate_hz),
+        "schedule": kind,
+        "format": "classic",
+        "bitrate": int(bitrate),
+        "worst_case_load": round(busy, 6),
+        "worst_case_bits_per_s": round(busy * bitrate, 1),
+        "budget": BUDGET,
+        "fits_budget": busy <= BUDGET,
+        "max_rate_hz_within_budget": round((BUDGET - fixed) / per_hz, 1),
+        "bitrate_needed_for_budget": round(busy * bitrate / BUDGET),
+        "lowest_standard_bitrate": lowest_standard_bitrate(busy * bitrate),
+        "frames": frames,
+    }
