@@ -1,0 +1,59 @@
+"""The ODrive profile through the console scripts (``firmware-py run`` and ``hil-bench
+emulate`` on python-can's virtual bus, with their kernel filters): the same drive frames,
+bit for bit, as the in-process run."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import can
+
+import can_protocol.odrive as od
+from firmware_py import cli as firmware_cli
+from hil_bench.cli import main as bench_cli
+from hil_bench.hil.run import run_hil
+from hil_bench.scenario import load_scenario
+
+SCENARIO = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
+
+
+def drive_commands(frames) -> list[tuple[int, bytes]]:
+    """(id, payload) of every host -> ODrive command and request, in bus order."""
+    host_cmds = {od.Cmd.SET_INPUT_TORQUE, od.Cmd.SET_AXIS_STATE, od.Cmd.SET_CONTROLLER_MODE,
+                 od.Cmd.CLEAR_ERRORS, od.Cmd.ESTOP, od.Cmd.GET_VERSION}
+    out = []
+    for m in frames:
+        node, cmd = od.split_id(m.arbitration_id)
+        if node in (1, 3) and cmd in host_cmds and (m.is_remote_frame or cmd != 0):
+            out.append((m.arbitration_id, bytes(m.data)))
+    return out
+
+
+def test_odrive_processes_match_the_in_process_run(tmp_path: Path) -> None:
+    channel = "cli-odrive"
+    ctrl_log, emu_log = tmp_path / "controller.log", tmp_path / "emulator.log"
+    codes: dict[str, int] = {}
+
+    def controller() -> None:
+        codes["ctrl"] = firmware_cli.main(
+            ["run", "--config", str(SCENARIO), "--interface", "virtual", "--channel", channel,
+             "--lockstep", "--record", str(ctrl_log), "--idle-timeout", "2",
+             "--kernel-filters"])
+
+    th = threading.Thread(target=controller)
+    th.start()
+    codes["emu"] = bench_cli.main(
+        ["emulate", "--config", str(SCENARIO), "--interface", "virtual", "--channel",
+         channel, "--lockstep", "--duration", "0.4", "--record", str(emu_log),
+         "--kernel-filters", "--timeout", "30"])
+    th.join(timeout=30)
+    assert codes == {"ctrl": 0, "emu": 0}
+    recorded = drive_commands(can.LogReader(str(emu_log)))
+    reference = drive_commands(run_hil(load_scenario(SCENARIO), duration_s=0.4,
+                                       keep_frames=True).frames)
+    torques = [d for i, d in recorded if i & 0x1F == od.Cmd.SET_INPUT_TORQUE]
+    assert len(torques) >= 400
+    assert any(d != bytes(4) for d in torques)
+    assert recorded[:len(reference)] == reference[:len(recorded)]
+    assert drive_commands(can.LogReader(str(ctrl_log)))[:len(recorded)] == recorded
