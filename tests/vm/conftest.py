@@ -20,6 +20,7 @@ import pytest
 HERE = Path(__file__).parent
 ROOT = HERE.parents[1]
 SCENARIO = ROOT / "hil_bench" / "scenarios" / "ball_robot.toml"
+ODRIVE_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
 
 
@@ -34,13 +35,14 @@ def unavailable(reason: str) -> None:
     pytest.skip(f"no kernel with vcan: {reason}")
 
 
-def _reference_run(run_dir: Path, numba_env: dict[str, str]) -> dict:
+def _reference_run(run_dir: Path, numba_env: dict[str, str], scenario: Path = SCENARIO,
+                   name: str = "reference") -> dict:
     """The scenario over python-can's in-process virtual bus (``hil-bench demo``, lock-step)
     on the host.  It also fills the numba cache the guest loads: compiling the
     controller's kernels under TCG would take many minutes."""
-    out = run_dir / "reference"
+    out = run_dir / name
     done = subprocess.run(
-        [sys.executable, "-m", "hil_bench.cli.main", "demo", "--config", str(SCENARIO),
+        [sys.executable, "-m", "hil_bench.cli.main", "demo", "--config", str(scenario),
          "--duration", DURATION_S, "--out", str(out)],
         env={**os.environ, **numba_env}, cwd=ROOT, capture_output=True, text=True,
         timeout=600, check=False,
@@ -69,6 +71,9 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
     reference = _reference_run(run_dir, {"NUMBA_CACHE_DIR": str(persistent),
                                          "NUMBA_CPU_NAME": "generic",
                                          "MPLCONFIGDIR": str(mpl)})
+    reference_odrive = _reference_run(
+        run_dir, {"NUMBA_CACHE_DIR": str(persistent), "NUMBA_CPU_NAME": "generic",
+                  "MPLCONFIGDIR": str(mpl)}, ODRIVE_SCENARIO, "reference_odrive")
     shutil.copytree(persistent, run_dir / "numba")
     if mpl.exists():
         shutil.copytree(mpl, run_dir / "mpl")
@@ -78,11 +83,12 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "MPLCONFIGDIR": str(run_dir / "mpl"),
         "VMCAN_SCENARIO": str(SCENARIO),
         "VMCAN_DURATION": DURATION_S,
+        "VMCAN_ODRIVE_SCENARIO": str(ODRIVE_SCENARIO),
     }
     try:
         run = run_with_vcan(
             [sys.executable, str(HERE / "guest_cases.py"), "--out", str(results)],
-            interfaces=("vcan0", "vcan1"),
+            interfaces=("vcan0", "vcan1", "vcan2"),
             run_dir=run_dir,
             env=guest_env,
             cwd=str(ROOT),
@@ -96,7 +102,8 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
     )
     if not results.exists():
         pytest.fail(f"the case batch wrote no results (rc {run.returncode}):\n{run.output}")
-    return {"run": run, "cases": json.loads(results.read_text()), "reference": reference}
+    return {"run": run, "cases": json.loads(results.read_text()), "reference": reference,
+            "reference_odrive": reference_odrive}
 
 
 @pytest.fixture

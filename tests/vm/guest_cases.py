@@ -355,10 +355,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     results: dict[str, dict] = {}
     signal.signal(signal.SIGALRM, _alarm)
-    pair = None
+    pair = odrive_pair = None
     if "lockstep_processes" in args.cases:
         pair = LockstepProcesses()
         pair.start()
+    odrive_scenario = os.environ.get("VMCAN_ODRIVE_SCENARIO")
+    if "lockstep_processes" in args.cases and odrive_scenario:
+        # the ODrive profile's two processes on their own interface, at the same time
+        odrive_pair = LockstepProcesses(odrive_scenario, channel="vcan2", prefix="odrive_")
+        odrive_pair.start()
     for name in [c for c in args.cases if c != "lockstep_processes"]:
         start = time.monotonic()
         signal.alarm(BUDGET_S[name])
@@ -381,6 +386,16 @@ def main(argv: list[str] | None = None) -> int:
         results["lockstep_processes"]["seconds"] = round(time.monotonic() - start, 3)
         args.out.write_text(json.dumps(results, indent=1, default=str))
         print(f"case lockstep_processes: waited {results['lockstep_processes']['seconds']} s",
+              flush=True)
+    if odrive_pair is not None:
+        start = time.monotonic()
+        try:
+            results["lockstep_odrive"] = {"ok": True, "data": odrive_pair.collect(300)}
+        except Exception:  # noqa: BLE001
+            results["lockstep_odrive"] = {"ok": False, "error": traceback.format_exc()}
+        results["lockstep_odrive"]["seconds"] = round(time.monotonic() - start, 3)
+        args.out.write_text(json.dumps(results, indent=1, default=str))
+        print(f"case lockstep_odrive: waited {results['lockstep_odrive']['seconds']} s",
               flush=True)
     return 0
 

@@ -175,11 +175,14 @@ class LockstepProcesses:
     controller's socket is bound, so no step frame is sent before anyone listens.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, scenario: str | None = None, channel: str = "vcan1",
+                 prefix: str = "") -> None:
         self.out = Path(os.environ.get("VMCAN_OUT", "/tmp"))
-        self.scenario = os.environ.get("VMCAN_SCENARIO", str(
+        self.scenario = scenario or os.environ.get("VMCAN_SCENARIO", str(
             Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "ball_robot.toml"))
         self.duration = os.environ.get("VMCAN_DURATION", "0.4")
+        self.channel = channel
+        self.prefix = prefix
         self.result: dict = {}
         self.thread = threading.Thread(target=self._run, daemon=True)
 
@@ -190,24 +193,25 @@ class LockstepProcesses:
         t0 = time.monotonic()
         r: dict = {"scenario": self.scenario, "duration": self.duration}
         bus_args = ["--config", self.scenario, "--interface", "socketcan",
-                    "--channel", LOCKSTEP_CHANNEL, "--lockstep"]
-        log_path = self.out / "lockstep_candump.log"
+                    "--channel", self.channel, "--lockstep"]
+        log_path = self.out / (self.prefix + "lockstep_candump.log")
         with open(log_path, "w") as sink, \
-                open(self.out / "controller.txt", "w") as ctl_out, \
-                open(self.out / "emulator.txt", "w") as emu_out:
-            dump = subprocess.Popen(["candump", "-L", LOCKSTEP_CHANNEL], stdout=sink)
+                open(self.out / (self.prefix + "controller.txt"), "w") as ctl_out, \
+                open(self.out / (self.prefix + "emulator.txt"), "w") as emu_out:
+            dump = subprocess.Popen(["candump", "-L", self.channel], stdout=sink)
             time.sleep(0.5)
-            baseline = _receivers(LOCKSTEP_CHANNEL)
+            baseline = _receivers(self.channel)
             ctl = subprocess.Popen(
                 ["firmware-py", "run", *bus_args, "--idle-timeout", "300",
-                 "--record", str(self.out / "controller_record.log")],
+                 "--record", str(self.out / (self.prefix + "controller_record.log"))],
                 stdout=ctl_out, stderr=subprocess.STDOUT)
-            while ctl.poll() is None and _receivers(LOCKSTEP_CHANNEL) <= baseline:
+            while ctl.poll() is None and _receivers(self.channel) <= baseline:
                 time.sleep(0.2)
             r["controller_bound_s"] = round(time.monotonic() - t0, 1)
             emu = subprocess.Popen(
                 ["hil-bench", "emulate", *bus_args, "--duration", self.duration,
-                 "--timeout", "300", "--record", str(self.out / "emulator_record.log")],
+                 "--timeout", "300",
+                 "--record", str(self.out / (self.prefix + "emulator_record.log"))],
                 stdout=emu_out, stderr=subprocess.STDOUT)
             r["emulator_rc"] = emu.wait(timeout=900)
             r["emulator_done_s"] = round(time.monotonic() - t0, 1)
@@ -222,8 +226,9 @@ class LockstepProcesses:
             dump.send_signal(signal.SIGINT)
             r["candump_rc"] = dump.wait(timeout=10)
         r["log"] = str(log_path)
-        r["controller_output"] = (self.out / "controller.txt").read_text()[-3000:]
-        r["emulator_output"] = (self.out / "emulator.txt").read_text()[-3000:]
+        r["controller_output"] = (self.out / (self.prefix + "controller.txt")
+                                  ).read_text()[-3000:]
+        r["emulator_output"] = (self.out / (self.prefix + "emulator.txt")).read_text()[-3000:]
         r["seconds"] = round(time.monotonic() - t0, 1)
         self.result = r
 
