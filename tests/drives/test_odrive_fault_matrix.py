@@ -6,7 +6,7 @@ emulated ODrive's watchdog within watchdog_timeout + one period.
 
 With the demo's 20 ms heartbeat the latency from the injection itself is up to one
 heartbeat period more (the faulted axis disarms itself at once); with the heartbeat at
-2 ms it is within 3 periods of the injection too.
+5 or 2 ms it is within 3 periods of the injection too.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def _detected_at(kind: str, res, sc, t_inject: float) -> float:
     return min(t for t, n, hb in hbs if n == 1 and hb.axis_error)
 
 
-@pytest.mark.parametrize("hb_ms", [20, 2])
+@pytest.mark.parametrize("hb_ms", [20, 5, 2])
 @pytest.mark.parametrize(("kind", "reason"), CASES)
 def test_injected_fault_zero_torque_and_idle(kind, reason, hb_ms):
     sc, res = _run(kind, hb_ms)
@@ -65,7 +65,7 @@ def test_injected_fault_zero_torque_and_idle(kind, reason, hb_ms):
     print(f"{kind} hb={hb_ms} ms: {reason}; zero torque and both IDLE "
           f"{round((done - t_detect) / T)} periods after the first sign on the bus, "
           f"{round((done - t_inject) / T)} after the injection")
-    if hb_ms == 2 and kind not in ("watchdog_starve", "heartbeat_stop"):
+    if hb_ms <= 5 and kind not in ("watchdog_starve", "heartbeat_stop"):
         assert done - t_inject <= 3 * T + 1e-9
 
 
