@@ -69,16 +69,15 @@ def test_uncalibrated_drive_is_an_arm_timeout_with_the_reason():
     assert all(ax.axis_state == od.AxisState.IDLE for ax in res.emulator.axes)
 
 
-def test_rearm_after_clear_gives_torque_again():
-    sc = odrive_scenario({"odrive_emulator": {"faults": [
-        {"kind": "drv_fault", "node": 3, "start_s": 0.1}]}})
-    ctrl = ControllerCore(sc.controller)
+def _stepper(sc):
+    """Controller and ODrive emulator stepped by hand in lock-step; ``step(k, extra)``
+    puts ``extra`` frames (from the bench) before the step frame."""
     from firmware_py.runtime.lockstep import LockstepServer
     from hil_bench.emulator.factory import make_emulator
     from hil_bench.emulator.lockstep import LockstepBench
+    ctrl = ControllerCore(sc.controller)
     emu = make_emulator(sc, noise=False)
     server, bench = LockstepServer(ctrl), LockstepBench(emu)
-    tx = emu.tx                     # the bench's own sender (its alive counters)
 
     def step(k, extra=()):
         out = []
@@ -90,6 +89,33 @@ def test_rearm_after_clear_gives_torque_again():
         for m in out:
             bench.receive(m)
         return out
+
+    return ctrl, emu, step
+
+
+def test_bench_estop_sends_estop_to_both_drives():
+    ctrl, emu, step = _stepper(odrive_scenario())
+    k = 0
+    while ctrl.state != "running" and k < 100:
+        step(k)
+        k += 1
+    for j in range(k, k + 5):
+        step(j)
+    out = step(k + 5, [emu.tx.estop(cp.FaultReason.OPERATOR, timestamp=0.0)])
+    assert ctrl.state == "estop"
+    assert {m.arbitration_id for m in out} >= {0x022, 0x062}
+    assert all(C_T(m) == 0.0 for m in out if m.arbitration_id & 0x1F == 0x0E)
+    step(k + 6)
+    for ax in emu.axes:
+        assert ax.axis_state == od.AxisState.IDLE
+        assert od.error_names(ax.active_errors) == ["ESTOP_REQUESTED"]
+
+
+def test_rearm_after_clear_gives_torque_again():
+    sc = odrive_scenario({"odrive_emulator": {"faults": [
+        {"kind": "drv_fault", "node": 3, "start_s": 0.1}]}})
+    ctrl, emu, step = _stepper(sc)
+    tx = emu.tx                     # the bench's own sender (its alive counters)
 
     k = 0
     while ctrl.state != "fault" and k < 200:
