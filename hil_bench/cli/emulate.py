@@ -10,7 +10,8 @@ from can_protocol.recording import RecordingError, size_argument
 from firmware_py.config.typed import ConfigError
 from hil_bench.buses import BusSpecError, add_bus_arguments, make_bus
 from hil_bench.emulator.config import parse_fault_spec
-from hil_bench.emulator.factory import emulator_receive_filters
+from hil_bench.emulator.factory import emulator_receive_filters, with_odrive_faults
+from hil_bench.emulator.odrive.config import parse_odrive_fault
 from hil_bench.hil.emulate import run_emulator
 from hil_bench.scenario import load_scenario
 
@@ -38,6 +39,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help="KIND[:TARGET[:START[:DURATION[:VALUE]]]], repeatable "
                         "(e.g. drop_stream:imu:2.0)")
+    p.add_argument("--odrive-fault", action="append", default=[], metavar="SPEC",
+                   help="ODrive drives: KIND:NODE[:START[:DURATION]] in plant time, "
+                        "repeatable (e.g. drv_fault:1:2.0; docs/drives.md)")
     p.add_argument("--no-noise", dest="noise", action="store_false",
                    help="ideal sensors (quantised, no noise or bias)")
     p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
@@ -58,6 +62,9 @@ def _do_emulate(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(args.config)
         faults = tuple(parse_fault_spec(s) for s in args.fault)
+        if args.odrive_fault:
+            scenario = with_odrive_faults(scenario, [parse_odrive_fault(s)
+                                                     for s in args.odrive_fault])
         filters = emulator_receive_filters(scenario, getattr(scenario, "bus", None)
                                            or BusConfig()) \
             if args.kernel_filters else None

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
+
+from firmware_py.config.typed import ConfigError
 
 from hil_bench.emulator.core import EmulatorCore, receive_filters
 
-__all__ = ["make_emulator", "emulator_receive_filters"]
+__all__ = ["make_emulator", "emulator_receive_filters", "with_odrive_faults"]
 
 
 def make_emulator(scenario: Any, **kwargs: Any) -> EmulatorCore:
@@ -26,3 +29,15 @@ def emulator_receive_filters(scenario: Any, bus: Any) -> list[dict[str, int]]:
         from hil_bench.emulator.odrive.core import odrive_receive_filters
         return odrive_receive_filters(scenario)
     return receive_filters(bus)
+
+
+def with_odrive_faults(scenario: Any, faults: list[Any]) -> Any:
+    """``scenario`` with ``faults`` added to ``[odrive_emulator] faults``."""
+    drives = getattr(scenario, "drives", None)
+    if drives is None or drives.kind != "odrive":
+        raise ConfigError("--odrive-fault: the scenario's drives are not ODrives "
+                          "([drives] kind = \"odrive\")")
+    from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
+    cfg = getattr(scenario, "odrive_emulator", None) or ODriveEmulatorConfig()
+    cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
+    return dataclasses.replace(scenario, odrive_emulator=cfg)
