@@ -6,7 +6,6 @@ import dataclasses
 from typing import Any
 
 from firmware_py.config.typed import ConfigError
-
 from hil_bench.emulator.core import EmulatorCore, receive_filters
 
 __all__ = ["make_emulator", "emulator_receive_filters", "with_odrive_faults"]

@@ -57,3 +57,19 @@ def test_odrive_processes_match_the_in_process_run(tmp_path: Path) -> None:
     assert any(d != bytes(4) for d in torques)
     assert recorded[:len(reference)] == reference[:len(recorded)]
     assert drive_commands(can.LogReader(str(ctrl_log)))[:len(recorded)] == recorded
+
+
+def test_emulate_odrive_fault_option() -> None:
+    import pytest
+
+    from firmware_py.config.typed import ConfigError
+    from hil_bench.emulator.factory import with_odrive_faults
+    from hil_bench.emulator.odrive.config import parse_odrive_fault
+    sc = with_odrive_faults(load_scenario(SCENARIO), [parse_odrive_fault("drv_fault:3:1.5")])
+    assert sc.odrive_emulator.faults[-1].node == 3
+    assert sc.odrive_emulator.faults[-1].start_s == 1.5
+    with pytest.raises(ConfigError, match="KIND:NODE"):
+        parse_odrive_fault("melt:1")
+    code = bench_cli.main(["emulate", "--config", str(SCENARIO), "--interface", "virtual",
+                           "--channel", "x", "--odrive-fault", "nonsense"])
+    assert code == 2
