@@ -53,6 +53,7 @@ class _Axis:
     j: int
     to_joint: float                 # rad of joint per motor turn, with the direction
     hb_seen: float = -math.inf
+    hb_stamp: float = -math.inf     # the last heartbeat's bus timestamp
     enc_seen: float = -math.inf
     axis_state: int = od.AxisState.UNDEFINED
     axis_error: int = 0
@@ -133,7 +134,7 @@ class ODriveDrives(DriveFamily):
             self.host.joint_sample(ax.j, k * (pos - ax.joint.zero_offset_turns), k * vel, now)
             ax.enc_seen = now
         elif cmd == od.Cmd.HEARTBEAT:
-            self._heartbeat(ax, self._hb(data), now)
+            self._heartbeat(ax, self._hb(data), now, msg.timestamp or now)
         elif cmd == od.Cmd.GET_VERSION and self.fw == "0.6" and len(data) == 8:
             v = self.codecs[od.Cmd.GET_VERSION].decode(data)
             self._version(ax, (v.fw_version_major, v.fw_version_minor, v.fw_version_revision))
@@ -141,11 +142,15 @@ class ODriveDrives(DriveFamily):
             # 0.5 firmware has no Get_Version: an answer is a newer firmware
             self._version(ax, (data[4], data[5], data[6]))
 
-    def _heartbeat(self, ax: _Axis, hb: Any, now: float) -> None:
+    def _heartbeat(self, ax: _Axis, hb: Any, now: float, stamp: float) -> None:
         node = ax.joint.node
-        if now - ax.hb_seen < self.duplicate_gap:
+        # two heartbeats of one node closer than half a period that disagree: a second
+        # device with this node id (bus timestamps, so a late reader sees no duplicate)
+        if stamp - ax.hb_stamp < self.duplicate_gap and (
+                hb.axis_state != ax.axis_state or hb.axis_error != ax.axis_error):
             self._fault(f"drive_conflict:{node}:duplicate_node", node)
         ax.hb_seen = now
+        ax.hb_stamp = stamp
         ax.axis_state = hb.axis_state
         ax.axis_error = hb.axis_error
         ax.result = getattr(hb, "procedure_result", 0)
