@@ -92,7 +92,8 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
             run_dir=run_dir,
             env=guest_env,
             cwd=str(ROOT),
-            timeout_s=540,
+            # the native and the ODrive lock-step process pairs run one after the other
+            timeout_s=900,
         )
     except (AssetsError, VmError) as exc:
         unavailable(str(exc))

@@ -355,15 +355,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     results: dict[str, dict] = {}
     signal.signal(signal.SIGALRM, _alarm)
-    pair = odrive_pair = None
+    t_batch = time.monotonic()
+    pair = None
     if "lockstep_processes" in args.cases:
         pair = LockstepProcesses()
         pair.start()
-    odrive_scenario = os.environ.get("VMCAN_ODRIVE_SCENARIO")
-    if "lockstep_processes" in args.cases and odrive_scenario:
-        # the ODrive profile's two processes on their own interface, at the same time
-        odrive_pair = LockstepProcesses(odrive_scenario, channel="vcan2", prefix="odrive_")
-        odrive_pair.start()
     for name in [c for c in args.cases if c != "lockstep_processes"]:
         start = time.monotonic()
         signal.alarm(BUDGET_S[name])
@@ -387,10 +383,18 @@ def main(argv: list[str] | None = None) -> int:
         args.out.write_text(json.dumps(results, indent=1, default=str))
         print(f"case lockstep_processes: waited {results['lockstep_processes']['seconds']} s",
               flush=True)
-    if odrive_pair is not None:
+    odrive_scenario = os.environ.get("VMCAN_ODRIVE_SCENARIO")
+    if pair is not None and odrive_scenario:
+        # the ODrive profile's two processes on their own interface, after the native
+        # pair (not beside it: four processes under TCG would slow both pairs down);
+        # collected before the host's guest timeout, so the other results survive
         start = time.monotonic()
+        odrive_pair = LockstepProcesses(odrive_scenario, channel="vcan2", prefix="odrive_")
+        odrive_pair.start()
+        budget = float(os.environ.get("VMCAN_BATCH_BUDGET_S", "840"))
         try:
-            results["lockstep_odrive"] = {"ok": True, "data": odrive_pair.collect(300)}
+            results["lockstep_odrive"] = {"ok": True, "data": odrive_pair.collect(
+                max(30.0, budget - (time.monotonic() - t_batch)))}
         except Exception:  # noqa: BLE001
             results["lockstep_odrive"] = {"ok": False, "error": traceback.format_exc()}
         results["lockstep_odrive"]["seconds"] = round(time.monotonic() - start, 3)
