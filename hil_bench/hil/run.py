@@ -43,7 +43,7 @@ class HilResult:
     tau_cmd : (n, 2) commanded torque [N m]; tau_applied : (n, 2) drive output [N m];
     states : controller state per sample; final_state, fault_reason : at the end;
     steps : control periods run; wall_s : wall time; frames : every frame on the bus
-    (when kept).
+    (when kept); emulator : the emulator core at the end (its drives' state).
     """
 
     t: np.ndarray
