@@ -10,11 +10,13 @@ they are silent). This module imports nothing of the rest of the project.
 
 from __future__ import annotations
 
+import copy
 import enum
 from pathlib import Path
 from typing import Literal
 
 import can
+import cantools
 
 from can_protocol.odrive_codegen import ODriveCodec, build_codecs
 
@@ -22,6 +24,7 @@ __all__ = [
     "AxisState", "ControlMode", "InputMode", "ProcedureResult", "Cmd", "FIRMWARE_LINES",
     "DBC_PATHS", "CODECS", "AXIS_ERRORS", "WATCHDOG_BIT", "ESTOP_BIT", "BROADCAST",
     "odrive_frame_id", "split_id", "error_names", "message", "request", "node_ids",
+    "render_odrive_dbc",
 ]
 
 Firmware = Literal["0.6", "0.5"]
@@ -177,3 +180,19 @@ def request(node: int, cmd: int, *, rtr: bool = True, timestamp: float = 0.0) ->
         return can.Message(timestamp=timestamp, arbitration_id=node << 5 | cmd,
                            is_extended_id=False, is_remote_frame=True, dlc=8)
     return message(node, cmd, b"", timestamp=timestamp)
+
+
+def render_odrive_dbc(nodes: list[int] | tuple[int, ...], firmware: str = "0.6") -> str:
+    """The project's ODrive DBC of ``firmware`` for the drives ``nodes`` (messages
+    ``Axis<node>_<name>`` at ``node << 5 | cmd``), e.g. for ``cantools decode`` of a trace."""
+    db = cantools.database.load_file(str(DBC_PATHS[firmware]))
+    out = cantools.database.can.Database()
+    for node in nodes:
+        odrive_frame_id(node, 0)            # range check
+        for msg in db.messages:
+            c = copy.deepcopy(msg)
+            c.frame_id = node << 5 | msg.frame_id
+            c.name = msg.name.replace("Axis0_", f"Axis{node}_")
+            out.messages.append(c)
+    out.refresh()
+    return out.as_dbc_string()

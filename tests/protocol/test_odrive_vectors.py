@@ -112,3 +112,16 @@ def test_error_names_per_firmware_line():
     assert od.error_names(0x20 | 0x01000000) == ["DRV_FAULT", "WATCHDOG_TIMER_EXPIRED"]
     assert od.error_names(0x800, "0.5") == ["WATCHDOG_TIMER_EXPIRED"]
     assert od.error_names(0x800, "0.6") == ["DC_BUS_OVER_REGEN_CURRENT"]
+
+
+def test_rendered_dbc_for_other_nodes_decodes_the_vectors():
+    for fw, node, name, signals, fid, payload in VECTORS:
+        if node == 0 or not signals:
+            continue
+        db = cantools.database.load_string(od.render_odrive_dbc([node], fw))
+        msg = db.get_message_by_frame_id(fid)
+        assert msg.name == f"Axis{node}_{name}"
+        decoded = msg.decode(bytes.fromhex(payload), decode_choices=False)
+        assert all(math.isclose(decoded[k], v, abs_tol=1e-12) for k, v in signals.items())
+    with pytest.raises(ValueError):
+        od.render_odrive_dbc([64])
