@@ -186,7 +186,7 @@ def render_odrive_dbc(nodes: list[int] | tuple[int, ...], firmware: str = "0.6")
     """The project's ODrive DBC of ``firmware`` for the drives ``nodes`` (messages
     ``Axis<node>_<name>`` at ``node << 5 | cmd``), e.g. for ``cantools decode`` of a trace."""
     db = cantools.database.load_file(str(DBC_PATHS[firmware]))
-    out = cantools.database.can.Database()
+    out = cantools.database.can.Database(version=db.version)
     for node in nodes:
         odrive_frame_id(node, 0)            # range check
         for msg in db.messages:
