@@ -43,6 +43,7 @@ from firmware_py.control.interface import (
     FAULT_SINGULAR_GAIN,
     fault_reason,
 )
+from firmware_py.drives import make_drives
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.build import make_estimator, warm_up
 from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
@@ -55,9 +56,8 @@ __all__ = ["ControllerCore", "STREAMS", "reason_code", "receive_filters"]
 
 log = logging.getLogger(__name__)
 
-# enum members of every tick, looked up once (``cp.TorqueMode.TORQUE`` is a descriptor
+# enum members of every tick, looked up once (``cp.StepStatus.OK`` is a descriptor
 # call in Python 3.11)
-_TORQUE, _IDLE = cp.TorqueMode.TORQUE, cp.TorqueMode.IDLE
 _STEP_OK, _STEP_FAULT = cp.StepStatus.OK, cp.StepStatus.FAULT
 
 
@@ -90,12 +90,15 @@ class ControllerCore(FrameIntake, FrameOutput):
         if self.rt.estimator == "passthrough":
             log.warning("estimator: pass-through (gyro integrated, no filtering)")
         warm_up(self.law, config, self.rt, self.dt, x0)
-        self.sup = Supervisor(STREAMS, self.dt, self.rt.stale_periods, self.rt.e2e_reject_limit,
-                              self.rt.e2e_window_periods, self.rt.overrun_limit)
+        # the motor-drive family ([drives] kind, firmware_py.drives): torques, arming,
+        # the drives' own frames and faults, and streams of its own (start checks)
+        self.drives = make_drives(config, self)
+        self.sup = Supervisor(STREAMS + self.drives.streams, self.dt, self.rt.stale_periods,
+                              self.rt.e2e_reject_limit, self.rt.e2e_window_periods,
+                              self.rt.overrun_limit)
         self._init_intake()
         self._init_output()
         self._fault_detail = 0
-        self._heartbeat_timeout = self.rt.motor_heartbeat_timeout_s
         self._t_run0 = 0.0
         self._last_tick: float | None = None
         self.loop = LoopStats()
@@ -171,10 +174,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.tau = tau
         frames = self._events
         self._events = []
-        mode = _TORQUE if running else _IDLE
-        torque_cmd = self.tx.torque_cmd
-        for node, value in zip(self.motors, tau.tolist(), strict=True):
-            frames.append(torque_cmd(node, value, mode=mode, timestamp=now))
+        frames.extend(self.drives.torque_frames(tau.tolist(), running, now))
         # the test of :meth:`_status`, here so that a tick without status frames builds no list
         if sup.state != self._reported_state or not now - self._last_status < self._status_period:
             frames.extend(self._status(now))
@@ -189,6 +189,7 @@ class ControllerCore(FrameIntake, FrameOutput):
     def _supervise(self, now: float) -> None:
         sup = self.sup
         before = sup.state
+        self.drives.check_streams(now, before)
         stale = sup.update(now)
         state = sup.state
         if state == "fault" and before != "fault":
@@ -197,14 +198,7 @@ class ControllerCore(FrameIntake, FrameOutput):
                 self._fault_detail = int(STREAM_FUNCTION[stale[0]])
             elif reason.startswith("e2e"):
                 self._fault_detail = self._last_rejected_function
-        timeout = self._heartbeat_timeout
-        if timeout > 0 and (state == "armed" or state == "running"):
-            for node, seen in self._motor_seen.items():
-                if now - seen > timeout:
-                    self._fault(f"motor_fault:{node}:heartbeat", detail=node)
-                    break
-        if (before == "armed" or before == "running") and sup.state == "fault":
-            self._to_motors(cp.ArmCommand.DISARM, now)
+        self._events.extend(self.drives.supervise(now, before, state))
 
     def _estimate(self, dt: float, now: float) -> None:
         est = self.estimator

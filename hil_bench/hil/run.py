@@ -27,6 +27,7 @@ from firmware_py.runtime.loop import run_realtime, send_frames
 from hil_bench.buses import make_bus
 from hil_bench.emulator.config import FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
+from hil_bench.emulator.factory import make_emulator
 from hil_bench.emulator.lockstep import LockstepBench, run_emulator_realtime
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
@@ -43,7 +44,7 @@ class HilResult:
     tau_cmd : (n, 2) commanded torque [N m]; tau_applied : (n, 2) drive output [N m];
     states : controller state per sample; final_state, fault_reason : at the end;
     steps : control periods run; wall_s : wall time; frames : every frame on the bus
-    (when kept).
+    (when kept); emulator : the emulator core at the end (its drives' state).
     """
 
     t: np.ndarray
@@ -64,6 +65,7 @@ class HilResult:
     step_wall_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     parts_s: dict[str, float] = field(default_factory=dict)
     cpu_s: float = 0.0
+    emulator: Any = None
 
     @property
     def pos_err(self) -> np.ndarray:
@@ -155,7 +157,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
         raise ValueError("a scripted operator runs in lock-step only")
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
     ctrl = ControllerCore(controller_config or scenario.controller)
-    emu = EmulatorCore(scenario, y0=initial_state(scenario, ctrl.law), noise=noise, seed=seed,
+    emu = make_emulator(scenario, y0=initial_state(scenario, ctrl.law), noise=noise, seed=seed,
                        faults=faults)
     chan = channel or f"hil-{uuid.uuid4().hex[:8]}"
     frames: list[can.Message] = []
@@ -191,6 +193,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     res.step_wall_s = np.array(sampler.step_wall)
     res.parts_s = dict(sampler.parts)
     res.cpu_s = cpu
+    res.emulator = emu
     return res
 
 
