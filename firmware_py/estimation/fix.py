@@ -1,0 +1,416 @@
+"""Absolute position fixes as delayed measurements of the shell EKF (docs/estimation.md,
+"Position fixes").
+
+A localizer (motion capture, UWB, a camera) measures the contact point's position at a
+capture time ``t_c`` and the frame reaches the controller ``age`` seconds later.
+:class:`PositionFixFilter` wraps a :class:`ShellEstimator` and keeps a state history:
+per control period the posterior (nominal state, ``P``, the radius-scale block) and the
+IMU frames fused in that period. A fix is gated and applied at the history entry of its
+capture time and the filter re-runs the later periods from there (re-filtering), so
+the fix acts on the state it measured and its correction reaches the present through
+the model, not as if the robot were still where it was captured.
+
+Measurement (contact point, controller frame, after alignment, below):
+``z = p(t_k) + v(t_k) (t_c - t_k) + n``, ``n ~ N(0, sigma^2 I_2)``, ``t_k`` the last period
+at or before ``t_c`` and ``v = R_s (omega_y, -omega_x)`` the rolling velocity (Montana's
+eq. (1)); ``H`` picks the position block (the extrapolation over less than a period is
+left out of ``H``). Gate: ``y^T S^-1 y <= chi2_2(gate_probability)``,
+``S = P_pp + sigma^2 I``.
+
+Alignment: the localizer reports ``z_L = o + Rz(phi) p`` for a contact point ``p`` in the
+controller's frame. ``"configured"`` takes ``(o, phi)`` from ``[localizer]``; ``"estimate"``
+fits them (2-D Procrustes: ``phi = atan2(sum p x z, sum p . z)`` on centred pairs,
+``o = mean z - Rz(phi) mean p``) to the first fixes against the dead-reckoned position
+at their capture times. An estimated alignment makes the start pose the origin, so it
+cannot see an initial position error; a configured one can.
+
+Radius scale state (optional): ``R_s = R s`` with ``s`` an extra scalar state. It enters
+only the position propagation (``dp_k = s g_k``, ``g_k`` the period's displacement per
+unit scale; its weak effect on the accelerometer model is neglected), so it is carried
+as ``(s, sigma_s^2, c = cov(dx, s))`` beside the 17 states:
+``c <- F c + G sigma_s^2``, ``P <- F P F^T + Q + G (F c)^T + (F c) G^T + sigma_s^2 G G^T``
+with ``G`` the displacement ``g_k`` in the position rows. An update that measures
+``dx`` alone (IMU, magnetometer) leaves the regression ``b = P^-1 c`` of ``s`` on ``dx``
+and the conditional variance ``sigma_s^2 - c^T b`` unchanged, so after it
+``s += b^T dx_hat``, ``c = P' b``, ``sigma_s^2 = sigma_s^2 - c^T b + b^T P' b`` (exact
+for the linearised update, whatever the gating did). A fix updates ``(dx, s)`` jointly.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import chi2
+
+from firmware_py.config.localizer import LocalizerParams
+from firmware_py.estimation import fix_kernels as FK
+from firmware_py.estimation.estimator import ShellEstimator
+from firmware_py.estimation.kernels import N_ERR
+from firmware_py.estimation.types import Estimate, Health
+
+__all__ = ["FixStatus", "PositionFixFilter", "procrustes_2d"]
+
+_POS = slice(15, 17)
+
+
+@dataclass(frozen=True)
+class FixStatus:
+    """Counters and flags of the fix fusion.
+
+    accepted, rejected_gate, late (older than ``max_age_s`` or than the history),
+    invalid (non-finite, negative std, capture in the future), aligning (collected for
+    the alignment, not applied), reacquired (covariance inflations); degraded: no
+    accepted fix for ``degraded_after_s``; since_fix_s: time since the last accepted
+    fix's capture (since the start if none); radius_scale and its std.
+    """
+
+    accepted: int
+    rejected_gate: int
+    late: int
+    invalid: int
+    aligning: int
+    reacquired: int
+    degraded: bool
+    aligned: bool
+    since_fix_s: float
+    radius_scale: float
+    radius_scale_std: float
+    alignment_origin: tuple[float, float]
+    alignment_heading: float
+
+
+class _Entry:
+    """One control period of the history: its time, step, inputs and posterior."""
+
+    __slots__ = ("t", "dt", "imu", "fixes", "nom", "P", "aug")
+
+    def __init__(self) -> None:
+        self.t = 0.0
+        self.dt = 0.0
+        self.imu: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
+        self.fixes: list[tuple[np.ndarray, float, float]] = []
+        self.nom = np.zeros(18)
+        self.P = np.zeros((N_ERR, N_ERR))
+        self.aug = np.zeros(2 + N_ERR)   # [s, sigma_s^2, c (17)]
+
+
+def procrustes_2d(p: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares ``(o, phi)`` of ``z_i = o + Rz(phi) p_i`` for (N, 2) point pairs."""
+    pm, zm = p.mean(axis=0), z.mean(axis=0)
+    pc, zc = p - pm, z - zm
+    cross = float(np.sum(pc[:, 0] * zc[:, 1] - pc[:, 1] * zc[:, 0]))
+    dot = float(np.sum(pc[:, 0] * zc[:, 0] + pc[:, 1] * zc[:, 1]))
+    phi = math.atan2(cross, dot)
+    c, s = math.cos(phi), math.sin(phi)
+    return zm - np.array([c * pm[0] - s * pm[1], s * pm[0] + c * pm[1]]), phi
+
+
+class PositionFixFilter:
+    """A :class:`ShellEstimator` that also takes delayed position fixes (module docstring).
+
+    Same per-period interface (``predict``, ``update_imu``, ``update_encoders``,
+    ``estimate``), plus :meth:`update_fix` and :meth:`fix_status`. Everything else is
+    the wrapped estimator's (``base``).
+    """
+
+    def __init__(self, base: ShellEstimator, params: LocalizerParams) -> None:
+        self.base = base
+        self.ekf = base.ekf
+        self.cfg = params
+        self._R0 = float(base.params.R)
+        self._s0 = float(base.cfg.rolling_radius_scale)
+        self._gate = float(chi2.ppf(params.gate_probability, 2))
+        self._depth = int(math.ceil(params.max_age_s / base.dt)) + 2
+        self._radius = params.radius_state
+        self._hist: deque[_Entry] = deque()
+        self._pool: list[_Entry] = []
+        self._s = self._s0
+        self._sig = 0.0
+        self._c = np.zeros(N_ERR)
+        self._reset_fix_state()
+
+    # -- lifecycle ---------------------------------------------------------------------
+    def reset(self, quat0: Sequence[float] = (1.0, 0.0, 0.0, 0.0),
+              position0: Sequence[float] = (0.0, 0.0),
+              omega0: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        """Reset the wrapped estimator, the history, the radius state and the counters."""
+        self.base.reset(quat0, position0, omega0)
+        self._reset_fix_state()
+
+    def _reset_fix_state(self) -> None:
+        cfg = self.cfg
+        self._s = self._s0
+        self._sig = cfg.radius_scale_std**2 if self._radius else 0.0
+        self._c[:] = 0.0
+        self.ekf.R_shell = self._R0 * self._s
+        self._pool.extend(self._hist)
+        self._hist.clear()
+        first = self._new_entry(self.base.t, 0.0)
+        self._hist.append(first)
+        self.counts = dict.fromkeys(("accepted", "rejected_gate", "late", "invalid",
+                                     "aligning", "reacquired"), 0)
+        self._gated_run = 0
+        self._acquired = False
+        self._since_fix = 0.0
+        self._align_pairs: deque[tuple[np.ndarray, np.ndarray]] = deque(
+            maxlen=4 * cfg.align_fixes)
+        self._set_alignment(np.asarray(cfg.origin, float), cfg.heading,
+                            cfg.alignment == "configured")
+
+    def _set_alignment(self, origin: np.ndarray, heading: float, aligned: bool) -> None:
+        self._origin = origin.astype(float)
+        self._heading = float(heading)
+        c, s = math.cos(heading), math.sin(heading)
+        self._rot_inv = np.array([[c, s], [-s, c]])     # Rz(-heading)
+        self._aligned = aligned
+
+    def _new_entry(self, t: float, dt: float) -> _Entry:
+        e = self._pool.pop() if self._pool else _Entry()
+        e.t = t
+        e.dt = dt
+        e.imu.clear()
+        e.fixes.clear()
+        return e
+
+    # -- state snapshots ---------------------------------------------------------------
+    def _save(self, e: _Entry) -> None:
+        np.copyto(e.nom, self.ekf.nominal)
+        np.copyto(e.P, self.ekf.P)
+        e.aug[0] = self._s
+        e.aug[1] = self._sig
+        e.aug[2:] = self._c
+
+    def _load(self, e: _Entry) -> None:
+        np.copyto(self.ekf.nominal, e.nom)
+        np.copyto(self.ekf.P, e.P)
+        self._s = float(e.aug[0])
+        self._sig = float(e.aug[1])
+        self._c[:] = e.aug[2:]
+        self.ekf.R_shell = self._R0 * self._s
+
+    # -- per period --------------------------------------------------------------------
+    def predict(self, dt: float | None = None) -> None:
+        """The wrapped ``predict`` (same contract), recorded in the history."""
+        base = self.base
+        dt = base.dt if dt is None else float(dt)
+        p_before = self.ekf.nominal[16:18].copy()
+        self._save(self._hist[-1])
+        base.predict(dt)                  # validates dt; dt = 0 changes nothing
+        if dt == 0.0:
+            return
+        if self._radius:
+            self._aug_predict_dt(p_before, dt)
+        if len(self._hist) >= self._depth:
+            self._pool.append(self._hist.popleft())
+        self._hist.append(self._new_entry(base.t, dt))
+        self._since_fix += dt
+        self._supervise()
+
+    def update_imu(self, gyro: np.ndarray | Sequence[float], accel: np.ndarray | Sequence[float],
+                   t: float, mag: np.ndarray | Sequence[float] | None = None) -> bool:
+        """The wrapped ``update_imu`` (same contract); the frame is kept for re-filtering."""
+        base = self.base
+        n0 = base.counts["imu_frames"]
+        if self._radius:
+            nom_b, P_b = self.ekf.nominal.copy(), self.ekf.P.copy()
+        ok = base.update_imu(gyro, accel, t, mag)
+        if base.counts["imu_frames"] > n0:
+            m = None if mag is None or not base.imu.magnetometer else np.array(mag, float)
+            self._hist[-1].imu.append((np.array(gyro, float), np.array(accel, float), m))
+            if self._radius:
+                self._aug_after_update(nom_b, P_b)
+        return ok
+
+    def update_encoders(self, q: Sequence[float], dq: Sequence[float], t: float) -> bool:
+        """The wrapped ``update_encoders``."""
+        return self.base.update_encoders(q, dq, t)
+
+    def estimate(self) -> Estimate:
+        """The wrapped estimator's estimate (fixes act on its state)."""
+        return self.base.estimate()
+
+    def health(self) -> Health:
+        """The wrapped estimator's health (``localizer_stale`` is one of its faults)."""
+        return self.base.health()
+
+    @property
+    def rolling_radius(self) -> float:
+        """Effective rolling radius [m] (``R s`` with the current scale estimate)."""
+        return self.ekf.R_shell
+
+    def __getattr__(self, name: str):
+        return getattr(self.base, name)
+
+    # -- the radius-scale block ----------------------------------------------------------
+    def _aug_after_update(self, nom_b: np.ndarray, P_b: np.ndarray) -> None:
+        sig, ds = FK.aug_after_update(self.ekf.nominal, nom_b, P_b, self.ekf.P, self._c,
+                                      self._sig)
+        self._sig = sig
+        self._set_scale(self._s + ds)
+
+    def _set_scale(self, s: float) -> None:
+        self._s = min(max(s, 0.5), 2.0)
+        self.ekf.R_shell = self._R0 * self._s
+
+    # -- fixes ---------------------------------------------------------------------------
+    def update_fix(self, x: float, y: float, std: float, age: float) -> str:
+        """Fuse a fix ``(x, y)`` [m] in the localizer's frame with standard deviation ``std``
+        [m], captured ``age`` [s] before the current period.
+
+        Returns what happened: ``"accepted"``, ``"rejected_gate"``, ``"late"``,
+        ``"invalid"`` or ``"aligning"`` (each counted in :meth:`fix_status`).
+        """
+        counts = self.counts
+        vals = (x, y, std, age)
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals) \
+                or std < 0.0 or age < -0.5 * self.base.dt:
+            counts["invalid"] += 1
+            return "invalid"
+        age = max(float(age), 0.0)
+        tc = self.base.t - age
+        j = self._entry_at(tc) if age <= self.cfg.max_age_s else None
+        if j is None:
+            counts["late"] += 1
+            return "late"
+        z_loc = np.array([x, y], dtype=float)
+        if not self._aligned:
+            self._collect(z_loc, j, tc)
+            counts["aligning"] += 1
+            return "aligning"
+        z = self._rot_inv @ (z_loc - self._origin)
+        r_var = max(float(std), self.cfg.min_std_m) ** 2
+        for attempt in range(2):
+            e = self._hist[j]
+            live = j == len(self._hist) - 1
+            nom, P, s = ((self.ekf.nominal, self.ekf.P, self._s) if live
+                         else (e.nom, e.P, float(e.aug[0])))
+            d2 = self._innovation(nom, P, s, z, r_var, tc - e.t)
+            if d2 <= self._gate:
+                break
+            if attempt == 0:
+                counts["rejected_gate"] += 1
+                self._gated_run += 1
+            if attempt == 1 or (self._acquired and self._gated_run < self.cfg.reacquire_after):
+                return "rejected_gate"
+            self._inflate()
+        e.fixes.append((z, r_var, tc - e.t))
+        self._refilter(j)
+        counts["accepted"] += 1
+        self._gated_run = 0
+        self._acquired = True
+        self._since_fix = min(self._since_fix, age)
+        self._supervise()
+        return "accepted"
+
+    def _entry_at(self, tc: float) -> int | None:
+        """Index of the last history entry at or before ``tc`` (None: older than all)."""
+        hist = self._hist
+        for k in range(len(hist) - 1, -1, -1):
+            if hist[k].t <= tc + 1e-9:
+                return k
+        return None
+
+    def _contact(self, nom: np.ndarray, s: float, dtc: float) -> np.ndarray:
+        out = np.empty(2)
+        FK.contact_at(nom, self._R0 * s, dtc, out)
+        return out
+
+    def _innovation(self, nom: np.ndarray, P: np.ndarray, s: float, z: np.ndarray,
+                    r_var: float, dtc: float) -> float:
+        return float(FK.fix_innovation(nom, P, self._R0 * s, z, r_var, dtc, np.empty(2)))
+
+    def _apply_fix(self, z: np.ndarray, r_var: float, dtc: float) -> bool:
+        """The joint (dx, s) update at the live state; False if gated (a replayed fix)."""
+        d2, sig, ds = FK.fix_update(self.ekf.nominal, self.ekf.P, self._c, self._sig,
+                                    self._R0 * self._s, z, r_var, dtc, self._gate)
+        if not d2 <= self._gate:
+            return False
+        self._sig = sig
+        if self._radius:
+            self._set_scale(self._s + ds)
+        return True
+
+    def _refilter(self, j: int) -> None:
+        """Re-run the history from entry ``j`` (its fixes applied) to the present."""
+        hist = self._hist
+        last = len(hist) - 1
+        if j < last:
+            self._load(hist[j])
+        ekf, base = self.ekf, self.base
+        for k in range(j, last + 1):
+            e = hist[k]
+            if k > j:
+                p_before = ekf.nominal[16:18].copy()
+                ekf.predict(e.dt)
+                if self._radius:
+                    self._aug_predict_dt(p_before, e.dt)
+                for g, a, m in e.imu:
+                    if self._radius:
+                        nom_b, P_b = ekf.nominal.copy(), ekf.P.copy()
+                    ekf.update_imu_frame(np.ascontiguousarray(g), np.ascontiguousarray(a),
+                                         base._mount, base._sat_g, base._sat_a)
+                    if m is not None:
+                        ekf.update_mag(base._mount @ m)
+                    if self._radius:
+                        self._aug_after_update(nom_b, P_b)
+            for z, r_var, dtc in e.fixes:
+                self._apply_fix(z, r_var, dtc)
+            if k < last:
+                self._save(e)
+
+    def _aug_predict_dt(self, p_before: np.ndarray, dt: float) -> None:
+        FK.aug_predict(self.ekf.nominal, p_before, self.ekf.P, self.ekf.F, self._c, self._s,
+                       self._sig)
+        self._sig += self.cfg.radius_scale_rw**2 * dt
+
+    def _inflate(self) -> None:
+        """Open the position covariance (lost or never acquired): every snapshot and now."""
+        add = self.cfg.reacquire_std_m**2
+        for e in self._hist:
+            e.P[15, 15] += add
+            e.P[16, 16] += add
+        self.ekf.P[15, 15] += add
+        self.ekf.P[16, 16] += add
+        self._gated_run = 0
+        self.counts["reacquired"] += 1
+
+    def _collect(self, z_loc: np.ndarray, j: int, tc: float) -> None:
+        e = self._hist[j]
+        live = j == len(self._hist) - 1
+        nom = self.ekf.nominal if live else e.nom
+        s = self._s if live else float(e.aug[0])
+        self._align_pairs.append((self._contact(nom, s, tc - e.t), z_loc))
+        if len(self._align_pairs) < self.cfg.align_fixes:
+            return
+        ps = np.array([a for a, _ in self._align_pairs])
+        zs = np.array([b for _, b in self._align_pairs])
+        spread = math.sqrt(float(np.mean(np.sum((ps - ps.mean(axis=0)) ** 2, axis=1))))
+        if spread >= self.cfg.align_min_span_m:
+            origin, phi = procrustes_2d(ps, zs)
+            self._set_alignment(origin, phi, True)
+
+    # -- supervision -----------------------------------------------------------------------
+    def _supervise(self) -> None:
+        limit = self.cfg.fault_after_s
+        if limit is not None and self._since_fix > limit and self.base.fault_reason is None:
+            self.base.fault_reason = "localizer_stale"
+
+    @property
+    def degraded(self) -> bool:
+        """No accepted fix for ``degraded_after_s`` (or none since the start)."""
+        return self._since_fix > self.cfg.degraded_after_s
+
+    def fix_status(self) -> FixStatus:
+        """Counters and flags of the fix fusion."""
+        c = self.counts
+        return FixStatus(
+            accepted=c["accepted"], rejected_gate=c["rejected_gate"], late=c["late"],
+            invalid=c["invalid"], aligning=c["aligning"], reacquired=c["reacquired"],
+            degraded=self.degraded, aligned=self._aligned, since_fix_s=self._since_fix,
+            radius_scale=self._s, radius_scale_std=math.sqrt(self._sig),
+            alignment_origin=(float(self._origin[0]), float(self._origin[1])),
+            alignment_heading=self._heading)
