@@ -17,7 +17,7 @@ rate, the fixed-rate frames at the DBC's cycle time, event frames (E-stop, arm) 
 allowance of ``EVENT_ALLOWANCE_HZ`` per instance.
 
 >>> round(busload(500.0)["worst_case_load"], 3)
-0.487
+0.494
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ FIXED_RATE_HZ: dict[Function, float] = {
     Function.MOTOR_STATUS: 50.0,
     Function.CONTROLLER_STATUS: 10.0,
     Function.CONTROLLER_TIMING: 10.0,
+    Function.POSITION_FIX: 50.0,
 }
 EVENT_ALLOWANCE_HZ: dict[Function, float] = {Function.ESTOP: 10.0, Function.ARM_CMD: 10.0}
 FD_DLC_SIZES = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)

@@ -153,12 +153,12 @@ def render_dbc(config: BusConfig) -> str:
     ``sphere.dbc`` lists the messages for the default node ids; a bus configured with
     other ids needs its own file for ``cantools decode`` and other DBC tools. Each
     message keeps its name and layout and gets the id and E2E data ID of the same role
-    (controller, motor 0/1, IMU, bench) under ``config``.
+    (controller, motor 0/1, IMU, bench, localizer) under ``config``.
     """
     default = BusConfig()
     roles = {default.controller: config.controller, default.motors[0]: config.motors[0],
              default.motors[1]: config.motors[1], default.imu: config.imu,
-             default.bench: config.bench}
+             default.bench: config.bench, default.localizer: config.localizer}
     db = load_database()
     for msg in db.messages:
         function, node = _default_split(msg.frame_id)

@@ -33,6 +33,7 @@ __all__ = [
     "ImuGyro",
     "ImuMag",
     "MotorStatus",
+    "PositionFix",
     "Step",
     "StepDone",
     "TorqueCmd",
@@ -142,7 +143,8 @@ class MotorStatus(NamedTuple):
 
 
 class ControllerStatus(NamedTuple):
-    """Controller heartbeat: state, fault reason/detail, overruns and rejections (mod 2^16)."""
+    """Controller heartbeat: state, fault reason/detail, overruns and rejections (mod 2^16);
+    ``degraded`` 1 while the position estimate runs without fixes (``[localizer]``)."""
 
     node: int
     counter: int
@@ -151,6 +153,7 @@ class ControllerStatus(NamedTuple):
     fault_detail: int
     overruns: int
     frames_rejected: int
+    degraded: int = 0
 
 
 class ControllerTiming(NamedTuple):
@@ -164,8 +167,39 @@ class ControllerTiming(NamedTuple):
     jitter_max_us: int
 
 
+class PositionFix(NamedTuple):
+    """Absolute position of the contact point from localizer ``node``, in the localizer's
+    frame [m]; ``quality`` codes its standard deviation (:func:`fix_std_m`); age of the
+    measurement at transmission [s] (2 ms steps); heading [rad, 0..2 pi) if
+    ``heading_valid``."""
+
+    node: int
+    counter: int
+    quality: int
+    x_m: float
+    y_m: float
+    age_s: float
+    heading_valid: int
+    heading_rad: float
+
+
+def fix_std_m(quality: int) -> float:
+    """Standard deviation [m] of a PositionFix ``quality`` code: ``1 mm * 2^(code / 2)``
+    (1 mm .. 181 mm in 16 steps)."""
+    return 0.001 * 2.0 ** (quality / 2.0)
+
+
+def fix_quality(std_m: float) -> int:
+    """The smallest ``quality`` code whose standard deviation is at least ``std_m``
+    (a sender never claims better than it has; 15 beyond 181 mm)."""
+    for code in range(16):
+        if fix_std_m(code) >= std_m * (1.0 - 1e-12):
+            return code
+    return 15
+
+
 Frame = (EStop | TorqueCmd | ArmCmd | Encoder | ImuGyro | ImuAccel | ImuMag | Step | StepDone
-         | MotorStatus | ControllerStatus | ControllerTiming)
+         | MotorStatus | ControllerStatus | ControllerTiming | PositionFix)
 
 FRAME_TYPES: dict[Function, type] = {
     Function.ESTOP: EStop,
@@ -180,6 +214,7 @@ FRAME_TYPES: dict[Function, type] = {
     Function.MOTOR_STATUS: MotorStatus,
     Function.CONTROLLER_STATUS: ControllerStatus,
     Function.CONTROLLER_TIMING: ControllerTiming,
+    Function.POSITION_FIX: PositionFix,
 }
 
 # DBC message name (or name prefix before "_<instance>") of each function.
@@ -196,6 +231,7 @@ DBC_NAMES: dict[Function, str] = {
     Function.MOTOR_STATUS: "MotorStatus",
     Function.CONTROLLER_STATUS: "ControllerStatus",
     Function.CONTROLLER_TIMING: "ControllerTiming",
+    Function.POSITION_FIX: "PositionFix",
 }
 
 # Value fields after (node, counter): (field, DBC signal, enum returned or None).
@@ -219,9 +255,14 @@ FIELDS: dict[Function, tuple[tuple[str, str, type | None], ...]] = {
                                  ("fault_reason", "FaultReason", FaultReason),
                                  ("fault_detail", "FaultDetail", None),
                                  ("overruns", "Overruns", None),
-                                 ("frames_rejected", "FramesRejected", None)),
+                                 ("frames_rejected", "FramesRejected", None),
+                                 ("degraded", "Degraded", None)),
     Function.CONTROLLER_TIMING: (("compute_p50_us", "ComputeP50", None),
                                  ("compute_p99_us", "ComputeP99", None),
                                  ("compute_max_us", "ComputeMax", None),
                                  ("jitter_max_us", "JitterMax", None)),
+    Function.POSITION_FIX: (("quality", "Quality", None), ("x_m", "X", None),
+                            ("y_m", "Y", None), ("age_s", "Age", None),
+                            ("heading_valid", "HeadingValid", None),
+                            ("heading_rad", "Heading", None)),
 }

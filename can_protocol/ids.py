@@ -50,6 +50,7 @@ class Function(enum.IntEnum):
     MOTOR_STATUS = 9
     CONTROLLER_STATUS = 10
     CONTROLLER_TIMING = 11
+    POSITION_FIX = 12
 
 
 # The priority classes of the requirement, highest first; within a class order is free.
@@ -62,6 +63,9 @@ PRIORITY_CLASSES: tuple[tuple[str, frozenset[Function]], ...] = (
     ("lockstep", frozenset({Function.STEP, Function.STEP_DONE})),
     ("status", frozenset({Function.MOTOR_STATUS, Function.CONTROLLER_STATUS,
                           Function.CONTROLLER_TIMING})),
+    # a fix carries its own age and is fused as a delayed measurement: arbitration delay
+    # costs it nothing, so it yields to everything
+    ("localization", frozenset({Function.POSITION_FIX})),
 )
 
 
@@ -69,7 +73,7 @@ PRIORITY_CLASSES: tuple[tuple[str, frozenset[Function]], ...] = (
 class BusConfig:
     """Node ids and identifier layout of one bus (the ``[bus]`` table).
 
-    controller, imu, bench : node ids (0..63); motors : node ids of the joint-1 and
+    controller, imu, bench, localizer : node ids (0..63); motors : node ids of the joint-1 and
     joint-2 motor controllers; layout : ``"function_major"`` (``function << 6 | node``,
     priority by function) or ``"node_major"`` (ODrive CANSimple order ``node << 5 |
     function``); counter_max_delta : largest accepted alive-counter step (1..14);
@@ -83,6 +87,7 @@ class BusConfig:
     motors: tuple[int, int] = (2, 3)
     imu: int = 4
     bench: int = 5
+    localizer: int = 6
     layout: Literal["function_major", "node_major"] = "function_major"
     counter_max_delta: int = 2
     bitrate: int = 1_000_000
@@ -91,7 +96,8 @@ class BusConfig:
 
     def __post_init__(self) -> None:
         named = {"controller": self.controller, "motors[0]": self.motors[0],
-                 "motors[1]": self.motors[1], "imu": self.imu, "bench": self.bench}
+                 "motors[1]": self.motors[1], "imu": self.imu, "bench": self.bench,
+                 "localizer": self.localizer}
         for key, node in named.items():
             if not 0 <= node <= NODE_ID_MAX:
                 raise ValueError(f"{key}: node id must be in 0..{NODE_ID_MAX}, got {node!r}")
@@ -160,6 +166,7 @@ def id_table(config: BusConfig) -> list[tuple[Function, int, int]]:
         Function.MOTOR_STATUS: (m0, m1),
         Function.CONTROLLER_STATUS: (config.controller,),
         Function.CONTROLLER_TIMING: (config.controller,),
+        Function.POSITION_FIX: (config.localizer,),
     }
     return [(f, n, frame_id(config, f, n)) for f in Function for n in nodes[f]]
 

@@ -28,7 +28,7 @@ from can_protocol.enums import (
     TorqueMode,
 )
 from can_protocol.errors import EncodeError
-from can_protocol.frames import FRAME_TYPES, Frame
+from can_protocol.frames import FRAME_TYPES, Frame, fix_quality
 from can_protocol.ids import BusConfig, Function, id_table
 
 __all__ = ["Sender"]
@@ -143,11 +143,30 @@ class Sender:
 
     def controller_status(self, state: ControllerState, fault_reason: FaultReason,
                           fault_detail: int = 0, overruns: int = 0, frames_rejected: int = 0,
-                          timestamp: float = 0.0) -> can.Message:
-        """Controller heartbeat; the two counts are sent modulo 65536."""
+                          timestamp: float = 0.0, degraded: bool = False) -> can.Message:
+        """Controller heartbeat; the two counts are sent modulo 65536; ``degraded``: the
+        position estimate runs without fixes."""
         return self._build(Function.CONTROLLER_STATUS, self.own_node,
                            (state, fault_reason, fault_detail, overruns & 0xFFFF,
-                            frames_rejected & 0xFFFF), timestamp)
+                            frames_rejected & 0xFFFF, int(degraded)), timestamp)
+
+    def position_fix(self, x_m: float, y_m: float, std_m: float, age_s: float,
+                     heading_rad: float | None = None, timestamp: float = 0.0) -> can.Message:
+        """Position fix [m] from node ``config.localizer``: the quality code is the smallest
+        covering ``std_m``, the age [s] is rounded to 2 ms and saturated at 254 ms (a
+        sender with older data should not send it), heading [rad] wrapped to [0, 2 pi)."""
+        if not all(math.isfinite(v) for v in (x_m, y_m, std_m, age_s)) or std_m < 0.0 \
+                or age_s < 0.0:
+            raise EncodeError(f"position fix needs finite values, std and age >= 0, got "
+                              f"{(x_m, y_m, std_m, age_s)!r}")
+        age = min(round(age_s / 0.002), 127) * 0.002
+        valid = heading_rad is not None and math.isfinite(heading_rad)
+        heading = 0.0
+        if valid:
+            step = 2.0 * math.pi / 1024
+            heading = (round((heading_rad % (2.0 * math.pi)) / step) % 1024) * step
+        return self._build(Function.POSITION_FIX, self.config.localizer,
+                           (fix_quality(std_m), x_m, y_m, age, int(valid), heading), timestamp)
 
     def controller_timing(self, compute_p50_us: float, compute_p99_us: float,
                           compute_max_us: float, jitter_max_us: float, timestamp: float = 0.0
