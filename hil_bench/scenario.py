@@ -23,11 +23,13 @@ from firmware_py.config.controller import (
     build_composite,
     params_class,
 )
+from firmware_py.config.localizer import LocalizerParams
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.model.params import BallParams, HoopParams
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
+from hil_bench.emulator.localizer import LocalizerSimConfig
 from hil_bench.plant.effects import PlantEffects
 
 __all__ = ["PlantConfig", "InitialConfig", "SimConfig", "Scenario", "load_scenario",
@@ -104,6 +106,8 @@ class Scenario:
     encoders: EncoderSpec | None = None
     estimator: EstimatorParams | None = None
     bus: BusConfig | None = None
+    localizer: LocalizerParams | None = None
+    localizer_sim: LocalizerSimConfig | None = None
 
     @property
     def controller(self) -> ControllerConfig:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from can_protocol.ids import BusConfig
+from firmware_py.config.localizer import LocalizerParams
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
@@ -33,7 +34,8 @@ __all__ = [
 ]
 
 # Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
-BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors")
+BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors",
+                                      "localizer_sim")
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,7 @@ class ControllerConfig:
     encoders: EncoderSpec | None = None
     estimator: EstimatorParams | None = None
     bus: BusConfig | None = None
+    localizer: LocalizerParams | None = None
 
 
 def params_class(system: str) -> type:

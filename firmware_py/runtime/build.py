@@ -11,8 +11,10 @@ import numpy as np
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
+from firmware_py.config.typed import ConfigError
 from firmware_py.control.interface import Law
 from firmware_py.estimation import ShellEstimator
+from firmware_py.estimation.fix import PositionFixFilter
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.passthrough import PassThroughEstimator
 
@@ -30,18 +32,23 @@ def shell_estimator(config: ControllerConfig, dt: float,
                           dt=dt, quat0=tuple(quat0), position0=tuple(pos0))
 
 
-def make_estimator(config: ControllerConfig, rt: RuntimeConfig, dt: float,
-                   quat0: np.ndarray, pos0: np.ndarray) -> ShellEstimator | PassThroughEstimator:
+def make_estimator(config: ControllerConfig, rt: RuntimeConfig, dt: float, quat0: np.ndarray,
+                   pos0: np.ndarray) -> ShellEstimator | PositionFixFilter | PassThroughEstimator:
     """The estimator of ``rt.estimator``, started at orientation ``quat0`` and contact
-    point ``pos0``: the shell EKF, or the pass-through stand-in (no filtering; it
-    dead-reckons with the same calibrated rolling radius)."""
+    point ``pos0``: the shell EKF (fusing position fixes when ``[localizer]`` is set), or
+    the pass-through stand-in (no filtering; it dead-reckons with the same calibrated
+    rolling radius)."""
+    localizer = getattr(config, "localizer", None)
     if rt.estimator == "passthrough":
+        if localizer is not None:
+            raise ConfigError("localizer: position fixes need [runtime] estimator = 'ekf'")
         imu = getattr(config, "imu", None)
         mount = imu.mount_quat if imu is not None else (1.0, 0.0, 0.0, 0.0)
         est = getattr(config, "estimator", None) or EstimatorParams()
         return PassThroughEstimator(config.model.R * est.rolling_radius_scale, mount, quat0,
                                     pos0)
-    return shell_estimator(config, dt, quat0, pos0)
+    shell = shell_estimator(config, dt, quat0, pos0)
+    return shell if localizer is None else PositionFixFilter(shell, localizer)
 
 
 def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
@@ -59,4 +66,7 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
     scratch.predict(dt)
     scratch.update_imu(np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.0)
     scratch.update_encoders(np.zeros(2), np.zeros(2), 0.0)
+    if isinstance(scratch, PositionFixFilter):
+        scratch.predict(dt)
+        scratch.update_fix(float(x0[0]), float(x0[1]), 0.01, dt)
     scratch.estimate()

@@ -44,6 +44,7 @@ from firmware_py.control.interface import (
 )
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.build import make_estimator, warm_up
+from firmware_py.runtime.fixes import take_fixes
 from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
 from firmware_py.runtime.limits import TorqueLimiter
 from firmware_py.runtime.output import FrameOutput, reason_code
@@ -205,6 +206,8 @@ class ControllerCore(FrameIntake, FrameOutput):
             est.update_imu(self._gyro, self._accel, now)
         if self._enc_new:
             est.update_encoders(self._q, self._dq, now)
+        if self._fixes:
+            take_fixes(est, self._fixes, now)
         self._imu_new = False
         self._enc_new = False
         return est.estimate()

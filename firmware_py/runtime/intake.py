@@ -46,6 +46,7 @@ def receive_filters(bus: cp.BusConfig) -> list[dict[str, int]]:
     wanted += [(F.ENCODER, n) for n in bus.motors] + [(F.MOTOR_STATUS, n) for n in bus.motors]
     ids = [cp.frame_id(bus, f, n) for f, n in wanted]
     ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
+    ids.append(cp.frame_id(bus, F.POSITION_FIX, bus.localizer))
     return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))]
 
 
@@ -76,7 +77,8 @@ class FrameIntake:
         self._dispatch = cp.Dispatcher({cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
                       cp.Encoder: self._take_encoder, cp.Step: self._take_step,
                       cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
-                      cp.MotorStatus: self._take_motor_status})
+                      cp.MotorStatus: self._take_motor_status,
+                      cp.PositionFix: self._take_fix})
         # new-sample flags, cleared by the tick that hands the samples to the estimator
         self._imu_new = False
         self._q = np.zeros(2)
@@ -85,6 +87,8 @@ class FrameIntake:
         self._motor_seen = {n: -math.inf for n in self.motors}
         self._last_rejected_function = 0
         self._pending_step: tuple[int, float] | None = None
+        # position fixes since the last tick: (x, y, std, capture time on the core's clock)
+        self._fixes: list[tuple[float, float, float, float]] = []
         # commands to the drives queued between ticks; the next tick sends them first
         self._events: list[can.Message] = []
 
@@ -141,6 +145,11 @@ class FrameIntake:
             self._dq[j] = value.velocity_rad_s
             self._enc_new = True
             self._last_seen[stream] = now
+
+    def _take_fix(self, value: cp.PositionFix, now: float) -> None:
+        if value.node == self.bus.localizer:
+            self._fixes.append((value.x_m, value.y_m, cp.fix_std_m(value.quality),
+                                now - value.age_s))
 
     def _take_step(self, value: cp.Step, now: float) -> None:
         if value.node == self.bus.bench:

@@ -31,6 +31,7 @@ _REASON_PREFIX = {
     "law_nonfinite": cp.FaultReason.LAW_NONFINITE, "singularity": cp.FaultReason.SINGULARITY,
     "bus_error": cp.FaultReason.BUS_ERROR, "overrun": cp.FaultReason.OVERRUN,
     "motor_fault": cp.FaultReason.MOTOR_FAULT, "law_fault": cp.FaultReason.OTHER,
+    "localizer_stale": cp.FaultReason.SENSOR_STALE,
 }
 
 
@@ -58,6 +59,7 @@ class FrameOutput:
     loop: LoopStats
     overruns: int
     _fault_detail: int
+    estimator: object
 
     def _init_output(self) -> None:
         # the state last announced and when: the tick sends status frames on a change or
@@ -93,7 +95,8 @@ class FrameOutput:
                                       reason_code(self.sup.fault_reason),
                                       fault_detail=self._fault_detail if state == "fault" else 0,
                                       overruns=self.overruns, frames_rejected=rejected,
-                                      timestamp=now),
+                                      timestamp=now,
+                                      degraded=getattr(self.estimator, "degraded", False)),
             self.tx.controller_timing(s.compute_p50_us, s.compute_p99_us, s.compute_max_us,
                                       s.jitter_max_us, timestamp=now),
         ]

@@ -30,6 +30,7 @@ from firmware_py.config.typed import ConfigError
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
 from hil_bench.emulator.faults import FaultInjector
 from hil_bench.emulator.initial import initial_plant_state
+from hil_bench.emulator.localizer import LocalizerModel
 from hil_bench.emulator.motors import MotorDrive
 from hil_bench.emulator.sensors import EncoderModel, ImuModel
 from hil_bench.plant.ball import BallPlant
@@ -109,6 +110,9 @@ class EmulatorCore:
         self.imu_period = 1.0 / imu_spec.rate_hz
         self.enc_period = 1.0 / enc_spec.rate_hz
         self.has_mag = bool(imu_spec.magnetometer)
+        loc_cfg = getattr(scenario, "localizer_sim", None)
+        self.localizer = LocalizerModel(loc_cfg) if loc_cfg is not None else None
+        self.fixes_sent = 0
         self.tx = cp.Sender(self.bus, own_node=self.bus.bench)
         self.rx = cp.Receiver(self.bus)
         self.faults = FaultInjector(faults if faults is not None
@@ -214,7 +218,8 @@ class EmulatorCore:
             t_imu = self._n_imu * self.imu_period
             t_enc = self._n_enc * self.enc_period
             t_st = self._n_status * self.motors_cfg.status_period_s
-            t_next = min(t_imu, t_enc, t_st)
+            t_loc = self.localizer.next_event() if self.localizer is not None else math.inf
+            t_next = min(t_imu, t_enc, t_st, t_loc)
             if t_next > now + _EPS:
                 break
             self._integrate(t_next)
@@ -227,6 +232,8 @@ class EmulatorCore:
             if t_st <= t_next + _EPS:
                 self._n_status += 1
                 self._status_frames(t_next, out)
+            if t_loc <= t_next + _EPS:
+                self._fix_frames(t_next, out)
         self._integrate(now)
         out.extend(self.faults.due(now))
         return out
@@ -308,6 +315,17 @@ class EmulatorCore:
             angle = _clip(q[j], 12.5)
             rate = _clip(dq[j], 60.0)
             self._emit(out, "encoder", self.tx.encoder(node, angle, rate, timestamp=t), t)
+
+    def _fix_frames(self, t: float, out: list[can.Message]) -> None:
+        for fix in self.localizer.step(t, self.plant.y[0:2]):
+            if fix.age > 0.254 + _EPS:    # the frame's Age tops out at 254 ms: not sent
+                continue
+            try:
+                msg = self.tx.position_fix(fix.x, fix.y, fix.std, fix.age, timestamp=t)
+            except cp.EncodeError:        # outside the frame's +-16.383 m
+                continue
+            self.fixes_sent += 1
+            self._emit(out, "localizer", msg, t)
 
     def _status_frames(self, t: float, out: list[can.Message]) -> None:
         for node, drive in zip(self.nodes, self.drives, strict=True):

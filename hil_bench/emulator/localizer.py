@@ -99,6 +99,11 @@ class LocalizerModel:
         self.dropped = 0
         self.outliers = 0
 
+    def next_event(self) -> float:
+        """Time [s] of the next capture or delivery."""
+        due = self._queue[0][0] if self._queue else math.inf
+        return min(self._next, due)
+
     def _capturing(self, t: float) -> bool:
         cfg = self.cfg
         if cfg.stop_s is None or t < cfg.stop_s:
