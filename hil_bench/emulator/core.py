@@ -294,7 +294,10 @@ class EmulatorCore:
     def _imu_frames(self, t: float, out: list[can.Message]) -> None:
         y = self.plant.y
         alpha = self.plant.accel(self._tau)[0:3] if self.t_release is not None else np.zeros(3)
-        s = self.imu.measure(y[2:6], y[6:9], alpha)
+        # a slipping shell's centre does not accelerate as alpha x r (hil_bench.plant.slip)
+        ca = (self.plant.centre_accel(self._tau)
+              if self.plant.slips and self.t_release is not None else None)
+        s = self.imu.measure(y[2:6], y[6:9], alpha, ca)
         status = 1 if s.saturated else 0
         # clipped to the frames' ranges; saturation is flagged in the status bits
         g = s.gyro.tolist()

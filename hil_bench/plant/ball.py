@@ -350,6 +350,17 @@ class BallPlant:
             raise ValueError(f"ball plant state must have shape (13,), got {y.shape}")
         self.y = y
         self.t = float(t0)
+        # friction-limited contact (hil_bench.plant.slip): the slip velocity s (2,) rides
+        # beside the 13 states; without friction_mu the rolling kernel runs as it always did
+        self.slips = self.effects.friction_mu is not None
+        self._mu = float(self.effects.friction_mu) if self.slips else math.inf
+        self._creep = float(self.effects.creep)
+        self._ys = np.zeros(BALL_STATE_SIZE + 2)
+
+    @property
+    def slip_velocity(self) -> np.ndarray:
+        """Horizontal slip velocity of the contact point (2,) [m/s] (zero while rolling)."""
+        return self._ys[13:15].copy()
 
     def advance(self, t_end: float, tau: np.ndarray, dt: float = 5e-4) -> np.ndarray:
         """Integrate to ``t_end`` with constant ``tau`` (2,), steps of at most ``dt``."""
@@ -360,12 +371,46 @@ class BallPlant:
         # the emulator hands in its own float64 buffer on every fine step: no conversion
         tau_arr = (tau if type(tau) is np.ndarray and tau.dtype is _F64
                    and tau.flags.c_contiguous else np.ascontiguousarray(tau, dtype=np.float64))
-        self.y = ball_plant_rk4(self.y, self.t, tau_arr, span / n, n, self.pv, self.ext,
-                                self.dist)
+        if self.slips:
+            from hil_bench.plant.slip import slip_rk4
+
+            ys = self._ys
+            ys[:BALL_STATE_SIZE] = self.y
+            self._ys = slip_rk4(ys, self.t, tau_arr, span / n, n, self.pv, self.ext,
+                                self.dist, self._mu, self._creep)
+            self.y = self._ys[:BALL_STATE_SIZE].copy()
+        else:
+            self.y = ball_plant_rk4(self.y, self.t, tau_arr, span / n, n, self.pv, self.ext,
+                                    self.dist)
         self.t = float(t_end)
         return self.y
 
     def accel(self, tau: np.ndarray) -> np.ndarray:
         """``[omega'(3), q''(2), lambda]`` at the current state (for the IMU model)."""
         tau_arr = np.ascontiguousarray(tau, dtype=np.float64)
+        if self.slips:
+            return self._slip_accel(tau_arr)[0]
         return ball_plant_accel(self.y, self.t, tau_arr, self.pv, self.ext, self.dist)
+
+    def centre_accel(self, tau: np.ndarray) -> np.ndarray:
+        """World acceleration of the shell centre (3,) [m/s^2] at the current state (the
+        rolling ``alpha x r`` unless the shell slips)."""
+        tau_arr = np.ascontiguousarray(tau, dtype=np.float64)
+        if self.slips:
+            return self._slip_accel(tau_arr)[1]
+        a = ball_plant_accel(self.y, self.t, tau_arr, self.pv, self.ext, self.dist)
+        R = self.params.R
+        return np.array([a[1] * R, -a[0] * R, 0.0])
+
+    def _slip_accel(self, tau_arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        from hil_bench.plant.slip import slip_deriv
+
+        ys = self._ys
+        ys[:BALL_STATE_SIZE] = self.y
+        dy = np.empty(BALL_STATE_SIZE + 2)
+        ac = np.empty(3)
+        slip_deriv(ys, self.t, tau_arr[0], tau_arr[1], self.pv, self.ext, self.dist,
+                   self._mu, self._creep, dy, ac)
+        out = np.zeros(6)
+        out[0:5] = (dy[6], dy[7], dy[8], dy[11], dy[12])
+        return out, ac

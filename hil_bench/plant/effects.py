@@ -35,6 +35,11 @@ class PlantEffects:
     external_torque : constant torque on the shell / hoop [N m], () = 0.
     rolling_viscous : b [N m s/rad]; rolling_coulomb : c [N m];
     coulomb_speed : eps [rad/s] (> 0).
+    friction_mu : Coulomb friction coefficient at the contact (ball only): the shell slips
+    when the contact force the motion needs exceeds ``mu N`` (``hil_bench.plant.slip``);
+    None = rolls whatever the force (no slip). creep : creep coefficient [1/N], the
+    creepage per newton of tangential force below the limit (0 = none; needs
+    ``friction_mu``).
     """
 
     disturbance: tuple[float, ...] = ()
@@ -46,6 +51,8 @@ class PlantEffects:
     rolling_viscous: float = 0.0
     rolling_coulomb: float = 0.0
     coulomb_speed: float = 0.01
+    friction_mu: float | None = None
+    creep: float = 0.0
 
     def __post_init__(self) -> None:
         k = len(self.dist_amp)
@@ -56,6 +63,11 @@ class PlantEffects:
         require(self.rolling_viscous >= 0.0, "rolling_viscous", "must be >= 0")
         require(self.rolling_coulomb >= 0.0, "rolling_coulomb", "must be >= 0")
         require(self.coulomb_speed > 0.0, "coulomb_speed", "must be > 0")
+        require(self.friction_mu is None or self.friction_mu > 0.0, "friction_mu",
+                f"must be > 0 (or absent: no slip), got {self.friction_mu!r}")
+        require(self.creep >= 0.0, "creep", f"must be >= 0, got {self.creep!r}")
+        require(self.creep == 0.0 or self.friction_mu is not None, "creep",
+                "needs friction_mu (creep is the contact's behaviour below the limit)")
 
 
 def effects_vectors(effects: PlantEffects, n_axes: int) -> tuple[np.ndarray, np.ndarray]:
