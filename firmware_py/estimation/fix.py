@@ -29,11 +29,11 @@ only the position propagation (``dp_k = s g_k``, ``g_k`` the period's displaceme
 unit scale; its weak effect on the accelerometer model is neglected), so it is carried
 as ``(s, sigma_s^2, c = cov(dx, s))`` beside the 17 states:
 ``c <- F c + G sigma_s^2``, ``P <- F P F^T + Q + G (F c)^T + (F c) G^T + sigma_s^2 G G^T``
-with ``G`` the displacement ``g_k`` in the position rows. An update that measures
-``dx`` alone (IMU, magnetometer) leaves the regression ``b = P^-1 c`` of ``s`` on ``dx``
-and the conditional variance ``sigma_s^2 - c^T b`` unchanged, so after it
-``s += b^T dx_hat``, ``c = P' b``, ``sigma_s^2 = sigma_s^2 - c^T b + b^T P' b`` (exact
-for the linearised update, whatever the gating did). A fix updates ``(dx, s)`` jointly.
+with ``G`` the displacement ``g_k`` in the position rows. The IMU updates, whose ``H`` has
+no column for ``s``, update the block with the 17-state update's own ``H``, ``S`` and
+innovation (recomputed from the state before the frame, for the halves the gate
+accepted): ``K_s = (H c)^T S^-1``, ``s += K_s y``, ``c -= K H c``,
+``sigma_s^2 -= K_s H c``. A fix updates ``(dx, s)`` jointly.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ from scipy.stats import chi2
 from firmware_py.config.localizer import LocalizerParams
 from firmware_py.estimation import fix_kernels as FK
 from firmware_py.estimation.estimator import ShellEstimator
-from firmware_py.estimation.kernels import N_ERR
+from firmware_py.estimation.kernels import N_ERR, ST_ACCEL_ACCEPTED, ST_GYRO_ACCEPTED
 from firmware_py.estimation.types import Estimate, Health
 
 __all__ = ["FixStatus", "PositionFixFilter", "procrustes_2d"]
@@ -220,9 +220,10 @@ class PositionFixFilter:
         ok = base.update_imu(gyro, accel, t, mag)
         if base.counts["imu_frames"] > n0:
             m = None if mag is None or not base.imu.magnetometer else np.array(mag, float)
-            self._hist[-1].imu.append((np.array(gyro, float), np.array(accel, float), m))
+            g, a = np.array(gyro, float), np.array(accel, float)
+            self._hist[-1].imu.append((g, a, m))
             if self._radius:
-                self._aug_after_update(nom_b, P_b)
+                self._aug_imu(nom_b, P_b, g, a, self._imu_status())
         return ok
 
     def update_encoders(self, q: Sequence[float], dq: Sequence[float], t: float) -> bool:
@@ -246,9 +247,20 @@ class PositionFixFilter:
         return getattr(self.base, name)
 
     # -- the radius-scale block ----------------------------------------------------------
-    def _aug_after_update(self, nom_b: np.ndarray, P_b: np.ndarray) -> None:
-        sig, ds = FK.aug_after_update(self.ekf.nominal, nom_b, P_b, self.ekf.P, self._c,
-                                      self._sig)
+    def _imu_status(self) -> int:
+        """Which halves of the last IMU frame the filter accepted (its distances d2)."""
+        d2, gate = self.ekf.d2, self.ekf.gate
+        return ((ST_GYRO_ACCEPTED if d2[0] <= gate else 0)
+                | (ST_ACCEL_ACCEPTED if d2[1] <= gate else 0))
+
+    def _aug_imu(self, nom_b: np.ndarray, P_b: np.ndarray, g: np.ndarray, a: np.ndarray,
+                 status: int) -> None:
+        """The radius-scale block through one IMU frame (magnetometer updates, off by
+        default, leave it unchanged: an approximation)."""
+        ekf, base = self.ekf, self.base
+        sig, ds = FK.aug_imu_update(nom_b, P_b, self._c, self._sig, base._mount @ g,
+                                    base._mount @ a, status, ekf.gyro_var, ekf.accel_var,
+                                    ekf.lever_arm, ekf.R_shell, ekf.g)
         self._sig = sig
         self._set_scale(self._s + ds)
 
@@ -351,12 +363,11 @@ class PositionFixFilter:
                 for g, a, m in e.imu:
                     if self._radius:
                         nom_b, P_b = ekf.nominal.copy(), ekf.P.copy()
-                    ekf.update_imu_frame(np.ascontiguousarray(g), np.ascontiguousarray(a),
-                                         base._mount, base._sat_g, base._sat_a)
+                    st = ekf.update_imu_frame(g, a, base._mount, base._sat_g, base._sat_a)
+                    if self._radius:
+                        self._aug_imu(nom_b, P_b, g, a, st)
                     if m is not None:
                         ekf.update_mag(base._mount @ m)
-                    if self._radius:
-                        self._aug_after_update(nom_b, P_b)
             for z, r_var, dtc in e.fixes:
                 self._apply_fix(z, r_var, dtc)
             if k < last:

@@ -11,10 +11,17 @@ import math
 import numpy as np
 from numba import njit
 
-from firmware_py.estimation.kernels import N_ERR, inject
+from firmware_py.estimation.kernels import (
+    N_ERR,
+    ST_ACCEL_ACCEPTED,
+    ST_GYRO_ACCEPTED,
+    accel_model,
+    gyro_model,
+    inject,
+)
 from firmware_py.model.rotations import quat_to_matrix
 
-__all__ = ["aug_predict", "aug_after_update", "contact_at", "fix_innovation", "fix_update"]
+__all__ = ["aug_predict", "aug_imu_update", "contact_at", "fix_innovation", "fix_update"]
 
 
 @njit(cache=True)
@@ -41,33 +48,53 @@ def aug_predict(xn, p_before, P, F, c, s, sig):
 
 
 @njit(cache=True)
-def aug_after_update(xn, xn_before, P_before, P, c, sig):
-    """After an update that measured ``dx`` alone (``P_before`` -> ``P``, nominal
-    ``xn_before`` -> ``xn``): ``b = P_before^-1 c``, ``c <- P b``,
-    ``sigma_s^2 <- sigma_s^2 - c^T b + b^T P b``. Returns ``(sigma_s^2, ds = b^T dx)``."""
-    dx = np.empty(N_ERR)
-    qa = xn[0:4]
-    qb = xn_before[0:4]
-    # dtheta of q_a = Exp(dtheta) q_b: twice the vector part of q_a conj(q_b)
-    w = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
-    sign = 2.0 if w >= 0.0 else -2.0
-    dx[0] = sign * (qb[0] * qa[1] - qa[0] * qb[1] - (qa[2] * qb[3] - qa[3] * qb[2]))
-    dx[1] = sign * (qb[0] * qa[2] - qa[0] * qb[2] - (qa[3] * qb[1] - qa[1] * qb[3]))
-    dx[2] = sign * (qb[0] * qa[3] - qa[0] * qb[3] - (qa[1] * qb[2] - qa[2] * qb[1]))
-    for i in range(3, N_ERR):
-        dx[i] = xn[i + 1] - xn_before[i + 1]
-    b = np.linalg.solve(P_before, c)
-    cb = 0.0
-    for i in range(N_ERR):
-        cb += c[i] * b[i]
-    c_new = np.dot(P, b)
-    bPb = 0.0
+def _aug_seq(xn, P, c, sig, H, y, r_var):
+    """One accepted 3-vector update of ``(dx, s)`` on copies ``xn``, ``P`` (advanced as the
+    filter's own update advanced them); ``c`` in place. Returns ``(sigma_s^2, ds)``."""
+    PHt = np.dot(P, H.T)
+    S = np.dot(H, PHt)
+    for i in range(3):
+        S[i, i] += r_var
+    Si = np.linalg.inv(S)
+    Hc = np.dot(H, c)
+    K = np.dot(PHt, Si)
+    Ks = np.dot(Si, Hc)        # S^-1 H c (S symmetric)
     ds = 0.0
-    for i in range(N_ERR):
-        bPb += b[i] * c_new[i]
-        ds += b[i] * dx[i]
-        c[i] = c_new[i]
-    return max(sig - cb + bPb, 0.0), ds
+    dsig = 0.0
+    for i in range(3):
+        ds += Ks[i] * y[i]
+        dsig += Ks[i] * Hc[i]
+    c -= np.dot(K, Hc)
+    P -= np.dot(K, PHt.T)
+    inject(xn, np.dot(K, y))
+    return sig - dsig, ds
+
+
+@njit(cache=True)
+def aug_imu_update(xn_before, P_before, c, sig, gyro_b, accel_b, status, rg, ra, lever, R, g):
+    """The radius-scale block's share of one IMU frame's sequential gyro then accel update
+    (the frame's ``status`` bits say which were accepted): the 18-state update with the
+    17-state one's ``H``, ``S`` and innovations, recomputed on copies of the state before
+    the frame. ``c`` in place; returns ``(sigma_s^2, ds)``."""
+    xn = xn_before.copy()
+    P = P_before.copy()
+    H = np.zeros((3, N_ERR))
+    h = np.empty(3)
+    y = np.empty(3)
+    ds = 0.0
+    if status & ST_GYRO_ACCEPTED:
+        gyro_model(xn, h, H)
+        for i in range(3):
+            y[i] = gyro_b[i] - h[i]
+        sig, d = _aug_seq(xn, P, c, sig, H, y, rg)
+        ds += d
+    if status & ST_ACCEL_ACCEPTED:
+        accel_model(xn, lever, R, g, h, H)
+        for i in range(3):
+            y[i] = accel_b[i] - h[i]
+        sig, d = _aug_seq(xn, P, c, sig, H, y, ra)
+        ds += d
+    return max(sig, 0.0), ds
 
 
 @njit(cache=True)

@@ -15,8 +15,11 @@ contact point, ``s = v_c - omega x r`` (``v_c`` the shell centre's velocity).
   ``m a_c = F_h - P_h`` 2) are affine in ``(alpha, q'', a_c)`` for the fixed direction
   and are solved like the rolling five; ``s' = a_c - (alpha x r)_h``. The friction force
   does the work ``F_h . s = -mu N |s| <= 0``: slip dissipates.
-* A step of RK4 that reverses ``s`` (or brings it under ``SLIP_EPS``) ends the slip:
-  ``s = 0`` and the next step starts with the stick test.
+* A slip that the friction would stop within the coming step (``-s^ . s' dt >= |s|``) is
+  stopped at its start, and a step that reverses ``s`` (or leaves it under
+  ``SLIP_EPS``) ends it: ``s = 0`` and the stick test decides again. RK4's stages across
+  the discontinuity of ``-s/|s|`` would otherwise average the friction away and hold a
+  spurious slip of a few mm/s.
 * **Creep** (optional, ``creep`` [1/N]): below the friction limit a rolling contact
   slides slowly in proportion to the tangential force (creepage ``xi = -F_h creep``,
   Carter's linear law), so the centre moves at ``omega x r + xi |omega x r|``. It is
@@ -157,7 +160,9 @@ def _slip_accel(y, t, tau1, tau2, pv, ext, dist, geo, mu, d0, d1, out7):
 
 @njit(cache=True, error_model="numpy")
 def slip_deriv(y, t, tau1, tau2, pv, ext, dist, mu, creep, dy, ac_out):
-    """Derivative ``dy`` (15,) of ``[y, s]``; ``ac_out`` (3,) <- the centre's acceleration.
+    """Derivative ``dy`` (15,) of ``[y, s]``; ``ac_out`` (3,) <- the centre's acceleration
+    (world; ``omega' x r`` while rolling, the fictitious ``d_acc`` included, as the
+    rolling plant's centre moves).
 
     Returns 1 while slipping, 0 while rolling.
     """
@@ -196,17 +201,21 @@ def slip_deriv(y, t, tau1, tau2, pv, ext, dist, mu, creep, dy, ac_out):
         # holds it from the rolling solution)
         dy[13] = a7[5] - R * (a7[1] - dacc[1])
         dy[14] = a7[6] + R * (a7[0] - dacc[0])
-        ac_out[0], ac_out[1], ac_out[2] = a7[5], a7[6], 0.0
+        # the centre's acceleration: d/dt (omega x r + s), d_acc included as in rolling
+        ac_out[0] = a7[5] + R * dacc[1]
+        ac_out[1] = a7[6] - R * dacc[0]
+        ac_out[2] = 0.0
         dy[0] = vx + s0
         dy[1] = vy + s1
     else:
         dy[13] = 0.0
         dy[14] = 0.0
-        ac_out[0] = (acc[1] - dacc[1]) * R
-        ac_out[1] = -(acc[0] - dacc[0]) * R
+        ac_out[0] = acc[1] * R
+        ac_out[1] = -acc[0] * R
         ac_out[2] = 0.0
         if creep > 0.0:
-            f0, f1, _ = contact_force(geo, pv, acc[3], acc[4], ac_out[0], ac_out[1])
+            f0, f1, _ = contact_force(geo, pv, acc[3], acc[4], (acc[1] - dacc[1]) * R,
+                                      -(acc[0] - dacc[0]) * R)
             v = math.sqrt(vx * vx + vy * vy)
             vx -= creep * f0 * v
             vy -= creep * f1 * v
@@ -230,7 +239,7 @@ def slip_deriv(y, t, tau1, tau2, pv, ext, dist, mu, creep, dy, ac_out):
 @njit(cache=True, error_model="numpy")
 def slip_rk4(y, t, tau, dt, n_steps, pv, ext, dist, mu, creep):
     """``n_steps`` RK4 steps of ``[y (13), s (2)]`` with constant ``tau``; the slip ends
-    when a step reverses ``s`` or leaves it under ``SLIP_EPS``. Returns the new state."""
+    as the module docstring says. Returns the new state."""
     n = 15
     x = y.copy()
     tmp = np.empty(n)
@@ -244,6 +253,18 @@ def slip_rk4(y, t, tau, dt, n_steps, pv, ext, dist, mu, creep):
         ts = t + step * dt
         sx, sy = x[13], x[14]
         slipping = slip_deriv(x, ts, tau1, tau2, pv, ext, dist, mu, creep, k1, ac)
+        if slipping and (sx != 0.0 or sy != 0.0):
+            # friction that would stop the slip within this step stops it now: RK4's
+            # stages across the discontinuity of -s/|s| would otherwise average the
+            # friction away and hold a spurious small slip
+            sn = math.sqrt(sx * sx + sy * sy)
+            decel = -(sx * k1[13] + sy * k1[14]) / sn
+            if decel * dt >= sn:
+                x[13] = 0.0
+                x[14] = 0.0
+                sx = 0.0
+                sy = 0.0
+                slipping = slip_deriv(x, ts, tau1, tau2, pv, ext, dist, mu, creep, k1, ac)
         for i in range(n):
             tmp[i] = x[i] + 0.5 * dt * k1[i]
         slip_deriv(tmp, ts + 0.5 * dt, tau1, tau2, pv, ext, dist, mu, creep, k2, ac)
