@@ -61,7 +61,9 @@ _POS = slice(15, 17)
 class FixStatus:
     """Counters and flags of the fix fusion.
 
-    accepted, rejected_gate, late (older than ``max_age_s`` or than the history),
+    accepted, rejected_gate (outside the gate; a fix that opens the covariance, see
+    ``reacquire_after``, and then fits counts as accepted), late (older than ``max_age_s``
+    or than the history),
     invalid (non-finite, negative std, capture in the future), aligning (collected for
     the alignment, not applied), reacquired (covariance inflations); degraded: no
     accepted fix for ``degraded_after_s``; since_fix_s: time since the last accepted
@@ -304,11 +306,11 @@ class PositionFixFilter:
             if d2 <= self._gate:
                 break
             if attempt == 0:
-                counts["rejected_gate"] += 1
                 self._gated_run += 1
             if attempt == 1 or (self._acquired and self._gated_run < self.cfg.reacquire_after):
+                counts["rejected_gate"] += 1
                 return "rejected_gate"
-            self._inflate()
+            self._inflate()      # the fix that triggered it counts as accepted if it now fits
         e.fixes.append((z, r_var, tc - e.t))
         self._refilter(j)
         counts["accepted"] += 1

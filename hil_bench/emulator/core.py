@@ -113,6 +113,8 @@ class EmulatorCore:
         loc_cfg = getattr(scenario, "localizer_sim", None)
         self.localizer = LocalizerModel(loc_cfg) if loc_cfg is not None else None
         self.fixes_sent = 0
+        # (capture time, send time, error vs the truth [m], outlier) of every fix sent
+        self.fix_log: list[tuple[float, float, float, bool]] = []
         self.tx = cp.Sender(self.bus, own_node=self.bus.bench)
         self.rx = cp.Receiver(self.bus)
         self.faults = FaultInjector(faults if faults is not None
@@ -328,6 +330,7 @@ class EmulatorCore:
             except cp.EncodeError:        # outside the frame's +-16.383 m
                 continue
             self.fixes_sent += 1
+            self.fix_log.append((fix.t_capture, t, fix.error, fix.outlier))
             self._emit(out, "localizer", msg, t)
 
     def _status_frames(self, t: float, out: list[can.Message]) -> None:

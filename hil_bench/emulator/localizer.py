@@ -73,7 +73,8 @@ class LocalizerSimConfig:
 @dataclass(frozen=True)
 class Fix:
     """One delivered fix: position in the localizer's frame [m], its claimed std [m], the
-    capture time and age at delivery [s], whether it was made an outlier (for tests)."""
+    capture time and age at delivery [s], whether it was made an outlier and its actual
+    distance from the true point [m] (for tests and reports)."""
 
     x: float
     y: float
@@ -81,6 +82,7 @@ class Fix:
     t_capture: float
     age: float
     outlier: bool
+    error: float = 0.0
 
 
 class LocalizerModel:
@@ -129,16 +131,19 @@ class LocalizerModel:
             if u_drop < cfg.dropout_fraction:
                 self.dropped += 1
                 continue
-            z = self._origin + self._rot @ np.asarray(p_true, float) + noise
+            z_true = self._origin + self._rot @ np.asarray(p_true, float)
+            z = z_true + noise
             outlier = u_out < cfg.outlier_fraction
             if outlier:
                 self.outliers += 1
                 z = z + cfg.outlier_m * np.array([math.cos(direction), math.sin(direction)])
             due = t + cfg.latency_s + u_lat * cfg.latency_jitter_s
-            fix = Fix(float(z[0]), float(z[1]), cfg.std, tc, 0.0, outlier)
+            fix = Fix(float(z[0]), float(z[1]), cfg.std, tc, 0.0, outlier,
+                      float(np.hypot(*(z - z_true))))
             bisect.insort(self._queue, (due, self.captured, fix), key=lambda e: e[:2])
         out = []
         while self._queue and self._queue[0][0] <= t + 1e-12:
             _, _, f = self._queue.pop(0)
-            out.append(Fix(f.x, f.y, f.std, f.t_capture, t - f.t_capture, f.outlier))
+            out.append(Fix(f.x, f.y, f.std, f.t_capture, t - f.t_capture, f.outlier,
+                           f.error))
         return out

@@ -56,6 +56,8 @@ def metrics(res: HilResult, sim: Any | None, scenario: Scenario) -> dict[str, An
         "realtime_factor": res.realtime_factor,
         "realtime_factor_cpu": res.realtime_factor_cpu,
     }
+    if res.fix_status is not None:
+        out["localizer"] = _localizer_metrics(res, est)
     if sim is not None:
         out["offline_sim"] = {k: v for k, v in sim.metrics().items()}
         if n and sim.t.size:
@@ -68,6 +70,47 @@ def metrics(res: HilResult, sim: Any | None, scenario: Scenario) -> dict[str, An
             # fed by the true state offline (issue goal: within 2x)
             out["rms_e_tail_ratio_vs_true_state"] = float(out["rms_e_tail"] / sim_rms)
     return out
+
+
+def _localizer_metrics(res: HilResult, est: np.ndarray) -> dict[str, Any]:
+    """The fix stream and its fusion: counters, the estimate's error against the truth."""
+    st = res.fix_status
+    n = res.t.size
+    tail = res.t >= 0.75 * res.t[-1] if n else np.zeros(0, bool)
+    errs = np.array([f[2] for f in res.fixes if not f[3]])
+    return {
+        "fixes_sent": len(res.fixes), "outliers_sent": sum(1 for f in res.fixes if f[3]),
+        "accepted": st.accepted, "rejected_gate": st.rejected_gate, "late": st.late,
+        "invalid": st.invalid, "reacquired": st.reacquired, "degraded_at_end": st.degraded,
+        "radius_scale": st.radius_scale, "radius_scale_std": st.radius_scale_std,
+        "fix_error_rms_m": float(np.sqrt(np.mean(errs**2))) if errs.size else None,
+        "estimate_error_rms_tail_m": float(np.sqrt(np.mean(est[tail] ** 2))) if n else None,
+        "estimate_error_max_after_3s_m": (float(est[res.t >= 3.0].max())
+                                          if n and res.t[-1] >= 3.0 else None),
+    }
+
+
+def _localizer_figure(res: HilResult, out: Path) -> str:
+    import matplotlib.pyplot as plt
+
+    est = np.hypot(res.meas[:, 0] - res.y[:, 0], res.meas[:, 1] - res.y[:, 1])
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    axes[0].semilogy(res.t, np.maximum(res.pos_err, 1e-5) * 1e3, label="true tracking error")
+    axes[0].semilogy(res.t, np.maximum(est, 1e-5) * 1e3, label="estimate's error (vs truth)")
+    axes[0].set(ylabel="[mm]", title="Position: tracking and estimation errors")
+    axes[0].legend()
+    tc = np.array([f[0] for f in res.fixes]) - res.t_release
+    fe = np.array([f[2] for f in res.fixes]) * 1e3
+    bad = np.array([f[3] for f in res.fixes], dtype=bool)
+    st = res.fix_status
+    if tc.size:
+        axes[1].plot(tc[~bad], fe[~bad], ".", ms=2, label="fix error")
+        axes[1].plot(tc[bad], fe[bad], "rx", label="outliers")
+    axes[1].set(xlabel="t [s]", ylabel="|fix - truth| [mm]",
+                title=f"Fix stream: {len(res.fixes)} sent, {st.accepted} accepted, "
+                      f"{st.rejected_gate} rejected, {st.late} late")
+    axes[1].legend()
+    return _save(fig, out / "localizer.png")
 
 
 def _figures(res: HilResult, sim: Any | None, out: Path) -> list[str]:
@@ -117,6 +160,8 @@ def _figures(res: HilResult, sim: Any | None, out: Path) -> list[str]:
     axes[1].set(xlabel="t [s]", ylabel="[rad/s]")
     axes[1].legend()
     names.append(_save(fig, out / "pendulum_estimator.png"))
+    if res.fix_status is not None:
+        names.append(_localizer_figure(res, out))
     plt.close("all")
     return names
 
@@ -150,6 +195,20 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
     return m
 
 
+def _localizer_rows(loc: dict[str, Any] | None, mm: Any) -> list[tuple[str, str]]:
+    if loc is None:
+        return []
+    return [
+        ("position fixes", f"{loc['fixes_sent']} sent ({loc['outliers_sent']} outliers), "
+                           f"{loc['accepted']} accepted, {loc['rejected_gate']} rejected, "
+                           f"{loc['late']} late, degraded at the end: {loc['degraded_at_end']}"),
+        ("fix error RMS (outliers excluded)", mm(loc["fix_error_rms_m"])),
+        ("estimate's error vs truth, RMS last quarter / max after 3 s",
+         f"{mm(loc['estimate_error_rms_tail_m'])} / {mm(loc['estimate_error_max_after_3s_m'])}"),
+        ("radius scale estimated", f"{loc['radius_scale']:.5f} +- {loc['radius_scale_std']:.5f}"),
+    ]
+
+
 def _markdown(m: dict[str, Any]) -> str:
     sim = m.get("offline_sim") or {}
 
@@ -172,6 +231,7 @@ def _markdown(m: dict[str, Any]) -> str:
         ("max position deviation from the offline run",
          mm(m.get("max_position_deviation_from_sim"))),
         ("max torque magnitude", f"{m['max_abs_tau']:.2f} N m"),
+        *_localizer_rows(m.get("localizer"), mm),
         ("speed", f"{m['realtime_factor']:.1f}x real time (wall), "
                   f"{m['realtime_factor_cpu']:.1f}x per CPU second"),
     ]

@@ -63,6 +63,9 @@ class HilResult:
     step_wall_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     parts_s: dict[str, float] = field(default_factory=dict)
     cpu_s: float = 0.0
+    fixes: list[tuple[float, float, float, bool]] = field(default_factory=list)
+    fix_status: Any = None
+    t_release: float = 0.0
 
     @property
     def pos_err(self) -> np.ndarray:
@@ -176,6 +179,11 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     res.step_wall_s = np.array(sampler.step_wall)
     res.parts_s = dict(sampler.parts)
     res.cpu_s = cpu
+    # the localizer's fix stream and the fusion's counters ([localizer_sim], [localizer])
+    res.fixes = emu.fix_log
+    res.t_release = emu.t_release or 0.0
+    status = getattr(ctrl.estimator, "fix_status", None)
+    res.fix_status = status() if status is not None else None
     return res
 
 
