@@ -19,7 +19,9 @@ as rolling motion, the emulator's IMU model); fixes from the emulator's localize
   a loaded machine do not count) per latency, with and without the radius-scale state.
 
 Usage: ``python benchmarks/bench_fixes.py [--runs 50] [--duration 10] [--seed 0]
-[--only nees,outliers,latency,initial,cost]``.
+[--only nees,outliers,latency,initial,cost,long] [--long 600]``. ``fix_long`` (only when
+asked): 600 s on a truth that rolls on 0.21 m with the filter at the design 0.20 m, with
+fixes and the radius-scale state, and without fixes.
 """
 
 from __future__ import annotations
@@ -53,11 +55,12 @@ def _wxyz(rot: Rotation) -> np.ndarray:
 def run(duration: float, seed: int, sim: LocalizerSimConfig | None,
         params: LocalizerParams | None = None, perturb: bool = False,
         pos_err: tuple[float, float] = (0.0, 0.0), as_if_now: bool = False,
-        check_every: int = 250) -> dict:
-    """One run; returns the position errors, the NEES samples and the filter."""
+        check_every: int = 250, R_true: float = PAPER_BALL.R) -> dict:
+    """One run; returns the position errors, the NEES samples and the filter. ``R_true``:
+    the radius the truth rolls on (the filter keeps the design radius, scale 1)."""
     t = np.arange(0.0, duration, DT)
-    truth = circle_truth(t, PAPER_BALL.R, start_quat())
-    data = imu_data(truth, SPEC, PAPER_BALL, seed)
+    truth = circle_truth(t, R_true, start_quat())
+    data = imu_data(truth, SPEC, dataclasses.replace(PAPER_BALL, R=R_true), seed)
     filt = PositionFixFilter(ShellEstimator(SPEC, EncoderSpec(), PAPER_BALL, dt=DT),
                              params or LocalizerParams())
     rng = np.random.default_rng(10_000 + seed)
@@ -118,9 +121,9 @@ def outlier_study(duration: float, seed: int) -> dict:
     steps = np.linalg.norm(np.diff(out["est"], axis=0), axis=1)[out["t"][1:] > 1.0]
     st = out["filt"].fix_status()
     return {"name": "fix_outliers", "duration_s": duration, "fixes": len(oc),
-            "outliers": sum(o for _, o in oc),
-            "outliers_rejected": sum(o and s == "rejected_gate" for s, o in oc),
-            "good_rejected": sum((not o) and s == "rejected_gate" for s, o in oc),
+            "outliers": int(sum(bool(o) for _, o in oc)),
+            "outliers_rejected": int(sum(bool(o) and s == "rejected_gate" for s, o in oc)),
+            "good_rejected": int(sum((not o) and s == "rejected_gate" for s, o in oc)),
             "rejected_counted": st.rejected_gate, "reacquired": st.reacquired,
             "max_step_per_period_m": float(steps.max()),
             "motion_per_period_m": PAPER_BALL.R * DT,
@@ -150,6 +153,29 @@ def initial_study(duration: float, seed: int) -> dict:
             "reacquired": out["filt"].fix_status().reacquired}
 
 
+def long_study(duration: float, seed: int) -> list[dict]:
+    """The truth rolls on 0.21 m, the filter's design radius is 0.20 m (scale 1): with
+    fixes (radius-scale state on) and without, the position error over ``duration``."""
+    rows = []
+    sim = LocalizerSimConfig(rate_hz=50.0, latency_s=0.04, noise_std_m=0.005, seed=seed)
+    for label, cfg in (("fixes 50 Hz, 40 ms, 5 mm", sim), ("no fixes", None)):
+        out = run(duration, seed, cfg, params=LocalizerParams(radius_state=True), R_true=0.21,
+                  check_every=10**9)
+        t, err = out["t"], out["err"]
+        st = out["filt"].fix_status()
+        rows.append({"name": "fix_long", "run": label, "duration_s": duration,
+                     "R_true_m": 0.21, "R_design_m": PAPER_BALL.R,
+                     "position_rms_m": float(np.sqrt(np.mean(err**2))),
+                     "position_rms_tail_m": float(np.sqrt(np.mean(err[t >= 0.75 * t[-1]] ** 2))),
+                     "position_max_after_3s_m": float(err[t >= 3.0].max()),
+                     "position_error_at_60s_600s_m": [float(err[min(int(x / DT), len(t) - 1)])
+                                                       for x in (60.0, duration)],
+                     "radius_scale": st.radius_scale, "radius_scale_std": st.radius_scale_std,
+                     "accepted": st.accepted, "rejected_gate": st.rejected_gate})
+        np.save(f"/tmp/fix_long_{'fixes' if cfg else 'none'}.npy", np.c_[t[::50], err[::50]])
+    return rows
+
+
 def cost_study(duration: float, seed: int) -> list[dict]:
     rows = []
     for radius in (False, True):
@@ -169,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--only", default="nees,outliers,latency,initial,cost")
+    parser.add_argument("--long", type=float, default=600.0,
+                        help="duration of the 'long' study (in --only) [s]")
     args = parser.parse_args(argv)
     only = set(args.only.split(","))
     if "initial" in only:
@@ -179,6 +207,9 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(latency_study(30.0, args.seed + 3)), flush=True)
     if "cost" in only:
         for row in cost_study(5.0, args.seed + 4):
+            print(json.dumps(row), flush=True)
+    if "long" in only:
+        for row in long_study(args.long, args.seed + 5):
             print(json.dumps(row), flush=True)
     if "nees" in only:
         print(json.dumps(nees_study(args.runs, args.duration, args.seed + 100)), flush=True)
