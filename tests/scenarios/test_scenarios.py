@@ -9,7 +9,7 @@ import pytest
 
 from firmware_py.config.controller import ControllerConfig, load_controller_config
 from firmware_py.config.typed import ConfigError
-from hil_bench.scenario import Scenario, load_scenario
+from hil_bench.scenario import Scenario, load_scenario, scenario_path
 
 SCEN = Path(__file__).parents[2] / "hil_bench" / "scenarios"
 MINE = ["hoop", "hoop_sampled", "hoop_robot", "ball_paper", "ball_sampled"]
@@ -102,3 +102,16 @@ def test_missing_table_and_file(tmp_path: Path) -> None:
         load_scenario(_write(tmp_path, text))
     with pytest.raises(ConfigError, match="no such config file"):
         load_scenario(tmp_path / "absent.toml")
+
+
+def test_localizer_tables_are_validated(tmp_path: Path) -> None:
+    text = scenario_path("hil_localizer").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("rate_hz = 50.0\nlatency_s", "rate_hz = 0.0\nlatency_s"))
+    with pytest.raises(ConfigError, match="localizer_sim.rate_hz"):
+        load_scenario(bad)
+    bad.write_text(text.replace("degraded_after_s = 0.5", "degraded_after_s = -1.0"))
+    with pytest.raises(ConfigError, match="localizer.degraded_after_s"):
+        load_scenario(bad)
+    sc = load_scenario(scenario_path("hil_localizer"))
+    assert sc.controller.localizer is not None and sc.localizer_sim.latency_s == 0.04
