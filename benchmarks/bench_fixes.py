@@ -172,7 +172,6 @@ def long_study(duration: float, seed: int) -> list[dict]:
                                                        for x in (60.0, duration)],
                      "radius_scale": st.radius_scale, "radius_scale_std": st.radius_scale_std,
                      "accepted": st.accepted, "rejected_gate": st.rejected_gate})
-        np.save(f"/tmp/fix_long_{'fixes' if cfg else 'none'}.npy", np.c_[t[::50], err[::50]])
     return rows
 
 
