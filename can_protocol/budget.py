@@ -17,7 +17,7 @@ rate, the fixed-rate frames at the DBC's cycle time, event frames (E-stop, arm, 
 allowance of ``EVENT_ALLOWANCE_HZ`` per instance.
 
 >>> round(busload(500.0)["worst_case_load"], 3)
-0.489
+0.496
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ FIXED_RATE_HZ: dict[Function, float] = {
     Function.MOTOR_STATUS: 50.0,
     Function.CONTROLLER_STATUS: 10.0,
     Function.CONTROLLER_TIMING: 10.0,
+    Function.POSITION_FIX: 50.0,
 }
 EVENT_ALLOWANCE_HZ: dict[Function, float] = {Function.ESTOP: 10.0, Function.ARM_CMD: 10.0,
                                              Function.SETPOINT: 20.0}

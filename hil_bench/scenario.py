@@ -25,11 +25,13 @@ from firmware_py.config.controller import (
     params_class,
 )
 from firmware_py.config.drives import DrivesConfig
+from firmware_py.config.localizer import LocalizerParams
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.model.params import BallParams, HoopParams
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
+from hil_bench.emulator.localizer import LocalizerSimConfig
 from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
 from hil_bench.plant.effects import PlantEffects
 
@@ -109,6 +111,8 @@ class Scenario:
     bus: BusConfig | None = None
     drives: DrivesConfig | None = None
     odrive_emulator: ODriveEmulatorConfig | None = None
+    localizer: LocalizerParams | None = None
+    localizer_sim: LocalizerSimConfig | None = None
 
     @property
     def controller(self) -> ControllerConfig:

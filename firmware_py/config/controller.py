@@ -20,6 +20,7 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from can_protocol.ids import BusConfig
 from firmware_py.config.drives import DrivesConfig
+from firmware_py.config.localizer import LocalizerParams
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
@@ -36,7 +37,7 @@ __all__ = [
 
 # Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
 BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors",
-                                      "odrive_emulator")
+                                      "odrive_emulator", "localizer_sim")
 
 
 @dataclass(frozen=True)
@@ -156,6 +157,7 @@ class ControllerConfig:
     estimator: EstimatorParams | None = None
     bus: BusConfig | None = None
     drives: DrivesConfig | None = None
+    localizer: LocalizerParams | None = None
 
 
 def params_class(system: str) -> type:

@@ -54,6 +54,7 @@ def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None
     drives = drives or DrivesConfig()
     ids += family_class(drives.kind).receive_ids(drives, bus)
     ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
+    ids.append(cp.frame_id(bus, F.POSITION_FIX, bus.localizer))
     return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))]
 
 
@@ -86,7 +87,7 @@ class FrameIntake:
                     cp.Encoder: self._take_encoder, cp.Step: self._take_step,
                     cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
                     cp.MotorStatus: self._take_motor_status,
-                    cp.Setpoint: self._take_setpoint}
+                    cp.Setpoint: self._take_setpoint, cp.PositionFix: self._take_fix}
         drives = self.drives
         if not drives.native:
             # the contract's motor frames are not the drives' language: not consumed
@@ -104,6 +105,8 @@ class FrameIntake:
         self._motor_seen: dict[int, float] = getattr(self.drives, "seen", {})
         self._last_rejected_function = 0
         self._pending_step: tuple[int, float] | None = None
+        # position fixes since the last tick: (x, y, std, capture time on the core's clock)
+        self._fixes: list[tuple[float, float, float, float]] = []
         # commands to the drives queued between ticks; the next tick sends them first
         self._events: list[can.Message] = []
 
@@ -168,6 +171,11 @@ class FrameIntake:
             self._dq[j] = value.velocity_rad_s
             self._enc_new = True
             self._last_seen[stream] = now
+
+    def _take_fix(self, value: cp.PositionFix, now: float) -> None:
+        if value.node == self.bus.localizer:
+            self._fixes.append((value.x_m, value.y_m, cp.fix_std_m(value.quality),
+                                now - value.age_s))
 
     def _take_step(self, value: cp.Step, now: float) -> None:
         if value.node == self.bus.bench:

@@ -36,6 +36,7 @@ _REASON_PREFIX = {
     "drive_fault": cp.FaultReason.MOTOR_FAULT, "drive_state": cp.FaultReason.MOTOR_FAULT,
     "drive_stale": cp.FaultReason.MOTOR_FAULT, "drive_conflict": cp.FaultReason.MOTOR_FAULT,
     "drive_version": cp.FaultReason.MOTOR_FAULT, "drive_value": cp.FaultReason.MOTOR_FAULT,
+    "localizer_stale": cp.FaultReason.SENSOR_STALE,
 }
 
 
@@ -64,6 +65,7 @@ class FrameOutput:
     overruns: int
     _fault_detail: int
     drives: Any
+    estimator: object
 
     def _init_output(self) -> None:
         # the state last announced and when: the tick sends status frames on a change or
@@ -96,7 +98,8 @@ class FrameOutput:
                                       reason_code(self.sup.fault_reason),
                                       fault_detail=self._fault_detail if state == "fault" else 0,
                                       overruns=self.overruns, frames_rejected=rejected,
-                                      timestamp=now),
+                                      timestamp=now,
+                                      degraded=getattr(self.estimator, "degraded", False)),
             self.tx.controller_timing(s.compute_p50_us, s.compute_p99_us, s.compute_max_us,
                                       s.jitter_max_us, timestamp=now),
         ]
