@@ -35,6 +35,7 @@ from firmware_py.estimation.kernels import (
     health_kernel,
     world_cov,
 )
+from firmware_py.estimation.measured import measured_state_kernel
 from firmware_py.estimation.types import Estimate, Health, build_frozen
 from firmware_py.model.kinematics import chart_margin, matrix_to_chart
 from firmware_py.model.params import BallParams
@@ -309,13 +310,7 @@ class ShellEstimator:
         reason = self.fault_reason
         if reason is not None:
             return reason
-        n = self.ekf.nominal
-        Rm = quat_to_matrix(n[0:4])
-        out[0:2] = n[16:18]
-        out[2:5] = matrix_to_chart(Rm)
-        out[5:8] = Rm @ n[4:7]
-        out[8:10] = self.q
-        out[10:12] = self.dq
+        measured_state_kernel(self.ekf.nominal, self.q, self.dq, out)
         return None
 
     @property

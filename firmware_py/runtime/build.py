@@ -60,3 +60,4 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
     scratch.update_imu(np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.0)
     scratch.update_encoders(np.zeros(2), np.zeros(2), 0.0)
     scratch.estimate()
+    scratch.measured_state(np.zeros(12))

@@ -9,8 +9,10 @@ never change a run behind its back. ``hil_bench.buses`` re-exports it for the be
 a sent frame is copied for each receiver by the :class:`can.Message` constructor instead
 of :func:`copy.deepcopy` (the same fields and a fresh payload; deepcopy was the largest
 cost of a lock-step HIL step), a poll (``recv(timeout=0)``) takes the queue without
-reading the clock, and ``drain()`` takes every queued frame at once. With no filters and
-no receive logging these skip python-can's per-frame bookkeeping; frames are unchanged.
+reading the clock, ``drain()`` takes every queued frame at once, and a send notifies the
+receiving queue only when a thread waits on it (``Condition._waiters``, read under the
+queue's mutex, which a waiter holds while it registers). With no filters and no receive
+logging these skip python-can's per-frame bookkeeping; frames are unchanged.
 """
 
 from __future__ import annotations
@@ -55,7 +57,11 @@ class _VirtualBus(VirtualBus):
                 with bus_queue.mutex:
                     bus_queue.queue.append(msg_copy)
                     bus_queue.unfinished_tasks += 1
-                    bus_queue.not_empty.notify()  # wakes a blocked recv (real-time mode)
+                    # wakes a blocked recv (real-time mode); in lock-step nobody waits,
+                    # and Condition.notify's ownership check costs more than the append
+                    not_empty = bus_queue.not_empty
+                    if not_empty._waiters:
+                        not_empty.notify()
                 continue
             try:
                 bus_queue.put(msg_copy, block=True, timeout=timeout)
