@@ -249,9 +249,17 @@ class EmulatorCore:
         tau = self._tau
         t = self.t
         t_stop = t_end - _EPS
+        if t >= t_stop:
+            self.t = max(t, t_end)
+            return
+        # bound once per call (frames are handled between calls, never inside the loop)
+        indexed = tuple(enumerate(drives))
+        t_release = self.t_release
+        advance = self.plant.advance if t_release is not None else None
+        floor = math.floor
         while t < t_stop:
             # fine steps on the grid k h, so the plant sees the same steps as the offline sim
-            k = math.floor(t / h + _EPS) + 1
+            k = floor(t / h + _EPS) + 1
             t_grid = k * h
             t_lim = t_grid if t_grid < t_end else t_end
             # a watchdog deadline splits the step, so the torque stops exactly on time
@@ -263,13 +271,12 @@ class EmulatorCore:
             if t1 <= t:
                 t1 = t_lim
             dt = t1 - t
-            for j, drive in enumerate(drives):
+            for j, drive in indexed:
                 tau[j] = drive.step(t1, dt)
-            if self.t_release is not None:
-                self.plant.advance(t1 - self.t_release, tau, dt=dt)
+            if advance is not None:
+                advance(t1 - t_release, tau, dt=dt)
             t = t1
-            self.t = t
-        self.t = max(self.t, t_end)
+        self.t = max(t, t_end)
 
     def _integrate_held(self, t_end: float) -> None:
         # drives without lag or delay hold their torque between commands and watchdog
