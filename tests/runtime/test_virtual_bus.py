@@ -1,0 +1,65 @@
+"""The project's virtual bus (firmware_py.runtime.bus): python-can's frames, cheaper."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import can
+
+from firmware_py.runtime.bus import make_bus
+
+
+def _fields(m: can.Message) -> tuple:
+    return (m.timestamp, m.arbitration_id, m.is_extended_id, m.dlc, bytes(m.data), m.is_rx,
+            m.channel)
+
+
+def test_frames_are_those_of_python_can_virtual_bus() -> None:
+    ours_a = make_bus("virtual", "vb-same-ours", preserve_timestamps=True)
+    ours_b = make_bus("virtual", "vb-same-ours", preserve_timestamps=True)
+    ref_a = can.Bus(interface="virtual", channel="vb-same-ref", preserve_timestamps=True,
+                    ignore_config=True)
+    ref_b = can.Bus(interface="virtual", channel="vb-same-ref", preserve_timestamps=True,
+                    ignore_config=True)
+    try:
+        for i in range(5):
+            msg = can.Message(timestamp=0.25 * i, arbitration_id=0x100 + i, is_extended_id=False,
+                              data=bytes([i, 2 * i, 3]))
+            ours_a.send(msg)
+            ref_a.send(msg)
+        got = ours_b.drain()
+        ref = [ref_b.recv(timeout=0.0) for _ in range(5)]
+        assert [_fields(m)[:6] for m in got] == [_fields(m)[:6] for m in ref]
+        assert ours_b.recv(timeout=0.0) is None
+        # the sender's own frame object is not handed out: a receiver may not alias it
+        assert all(m is not msg for m in got)
+    finally:
+        for b in (ours_a, ours_b, ref_a, ref_b):
+            b.shutdown()
+
+
+def test_a_blocked_receive_is_woken_by_a_send() -> None:
+    tx = make_bus("virtual", "vb-wake")
+    rx = make_bus("virtual", "vb-wake")
+    got: list[can.Message | None] = []
+    waiting = threading.Event()
+
+    def receiver() -> None:
+        waiting.set()
+        got.append(rx.recv(timeout=10.0))
+
+    th = threading.Thread(target=receiver, daemon=True)
+    try:
+        th.start()
+        waiting.wait(5.0)
+        time.sleep(0.2)                     # the receiver is now blocked in recv
+        t0 = time.monotonic()
+        tx.send(can.Message(arbitration_id=0x123, is_extended_id=False, data=b"\x01"))
+        th.join(timeout=10.0)
+        assert not th.is_alive()
+        assert got and got[0] is not None and got[0].arbitration_id == 0x123
+        assert time.monotonic() - t0 < 5.0   # woken by the send, not by its timeout
+    finally:
+        tx.shutdown()
+        rx.shutdown()
