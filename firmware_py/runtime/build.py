@@ -70,3 +70,4 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
         scratch.predict(dt)
         scratch.update_fix(float(x0[0]), float(x0[1]), 0.01, dt)
     scratch.estimate()
+    scratch.measured_state(np.zeros(12))
