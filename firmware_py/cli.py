@@ -6,6 +6,11 @@
     firmware-py command {arm,disarm,clear,release,estop} [--interface ...] [--channel ...]
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
+    firmware-py precompile [--config F ...] [--cache-dir D]
+
+The runtime (and with it every numba kernel) is imported only once the kernel cache is
+configured (``--cache-dir``, :mod:`firmware_py.kernel_cache`): numba picks a kernel's
+cache directory when the kernel's module is imported.
 """
 
 from __future__ import annotations
@@ -15,15 +20,14 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from can_protocol import BusConfig
 from can_protocol.recording import RecordingError, size_argument
-from firmware_py.config.controller import load_controller_config
+from firmware_py import kernel_cache
 from firmware_py.config.typed import ConfigError
 from firmware_py.runtime.bus import BusSpecError, add_bus_arguments, make_bus
-from firmware_py.runtime.core import receive_filters
 from firmware_py.runtime.operator import COMMANDS, send_command
-from firmware_py.runtime.process import run_controller
 
 __all__ = ["main"]
 
@@ -56,6 +60,7 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
                      help="lock-step: wait at least S s for the bench's first frame "
                           "(default 60)")
+    _add_cache_argument(run)
     run.set_defaults(func=_do_run)
     cmd = sub.add_parser("command", help="send an operator command to the controller")
     cmd.add_argument("what", choices=sorted(COMMANDS), help="arm, disarm, clear (a fault), "
@@ -74,13 +79,33 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="roll starts S s after the trace's first frame (at rest)")
     cal.add_argument("--end", type=float, metavar="S", help="roll ends S s after it")
     cal.set_defaults(func=_do_calibrate)
+    pre = sub.add_parser("precompile", help="compile the controller's kernels into the cache "
+                         "(run at install)")
+    pre.add_argument("--config", action="append", metavar="F",
+                     help="scenario / controller TOML file (repeatable; default: every "
+                          "scenario shipped with the package)")
+    _add_cache_argument(pre)
+    pre.add_argument("--no-verify", dest="verify", action="store_false",
+                     help="skip the check that a fresh process loads every kernel")
+    pre.set_defaults(func=_do_precompile)
     return parser
+
+
+def _add_cache_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--cache-dir", metavar="D",
+                        help="base directory of the compiled-kernel cache (default "
+                             "$FIRMWARE_PY_CACHE_DIR, $NUMBA_CACHE_DIR or "
+                             "~/.cache/sphere-hil/numba); a subdirectory per kernel version")
 
 
 def _do_run(args: argparse.Namespace) -> int:
     if args.record_max_bytes is not None and args.record is None:
         print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
         return 2
+    from firmware_py.config.controller import load_controller_config
+    from firmware_py.runtime.core import receive_filters
+    from firmware_py.runtime.process import run_controller
+
     config = load_controller_config(args.config)
     filters = receive_filters(getattr(config, "bus", None) or BusConfig()) \
         if args.kernel_filters else None
@@ -105,6 +130,7 @@ def _do_command(args: argparse.Namespace) -> int:
 
 def _do_calibrate(args: argparse.Namespace) -> int:
     from firmware_py.estimation.calibration import CalibrationError
+    from firmware_py.config.controller import load_controller_config
     from firmware_py.runtime.calibrate import calibrate_from_trace
 
     config = load_controller_config(args.config)
@@ -124,12 +150,37 @@ def _do_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _do_precompile(args: argparse.Namespace) -> int:
+    from firmware_py.runtime.precompile import precompile, shipped_configs
+
+    cache = kernel_cache.current()
+    configs = [Path(c) for c in args.config] if args.config else shipped_configs()
+    return precompile(configs, cache, verify=args.verify)
+
+
+def _configure_cache(args: argparse.Namespace) -> None:
+    """Point the kernel cache at ``--cache-dir`` before the runtime is imported.
+
+    precompile: an unwritable directory is an error (exit 2). run: a warning, and the
+    controller compiles what it cannot load (a slow start, not a refusal to run)."""
+    strict = args.command == "precompile"
+    cache_dir = getattr(args, "cache_dir", None)
+    if cache_dir is None and not strict:
+        info = kernel_cache.current()
+    else:
+        info = kernel_cache.configure(cache_dir, strict=strict)
+    if info is not None and info.error:
+        logging.getLogger("firmware_py").warning("%s; kernels compile at every start",
+                                                 info.error)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``firmware-py``; returns the process exit status."""
     args = _build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
+        _configure_cache(args)
         return int(args.func(args) or 0)
     except (ConfigError, BusSpecError, RecordingError, OSError) as exc:
         print(f"firmware-py: error: {exc}", file=sys.stderr)

@@ -15,10 +15,12 @@ import can
 from can_protocol.shell import process_shell
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
+from firmware_py.kernel_cache import current as kernel_cache
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.hardening import harden
 from firmware_py.runtime.lockstep import run_lockstep
 from firmware_py.runtime.loop import run_realtime, send_frames
+from firmware_py.runtime.startup import build_timed
 
 __all__ = ["run_controller"]
 
@@ -41,7 +43,10 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
     """
     rt = config.runtime or RuntimeConfig()
     use_lockstep = rt.timing == "lockstep" if lockstep is None else lockstep
-    core = ControllerCore(config)
+    core, startup = build_timed(config)
+    cache = kernel_cache()
+    log.info("controller: %s; kernel cache %s", startup.summary(),
+                "none" if cache is None else cache.error or cache.path)
     with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):
         try:
             if use_lockstep:
