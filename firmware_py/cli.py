@@ -129,8 +129,8 @@ def _do_command(args: argparse.Namespace) -> int:
 
 
 def _do_calibrate(args: argparse.Namespace) -> int:
-    from firmware_py.estimation.calibration import CalibrationError
     from firmware_py.config.controller import load_controller_config
+    from firmware_py.estimation.calibration import CalibrationError
     from firmware_py.runtime.calibrate import calibrate_from_trace
 
     config = load_controller_config(args.config)

@@ -118,7 +118,8 @@ def resolve_base(base: str | os.PathLike[str] | None = None) -> tuple[Path, str]
     if base is not None:
         return Path(base), "--cache-dir"
     if os.environ.get(_ENV_BASE):
-        return Path(os.environ[_ENV_BASE]), _ENV_BASE
+        inherited = _current is not None and os.environ[_ENV_BASE] == str(_current.base)
+        return Path(os.environ[_ENV_BASE]), _current.source if inherited else _ENV_BASE
     if os.environ.get(_ENV_NUMBA):
         return Path(os.environ[_ENV_NUMBA]), _ENV_NUMBA
     xdg = os.environ.get("XDG_CACHE_HOME")
