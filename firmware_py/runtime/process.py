@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from pathlib import Path
 
 import can
 
 from can_protocol.shell import process_shell
+from can_protocol.timebase import WallClockRecording
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.kernel_cache import current as kernel_cache
@@ -22,9 +24,30 @@ from firmware_py.runtime.lockstep import run_lockstep
 from firmware_py.runtime.loop import run_realtime, send_frames
 from firmware_py.runtime.startup import build_timed
 
-__all__ = ["run_controller"]
+__all__ = ["drain_backlog", "run_controller"]
 
 log = logging.getLogger(__name__)
+
+
+def drain_backlog(bus: can.BusABC, listener: can.Listener | None,
+                  limit_s: float = 0.5) -> int:
+    """Read (and record) the frames queued on ``bus`` while the core was built; return
+    how many.
+
+    They are not handed to the core: the real-time loop stamps a frame with the time it
+    reads it, so a sensor frame queued during a start-up of seconds would pass for a
+    fresh one. Stops after ``limit_s`` on a bus that never goes quiet.
+    """
+    n = 0
+    end = time.monotonic() + limit_s
+    while time.monotonic() < end:
+        msg = bus.recv(timeout=0.0)
+        if msg is None:
+            break
+        n += 1
+        if listener is not None:
+            listener.on_message_received(msg)
+    return n
 
 
 def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool | None = None,
@@ -46,22 +69,29 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
     core, startup = build_timed(config)
     cache = kernel_cache()
     log.info("controller: %s; kernel cache %s", startup.summary(),
-                "none" if cache is None else cache.error or cache.path)
+             "none" if cache is None else cache.error or cache.path)
     with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):
+        # real time: both directions on the wall clock (can_protocol.timebase); lock-step
+        # keeps the virtual time of its frames, so that its trace is deterministic
+        sink = recorder if recorder is None or use_lockstep else WallClockRecording(recorder)
         try:
             if use_lockstep:
                 log.info("controller: lock-step on %s", bus.channel_info)
                 steps = run_lockstep(core, bus, max_steps=max_steps, idle_timeout_s=idle_timeout_s,
-                                     listener=recorder, stop=stop,
+                                     listener=sink, stop=stop,
                                      startup_timeout_s=startup_timeout_s)
                 log.info("controller: %d steps, state %s, fault %s", steps, core.state,
                          core.fault_reason)
             else:
+                stale = drain_backlog(bus, sink)
+                if stale:
+                    log.info("controller: %d frames queued while starting, recorded, not "
+                             "handled", stale)
                 applied = harden(rt.sched_fifo_priority, rt.mlockall, rt.cpu_affinity)
                 log.info("controller: real time at %.0f Hz on %s (hardening: %s)", rt.rate_hz,
                          bus.channel_info, ", ".join(applied) or "none")
                 stats = run_realtime(core, bus, core.dt, duration_s=duration_s, stop=stop,
-                                     listener=recorder)
+                                     listener=sink)
                 log.info("controller: %d ticks, jitter p50/p99/max %.0f/%.0f/%.0f us, compute "
                          "p50/p99/max %.0f/%.0f/%.0f us, overruns %d", stats.ticks,
                          stats.jitter_p50_us, stats.jitter_p99_us, stats.jitter_max_us,
@@ -69,5 +99,7 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
                          stats.overruns)
         finally:
             now = core.law_time
-            send_frames(core, bus, core.shutdown_frames(now), now, recorder)
+            send_frames(core, bus, core.shutdown_frames(now), now, sink)
+            if isinstance(sink, WallClockRecording):
+                sink.flush()
     return core

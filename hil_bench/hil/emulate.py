@@ -13,6 +13,7 @@ from pathlib import Path
 import can
 
 from can_protocol.shell import process_shell
+from can_protocol.timebase import WallClockRecording
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
 from hil_bench.emulator.lockstep import run_emulator_lockstep, run_emulator_realtime
@@ -54,7 +55,13 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
                 if e.t_release is not None and e.plant_time >= T:
                     stop.set()
 
-            run_emulator_realtime(emu, bus, duration_s=1e9, stop=stop, listener=recorder,
-                                  on_tick=until)
+            # both directions on the wall clock, as candump and the controller record
+            sink = None if recorder is None else WallClockRecording(recorder)
+            try:
+                run_emulator_realtime(emu, bus, duration_s=1e9, stop=stop, listener=sink,
+                                      on_tick=until)
+            finally:
+                if sink is not None:
+                    sink.flush()
             log.info("emulator: real time done at plant time %.3f s", emu.plant_time)
     return emu
