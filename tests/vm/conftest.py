@@ -86,7 +86,7 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
             run_dir=run_dir,
             env=guest_env,
             cwd=str(ROOT),
-            timeout_s=540,
+            timeout_s=900,
         )
     except (AssetsError, VmError) as exc:
         unavailable(str(exc))

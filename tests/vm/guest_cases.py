@@ -375,7 +375,7 @@ def main(argv: list[str] | None = None) -> int:
     if pair is not None:
         start = time.monotonic()
         try:
-            results["lockstep_processes"] = {"ok": True, "data": pair.collect(600)}
+            results["lockstep_processes"] = {"ok": True, "data": pair.collect(900)}
         except Exception:  # noqa: BLE001
             results["lockstep_processes"] = {"ok": False, "error": traceback.format_exc()}
         results["lockstep_processes"]["seconds"] = round(time.monotonic() - start, 3)

@@ -157,6 +157,21 @@ def case_runtime_netem_stale() -> dict:
 # -- controller and emulator as separate processes, lock-step on vcan1 ---------------------
 
 LOCKSTEP_CHANNEL = "vcan1"
+REALTIME_TABLES = """
+[runtime]
+timing = "realtime"
+rate_hz = 50.0
+stale_periods = 50
+overrun_limit = 100000
+e2e_reject_limit = 1000
+estimator = "passthrough"
+
+[imu]
+rate_hz = 50.0
+
+[encoders]
+rate_hz = 50.0
+"""
 
 
 def _receivers(dev: str) -> int:
@@ -224,8 +239,53 @@ class LockstepProcesses:
         r["log"] = str(log_path)
         r["controller_output"] = (self.out / "controller.txt").read_text()[-3000:]
         r["emulator_output"] = (self.out / "emulator.txt").read_text()[-3000:]
+        r["realtime"] = self._realtime()
         r["seconds"] = round(time.monotonic() - t0, 1)
         self.result = r
+
+    def _realtime(self) -> dict:
+        """Both processes on the wall clock (after the lock-step pair, same channel),
+        each recording its side, candump beside: the traces' time base.
+
+        50 Hz and a 500 Hz plant: what the software-emulated guest sustains; loose
+        fault thresholds, since this is about stamps, not about the guest's speed."""
+        text = Path(self.scenario).read_text().replace("plant_hz = 2000.0", "plant_hz = 500.0")
+        scenario = self.out / "realtime.toml"
+        scenario.write_text(text + REALTIME_TABLES)
+        bus_args = ["--config", str(scenario), "--interface", "socketcan",
+                    "--channel", LOCKSTEP_CHANNEL, "--realtime"]
+        r: dict = {"scenario": str(scenario)}
+        paths = {name: self.out / f"realtime_{name}.log"
+                 for name in ("controller", "emulator", "candump")}
+        with open(paths["candump"], "w") as sink, \
+                open(self.out / "rt_controller.txt", "w") as ctl_out, \
+                open(self.out / "rt_emulator.txt", "w") as emu_out:
+            dump = subprocess.Popen(["candump", "-L", LOCKSTEP_CHANNEL], stdout=sink)
+            time.sleep(0.5)
+            r["wall_start"] = time.time()
+            ctl = subprocess.Popen(
+                ["firmware-py", "-v", "run", *bus_args,
+                 "--record", str(paths["controller"])],
+                stdout=ctl_out, stderr=subprocess.STDOUT)
+            emu = subprocess.Popen(
+                ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
+                 "--record", str(paths["emulator"])],
+                stdout=emu_out, stderr=subprocess.STDOUT)
+            r["emulator_rc"] = emu.wait(timeout=600)
+            ctl.send_signal(signal.SIGTERM)
+            try:
+                r["controller_rc"] = ctl.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                ctl.kill()
+                r["controller_rc"] = "killed"
+            r["wall_end"] = time.time()
+            time.sleep(0.3)
+            dump.send_signal(signal.SIGINT)
+            r["candump_rc"] = dump.wait(timeout=10)
+        r.update({f"{name}_log": str(path) for name, path in paths.items()})
+        r["controller_output"] = (self.out / "rt_controller.txt").read_text()[-3000:]
+        r["emulator_output"] = (self.out / "rt_emulator.txt").read_text()[-3000:]
+        return r
 
     def collect(self, timeout_s: float) -> dict:
         self.thread.join(timeout=timeout_s)

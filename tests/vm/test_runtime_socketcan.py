@@ -155,3 +155,63 @@ def test_delayed_imu_frames_trip_the_stale_sensor_fault_and_rearm(vm_case) -> No
     data = vm_case("runtime_netem_stale")
     assert all(line.startswith("0 ") for line in data["tc"]), data["tc"]
     _assert_fault_policy(data, "sensor_stale:imu")
+
+
+# -- real time: one wall-clock time base in each process's recording -----------------------
+
+
+@pytest.fixture
+def realtime(vm_case) -> dict:
+    data = vm_case("lockstep_processes")["realtime"]
+    assert data["emulator_rc"] == 0, data["emulator_output"]
+    assert data["controller_rc"] == 0, data["controller_output"]
+    return data
+
+
+def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
+    from hil_bench.trace.readers import read_trace
+    from hil_bench.trace.timing import command_timing
+
+    ctl = command_timing(read_trace(realtime["controller_log"]), BUS)
+    emu = command_timing(read_trace(realtime["emulator_log"]), BUS)
+    print(f"\nSocketCAN real time, controller trace: {ctl.as_dict()}\n"
+          f"emulator trace: {emu.as_dict()}")
+    for name, t in (("controller", ctl), ("emulator", emu)):
+        assert t.sent > 20 and t.received > 20, (name, t.as_dict())      # both directions
+        assert t.backwards == 0, (name, t.as_dict())                     # monotone
+        # the guest's wall clock, read around the run
+        assert realtime["wall_start"] <= t.first <= t.last <= realtime["wall_end"], name
+    # each torque command after the sensor frame before it: positive, and within 5
+    # periods of the 50 Hz loop (the phases of the two loops are independent)
+    assert ctl.delays_s.size > 20
+    assert ctl.delays_s.min() > 0.0
+    assert ctl.delays_s.max() < 5 * 0.02, ctl.as_dict()
+
+
+def test_realtime_controller_stamps_its_commands_as_the_kernel_does(realtime) -> None:
+    """The controller's own stamp of a torque frame against candump's (the kernel's echo
+    of the same frame): the same base, apart by about the duration of ``send``."""
+    from hil_bench.trace.readers import read_trace
+
+    def stamps(path: str) -> dict[tuple[str, int], float]:
+        """(frame word, occurrence) -> stamp: a payload repeats once the alive counter
+        wraps, so the k-th occurrence of a word pairs with the k-th."""
+        tr = read_trace(path)
+        out: dict[tuple[str, int], float] = {}
+        seen: dict[str, int] = {}
+        for i in range(len(tr.t)):
+            if int(tr.arbitration_id[i]) in TORQUE_IDS:
+                msg = tr.message(i)
+                word = f"{msg.arbitration_id:03X}#{bytes(msg.data).hex()}"
+                seen[word] = seen.get(word, -1) + 1
+                out[(word, seen[word])] = float(tr.t[i])
+        return out
+
+    own, kernel = stamps(realtime["controller_log"]), stamps(realtime["candump_log"])
+    common = sorted(set(own) & set(kernel))
+    assert len(common) > 20
+    offsets = sorted(own[w] - kernel[w] for w in common)
+    median = offsets[len(offsets) // 2]
+    print(f"\ncontroller stamp - candump stamp of {len(common)} torque frames: median "
+          f"{median * 1e6:.0f} us, range {offsets[0] * 1e6:.0f} .. {offsets[-1] * 1e6:.0f} us")
+    assert abs(median) < 0.005
