@@ -64,6 +64,10 @@ def precompile(configs: list[Path], cache: CacheInfo, out: TextIO = sys.stdout,
     """
     print(f"kernel cache: {cache.path} (base from {cache.source}; key {cache.key} over "
           f"{cache.sources} kernel source files, numba/llvmlite/numpy versions, CPU)", file=out)
+    others = sorted(d.name for d in cache.base.iterdir() if d.is_dir() and d.name != cache.key)
+    if others:
+        print(f"  {len(others)} other kernel versions in {cache.base} ({', '.join(others)}): "
+              "delete them once no installed version uses them", file=out)
     for path in configs:   # all loaded before the long part: a bad file fails fast
         load_controller_config(path)
     t0 = time.perf_counter()
