@@ -3,7 +3,9 @@
 numba's on-disk cache (``cache=True``) is keyed on the source file of the cached function
 only, so a kernel whose *callee* in another file changed would silently load the old
 machine code. Here the cache directory itself is keyed on a hash of every project source
-file that uses numba (``firmware_py`` and ``hil_bench``), the numba / llvmlite / numpy
+file that defines numba kernels (``firmware_py`` and ``hil_bench``) and of the project
+modules those import, transitively (the globals a kernel reads are frozen into its
+machine code), the numba / llvmlite / numpy
 and Python versions and the target CPU (``NUMBA_CPU_NAME`` or the host's, plus
 ``NUMBA_CPU_FEATURES``): a change anywhere in a kernel module lands in a fresh directory,
 so a stale entry cannot be loaded.
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -65,18 +68,47 @@ class CacheInfo:
 _current: CacheInfo | None = None
 
 
+_KERNEL = re.compile(
+    rb"^\s*@(?:numba\.)?(?:njit|jit|vectorize|guvectorize|cfunc|overload\w*)\b", re.M)
+
+
+def _imports(text: str, packages: str) -> list[str]:
+    """Project modules named in ``text``'s imports (``from a.b import c`` names ``a.b``
+    and ``a.b.c``, one of which is a module)."""
+    found: list[str] = []
+    pattern = (rf"^\s*from\s+((?:{packages})(?:\.\w+)*)\s+import\s+\(?([\w\s,]+)"
+               rf"|^\s*import\s+((?:{packages})(?:\.\w+)*)")
+    for frm, names, plain in re.findall(pattern, text, re.M):
+        found.append(frm or plain)
+        if frm:
+            found.extend(f"{frm}.{n}" for n in re.findall(r"\w+", names))
+    return found
+
+
 def kernel_sources(roots: tuple[Path, ...] = KERNEL_ROOTS) -> list[Path]:
-    """The ``.py`` files under ``roots`` that use numba (sorted)."""
-    found: list[Path] = []
+    """The ``.py`` files under ``roots`` that define numba kernels, and every project
+    module they import, transitively (a kernel freezes the module globals it reads, such
+    as index constants, at compile time). Sorted."""
+    roots = tuple(r for r in roots if r.is_dir())
+    packages = "|".join(re.escape(r.name) for r in roots)
+    by_module: dict[str, Path] = {}
     for root in roots:
-        if not root.is_dir():
-            continue
-        for path in sorted(root.rglob("*.py")):
+        for path in root.rglob("*.py"):
             if "__pycache__" in path.parts:
                 continue
-            if b"numba" in path.read_bytes():
-                found.append(path)
-    return found
+            parts = path.relative_to(root.parent).with_suffix("").parts
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            by_module[".".join(parts)] = path
+    todo = [p for p in by_module.values() if _KERNEL.search(p.read_bytes())]
+    seen = set(todo)
+    while todo:
+        for name in _imports(todo.pop().read_text(), packages):
+            path = by_module.get(name)
+            if path is not None and path not in seen:
+                seen.add(path)
+                todo.append(path)
+    return sorted(seen)
 
 
 def _version(dist: str) -> str:

@@ -95,7 +95,21 @@ def test_the_key_follows_sources_and_cpu(tmp_path: Path, monkeypatch) -> None:
     assert cache_key(roots)[0] != key
     monkeypatch.setenv("NUMBA_CPU_NAME", "generic")
     _pair(tmp_path, "2.0")
-    assert cache_key(roots)[0] != key
+    key2 = cache_key(roots)[0]
+    assert key2 != key
+    # a plain module whose constant a kernel reads (frozen at compile time) counts too
+    (tmp_path / "kpair" / "consts.py").write_text("OFFSET = 1.0\n")
+    (tmp_path / "kpair" / "unrelated.py").write_text("X = 1\n")
+    assert cache_key(roots)[0] == key2                 # not imported by a kernel module
+    callee = tmp_path / "kpair" / "callee.py"
+    callee.write_text("from kpair.consts import OFFSET\n" + callee.read_text())
+    key3, files = cache_key(roots)
+    assert files == 3
+    (tmp_path / "kpair" / "consts.py").write_text("OFFSET = 2.0\n")
+    key4 = cache_key(roots)[0]
+    assert key4 != key3
+    (tmp_path / "kpair" / "unrelated.py").write_text("X = 2\n")
+    assert cache_key(roots)[0] == key4
 
 
 def test_the_base_directory_settings_in_order(monkeypatch, tmp_path: Path) -> None:
