@@ -271,7 +271,11 @@ class LockstepProcesses:
                 ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
                  "--record", str(paths["emulator"])],
                 stdout=emu_out, stderr=subprocess.STDOUT)
-            r["emulator_rc"] = emu.wait(timeout=600)
+            try:
+                r["emulator_rc"] = emu.wait(timeout=400)
+            except subprocess.TimeoutExpired:   # never released: the controller never armed
+                emu.send_signal(signal.SIGTERM)
+                r["emulator_rc"] = f"stopped after 400 s ({emu.wait(timeout=30)})"
             ctl.send_signal(signal.SIGTERM)
             try:
                 r["controller_rc"] = ctl.wait(timeout=60)
