@@ -58,5 +58,7 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
     scratch = make_estimator(config, rt, dt, contact_to_quat(x0), x0[:2])
     scratch.predict(dt)
     scratch.update_imu(np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.0)
+    # a second sample: the pass-through estimator integrates from the previous one
+    scratch.update_imu(np.zeros(3), np.array([0.0, 0.0, 9.81]), dt)
     scratch.update_encoders(np.zeros(2), np.zeros(2), 0.0)
     scratch.estimate()

@@ -164,7 +164,6 @@ rate_hz = 50.0
 stale_periods = 50
 overrun_limit = 100000
 e2e_reject_limit = 1000
-estimator = "passthrough"
 
 [imu]
 rate_hz = 50.0
@@ -248,7 +247,8 @@ class LockstepProcesses:
         each recording its side, candump beside: the traces' time base.
 
         50 Hz and a 500 Hz plant: what the software-emulated guest sustains; loose
-        fault thresholds, since this is about stamps, not about the guest's speed."""
+        fault thresholds, since this is about stamps, not about the guest's speed. The
+        kernels are those of the lock-step run, loaded from the host-filled cache."""
         text = Path(self.scenario).read_text().replace("plant_hz = 2000.0", "plant_hz = 500.0")
         scenario = self.out / "realtime.toml"
         scenario.write_text(text + REALTIME_TABLES)
