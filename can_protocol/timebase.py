@@ -11,16 +11,16 @@ right after ``bus.send`` returned (what the kernel's echo of it carries, within 
 call's duration); a received frame keeps its receive stamp. candump records in the same
 base, so the trace lines up with candump and with the journal.
 
-Order. A frame that reached the socket while the process was computing is read after
-the process has sent its commands, though its stamp is earlier. So the process's own
-frames wait in a small buffer and are merged by time with the received ones: a received
-frame first writes the buffered frames stamped before it; a buffered frame older than
-``hold_s`` when the next own frame comes is written then (the socket has been drained
-in between); :meth:`flush` writes the rest. At most the own frames of the last
-``hold_s`` are in memory: those are what a ``SIGKILL`` loses (none on the receive side).
-The default hold, 20 ms, covers a loop that reads a frame several periods after it
-arrived on a loaded machine (measured: up to 8 ms with controller and emulator as two
-threads of one process on a busy 2-core machine).
+Order. A frame that reached the socket while the process was computing (or while it
+was behind) is read after the process has sent its commands, though its stamp is
+earlier. So the process's own frames wait in a buffer and are merged by time with the
+received ones: a received frame first writes the buffered frames stamped before it
+(the socket is read in arrival order, so every frame stamped earlier has been read by
+then); :meth:`flush` writes the rest. On a live bus (the sensors stream every period)
+an own frame waits about one period; on a quiet bus at most ``hold_s`` (1 s), then it
+is written when the next own frame comes. Those waiting frames are what a ``SIGKILL``
+loses (none on the receive side). A received frame read more than ``hold_s`` late can
+still land behind a newer own frame.
 
 Lock-step runs keep their virtual time stamps (a deterministic trace); this is for the
 real-time shells only. Standard library and python-can only.
@@ -41,12 +41,12 @@ __all__ = ["WallClockRecording"]
 class WallClockRecording(can.Listener):
     """Forward frames to ``recorder`` with the process's own frames on the wall clock.
 
-    recorder : the trace writer (any :class:`can.Listener`); hold_s : how long an own
-    frame may wait for earlier received frames; clock : the wall clock (``time.time``).
+    recorder : the trace writer (any :class:`can.Listener`); hold_s : the longest an own
+    frame waits for earlier received frames; clock : the wall clock (``time.time``).
     Used from the loop's thread only.
     """
 
-    def __init__(self, recorder: can.Listener, *, hold_s: float = 0.02,
+    def __init__(self, recorder: can.Listener, *, hold_s: float = 1.0,
                  clock: Callable[[], float] = time.time) -> None:
         self.recorder = recorder
         self.hold_s = hold_s
