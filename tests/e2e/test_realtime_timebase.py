@@ -47,10 +47,13 @@ def test_own_frames_are_restamped_and_merged_in_time_order() -> None:
 
 def test_realtime_processes_record_both_directions_on_the_wall_clock(tmp_path) -> None:
     # loose thresholds: this test is about stamps, not about how a loaded machine
-    # schedules two threads
-    scenario = scenario_with({"runtime": {"timing": "realtime", "stale_periods": 200,
-                                          "overrun_limit": 100000, "e2e_reject_limit": 1000,
-                                          "estimator": "passthrough"}})
+    # schedules two threads; 100 Hz and a 500 Hz plant keep the two loops within what
+    # one interpreter on a busy machine sustains
+    scenario = scenario_with({"runtime": {"timing": "realtime", "rate_hz": 100.0,
+                                          "stale_periods": 200, "overrun_limit": 100000,
+                                          "e2e_reject_limit": 1000, "estimator": "passthrough"},
+                              "imu": {"rate_hz": 100.0}, "encoders": {"rate_hz": 100.0},
+                              "sim": {"plant_hz": 500.0}})
     ctl_log, emu_log = tmp_path / "ctl.log", tmp_path / "emu.log"
     chan = f"timebase-{id(tmp_path)}"
     stop_emu = threading.Event()
@@ -81,13 +84,13 @@ def test_realtime_processes_record_both_directions_on_the_wall_clock(tmp_path) -
     emu_t = command_timing(read_trace(emu_log), scenario.bus)
     print(f"\ncontroller trace: {ctl.as_dict()}\nemulator trace: {emu_t.as_dict()}")
     for timing in (ctl, emu_t):
-        assert timing.sent > 100 and timing.received > 100       # both directions
+        assert timing.sent > 50 and timing.received > 50       # both directions
         assert timing.backwards == 0                             # one monotone base
         assert wall_start <= timing.first <= timing.last <= wall_end   # the wall clock
     # every torque command after the sensor frame before it. Two loops sharing one
     # interpreter on a loaded machine read frames late (hundreds of ms when overloaded),
     # so the latency bound is checked on SocketCAN with two processes (tests/vm); here
     # only that the order is right
-    assert ctl.delays_s.size > 100
+    assert ctl.delays_s.size > 50
     assert ctl.delays_s.min() > 0.0
     assert ctl.delays_s.max() < 1.0
