@@ -14,7 +14,8 @@ The base directory, first that is set:
 
 1. ``--cache-dir`` of the command line (:func:`configure` with ``base``);
 2. ``$FIRMWARE_PY_CACHE_DIR``;
-3. ``$NUMBA_CACHE_DIR`` (taken as the base, the key is appended);
+3. ``$NUMBA_CACHE_DIR`` (taken as the base, the key is appended; a directory that is
+   already a key, as exported by :func:`configure`, stands for its parent);
 4. ``$XDG_CACHE_HOME/sphere-hil/numba``, else ``~/.cache/sphere-hil/numba``.
 
 numba reads ``NUMBA_CACHE_DIR`` when it is imported (``numba.core.config``) and picks a
@@ -45,6 +46,7 @@ _PACKAGE = Path(__file__).resolve().parent
 KERNEL_ROOTS: tuple[Path, ...] = (_PACKAGE, _PACKAGE.parent / "hil_bench")
 _ENV_BASE = "FIRMWARE_PY_CACHE_DIR"
 _ENV_NUMBA = "NUMBA_CACHE_DIR"
+_KEY_NAME = re.compile(r"^[0-9a-f]{16}$")
 
 
 class CacheError(OSError):
@@ -150,10 +152,13 @@ def resolve_base(base: str | os.PathLike[str] | None = None) -> tuple[Path, str]
     if base is not None:
         return Path(base), "--cache-dir"
     if os.environ.get(_ENV_BASE):
-        inherited = _current is not None and os.environ[_ENV_BASE] == str(_current.base)
-        return Path(os.environ[_ENV_BASE]), _current.source if inherited else _ENV_BASE
+        return Path(os.environ[_ENV_BASE]), _ENV_BASE
     if os.environ.get(_ENV_NUMBA):
-        return Path(os.environ[_ENV_NUMBA]), _ENV_NUMBA
+        numba_dir = Path(os.environ[_ENV_NUMBA])
+        if _KEY_NAME.match(numba_dir.name):   # exported by configure(): its parent is the base
+            ours = _current is not None and numba_dir == _current.path
+            return numba_dir.parent, _current.source if ours else _ENV_NUMBA
+        return numba_dir, _ENV_NUMBA
     xdg = os.environ.get("XDG_CACHE_HOME")
     root = Path(xdg) if xdg else Path.home() / ".cache"
     return root / "sphere-hil" / "numba", "default"
@@ -173,9 +178,11 @@ def configure(base: str | os.PathLike[str] | None = None,
               roots: tuple[Path, ...] = KERNEL_ROOTS, *, strict: bool = True) -> CacheInfo:
     """Point numba's cache at ``<base>/<key>`` (created, checked writable).
 
-    Sets ``NUMBA_CACHE_DIR`` (and ``FIRMWARE_PY_CACHE_DIR`` = the base, so that child
-    processes derive the same directory) and reloads numba's configuration when numba is
-    already imported. Kernels decorated before this call keep their old directory.
+    Sets ``NUMBA_CACHE_DIR`` (a child process inheriting it recognises the key as the
+    last component and derives the same directory; a harness that sets its own
+    ``NUMBA_CACHE_DIR`` for a child overrides it) and reloads numba's configuration when
+    numba is already imported. Kernels decorated before this call keep their old
+    directory.
     strict : raise :class:`CacheError` when the directory is not writable; otherwise
     leave numba's own choice and record the reason in ``CacheInfo.error``.
     """
@@ -190,7 +197,6 @@ def configure(base: str | os.PathLike[str] | None = None,
             raise
         _current = CacheInfo(base_path, path, key, source, n, error=str(exc))
         return _current
-    os.environ[_ENV_BASE] = str(base_path)
     os.environ[_ENV_NUMBA] = str(path)
     numba_config = sys.modules.get("numba.core.config")
     if numba_config is not None:

@@ -45,11 +45,12 @@ def _build_all(configs: list[Path]) -> tuple[KernelCensus, list[float]]:
     return total, seconds
 
 
-def _fresh_process(configs: list[Path]) -> dict:
-    """Build the cores in a new interpreter (same environment, hence the same cache)."""
+def _fresh_process(configs: list[Path], cache: CacheInfo) -> dict:
+    """Build the cores in a new interpreter, pointed at the same cache base."""
+    env = {**os.environ, "FIRMWARE_PY_CACHE_DIR": str(cache.base)}
     done = subprocess.run([sys.executable, "-m", "firmware_py.runtime.precompile",
                            *map(str, configs)], capture_output=True, text=True,
-                          env=dict(os.environ), check=False)
+                          env=env, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"verification process failed (rc {done.returncode}):\n"
                            f"{done.stderr[-2000:]}")
@@ -88,7 +89,7 @@ def precompile(configs: list[Path], cache: CacheInfo, out: TextIO = sys.stdout,
               "seconds": round(wall, 3)}
     status = 0
     if verify:
-        fresh = _fresh_process(configs)
+        fresh = _fresh_process(configs, cache)
         result["fresh_process"] = fresh
         print(f"fresh process: built in {fresh['seconds']:.1f} s, {fresh['loaded']} loaded "
               f"from the cache, {fresh['compiled']} compiled", file=out)

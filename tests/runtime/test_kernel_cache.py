@@ -116,6 +116,9 @@ def test_the_base_directory_settings_in_order(monkeypatch, tmp_path: Path) -> No
     monkeypatch.delenv("FIRMWARE_PY_CACHE_DIR", raising=False)
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "n"))
     assert resolve_base() == (tmp_path / "n", "NUMBA_CACHE_DIR")
+    keyed = tmp_path / "n" / "0123456789abcdef"      # a child of a configured process
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(keyed))
+    assert resolve_base()[0] == tmp_path / "n"
     monkeypatch.setenv("FIRMWARE_PY_CACHE_DIR", str(tmp_path / "f"))
     assert resolve_base() == (tmp_path / "f", "FIRMWARE_PY_CACHE_DIR")
     assert resolve_base(tmp_path / "c") == (tmp_path / "c", "--cache-dir")
