@@ -11,6 +11,7 @@ import struct
 import subprocess
 import threading
 import time
+import traceback
 from pathlib import Path
 
 from guest_kit import CHANNEL, bus, case, sh
@@ -195,6 +196,8 @@ class LockstepProcesses:
             Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "ball_robot.toml"))
         self.duration = os.environ.get("VMCAN_DURATION", "0.4")
         self.result: dict = {}
+        self.realtime: dict | None = None
+        self.lockstep_done = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
 
     def start(self) -> None:
@@ -238,9 +241,13 @@ class LockstepProcesses:
         r["log"] = str(log_path)
         r["controller_output"] = (self.out / "controller.txt").read_text()[-3000:]
         r["emulator_output"] = (self.out / "emulator.txt").read_text()[-3000:]
-        r["realtime"] = self._realtime()
         r["seconds"] = round(time.monotonic() - t0, 1)
         self.result = r
+        self.lockstep_done.set()
+        try:
+            self.realtime = self._realtime()
+        except Exception:  # noqa: BLE001 - reported by the host test
+            self.realtime = {"error": traceback.format_exc()}
 
     def _realtime(self) -> dict:
         """Both processes on the wall clock (after the lock-step pair, same channel),
@@ -292,7 +299,16 @@ class LockstepProcesses:
         return r
 
     def collect(self, timeout_s: float) -> dict:
-        self.thread.join(timeout=timeout_s)
-        if self.thread.is_alive():
-            raise TimeoutError("controller/emulator processes still running")
-        return self.result
+        """The lock-step result, with the real-time one under ``"realtime"`` (an
+        ``"error"`` entry when that part failed or had not finished in time)."""
+        end = time.monotonic() + timeout_s
+        while not self.lockstep_done.wait(timeout=0.5):
+            if not self.thread.is_alive():     # the lock-step part raised
+                return self.result
+            if time.monotonic() > end:
+                raise TimeoutError("controller/emulator processes still running")
+        self.thread.join(timeout=max(0.0, end - time.monotonic()))
+        result = dict(self.result)
+        result["realtime"] = self.realtime if self.realtime is not None else {
+            "error": f"the real-time processes had not finished within {timeout_s:.0f} s"}
+        return result
