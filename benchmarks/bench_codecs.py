@@ -24,9 +24,16 @@ p50/p99 are over the batches, per call. The default clock is the thread's CPU ti
 (``time.thread_time_ns``), which leaves out the time the process is preempted by
 others on a shared machine; ``--clock wall`` uses ``perf_counter_ns``. The clock's own
 reading cost is measured and subtracted; the loop's cost is not (it is in every line
-alike, ``harness_loop`` shows it). The last lines, ``decode_ratio_min`` and
-``decode_checked_ratio_min``, give the smallest ratio over the frames against the goal
-of 5, with ``met``.
+alike, ``harness_loop`` shows it).
+
+Goals (floors of ratio (a), per frame): 5x for the frames on the robot's bus (the
+``"robot"`` schedule of :mod:`can_protocol.budget`: torque commands, encoders, gyro,
+accel), 4x for the HIL-only lock-step frames Step and StepDone, which keep their E2E
+protection (CRC and alive counter) at the price of a cheaper cantools baseline (two
+signals) -- the decision is recorded in docs/protocol.md. The last lines,
+``decode_ratio_min`` and ``decode_checked_ratio_min``, give the frame with the smallest
+ratio relative to its goal, with that frame's goal, and ``met`` = every frame at or above
+its own goal.
 
 Run: ``nice -n 5 python benchmarks/bench_codecs.py [--rounds 600] [--batch 64]``
 """
@@ -44,10 +51,18 @@ import cantools
 from cantools.autosar.end_to_end import check_profile2_crc
 
 import can_protocol as cp
+from can_protocol.budget import PER_PERIOD
 
 CFG = cp.BusConfig()
-GOAL = 5.0
+GOAL_ROBOT_BUS = 5.0
+GOAL_HIL_ONLY = 4.0
 E2E_SIGNALS = ("E2E_CRC", "E2E_Counter")
+
+
+def goal(function: cp.Function) -> float:
+    """Floor of the decode ratio against ``decode_message`` for ``function`` (module
+    docstring): 5x on the robot's bus, 4x for the HIL-only lock-step frames."""
+    return GOAL_ROBOT_BUS if function in PER_PERIOD["robot"] else GOAL_HIL_ONLY
 
 
 def _loop(call: str, over: str, **names: Any) -> Callable[[], None]:
@@ -143,8 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     clock = time.thread_time_ns if args.clock == "thread" else time.perf_counter_ns
     overhead = _timer_cost(clock)
     db = cp.load_database()
-    dec_ratios: list[tuple[str, float, tuple[float, float]]] = []
-    chk_ratios: list[tuple[str, float, tuple[float, float]]] = []
+    # (frame, ratio, its goal, our timing) per frame
+    dec_ratios: list[tuple[str, float, float, tuple[float, float]]] = []
+    chk_ratios: list[tuple[str, float, float, tuple[float, float]]] = []
 
     def emit(name: str, timing: tuple[float, float], **extra: object) -> None:
         print(json.dumps({"name": name, "p50_us": round(timing[0], 3),
@@ -177,12 +193,13 @@ def main(argv: list[str] | None = None) -> int:
         t = _measure(variants, args.rounds, args.batch, clock, overhead)
         assert sum(rx.rejections.values()) == 0
         ratio, ratio_chk = t["cantools"][0] / t["ours"][0], t["checked"][0] / t["ours"][0]
-        dec_ratios.append((name, ratio, t["ours"]))
-        chk_ratios.append((name, ratio_chk, t["ours"]))
+        floor = goal(function)
+        dec_ratios.append((name, ratio, floor, t["ours"]))
+        chk_ratios.append((name, ratio_chk, floor, t["ours"]))
         emit(f"cantools_decode_message_{name}", t["cantools"])
         emit(f"cantools_checked_decode_{name}", t["checked"])
         emit(f"decode_{name}", t["ours"], ratio_vs_cantools=round(ratio, 2),
-             ratio_vs_cantools_checked=round(ratio_chk, 2), met=ratio >= GOAL)
+             ratio_vs_cantools_checked=round(ratio_chk, 2), goal=floor, met=ratio >= floor)
         emit(f"decode_api_{name}", t["api"],
              ratio_vs_cantools=round(t["cantools"][0] / t["api"][0], 2))
         emit(f"receiver_decode_{name}", t["receiver"],
@@ -192,9 +209,9 @@ def main(argv: list[str] | None = None) -> int:
              ratio_vs_cantools=round(t["cantools_enc"][0] / t["ours_enc"][0], 2))
     for label, ratios in (("decode_ratio_min", dec_ratios),
                           ("decode_checked_ratio_min", chk_ratios)):
-        worst = min(ratios, key=lambda r: r[1])
-        emit(label, worst[2], frame=worst[0], ratio=round(worst[1], 2), goal=GOAL,
-             met=worst[1] >= GOAL, clock=args.clock)
+        worst = min(ratios, key=lambda r: r[1] / r[2])
+        emit(label, worst[3], frame=worst[0], ratio=round(worst[1], 2), goal=worst[2],
+             met=all(r >= g for _, r, g, _ in ratios), clock=args.clock)
     return 0
 
 
