@@ -30,16 +30,24 @@ from hil_bench.vmcan.initramfs import (
     init_script,
 )
 from hil_bench.vmcan.result import VcanRun, VmError
+from hil_bench.vmcan.visible import interpreter_paths, paths_to_keep
 
-__all__ = ["run_in_guest", "qemu_argv"]
+__all__ = ["run_in_guest", "qemu_argv", "guest_keep_paths"]
 
 
 #: The checkout this package runs from: the guest must see it even when it lives under /tmp.
 _CHECKOUT = str(Path(__file__).resolve().parents[2])
 
 
+def guest_keep_paths(cwd: str) -> list[str]:
+    """The host directories the guest's tmpfs mounts would hide and the command needs:
+    this checkout, ``cwd`` and everything this interpreter reads from
+    (:func:`~hil_bench.vmcan.visible.interpreter_paths`), wherever it is installed."""
+    return paths_to_keep([_CHECKOUT, str(Path(cwd).resolve()), *interpreter_paths()])
+
+
 def _initramfs(assets: GuestAssets, run_dir: Path, interfaces: Sequence[str],
-               keep_tmp_paths: Sequence[str] = ()) -> bytes:
+               keep_paths: Sequence[str] = ()) -> bytes:
     names = [m.name for m in assets.modules]
     entries = [
         Entry("bin", S_IFDIR | 0o755),
@@ -48,7 +56,7 @@ def _initramfs(assets: GuestAssets, run_dir: Path, interfaces: Sequence[str],
         Entry("bin/sh", S_IFLNK | 0o777, b"busybox"),
         Entry("init", S_IFREG | 0o755,
               init_script(names, str(run_dir), interfaces,
-                          keep_tmp_paths=keep_tmp_paths).encode()),
+                          keep_paths=keep_paths).encode()),
     ]
     entries += [Entry(f"modules/{m.name}", S_IFREG | 0o644, m.read_bytes()) for m in assets.modules]
     return cpio_newc(entries)
@@ -121,7 +129,7 @@ def run_in_guest(
     (ctl / "cmd.sh").write_text(command_script(argv, cwd, env or {}))
     initrd = ctl / "initrd.cpio"
     initrd.write_bytes(_initramfs(assets, run_dir, interfaces,
-                                  keep_tmp_paths=(_CHECKOUT, str(Path(cwd).resolve()))))
+                                  keep_paths=guest_keep_paths(cwd)))
     cpus = cpus or int(os.environ.get("SPHERE_HIL_VM_CPUS", "2"))
     command = qemu_argv(assets, initrd, run_dir, cpus=cpus)
 

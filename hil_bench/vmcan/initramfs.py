@@ -13,12 +13,16 @@ import shlex
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from hil_bench.vmcan.visible import HIDDEN_ROOTS, hidden_root
+
 __all__ = [
     "DEFAULT_PARAMS", "Entry", "HOST_TAG", "RUN_TAG", "command_script", "cpio_newc", "init_script",
 ]
 
 HOST_TAG = "hostroot"
 RUN_TAG = "vmcanrun"
+#: where the guest keeps each hidden root of the host reachable (``/hidden/tmp`` ...)
+HIDDEN_STASH = "/hidden"
 
 # 9p message size: larger than the default 8 KiB makes reading Python packages
 # from the host several times faster under TCG.
@@ -74,7 +78,7 @@ def init_script(
     run_dir: str,
     interfaces: Sequence[str],
     params: Mapping[str, str] | None = None,
-    keep_tmp_paths: Sequence[str] = (),
+    keep_paths: Sequence[str] = (),
 ) -> str:
     """The guest's ``/init`` (busybox sh).
 
@@ -85,15 +89,25 @@ def init_script(
         mounted at the same path inside the chroot, so paths agree on both sides.
     interfaces : vcan interfaces to create and bring up before the command runs.
     params : module file name -> ``insmod`` parameters (default: vcan with ``echo=1``).
-    keep_tmp_paths : host directories under ``/tmp`` (a checkout, the working directory)
-        that stay visible, read-only, at the same path: the guest's ``/tmp`` is a fresh
-        tmpfs, which would otherwise hide them.
+    keep_paths : host directories under a root of ``HIDDEN_ROOTS`` (``/tmp``, ``/run``:
+        a checkout, the working directory, a virtual environment) that stay visible,
+        read-only, at the same path: the guest mounts a fresh tmpfs on each of those
+        roots, which would otherwise hide them (:mod:`hil_bench.vmcan.visible` chooses
+        them). Paths under no hidden root are visible anyway and left out.
     """
     q = shlex.quote
     params = DEFAULT_PARAMS if params is None else params
-    kept = [p for p in dict.fromkeys(keep_tmp_paths) if p.startswith("/tmp/")]
+    kept = [p for p in dict.fromkeys(keep_paths) if hidden_root(p) is not None]
+    # each hidden root stays reachable under /hidden before its tmpfs covers it
+    stash = "\n".join(
+        f"mkdir -p {q(HIDDEN_STASH + r)} && mount -o bind {q('/host' + r)} "
+        f"{q(HIDDEN_STASH + r)} || echo 'vmcan: stashing {r} failed'"
+        for r in HIDDEN_ROOTS
+    )
+    covers = "\n".join(f"mount -t tmpfs {q(r.strip('/').replace('/', '_'))} {q('/host' + r)}"
+                       for r in HIDDEN_ROOTS)
     keep = "\n".join(
-        f"mkdir -p {q('/host' + p)} && mount -o bind {q('/hosttmp' + p[len('/tmp'):])} "
+        f"mkdir -p {q('/host' + p)} && mount -o bind {q(HIDDEN_STASH + p)} "
         f"{q('/host' + p)} || echo 'vmcan: keeping {p} failed'"
         for p in kept
     )
@@ -121,10 +135,8 @@ mount -t devtmpfs dev /host/dev
 mkdir -p /host/dev/shm /host/dev/pts
 mount -t tmpfs shm /host/dev/shm
 mount -t devpts pts /host/dev/pts
-mkdir -p /hosttmp
-mount -o bind /host/tmp /hosttmp
-mount -t tmpfs tmp /host/tmp
-mount -t tmpfs run /host/run
+{stash}
+{covers}
 {keep}
 # After the tmpfs mounts: a run directory under /tmp needs its mount point in the tmpfs.
 mkdir -p {q('/host' + run_dir)}

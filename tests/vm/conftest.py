@@ -34,6 +34,12 @@ def unavailable(reason: str) -> None:
     pytest.skip(f"no kernel with vcan: {reason}")
 
 
+@pytest.fixture
+def no_vcan():
+    """``no_vcan(reason)``: :func:`unavailable` for tests that boot their own guest."""
+    return unavailable
+
+
 def _reference_run(run_dir: Path, numba_env: dict[str, str]) -> dict:
     """The scenario over python-can's in-process virtual bus (``hil-bench demo``, lock-step)
     on the host.  It also fills the numba cache the guest loads: compiling the

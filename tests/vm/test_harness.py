@@ -8,6 +8,7 @@ from __future__ import annotations
 import shutil
 import struct
 import subprocess
+import sys
 from pathlib import Path
 
 import can
@@ -28,6 +29,7 @@ from hil_bench.vmcan.initramfs import (
 from hil_bench.vmcan.kmod import ModuleError, load_order, modinfo, module_depends
 from hil_bench.vmcan.result import VcanRun, VmError
 from hil_bench.vmcan.runner import choose_backend
+from hil_bench.vmcan.visible import hidden_root, interpreter_paths, paths_to_keep
 
 
 def _elf_with_modinfo(payload: bytes) -> bytes:
@@ -105,6 +107,48 @@ def test_init_script_loads_in_order_and_mounts_the_run_dir_after_tmp() -> None:
     assert text.index("mount -t tmpfs tmp /host/tmp") < text.index("vmcanrun '/host/tmp/run dir'")
     assert "ip link add dev vcan0 type vcan" in text and "dev vcan1 up" in text
     assert "ro,cache=loose hostroot /host" in text
+
+
+def test_init_script_binds_kept_paths_back_after_the_tmpfs_covers_them() -> None:
+    text = init_script(["vcan.ko"], "/tmp/run", ["vcan0"],
+                       keep_paths=["/tmp/venv x", "/run/user/1/env", "/opt/py"])
+    for root in ("tmp", "run"):
+        stash = text.index(f"mount -o bind /host/{root} /hidden/{root}")
+        cover = text.index(f"mount -t tmpfs {root} /host/{root}")
+        assert stash < cover
+    assert text.index("mount -t tmpfs tmp /host/tmp") < text.index(
+        "mount -o bind '/hidden/tmp/venv x' '/host/tmp/venv x'")
+    assert "mount -o bind /hidden/run/user/1/env /host/run/user/1/env" in text
+    assert "/opt/py" not in text  # not hidden: visible through the host root as it is
+
+
+def test_paths_to_keep_resolves_links_drops_nested_and_unhidden(tmp_path: Path) -> None:
+    base = tmp_path.resolve()
+    if hidden_root(str(base)) is None:
+        pytest.skip(f"the test's temporary directory {base} is not under /tmp or /run")
+    (base / "venv" / "lib").mkdir(parents=True)
+    (base / "real").mkdir()
+    (base / "link").symlink_to(base / "real")
+    kept = paths_to_keep([str(base / "venv" / "lib"), str(base / "venv"),
+                          str(base / "link"), str(base / "missing"), "/usr", "relative",
+                          str(base / "venv" / "lib" / ".." / "lib")])
+    assert kept == sorted([str(base / "venv"), str(base / "link"), str(base / "real")])
+    assert hidden_root("/tmp") is None and hidden_root("/tmpx/a") is None
+    assert hidden_root("/run/a") == "/run"
+
+
+def test_interpreter_paths_cover_the_executable_prefixes_and_sys_path(monkeypatch,
+                                                                     tmp_path: Path) -> None:
+    exe = tmp_path / "venv" / "bin" / "python"
+    monkeypatch.setattr(sys, "executable", str(exe))
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "venv"))
+    monkeypatch.setattr(sys, "path", ["", str(tmp_path / "lib.zip"), str(tmp_path),
+                                      "__editable__.x.finder.__path_hook__"])
+    paths = interpreter_paths()
+    assert str(exe.parent) in paths and str(tmp_path / "venv") in paths
+    assert sys.base_prefix in paths
+    assert str(tmp_path) in paths  # the zip archive's directory and the plain entry
+    assert "" not in paths and not any("__path_hook__" in p for p in paths)
 
 
 def test_command_script_quotes_arguments_and_clears_the_environment() -> None:
