@@ -9,16 +9,22 @@
 * the guest chroots into the host root, so ``ip``/``tc`` (``iproute2``) and
   ``candump`` (``can-utils``) must exist on the host.
 
+Several test sessions on one machine share the cache: fetching and checking hold a file
+lock (``assets.lock`` in the cache), and a kernel is unpacked beside its final place and
+renamed into it, so no caller ever sees a half-unpacked kernel or deletes another's.
+
 Set ``SPHERE_HIL_VM_INSTALL=0`` to forbid installing (then a missing piece is an
 error naming the package) and ``SPHERE_HIL_VM_KERNEL_PKG`` to pin the kernel package.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import shutil
 import struct
 import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -157,19 +163,19 @@ def _ensure_kernel(package: str) -> Path:
         return root
     if not _may_install():
         raise AssetsError(f"guest kernel {package} not in {root} and SPHERE_HIL_VM_INSTALL=0")
-    download = cache_dir() / "download"
-    shutil.rmtree(download, ignore_errors=True)
-    download.mkdir(parents=True)
-    _run(["sh", "-c", f"cd '{download}' && apt-get download '{package}'"],
-         f"downloading {package}")
-    debs = sorted(download.glob("*.deb"))
-    if not debs:
-        raise AssetsError(f"apt-get download {package} produced no .deb")
-    shutil.rmtree(root, ignore_errors=True)
-    root.mkdir(parents=True)
-    _run(["dpkg-deb", "-x", str(debs[0]), str(root)], f"unpacking {package}")
-    shutil.rmtree(download, ignore_errors=True)
-    (root / ".complete").write_text(debs[0].name + "\n")
+    root.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=root.parent, prefix=".fetch-") as work:
+        download, unpacked = Path(work) / "download", Path(work) / "root"
+        download.mkdir()
+        _run(["sh", "-c", f"cd '{download}' && apt-get download '{package}'"],
+             f"downloading {package}")
+        debs = sorted(download.glob("*.deb"))
+        if not debs:
+            raise AssetsError(f"apt-get download {package} produced no .deb")
+        _run(["dpkg-deb", "-x", str(debs[0]), str(unpacked)], f"unpacking {package}")
+        (unpacked / ".complete").write_text(debs[0].name + "\n")
+        shutil.rmtree(root, ignore_errors=True)  # an incomplete earlier attempt
+        unpacked.rename(root)
     return root
 
 
@@ -181,9 +187,13 @@ def ensure_assets() -> GuestAssets:
     AssetsError
         naming the missing piece and the Debian package that provides it.
     """
-    qemu, busybox = _ensure_host_programs()
-    package = _kernel_package()
-    root = _ensure_kernel(package)
+    lock_path = cache_dir() / "assets.lock"
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one fetch at a time per cache (module docstring)
+        qemu, busybox = _ensure_host_programs()
+        package = _kernel_package()
+        root = _ensure_kernel(package)
     kernels = sorted((root / "boot").glob("vmlinuz-*"))
     if not kernels:
         raise AssetsError(f"{package} has no /boot/vmlinuz-*; delete {root} to refetch")
