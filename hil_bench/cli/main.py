@@ -24,6 +24,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "emulate",
     "demo",
     "study",
+    "arm64",
 )
 
 

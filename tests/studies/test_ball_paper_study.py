@@ -97,13 +97,30 @@ def test_windup_from_zero_error_goes_into_the_null_space_of_H() -> None:
 
 
 def test_bounded_nonadaptive_run_leaves_the_pendulum_spinning() -> None:
-    """Thin shell, J_pc = 0.04, non-adaptive: the run completes 20 s, but the position
-    error stays of the order of metres and the pendulum goes over the top (zero dynamics)."""
+    """Thin shell, J_pc = 0.04, non-adaptive: the pendulum goes over the top within about
+    a second (zero dynamics), the position error reaches metres, and whatever happens
+    next is caught by a guard before any value is non-finite.
+
+    Once the pendulum spins the loop is chaotic: the last bit of a ``sin`` (glibc picks
+    another variant with FMA, another libm on aarch64) moves the end of the run. Measured:
+    this machine completes 20 s; with glibc's FMA/AVX2 variants off
+    (``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA``) the chart guard stops it at 14.1 s,
+    on an AMD EPYC at 12.66 s, on aarch64 at 11.48 s. So neither the outcome nor the stop
+    time is asserted, only what every machine shares (docs/ball-paper-study.md)."""
     case = Case(adaptive=False, jpc=0.04)
-    row = summarize(case, run_case(case))
-    assert row["completed"] and not row["reproduces_fig"]
-    assert row["tail_pos_err"] > 1.0
+    res = run_case(case)
+    row = summarize(case, res)
+    assert not row["reproduces_fig"]
     assert row["max_tilt_deg"] > 150.0 and row["turns"] > 1.0
+    early = res.t <= 5.0  # the tilt passes 150 deg at 1.07 s, the error 1 m before 3 s
+    assert res.t[-1] > 5.0 and np.max(res.pos_err[early]) > 1.0
+    tilt = np.degrees(np.arccos(np.clip(np.cos(res.meas[:, 8]) * np.cos(res.meas[:, 9]),
+                                        -1.0, 1.0)))
+    assert np.max(tilt[early]) > 150.0
+    # the end: 20 s completed, or a guard (chart, rate, |e|, |tau|) -- never a NaN state
+    assert row["completed"] or "not finite" not in row["reason"]
+    for rec in (res.plant, res.meas, res.e, res.tau, res.z):
+        assert np.all(np.isfinite(rec))
 
 
 @pytest.mark.slow
