@@ -29,7 +29,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-import tempfile
 import tomllib
 from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
@@ -133,12 +132,20 @@ def host_requirements() -> list[str]:
 
 
 def _debootstrap(root: Path) -> None:
-    with tempfile.TemporaryDirectory(dir=root.parent, prefix=".debootstrap-") as work:
-        target = Path(work) / "root"
+    """debootstrap into ``root.partial`` and rename it to ``root`` when complete. An
+    earlier attempt cut short (a timeout: the second stage runs emulated, 3 min on an
+    idle machine, half an hour on a loaded one) is resumed: its packages are unpacked,
+    so ``dpkg --configure -a`` finishes it."""
+    partial = root.with_name(root.name + ".partial")
+    if (partial / "usr" / "bin" / "python3").exists() and (partial / "var/lib/dpkg").is_dir():
+        _run(["chroot", str(partial), "/usr/bin/dpkg", "--configure", "-a"],
+             "resuming the cut-short debootstrap (dpkg --configure -a)",
+             env={"PATH": "/usr/sbin:/usr/bin:/sbin:/bin", "DEBIAN_FRONTEND": "noninteractive"})
+    else:
         _run(["debootstrap", "--arch=arm64", "--variant=minbase",
-              "--include=python3,python3-venv,python3-pip", SUITE, str(target), MIRROR],
+              "--include=python3,python3-venv,python3-pip", SUITE, str(partial), MIRROR],
              "debootstrap (about 3 min)")
-        target.rename(root)
+    partial.rename(root)
 
 
 def _install_wheels(root: Path) -> None:
