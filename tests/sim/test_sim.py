@@ -98,7 +98,13 @@ def test_sampled_adaptive_law_diverges_and_nonadaptive_stays_bounded() -> None:
         assert n.completed and n.metrics()["max_abs_e_tail"] < 9e-3
     loose = simulate_scenario(sc, adaptive=True, guard_rate_max=1e4, guard_e_max=1e3,
                               guard_tau_max=1e9)
-    assert 13.3 < loose.duration_s < 14.3   # MODEL.md: "at 500 Hz after 13.8 s"
+    # MODEL.md: "at 500 Hz after 13.8 s". How long the blow-up takes once the divergence
+    # has begun depends on the last bits: 13.79 s here, 14.14 s and 14.13 s with e(0) =
+    # +-1e-13 m (the guarded stop and the first cm above do not move), so only the order
+    # and a loose bound are pinned (docs/ball-paper-study.md 4b).
+    assert not loose.completed and a.duration_s < loose.duration_s < 16.0
+    for arr in (loose.plant, loose.tau, loose.z):
+        assert np.all(np.isfinite(arr))
 
 
 @pytest.mark.slow
