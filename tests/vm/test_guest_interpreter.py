@@ -60,8 +60,10 @@ def _venv_under_tmp(base: Path) -> Path:
 def test_guest_runs_a_venv_and_a_path_entry_under_tmp(no_vcan) -> None:
     with tempfile.TemporaryDirectory(dir="/tmp", prefix="vmcan-venv-") as base:
         python = _venv_under_tmp(Path(base))
+        # no short limit: the guest lock may be held by another session's guest for
+        # many minutes; the guest itself is limited to 300 s once booted
         done = subprocess.run([str(python), "-c", _HOST_SCRIPT], cwd=ROOT, capture_output=True,
-                              text=True, timeout=600, check=False)
+                              text=True, timeout=3600, check=False)
         assert done.returncode == 0, done.stderr
         result = json.loads(done.stdout.strip().splitlines()[-1])
         if "unavailable" in result:
