@@ -194,6 +194,11 @@ def ensure_root() -> Arm64Root:
 def _mounted(root: Path, binds: Mapping[str, tuple[Path, bool]] | None = None):
     """/proc (numba reads /proc/cpuinfo) and ``binds`` (inside path -> (host path,
     writable)) mounted in the root for the duration."""
+    # a caller killed before its ``finally`` leaves its mounts: take them down first
+    stale = [line.split()[1] for line in Path("/proc/mounts").read_text().splitlines()
+             if line.split()[1].startswith(str(root) + "/")]
+    for target in sorted(stale, reverse=True):
+        subprocess.run(["umount", "-l", target], check=False, capture_output=True)
     mounts = []
     try:
         _run(["mount", "-t", "proc", "proc", str(root / "proc")], "mounting /proc")
