@@ -35,6 +35,12 @@ def unavailable(reason: str) -> None:
     pytest.skip(f"no kernel with vcan: {reason}")
 
 
+@pytest.fixture
+def no_vcan():
+    """``no_vcan(reason)``: :func:`unavailable` for tests that boot their own guest."""
+    return unavailable
+
+
 def _reference_run(run_dir: Path, numba_env: dict[str, str], scenario: Path = SCENARIO,
                    name: str = "reference") -> dict:
     """The scenario over python-can's in-process virtual bus (``hil-bench demo``, lock-step)
