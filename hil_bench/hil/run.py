@@ -96,15 +96,19 @@ class _Sampler:
     def add(self, ctrl: ControllerCore, emu: EmulatorCore) -> None:
         if emu.t_release is None:
             return
-        # the reference is a pure function of time: evaluated once at the end, in result()
-        self.rows.append((emu.plant_time, emu.true_state, None, ctrl.meas.copy(),
+        # a reference that is a pure function of time is evaluated once at the end, in
+        # result(); a live one (operator setpoints) changes as frames arrive: read it now
+        ref = None
+        if getattr(ctrl.law, "setpoints", None) is not None:
+            ref = np.asarray(ctrl.law.reference.at(max(emu.plant_time, 0.0)))[:5]
+        self.rows.append((emu.plant_time, emu.true_state, ref, ctrl.meas.copy(),
                           ctrl.tau.copy(), emu.applied_torque, ctrl.state))
 
     def result(self, ctrl: ControllerCore, steps: int, wall: float, mode: str,
                frames: list[can.Message]) -> HilResult:
         at = ctrl.law.reference.at
-        self.rows = [(r[0], r[1], np.asarray(at(max(r[0], 0.0)))[:5], *r[3:])
-                     for r in self.rows]
+        self.rows = [(r[0], r[1], np.asarray(at(max(r[0], 0.0)))[:5] if r[2] is None else r[2],
+                      *r[3:]) for r in self.rows]
 
         def col(i: int, width: int) -> np.ndarray:
             if not self.rows:
