@@ -10,7 +10,15 @@ import pytest
 
 from tests.drives.test_odrive_cli import drive_commands
 
-pytestmark = pytest.mark.vm
+pytestmark = [
+    pytest.mark.vm,
+    # Known open (issue 12): in the shared QEMU (TCG) guest batch on a 2-core machine the
+    # ODrive pair starts after the native pair and the real-time case, and its share of the
+    # batch budget (840 s) ran out with both processes still running. Not strict: an
+    # XPASS shows the day it completes.
+    pytest.mark.xfail(reason="ODrive pair does not finish within the guest batch budget "
+                             "under TCG (issue 12)", strict=False),
+]
 
 
 @pytest.fixture
