@@ -49,6 +49,7 @@ __all__ = [
     "ball_plant_deriv",
     "ball_plant_rk4",
     "ball_plant_energy",
+    "energy_with_slip",
     "ball_plant_power",
     "BallPlant",
 ]
@@ -277,8 +278,10 @@ def ball_plant_rk4(y, t, tau, dt, n_steps, pv, ext, dist):
 
 
 @njit(cache=True, error_model="numpy")
-def ball_plant_energy(y, pv):
-    """Total energy [J] of the plant state (13,); potential measured from the floor."""
+def energy_with_slip(y, pv, s0, s1):
+    """Total energy [J] of the plant state (13,) whose centre moves with
+    ``v_c = omega x r + (s0, s1, 0)`` (``s`` the contact's slip velocity, zero when rolling);
+    potential measured from the floor."""
     m, mp, R, l, g, Js, Jpc = pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6]
     om0, om1, om2 = y[6], y[7], y[8]
     q1, q2, dq1, dq2 = y[9], y[10], y[11], y[12]
@@ -287,6 +290,8 @@ def ball_plant_energy(y, pv):
     rh0, rh1, rh2 = sn1 * a2, a1, c1 * a2
     w0, w1, w2 = c1 * dq2, dq1, -sn1 * dq2
     vc0, vc1, vc2 = _cross(om0, om1, om2, 0.0, 0.0, R)
+    vc0 += s0
+    vc1 += s1
     u0, u1, u2 = _cross(w0, w1, w2, rh0, rh1, rh2)
     vp0, vp1, vp2 = vc0 + u0, vc1 + u1, vc2 + u2
     kin = 0.5 * m * (vc0 * vc0 + vc1 * vc1 + vc2 * vc2)
@@ -294,6 +299,12 @@ def ball_plant_energy(y, pv):
     kin += 0.5 * mp * (vp0 * vp0 + vp1 * vp1 + vp2 * vp2)
     kin += 0.5 * Jpc * (w0 * w0 + w1 * w1 + w2 * w2)
     return kin + m * g * R + mp * g * (R + rh2)
+
+
+@njit(cache=True, error_model="numpy")
+def ball_plant_energy(y, pv):
+    """Total energy [J] of the plant state (13,), rolling; potential measured from the floor."""
+    return energy_with_slip(y, pv, 0.0, 0.0)
 
 
 @njit(cache=True, error_model="numpy")

@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from hil_bench.plant.ball import _accel_into, _cross
+from hil_bench.plant.ball import _accel_into, _cross, energy_with_slip
 from hil_bench.plant.effects import disturbance_at
 
 __all__ = ["SLIP_EPS", "slip_rk4", "slip_deriv", "contact_force", "slip_energy"]
@@ -289,20 +289,4 @@ def slip_rk4(y, t, tau, dt, n_steps, pv, ext, dist, mu, creep):
 @njit(cache=True, error_model="numpy")
 def slip_energy(y, pv):
     """Total energy [J] of ``[y, s]``: as ``ball_plant_energy`` with ``v_c = omega x r + s``."""
-    m, mp, R, l, g, Js, Jpc = pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6]
-    om0, om1, om2 = y[6], y[7], y[8]
-    q1, q2, dq1, dq2 = y[9], y[10], y[11], y[12]
-    c1, sn1 = math.cos(q1), math.sin(q1)
-    a1, a2 = l * math.sin(q2), -l * math.cos(q2)
-    rh0, rh1, rh2 = sn1 * a2, a1, c1 * a2
-    w0, w1, w2 = c1 * dq2, dq1, -sn1 * dq2
-    vc0, vc1, vc2 = _cross(om0, om1, om2, 0.0, 0.0, R)
-    vc0 += y[13]
-    vc1 += y[14]
-    u0, u1, u2 = _cross(w0, w1, w2, rh0, rh1, rh2)
-    vp0, vp1, vp2 = vc0 + u0, vc1 + u1, vc2 + u2
-    kin = 0.5 * m * (vc0 * vc0 + vc1 * vc1 + vc2 * vc2)
-    kin += 0.5 * Js * (om0 * om0 + om1 * om1 + om2 * om2)
-    kin += 0.5 * mp * (vp0 * vp0 + vp1 * vp1 + vp2 * vp2)
-    kin += 0.5 * Jpc * (w0 * w0 + w1 * w1 + w2 * w2)
-    return kin + m * g * R + mp * g * (R + rh2)
+    return energy_with_slip(y, pv, y[13], y[14])
