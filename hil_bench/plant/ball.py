@@ -190,13 +190,10 @@ def _accel_into(y, t, tau1, tau2, pv, ext, dist, M, geo, dacc, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _deriv_into(y, t, tau1, tau2, pv, ext, dist, M, geo, dacc, acc, dy):
-    _accel_into(y, t, tau1, tau2, pv, ext, dist, M, geo, dacc, acc)
-    R = pv[2]
+def _rates_into(y, acc, dy):
+    """``dy[2:13]`` of the state derivative, whatever the contact does:
+    qdot = 0.5 [0, omega] (x) q (world-frame omega), omega' and q'' from ``acc``."""
     om0, om1, om2 = y[6], y[7], y[8]
-    dy[0] = R * om1
-    dy[1] = -R * om0
-    # qdot = 0.5 [0, omega] (x) q (world-frame omega)
     qw, qx, qy, qz = y[2], y[3], y[4], y[5]
     dy[2] = 0.5 * (-om0 * qx - om1 * qy - om2 * qz)
     dy[3] = 0.5 * (om0 * qw + om1 * qz - om2 * qy)
@@ -209,6 +206,16 @@ def _deriv_into(y, t, tau1, tau2, pv, ext, dist, M, geo, dacc, acc, dy):
     dy[10] = y[12]
     dy[11] = acc[3]
     dy[12] = acc[4]
+
+
+@njit(cache=True, error_model="numpy")
+def _deriv_into(y, t, tau1, tau2, pv, ext, dist, M, geo, dacc, acc, dy):
+    _accel_into(y, t, tau1, tau2, pv, ext, dist, M, geo, dacc, acc)
+    R = pv[2]
+    om0, om1 = y[6], y[7]
+    dy[0] = R * om1
+    dy[1] = -R * om0
+    _rates_into(y, acc, dy)
 
 
 @njit(cache=True, error_model="numpy")

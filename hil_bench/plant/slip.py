@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from hil_bench.plant.ball import _accel_into, _cross, energy_with_slip
+from hil_bench.plant.ball import _accel_into, _cross, _rates_into, energy_with_slip
 from hil_bench.plant.effects import disturbance_at
 
 __all__ = ["SLIP_EPS", "slip_rk4", "slip_deriv", "contact_force", "slip_energy"]
@@ -171,7 +171,7 @@ def slip_deriv(y, t, tau1, tau2, pv, ext, dist, mu, creep, dy, ac_out):
     dacc = np.empty(3)
     acc = np.empty(6)
     R = pv[2]
-    om0, om1, om2 = y[6], y[7], y[8]
+    om0, om1 = y[6], y[7]
     s0, s1 = y[13], y[14]
     sn = math.sqrt(s0 * s0 + s1 * s1)
     slipping = 0
@@ -221,18 +221,7 @@ def slip_deriv(y, t, tau1, tau2, pv, ext, dist, mu, creep, dy, ac_out):
             vy -= creep * f1 * v
         dy[0] = vx
         dy[1] = vy
-    qw, qx, qy, qz = y[2], y[3], y[4], y[5]
-    dy[2] = 0.5 * (-om0 * qx - om1 * qy - om2 * qz)
-    dy[3] = 0.5 * (om0 * qw + om1 * qz - om2 * qy)
-    dy[4] = 0.5 * (-om0 * qz + om1 * qw + om2 * qx)
-    dy[5] = 0.5 * (om0 * qy - om1 * qx + om2 * qw)
-    dy[6] = acc[0]
-    dy[7] = acc[1]
-    dy[8] = acc[2]
-    dy[9] = y[11]
-    dy[10] = y[12]
-    dy[11] = acc[3]
-    dy[12] = acc[4]
+    _rates_into(y, acc, dy)
     return slipping
 
 
