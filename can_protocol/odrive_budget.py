@@ -33,7 +33,7 @@ def lowest_standard_bitrate(bits_per_s: float, budget: float = BUDGET) -> int | 
 
 def odrive_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hil",
                    bitrate: int = 1_000_000, *, firmware: str = "0.6",
-                   encoder_hz: float | None = None, heartbeat_hz: float = 50.0,
+                   encoder_hz: float | None = None, heartbeat_hz: float = 200.0,
                    drives: int = 2) -> dict[str, Any]:
     """Worst-case load of the schedule above as a JSON-ready dict (keys as
     :func:`can_protocol.budget.busload`, plus ``lowest_standard_bitrate``)."""

@@ -43,7 +43,7 @@ def _hb(emu, now, node=1):
 
 
 def test_cyclic_rates_ids_and_dlc():
-    emu = _emu()
+    emu = _emu(heartbeat_msg_rate_ms=20)
     frames = []
     for k in range(51):
         frames += emu.advance(k * 0.002)

@@ -4,9 +4,10 @@ first frame that shows it (or of the missing-heartbeat deadline), with the drive
 error name in the controller's fault reason; and a killed controller is disarmed by the
 emulated ODrive's watchdog within watchdog_timeout + one period.
 
-With the demo's 20 ms heartbeat the latency from the injection itself is up to one
-heartbeat period more (the faulted axis disarms itself at once); with the heartbeat at
-5 or 2 ms it is within 3 periods of the injection too.
+The controller learns of a drive's error only from the drive's next heartbeat, so the
+latency from the injection itself is up to one heartbeat period more (the faulted axis
+disarms itself at once): with a 20 ms heartbeat up to 9 periods; with the shipped 5 ms
+(and 2 ms) heartbeat within 3 periods of the injection too, at every phase.
 """
 
 from __future__ import annotations
@@ -84,3 +85,20 @@ def test_killed_controller_is_disarmed_by_the_watchdog():
         assert tripped - last >= timeout - 1e-9
     print(f"watchdog tripped {[(t - c) * 1e3 for c, t in res.watchdog]} ms after the last "
           f"Set_Input_Torque (timeout {timeout * 1e3:.0f} ms)")
+
+
+@pytest.mark.parametrize("phase_ms", [0, 1, 2, 3, 4])
+def test_error_within_three_periods_of_the_injection_at_any_heartbeat_phase(phase_ms):
+    """The shipped 5 ms heartbeat: wherever the error falls in the heartbeat period, both
+    drives get zero torque and IDLE within 3 control periods of the error itself."""
+    start = T_FAULT + phase_ms * 1e-3
+    sc = odrive_scenario({"odrive_emulator": {
+        "faults": [{"kind": "drv_fault", "node": 1, "start_s": start}]}})
+    assert sc.odrive_emulator.heartbeat_msg_rate_ms == 5
+    res = run_hil(sc, duration_s=start + 0.1, keep_frames=True)
+    assert res.fault_reason == "drive_fault:1:DRV_FAULT"
+    emu = res.emulator
+    t_inject = emu.injected_at[1]
+    done = max(zero_from(res.frames), max(ax.idle_at for ax in emu.axes))
+    assert all(ax.axis_state == od.AxisState.IDLE for ax in emu.axes)
+    assert done - t_inject <= 3 * T + 1e-9, (done, t_inject)

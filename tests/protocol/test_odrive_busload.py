@@ -14,7 +14,8 @@ from can_protocol.odrive_budget import lowest_standard_bitrate, odrive_busload
 def test_robot_schedule_500hz_by_hand():
     # worst-case frame bits: DLC 0 55, 1 65, 2 75, 3 85, 4 95, 8 135
     per_period = 2 * 95 + 2 * 135 + 2 * 135            # torques, encoder estimates, IMU
-    bits = (per_period * 500 + 2 * 135 * 50 + 135 * 50 + 2 * 135 * 10 + 2 * 85 * 10
+    # heartbeats of both drives at 200 Hz (5 ms), the magnetometer at 50 Hz
+    bits = (per_period * 500 + 2 * 135 * 200 + 135 * 50 + 2 * 135 * 10 + 2 * 85 * 10
             + 75 * 10 + 2 * 10 * (135 + 65 + 95 + 55))
     r = odrive_busload(500.0, "robot")
     assert r["worst_case_bits_per_s"] == pytest.approx(bits)
