@@ -56,7 +56,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--encoder-hz", type=float, default=None,
                         help="ODrive encoder-estimate rate (default: the control rate)")
     parser.add_argument("--heartbeat-hz", type=float, default=200.0,
-                        help="ODrive heartbeat rate (default 200: the 5 ms the ODrive demo and docs/drives.md set)")
+                        help="ODrive heartbeat rate (default 200: the shipped 5 ms heartbeat)")
     parser.add_argument("--frames", action="store_true", help="include the per-frame table")
     parser.add_argument("--check", action="store_true",
                         help="exit status 1 when the load exceeds the 0.5 budget")
