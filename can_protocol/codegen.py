@@ -35,6 +35,8 @@ import struct
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from can_protocol.dbc import MessageLayout, SignalLayout
 from can_protocol.e2e import crc_byte_table, crc_head_table, crc_word_table
 from can_protocol.errors import EncodeError, FrameRejected, RejectReason
@@ -220,17 +222,26 @@ def _value_table(sig: SignalLayout, members: dict[int, Any] | None) -> tuple[Any
     """Physical value (or enum member) of every unsigned raw bit pattern, None where
     the decoder must reject (outside the DBC range, undefined code)."""
     n = 1 << sig.length
-    raws = itertools.chain(range(n >> 1), range(-(n >> 1), 0)) if sig.signed else range(n)
     if members is not None:
+        raws = itertools.chain(range(n >> 1), range(-(n >> 1), 0)) if sig.signed else range(n)
         return tuple([members.get(r) for r in raws])
+    # numpy, not a Python loop: the 16-bit tables are built at import, in every process
+    # (the guest under software emulation, a cold start on the robot). The arithmetic is
+    # the Python expression's, element by element: float(raw) * scale (+ offset), each an
+    # IEEE-754 double operation rounded once, and the same range comparisons.
+    raws = (np.concatenate([np.arange(n >> 1), np.arange(-(n >> 1), 0)]) if sig.signed
+            else np.arange(n))
     lo, hi = sig.minimum, sig.maximum
     if _identity(sig):
-        return tuple([r if lo <= r <= hi else None for r in raws])
-    # float bounds: the same comparison (float(lo) == lo is checked), done faster
-    lo, hi = (float(v) if float(v) == v else v for v in (lo, hi))
-    scale, offset = sig.scale, sig.offset
-    phys = map(scale.__rmul__, raws) if offset == 0 else (r * scale + offset for r in raws)
-    return tuple([p if lo <= p <= hi else None for p in phys])
+        values, inside = raws.tolist(), (raws >= lo) & (raws <= hi)
+    else:
+        phys = raws.astype(np.float64) * float(sig.scale)
+        if sig.offset != 0:
+            phys = phys + float(sig.offset)
+        values, inside = phys.tolist(), (phys >= lo) & (phys <= hi)
+    for k in np.flatnonzero(~inside).tolist():
+        values[k] = None
+    return tuple(values)
 
 
 def _byte_item(items: list[_Item], sig: SignalLayout) -> _Item | None:
