@@ -57,32 +57,28 @@ def _reference_run(run_dir: Path, numba_env: dict[str, str], scenario: Path = SC
             "trace": out / "trace.log"}
 
 
-@pytest.fixture(scope="session")
-def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """Run every case of ``guest_cases.py`` once on a kernel with vcan0 and vcan1 up."""
-    from hil_bench.vmcan import AssetsError, VmError, cache_dir, run_with_vcan
+def _numba_env() -> dict[str, str]:
+    """Portable machine code (no host-specific CPU features) so the guest can load what
+    the host compiled; the cache persists beside the guest's kernel between sessions,
+    and matplotlib's font cache too (the bench CLI imports it): built once on the host."""
+    from hil_bench.vmcan import cache_dir
 
-    keep = os.environ.get("SPHERE_HIL_VM_RUN_DIR")  # keep the run's files for inspection
-    if keep:
-        shutil.rmtree(keep, ignore_errors=True)
-        Path(keep).mkdir(parents=True)
-    run_dir = Path(keep) if keep else tmp_path_factory.mktemp("vmcan")
-    results = run_dir / "out" / "results.json"
-    # Portable machine code (no host-specific CPU features) so the guest can load what
-    # the host compiled; the cache persists beside the guest's kernel between sessions.
     persistent = cache_dir() / "numba"
     persistent.mkdir(parents=True, exist_ok=True)
-    # matplotlib's font cache too (the bench CLI imports it): built once on the host.
-    mpl = cache_dir() / "mpl"
-    reference = _reference_run(run_dir, {"NUMBA_CACHE_DIR": str(persistent),
-                                         "NUMBA_CPU_NAME": "generic",
-                                         "MPLCONFIGDIR": str(mpl)})
-    reference_odrive = _reference_run(
-        run_dir, {"NUMBA_CACHE_DIR": str(persistent), "NUMBA_CPU_NAME": "generic",
-                  "MPLCONFIGDIR": str(mpl)}, ODRIVE_SCENARIO, "reference_odrive")
-    shutil.copytree(persistent, run_dir / "numba")
-    if mpl.exists():
-        shutil.copytree(mpl, run_dir / "mpl")
+    return {"NUMBA_CACHE_DIR": str(persistent), "NUMBA_CPU_NAME": "generic",
+            "MPLCONFIGDIR": str(cache_dir() / "mpl")}
+
+
+def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float) -> dict:
+    """Boot a kernel with vcan0..vcan2 up and run ``cases`` of ``guest_cases.py`` (all of
+    its default cases when empty) in one Python process; the case results, parsed."""
+    from hil_bench.vmcan import AssetsError, VmError, run_with_vcan
+
+    results = run_dir / "out" / "results.json"
+    host = _numba_env()
+    shutil.copytree(host["NUMBA_CACHE_DIR"], run_dir / "numba")
+    if Path(host["MPLCONFIGDIR"]).exists():
+        shutil.copytree(host["MPLCONFIGDIR"], run_dir / "mpl")
     guest_env = {
         "NUMBA_CACHE_DIR": str(run_dir / "numba"),  # must be writable for numba to use it
         "NUMBA_CPU_NAME": "generic",
@@ -90,39 +86,79 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "VMCAN_SCENARIO": str(SCENARIO),
         "VMCAN_DURATION": DURATION_S,
         "VMCAN_ODRIVE_SCENARIO": str(ODRIVE_SCENARIO),
+        # the guest's own budget, under the host's timeout so the results are written
+        "VMCAN_BATCH_BUDGET_S": str(int(timeout_s - 60)),
     }
     try:
         run = run_with_vcan(
-            [sys.executable, str(HERE / "guest_cases.py"), "--out", str(results)],
+            [sys.executable, str(HERE / "guest_cases.py"), "--out", str(results), *cases],
             interfaces=("vcan0", "vcan1", "vcan2"),
             run_dir=run_dir,
             env=guest_env,
             cwd=str(ROOT),
-            # the native and the ODrive lock-step process pairs run one after the other
-            timeout_s=900,
+            timeout_s=timeout_s,
         )
     except (AssetsError, VmError) as exc:
         unavailable(str(exc))
     sys.stderr.write(
-        f"\nvmcan: backend={run.backend} wall={run.wall_s:.1f}s boot={run.boot_s} "
+        f"\nvmcan {label}: backend={run.backend} wall={run.wall_s:.1f}s boot={run.boot_s} "
         f"rc={run.returncode}\n{run.output}\n"
     )
     if not results.exists():
-        pytest.fail(f"the case batch wrote no results (rc {run.returncode}):\n{run.output}")
-    return {"run": run, "cases": json.loads(results.read_text()), "reference": reference,
-            "reference_odrive": reference_odrive}
+        pytest.fail(f"the {label} batch wrote no results (rc {run.returncode}):\n{run.output}")
+    return {"run": run, "cases": json.loads(results.read_text())}
+
+
+def _run_dir(tmp_path_factory: pytest.TempPathFactory, name: str) -> Path:
+    keep = os.environ.get("SPHERE_HIL_VM_RUN_DIR")  # keep the run's files for inspection
+    if not keep:
+        return tmp_path_factory.mktemp(name)
+    path = Path(keep) / name
+    shutil.rmtree(path, ignore_errors=True)
+    path.mkdir(parents=True)
+    return path
+
+
+@pytest.fixture(scope="session")
+def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The kernel cases, the runtime cases and the native lock-step process pair, in one
+    guest; the scenario's in-process reference run on the host first (it also fills the
+    numba cache the guest loads: compiling the kernels under TCG takes many minutes)."""
+    run_dir = _run_dir(tmp_path_factory, "vmcan")
+    reference = _reference_run(run_dir, _numba_env())
+    batch = _guest_batch(run_dir, [], "cases", timeout_s=900)
+    return {**batch, "reference": reference}
+
+
+@pytest.fixture(scope="session")
+def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The real-time process pair and the ODrive lock-step pair, one after the other, in
+    a guest of their own: after the first batch's cases they ran out of its budget."""
+    run_dir = _run_dir(tmp_path_factory, "vmcan_pairs")
+    reference = _reference_run(run_dir, _numba_env())          # fills the cache (native)
+    reference_odrive = _reference_run(run_dir, _numba_env(), ODRIVE_SCENARIO,
+                                      "reference_odrive")
+    batch = _guest_batch(run_dir, ["realtime_processes", "lockstep_odrive"], "pairs",
+                         timeout_s=1200)
+    return {**batch, "reference": reference, "reference_odrive": reference_odrive}
+
+
+def _case_of(batch: dict, name: str) -> dict:
+    entry = batch["cases"].get(name)
+    if entry is None:
+        pytest.fail(f"case {name!r} did not run; batch output:\n{batch['run'].output}")
+    if not entry["ok"]:
+        pytest.fail(f"case {name!r} raised in the guest:\n{entry['error']}")
+    return entry["data"]
+
+
+@pytest.fixture
+def vm_pair_case(vm_batch_pairs: dict):
+    """``vm_pair_case(name)`` -> that case's data from the process-pair batch."""
+    return lambda name: _case_of(vm_batch_pairs, name)
 
 
 @pytest.fixture
 def vm_case(vm_batch: dict):
     """``vm_case(name)`` -> that case's data; fails with the in-guest traceback if it broke."""
-
-    def get(name: str) -> dict:
-        entry = vm_batch["cases"].get(name)
-        if entry is None:
-            pytest.fail(f"case {name!r} did not run; batch output:\n{vm_batch['run'].output}")
-        if not entry["ok"]:
-            pytest.fail(f"case {name!r} raised in the guest:\n{entry['error']}")
-        return entry["data"]
-
-    return get
+    return lambda name: _case_of(vm_batch, name)

@@ -27,7 +27,7 @@ from pathlib import Path
 import can
 import guest_runtime  # noqa: F401  (registers the runtime cases)
 from guest_kit import BUDGET_S, CASES, CHANNEL, bus, case, drain, percentile, sh
-from guest_runtime import LockstepProcesses
+from guest_runtime import LockstepProcesses, realtime_processes
 
 
 @case
@@ -347,6 +347,22 @@ def _alarm(_signum, _frame):
     raise TimeoutError("case exceeded its time budget")
 
 
+#: The process pairs that run one after the other, each on what is left of the batch's
+#: budget (``$VMCAN_BATCH_BUDGET_S``): four interpreters at once under TCG would slow
+#: every pair down. They run in a guest of their own (``vm_batch_pairs``), so the
+#: kernel and runtime cases of the first batch do not take their time.
+SEQUENTIAL = ("realtime_processes", "lockstep_odrive")
+
+
+def _sequential(name: str, remaining_s: float) -> dict:
+    if name == "realtime_processes":
+        return realtime_processes(remaining_s)
+    scenario = os.environ["VMCAN_ODRIVE_SCENARIO"]
+    pair = LockstepProcesses(scenario, channel="vcan2", prefix="odrive_")
+    pair.start()
+    return pair.collect(remaining_s)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", required=True, type=Path)
@@ -356,11 +372,12 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, dict] = {}
     signal.signal(signal.SIGALRM, _alarm)
     t_batch = time.monotonic()
+    budget = float(os.environ.get("VMCAN_BATCH_BUDGET_S", "840"))
     pair = None
     if "lockstep_processes" in args.cases:
         pair = LockstepProcesses()
         pair.start()
-    for name in [c for c in args.cases if c != "lockstep_processes"]:
+    for name in [c for c in args.cases if c in CASES]:
         start = time.monotonic()
         signal.alarm(BUDGET_S[name])
         try:
@@ -376,31 +393,26 @@ def main(argv: list[str] | None = None) -> int:
     if pair is not None:
         start = time.monotonic()
         try:
-            results["lockstep_processes"] = {"ok": True, "data": pair.collect(900)}
+            results["lockstep_processes"] = {"ok": True, "data": pair.collect(
+                max(30.0, budget - (start - t_batch)))}
         except Exception:  # noqa: BLE001
             results["lockstep_processes"] = {"ok": False, "error": traceback.format_exc()}
         results["lockstep_processes"]["seconds"] = round(time.monotonic() - start, 3)
         args.out.write_text(json.dumps(results, indent=1, default=str))
         print(f"case lockstep_processes: waited {results['lockstep_processes']['seconds']} s",
               flush=True)
-    odrive_scenario = os.environ.get("VMCAN_ODRIVE_SCENARIO")
-    if pair is not None and odrive_scenario:
-        # the ODrive profile's two processes on their own interface, after the native
-        # pair (not beside it: four processes under TCG would slow both pairs down);
-        # collected before the host's guest timeout, so the other results survive
+    # collected before the host's guest timeout, so the other results survive
+    for name in [c for c in SEQUENTIAL if c in args.cases]:
         start = time.monotonic()
-        odrive_pair = LockstepProcesses(odrive_scenario, channel="vcan2", prefix="odrive_")
-        odrive_pair.start()
-        budget = float(os.environ.get("VMCAN_BATCH_BUDGET_S", "840"))
         try:
-            results["lockstep_odrive"] = {"ok": True, "data": odrive_pair.collect(
-                max(30.0, budget - (time.monotonic() - t_batch)))}
+            results[name] = {"ok": True, "data": _sequential(
+                name, max(30.0, budget - (start - t_batch)))}
         except Exception:  # noqa: BLE001
-            results["lockstep_odrive"] = {"ok": False, "error": traceback.format_exc()}
-        results["lockstep_odrive"]["seconds"] = round(time.monotonic() - start, 3)
+            results[name] = {"ok": False, "error": traceback.format_exc()}
+        results[name]["seconds"] = round(time.monotonic() - start, 3)
         args.out.write_text(json.dumps(results, indent=1, default=str))
-        print(f"case lockstep_odrive: waited {results['lockstep_odrive']['seconds']} s",
-              flush=True)
+        print(f"case {name}: {'ok' if results[name]['ok'] else 'ERROR'} "
+              f"{results[name]['seconds']} s", flush=True)
     return 0
 
 

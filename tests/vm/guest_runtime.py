@@ -11,7 +11,6 @@ import struct
 import subprocess
 import threading
 import time
-import traceback
 from pathlib import Path
 
 from guest_kit import CHANNEL, bus, case, sh
@@ -199,7 +198,6 @@ class LockstepProcesses:
         self.channel = channel
         self.prefix = prefix
         self.result: dict = {}
-        self.realtime: dict | None = None
         self.lockstep_done = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
 
@@ -249,63 +247,9 @@ class LockstepProcesses:
         r["seconds"] = round(time.monotonic() - t0, 1)
         self.result = r
         self.lockstep_done.set()
-        try:
-            self.realtime = self._realtime()
-        except Exception:  # noqa: BLE001 - reported by the host test
-            self.realtime = {"error": traceback.format_exc()}
-
-    def _realtime(self) -> dict:
-        """Both processes on the wall clock (after the lock-step pair, same channel),
-        each recording its side, candump beside: the traces' time base.
-
-        50 Hz and a 500 Hz plant: what the software-emulated guest sustains; loose
-        fault thresholds, since this is about stamps, not about the guest's speed. The
-        kernels are those of the lock-step run, loaded from the host-filled cache."""
-        text = Path(self.scenario).read_text().replace("plant_hz = 2000.0", "plant_hz = 500.0")
-        scenario = self.out / "realtime.toml"
-        scenario.write_text(text + REALTIME_TABLES)
-        bus_args = ["--config", str(scenario), "--interface", "socketcan",
-                    "--channel", LOCKSTEP_CHANNEL, "--realtime"]
-        r: dict = {"scenario": str(scenario)}
-        paths = {name: self.out / f"realtime_{name}.log"
-                 for name in ("controller", "emulator", "candump")}
-        with open(paths["candump"], "w") as sink, \
-                open(self.out / "rt_controller.txt", "w") as ctl_out, \
-                open(self.out / "rt_emulator.txt", "w") as emu_out:
-            dump = subprocess.Popen(["candump", "-L", LOCKSTEP_CHANNEL], stdout=sink)
-            time.sleep(0.5)
-            r["wall_start"] = time.time()
-            ctl = subprocess.Popen(
-                ["firmware-py", "-v", "run", *bus_args,
-                 "--record", str(paths["controller"])],
-                stdout=ctl_out, stderr=subprocess.STDOUT)
-            emu = subprocess.Popen(
-                ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
-                 "--record", str(paths["emulator"])],
-                stdout=emu_out, stderr=subprocess.STDOUT)
-            try:
-                r["emulator_rc"] = emu.wait(timeout=400)
-            except subprocess.TimeoutExpired:   # never released: the controller never armed
-                emu.send_signal(signal.SIGTERM)
-                r["emulator_rc"] = f"stopped after 400 s ({emu.wait(timeout=30)})"
-            ctl.send_signal(signal.SIGTERM)
-            try:
-                r["controller_rc"] = ctl.wait(timeout=60)
-            except subprocess.TimeoutExpired:
-                ctl.kill()
-                r["controller_rc"] = "killed"
-            r["wall_end"] = time.time()
-            time.sleep(0.3)
-            dump.send_signal(signal.SIGINT)
-            r["candump_rc"] = dump.wait(timeout=10)
-        r.update({f"{name}_log": str(path) for name, path in paths.items()})
-        r["controller_output"] = (self.out / "rt_controller.txt").read_text()[-3000:]
-        r["emulator_output"] = (self.out / "rt_emulator.txt").read_text()[-3000:]
-        return r
 
     def collect(self, timeout_s: float) -> dict:
-        """The lock-step result, with the real-time one under ``"realtime"`` (an
-        ``"error"`` entry when that part failed or had not finished in time)."""
+        """The lock-step result (raises TimeoutError when the processes are still running)."""
         end = time.monotonic() + timeout_s
         while not self.lockstep_done.wait(timeout=0.5):
             if not self.thread.is_alive():     # the lock-step part raised
@@ -313,7 +257,68 @@ class LockstepProcesses:
             if time.monotonic() > end:
                 raise TimeoutError("controller/emulator processes still running")
         self.thread.join(timeout=max(0.0, end - time.monotonic()))
-        result = dict(self.result)
-        result["realtime"] = self.realtime if self.realtime is not None else {
-            "error": f"the real-time processes had not finished within {timeout_s:.0f} s"}
-        return result
+        return dict(self.result)
+
+
+def realtime_processes(timeout_s: float) -> dict:
+    """Both processes on the wall clock (the native scenario on vcan1), each recording its
+    side, candump beside: the traces' time base.
+
+    50 Hz and a 500 Hz plant: what the software-emulated guest sustains; loose fault
+    thresholds, since this is about stamps, not about the guest's speed. The kernels are
+    those of the lock-step run, loaded from the host-filled cache. The controller starts
+    first and the emulator once the controller's socket is bound (as for the lock-step
+    pair): two interpreters loading at once under TCG take each other's CPU, and an
+    emulator waiting for a controller that is still importing never releases the robot.
+    """
+    out = Path(os.environ.get("VMCAN_OUT", "/tmp"))
+    source = os.environ.get("VMCAN_SCENARIO", str(
+        Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "ball_robot.toml"))
+    end = time.monotonic() + timeout_s
+    text = Path(source).read_text().replace("plant_hz = 2000.0", "plant_hz = 500.0")
+    scenario = out / "realtime.toml"
+    scenario.write_text(text + REALTIME_TABLES)
+    bus_args = ["--config", str(scenario), "--interface", "socketcan",
+                "--channel", LOCKSTEP_CHANNEL, "--realtime"]
+    r: dict = {"scenario": str(scenario)}
+    paths = {name: out / f"realtime_{name}.log" for name in ("controller", "emulator", "candump")}
+    t0 = time.monotonic()
+    with open(paths["candump"], "w") as sink, \
+            open(out / "rt_controller.txt", "w") as ctl_out, \
+            open(out / "rt_emulator.txt", "w") as emu_out:
+        dump = subprocess.Popen(["candump", "-L", LOCKSTEP_CHANNEL], stdout=sink)
+        time.sleep(0.5)
+        baseline = _receivers(LOCKSTEP_CHANNEL)
+        r["wall_start"] = time.time()
+        ctl = subprocess.Popen(
+            ["firmware-py", "-v", "run", *bus_args, "--record", str(paths["controller"])],
+            stdout=ctl_out, stderr=subprocess.STDOUT)
+        while ctl.poll() is None and _receivers(LOCKSTEP_CHANNEL) <= baseline \
+                and time.monotonic() < end:
+            time.sleep(0.2)
+        r["controller_bound_s"] = round(time.monotonic() - t0, 1)
+        emu = subprocess.Popen(
+            ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
+             "--record", str(paths["emulator"])],
+            stdout=emu_out, stderr=subprocess.STDOUT)
+        try:
+            r["emulator_rc"] = emu.wait(timeout=max(30.0, end - time.monotonic()))
+        except subprocess.TimeoutExpired:   # never released: the controller never armed
+            emu.send_signal(signal.SIGTERM)
+            r["emulator_rc"] = (f"stopped after {time.monotonic() - t0:.0f} s "
+                                f"({emu.wait(timeout=30)})")
+        r["emulator_done_s"] = round(time.monotonic() - t0, 1)
+        ctl.send_signal(signal.SIGTERM)
+        try:
+            r["controller_rc"] = ctl.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            ctl.kill()
+            r["controller_rc"] = "killed"
+        r["wall_end"] = time.time()
+        time.sleep(0.3)
+        dump.send_signal(signal.SIGINT)
+        r["candump_rc"] = dump.wait(timeout=10)
+    r.update({f"{name}_log": str(path) for name, path in paths.items()})
+    r["controller_output"] = (out / "rt_controller.txt").read_text()[-3000:]
+    r["emulator_output"] = (out / "rt_emulator.txt").read_text()[-3000:]
+    return r

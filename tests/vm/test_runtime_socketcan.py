@@ -161,10 +161,8 @@ def test_delayed_imu_frames_trip_the_stale_sensor_fault_and_rearm(vm_case) -> No
 
 
 @pytest.fixture
-def realtime(vm_case) -> dict:
-    data = vm_case("lockstep_processes")["realtime"]
-    if "error" in data:
-        pytest.fail(f"the real-time processes case broke in the guest:\n{data['error']}")
+def realtime(vm_pair_case) -> dict:
+    data = vm_pair_case("realtime_processes")
     assert data["emulator_rc"] == 0, data["emulator_output"]
     assert data["controller_rc"] == 0, data["controller_output"]
     return data
