@@ -168,8 +168,9 @@ def realtime(vm_pair_case) -> dict:
     return data
 
 
-@pytest.mark.xfail(reason="real-time emulator in the TCG guest never released the robot "
-                          "within 400 s (plant time 0.000 s; issue 11 part 6)", strict=False)
+@pytest.mark.xfail(reason="real-time pair under TCG: in a guest of its own on a host at load "
+                          "13 the controller's 50 Hz tick took 150 ms and the emulator had not "
+                          "started within 1200 s (issue 11 part 6)", strict=False)
 def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     from hil_bench.trace.readers import read_trace
     from hil_bench.trace.timing import command_timing
@@ -190,8 +191,9 @@ def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     assert ctl.delays_s.max() < 5 * 0.02, ctl.as_dict()
 
 
-@pytest.mark.xfail(reason="real-time emulator in the TCG guest never released the robot "
-                          "within 400 s (plant time 0.000 s; issue 11 part 6)", strict=False)
+@pytest.mark.xfail(reason="real-time pair under TCG: in a guest of its own on a host at load "
+                          "13 the controller's 50 Hz tick took 150 ms and the emulator had not "
+                          "started within 1200 s (issue 11 part 6)", strict=False)
 def test_realtime_controller_stamps_its_commands_as_the_kernel_does(realtime) -> None:
     """The controller's own stamp of a torque frame against candump's (the kernel's echo
     of the same frame): the same base, apart by about the duration of ``send``."""
