@@ -132,13 +132,13 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 @pytest.fixture(scope="session")
 def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """The real-time process pair and the ODrive lock-step pair, one after the other, in
+    """The ODrive lock-step pair and the real-time process pair, one after the other, in
     a guest of their own: after the first batch's cases they ran out of its budget."""
     run_dir = _run_dir(tmp_path_factory, "vmcan_pairs")
     reference = _reference_run(run_dir, _numba_env())          # fills the cache (native)
     reference_odrive = _reference_run(run_dir, _numba_env(), ODRIVE_SCENARIO,
                                       "reference_odrive")
-    batch = _guest_batch(run_dir, ["realtime_processes", "lockstep_odrive"], "pairs",
+    batch = _guest_batch(run_dir, ["lockstep_odrive", "realtime_processes"], "pairs",
                          timeout_s=1200)
     return {**batch, "reference": reference, "reference_odrive": reference_odrive}
 

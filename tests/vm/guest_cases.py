@@ -351,7 +351,7 @@ def _alarm(_signum, _frame):
 #: budget (``$VMCAN_BATCH_BUDGET_S``): four interpreters at once under TCG would slow
 #: every pair down. They run in a guest of their own (``vm_batch_pairs``), so the
 #: kernel and runtime cases of the first batch do not take their time.
-SEQUENTIAL = ("realtime_processes", "lockstep_odrive")
+SEQUENTIAL = ("lockstep_odrive", "realtime_processes")
 
 
 def _sequential(name: str, remaining_s: float) -> dict:

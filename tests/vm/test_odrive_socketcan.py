@@ -13,9 +13,8 @@ from tests.drives.test_odrive_cli import drive_commands
 pytestmark = [
     pytest.mark.vm,
     # Known open (issue 12): under TCG on a 2-core machine the ODrive pair did not
-    # finish in the shared batch (840 s); it now runs in a guest batch of its own after
-    # the real-time pair, not yet seen to complete (on a host at load 13 the batch timed
-    # out inside the real-time pair). Not strict: an XPASS shows the day it completes.
+    # finish in the shared batch (840 s); it now runs first in a guest batch of its own
+    # (before the real-time pair), not yet seen to complete. Not strict: an XPASS shows the day it completes.
     pytest.mark.xfail(reason="ODrive pair not seen to finish under TCG (issue 12)",
                       strict=False),
 ]
