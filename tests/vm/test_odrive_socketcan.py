@@ -14,7 +14,8 @@ pytestmark = [
     pytest.mark.vm,
     # Known open (issue 12): under TCG on a 2-core machine the ODrive pair did not
     # finish in the shared batch (840 s); it now runs first in a guest batch of its own
-    # (before the real-time pair), not yet seen to complete. Not strict: an XPASS shows the day it completes.
+    # (before the real-time pair), not yet seen to complete. Not strict: an XPASS
+    # shows the day it completes.
     pytest.mark.xfail(reason="ODrive pair not seen to finish under TCG (issue 12)",
                       strict=False),
 ]
