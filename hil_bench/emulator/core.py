@@ -29,6 +29,7 @@ from firmware_py.config.sensors import EncoderSpec, ImuSpec
 from firmware_py.config.typed import ConfigError
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
 from hil_bench.emulator.faults import FaultInjector
+from hil_bench.emulator.fine_steps import fine_steps
 from hil_bench.emulator.initial import initial_plant_state
 from hil_bench.emulator.localizer import LocalizerModel
 from hil_bench.emulator.motors import MotorDrive
@@ -130,6 +131,15 @@ class EmulatorCore:
         self._n_enc = 0
         self._n_status = 0
         self._tau = np.zeros(len(self.drives))
+        # the drives' state for the compiled fine steps (hil_bench.emulator.fine_steps)
+        self._fs_torque = np.zeros(len(self.drives))
+        self._fs_target = np.zeros(len(self.drives))
+        self._fs_active = np.zeros(len(self.drives), dtype=np.bool_)
+        # compiled now for the same reason as the plant's kernels
+        fine_steps(scratch.y, 0.0, 1e-4, self.h, True, 0.0, 0.0, self._fs_torque,
+                   self._fs_target, self._fs_active, self.motors_cfg.torque_limit_nm,
+                   self.motors_cfg.lag_s, np.zeros(len(self.drives)), scratch.pv,
+                   scratch.ext, scratch.dist)
         # the sensor models' output buffers (the frames take plain floats from them)
         self._imu_reading = np.empty(9)
         self._enc_q = np.empty(2)
@@ -261,6 +271,8 @@ class EmulatorCore:
         if t >= t_stop:
             self.t = max(t, t_end)
             return
+        if self._fine_steps(t, t_end):
+            return
         # bound once per call (frames are handled between calls, never inside the loop)
         indexed = tuple(enumerate(drives))
         t_release = self.t_release
@@ -286,6 +298,55 @@ class EmulatorCore:
                 advance(t1 - t_release, tau, dt=dt)
             t = t1
         self.t = max(t, t_end)
+
+    def _fine_steps(self, t: float, t_end: float) -> bool:
+        """The span ``[t, t_end]`` in one compiled call when nothing but the drives' lag
+        acts inside it (no watchdog deadline, no delayed command, the native drives, a
+        rolling plant); False (nothing done) otherwise, for the general loop."""
+        plant = self.plant
+        if plant.slips:
+            return False
+        cfg = self.motors_cfg
+        torque, target, active = self._fs_torque, self._fs_target, self._fs_active
+        for j, d in enumerate(self.drives):
+            if type(d) is not MotorDrive or d.cfg is not cfg:
+                return False
+            if d.state != "closed_loop":
+                active[j] = False
+                continue
+            # MotorDrive.step's watchdog test, false for every step of the span
+            if not t_end < d._last_cmd + cfg.watchdog_s - 1e-12:
+                return False
+            # the first command not yet due must stay so for the whole span
+            for effective, _ in d._queue:
+                if effective > t:
+                    if not effective > t_end + 1e-12:
+                        return False
+                    break
+        for j, d in enumerate(self.drives):
+            if d.state != "closed_loop":
+                continue
+            # commands already due are taken by the first fine step, as MotorDrive.step does
+            queue = d._queue
+            while queue and queue[0][0] <= t:
+                d._target = queue.popleft()[1]
+            active[j] = True
+            torque[j] = d.torque
+            target[j] = d._target
+        t_release = self.t_release
+        released = t_release is not None
+        y, plant_t, t = fine_steps(plant.y, t, t_end, self.h, released,
+                                   t_release if released else 0.0, plant.t, torque, target,
+                                   active, cfg.torque_limit_nm, cfg.lag_s, self._tau,
+                                   plant.pv, plant.ext, plant.dist)
+        if released:
+            plant.y = y
+            plant.t = plant_t
+        for j, d in enumerate(self.drives):
+            if active[j]:
+                d.torque = torque.item(j)
+        self.t = max(t, t_end)
+        return True
 
     def _integrate_held(self, t_end: float) -> None:
         # drives without lag or delay hold their torque between commands and watchdog
