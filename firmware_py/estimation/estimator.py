@@ -33,6 +33,7 @@ from firmware_py.estimation.kernels import (
     ST_GYRO_SATURATED,
     ST_NONFINITE,
     health_kernel,
+    period_kernel,
     world_cov,
 )
 from firmware_py.estimation.measured import measured_state_kernel
@@ -168,6 +169,50 @@ class ShellEstimator:
         self._since_enc += dt
         self._check_health()
 
+    def predict_update_imu(self, dt: float, gyro: np.ndarray | Sequence[float],
+                           accel: np.ndarray | Sequence[float], t: float) -> bool:
+        """:meth:`predict` ``(dt)`` then :meth:`update_imu` ``(gyro, accel, t)``, the same
+        steps in the same order, with the filter's three kernels in one compiled call
+        (``kernels.period_kernel``); returns what ``update_imu`` returns.
+        """
+        dt = float(dt)
+        if not (dt > 0.0 and math.isfinite(dt)):
+            self.predict(dt)
+            return self.update_imu(gyro, accel, t)
+        g = _vec3(gyro)
+        a = _vec3(accel)
+        valid = g is not None and a is not None and math.isfinite(t)
+        fuse = valid and t > self._last_imu_t
+        # predict()'s bookkeeping
+        counts = self.counts
+        if not self._imu_this_period:
+            counts["missed_periods"] += 1
+        self.t += dt
+        self._since_imu += dt
+        self._since_enc += dt
+        check = self.fault_reason is None
+        stale = self._since_imu > self.cfg.stale_imu_s
+        ekf = self.ekf
+        code, st = period_kernel(
+            ekf.nominal, ekf.P, dt, ekf.R_shell, ekf.jerk_psd, ekf.gyro_rw_psd,
+            ekf.accel_rw_psd, ekf.F, check, self._max_tilt_var if stale else math.inf,
+            self._max_omega_var if stale else math.inf, fuse, g if fuse else self._gyro_b,
+            a if fuse else self._accel_b, self._mount, self._sat_g, self._sat_a, ekf.gyro_var,
+            ekf.accel_var, ekf.gate, ekf.lever_arm, ekf.g, ekf._H3, ekf._S3, ekf.d2)
+        if check:
+            if code == 1:
+                self.fault_reason = "estimator_nonfinite"
+            elif code == 2:
+                self.fault_reason = "estimator_covariance"
+        # update_imu()'s
+        self._imu_this_period = True
+        if not valid:
+            counts["rejected_nonfinite"] += 1
+            return False
+        if not fuse:
+            return False
+        return self._imu_status(st, t)
+
     def update_imu(self, gyro: np.ndarray | Sequence[float], accel: np.ndarray | Sequence[float],
                    t: float, mag: np.ndarray | Sequence[float] | None = None) -> bool:
         """Fuse one IMU frame: sensor-frame gyro [rad/s], accel [m/s^2], optional mag [uT].
@@ -184,11 +229,17 @@ class ShellEstimator:
         if t <= self._last_imu_t:
             return False
         st = self.ekf.update_imu_frame(g, a, self._mount, self._sat_g, self._sat_a)
+        return self._imu_status(st, t, mag)
+
+    def _imu_status(self, st: int, t: float, mag: np.ndarray | Sequence[float] | None = None
+                    ) -> bool:
+        # the counters and the gating fault of an IMU frame the filter has taken (status
+        # bits ``st`` of ``kernels.imu_frame_kernel``), then the optional magnetometer
+        counts = self.counts
         if st & ST_NONFINITE:
-            self.counts["rejected_nonfinite"] += 1
+            counts["rejected_nonfinite"] += 1
             return False
         self._last_imu_t = t
-        counts = self.counts
         counts["imu_frames"] += 1
         if st & (ST_GYRO_SATURATED | ST_ACCEL_SATURATED):
             counts["rejected_saturated"] += 1

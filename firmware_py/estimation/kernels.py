@@ -391,3 +391,23 @@ def health_kernel(xn, P, max_tilt_var, max_omega_var):
     if max(P[3, 3], max(P[4, 4], P[5, 5])) > max_omega_var:
         return 2
     return 0
+
+
+@njit(cache=True)
+def period_kernel(xn, P, dt, R, qj, qbg, qba, F, check_health, max_tilt_var, max_omega_var,
+                  imu, gyro_s, accel_s, mount, sat_g, sat_a, rg, ra, gate, lever, g, H, S,
+                  d2):
+    """One period's propagation, health check and IMU frame in one call: what
+    :func:`predict_kernel`, then :func:`health_kernel` (if ``check_health``), then
+    :func:`imu_frame_kernel` (if ``imu``) do when called one after the other.
+
+    Returns ``(health code, ST_* status)``, 0 for a part not run. Why one call: the
+    estimator's three per-period kernel dispatches cost as much as their arithmetic.
+    """
+    predict_kernel(xn, P, dt, R, qj, qbg, qba, F)
+    code = health_kernel(xn, P, max_tilt_var, max_omega_var) if check_health else 0
+    status = 0
+    if imu:
+        status = imu_frame_kernel(xn, P, gyro_s, accel_s, mount, sat_g, sat_a, rg, ra, gate,
+                                  lever, R, g, H, S, d2)
+    return code, status

@@ -68,6 +68,8 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
     # a second sample: the pass-through estimator integrates from the previous one
     scratch.update_imu(np.zeros(3), np.array([0.0, 0.0, 9.81]), dt)
     scratch.update_encoders(np.zeros(2), np.zeros(2), 0.0)
+    if type(scratch) is ShellEstimator:     # the core's per-period call (period_kernel)
+        scratch.predict_update_imu(dt, np.zeros(3), np.array([0.0, 0.0, 9.81]), 2.0 * dt)
     if isinstance(scratch, PositionFixFilter):
         scratch.predict(dt)
         scratch.update_fix(float(x0[0]), float(x0[1]), 0.01, dt)

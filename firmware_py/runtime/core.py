@@ -44,6 +44,7 @@ from firmware_py.control.interface import (
     fault_reason,
 )
 from firmware_py.drives import make_drives
+from firmware_py.estimation.estimator import ShellEstimator
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.build import make_estimator, warm_up
 from firmware_py.runtime.fixes import take_fixes
@@ -203,9 +204,13 @@ class ControllerCore(FrameIntake, FrameOutput):
 
     def _estimate(self, dt: float, now: float) -> None:
         est = self.estimator
-        est.predict(dt)
-        if self._imu_new and self._gyro is not None and self._accel is not None:
-            est.update_imu(self._gyro, self._accel, now)
+        imu = self._imu_new and self._gyro is not None and self._accel is not None
+        if imu and type(est) is ShellEstimator:
+            est.predict_update_imu(dt, self._gyro, self._accel, now)   # one kernel call
+        else:
+            est.predict(dt)
+            if imu:
+                est.update_imu(self._gyro, self._accel, now)
         if self._enc_new:
             est.update_encoders(self._q, self._dq, now)
         if self._fixes:
