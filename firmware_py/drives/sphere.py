@@ -68,7 +68,8 @@ class SphereDrives(DriveFamily):
     def torque_frames(self, tau: list[float], running: bool, now: float) -> list[can.Message]:
         mode = _TORQUE if running else _IDLE
         torque_cmd = self.tx.torque_cmd
-        return [torque_cmd(node, value, mode=mode, timestamp=now)
+        # positional: a keyword call costs more, once per drive and period
+        return [torque_cmd(node, value, mode, now)
                 for node, value in zip(self.motors, tau, strict=True)]
 
     def shutdown_frames(self, now: float) -> list[can.Message]:

@@ -135,6 +135,8 @@ class EmulatorCore:
         self._fs_torque = np.zeros(len(self.drives))
         self._fs_target = np.zeros(len(self.drives))
         self._fs_active = np.zeros(len(self.drives), dtype=np.bool_)
+        self._fs_drives: list | None = None      # the drive list _fs_native was decided for
+        self._fs_native = False
         # compiled now for the same reason as the plant's kernels
         fine_steps(scratch.y, 0.0, 1e-4, self.h, True, 0.0, 0.0, self._fs_torque,
                    self._fs_target, self._fs_active, self.motors_cfg.torque_limit_nm,
@@ -303,28 +305,31 @@ class EmulatorCore:
         """The span ``[t, t_end]`` in one compiled call when nothing but the drives' lag
         acts inside it (no watchdog deadline, no delayed command, the native drives, a
         rolling plant); False (nothing done) otherwise, for the general loop."""
-        plant = self.plant
-        if plant.slips:
+        drives = self.drives
+        if self._fs_drives is not drives:
+            # decided once per drive list (a subclass may set its own after __init__)
+            cfg = self.motors_cfg
+            self._fs_native = not self.plant.slips and all(
+                type(d) is MotorDrive and d.cfg is cfg for d in drives)
+            self._fs_drives = drives
+        if not self._fs_native:
             return False
         cfg = self.motors_cfg
+        for d in drives:
+            if d.state == "closed_loop":
+                # MotorDrive.step's watchdog test, false for every step of the span
+                if not t_end < d._last_cmd + cfg.watchdog_s - 1e-12:
+                    return False
+                # the first command not yet due must stay so for the whole span
+                for effective, _ in d._queue:
+                    if effective > t:
+                        if not effective > t_end + 1e-12:
+                            return False
+                        break
         torque, target, active = self._fs_torque, self._fs_target, self._fs_active
-        for j, d in enumerate(self.drives):
-            if type(d) is not MotorDrive or d.cfg is not cfg:
-                return False
+        for j, d in enumerate(drives):
             if d.state != "closed_loop":
                 active[j] = False
-                continue
-            # MotorDrive.step's watchdog test, false for every step of the span
-            if not t_end < d._last_cmd + cfg.watchdog_s - 1e-12:
-                return False
-            # the first command not yet due must stay so for the whole span
-            for effective, _ in d._queue:
-                if effective > t:
-                    if not effective > t_end + 1e-12:
-                        return False
-                    break
-        for j, d in enumerate(self.drives):
-            if d.state != "closed_loop":
                 continue
             # commands already due are taken by the first fine step, as MotorDrive.step does
             queue = d._queue
@@ -333,6 +338,7 @@ class EmulatorCore:
             active[j] = True
             torque[j] = d.torque
             target[j] = d._target
+        plant = self.plant
         t_release = self.t_release
         released = t_release is not None
         y, plant_t, t = fine_steps(plant.y, t, t_end, self.h, released,
