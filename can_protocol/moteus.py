@@ -29,11 +29,14 @@ import math
 import struct
 from typing import NamedTuple
 
+import can
+
 __all__ = [
     "INT8", "INT16", "INT32", "F32", "WRITE", "READ", "REPLY", "WRITE_ERROR", "READ_ERROR",
     "NOP", "BROADCAST", "Register", "Mode", "FAULT_NAMES", "SCALES", "arbitration_id",
     "split_id", "varuint", "block_header", "write_block", "read_block", "to_raw", "from_raw",
-    "Subframe", "parse", "pad_fd", "fd_length", "fault_name", "mode_name",
+    "Subframe", "parse", "pad_fd", "fd_length", "fault_name", "mode_name", "QUERY", "STOP",
+    "State", "reply_data", "parse_state", "TorqueCommand", "message", "FD_LENGTHS",
 ]
 
 INT8, INT16, INT32, F32 = 0, 1, 2, 3
@@ -361,3 +364,15 @@ class TorqueCommand:
     def data(self, torque_nm: float) -> bytes:
         """The frame's data for a feed-forward torque [N m, motor side]."""
         return pad_fd(self.head + self._pack(torque_nm) + self.tail)
+
+
+def message(arbitration_id: int, data: bytes, *, fd: bool = True,
+            timestamp: float = 0.0) -> can.Message:
+    """A moteus frame (29-bit id): CAN FD with bit-rate switch, ``data`` padded to an FD
+    length; ``fd=False`` a classic frame (at most 8 bytes)."""
+    if fd:
+        data = pad_fd(data)
+    elif len(data) > 8:
+        raise ValueError(f"a classic frame holds at most 8 bytes, got {len(data)}")
+    return can.Message(timestamp, arbitration_id, True, False, False, None, len(data),
+                       bytearray(data), fd, False, fd)

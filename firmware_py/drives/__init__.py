@@ -25,6 +25,7 @@ __all__ = ["FAMILIES", "register", "family_class", "make_drives"]
 FAMILIES: dict[str, str] = {
     "sphere": "firmware_py.drives.sphere:SphereDrives",
     "odrive": "firmware_py.drives.odrive:ODriveDrives",
+    "moteus": "firmware_py.drives.moteus:MoteusDrives",
 }
 
 

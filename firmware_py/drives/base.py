@@ -31,6 +31,9 @@ class DriveFamily(ABC):
     native: bool = False
     #: Arbitration ids the core hands to :meth:`handle_raw` before its own receiver.
     raw_ids: frozenset[int] = frozenset()
+    #: Whether :attr:`raw_ids` are 29-bit (extended) ids; an 11-bit frame with the same
+    #: number is not the family's.
+    raw_extended: bool = False
     #: Extra supervisor streams the family keeps fresh (``host.sup.last_seen``): the
     #: controller is ``ready`` (armable) only while they are.
     streams: tuple[str, ...] = ()

@@ -52,9 +52,15 @@ def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None
               (F.STEP, bus.bench), (F.ARM_CMD, bus.controller), (F.SETPOINT, bus.controller)]
     ids = [cp.frame_id(bus, f, n) for f, n in wanted]
     drives = drives or DrivesConfig()
-    ids += family_class(drives.kind).receive_ids(drives, bus)
+    family = family_class(drives.kind)
+    drive_ids = family.receive_ids(drives, bus)
     ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
     ids.append(cp.frame_id(bus, F.POSITION_FIX, bus.localizer))
+    if family.raw_extended:      # the family's 29-bit ids
+        return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))] \
+            + [{"can_id": i, "can_mask": 0x1FFFFFFF, "extended": True}
+               for i in sorted(set(drive_ids))]
+    ids += drive_ids
     return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))]
 
 
@@ -97,6 +103,7 @@ class FrameIntake:
         self._decode = self.rx.decode
         # ids of the family's own framing, handed to it before the contract's receiver
         self._drive_ids = drives.raw_ids
+        self._drive_ext = drives.raw_extended
         # new-sample flags, cleared by the tick that hands the samples to the estimator
         self._imu_new = False
         self._q = np.zeros(2)
@@ -131,7 +138,8 @@ class FrameIntake:
 
     def handle(self, msg: can.Message, now: float) -> None:
         """Validate and take one received frame (``now`` = receive time [s])."""
-        if msg.arbitration_id in self._drive_ids:
+        # (an 11-bit id and a 29-bit id with the same number are different frames)
+        if msg.arbitration_id in self._drive_ids and msg.is_extended_id == self._drive_ext:
             self.drives.handle_raw(msg, now)
             return
         try:
