@@ -37,7 +37,7 @@ __all__ = [
 
 # Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
 BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors",
-                                      "odrive_emulator", "localizer_sim")
+                                      "odrive_emulator", "moteus_emulator", "localizer_sim")
 
 
 @dataclass(frozen=True)

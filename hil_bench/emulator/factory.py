@@ -1,4 +1,4 @@
-"""The emulator of a scenario's drive family: the native core, or the ODrive one."""
+"""The emulator of a scenario's drive family: the native core, the ODrive or the moteus one."""
 
 from __future__ import annotations
 
@@ -18,6 +18,9 @@ def make_emulator(scenario: Any, **kwargs: Any) -> EmulatorCore:
     if drives is not None and drives.kind == "odrive":
         from hil_bench.emulator.odrive.core import ODriveEmulatorCore
         return ODriveEmulatorCore(scenario, **kwargs)
+    if drives is not None and drives.kind == "moteus":
+        from hil_bench.emulator.moteus.core import MoteusEmulatorCore
+        return MoteusEmulatorCore(scenario, **kwargs)
     return EmulatorCore(scenario, **kwargs)
 
 
@@ -27,6 +30,9 @@ def emulator_receive_filters(scenario: Any, bus: Any) -> list[dict[str, int]]:
     if drives is not None and drives.kind == "odrive":
         from hil_bench.emulator.odrive.core import odrive_receive_filters
         return odrive_receive_filters(scenario)
+    if drives is not None and drives.kind == "moteus":
+        from hil_bench.emulator.moteus.core import moteus_receive_filters
+        return moteus_receive_filters(scenario)
     return receive_filters(bus)
 
 
