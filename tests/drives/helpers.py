@@ -48,3 +48,45 @@ def zero_from(frames: list[can.Message]) -> float:
             break
         t_zero = t
     return t_zero
+
+
+MOTEUS_TOML = (Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"
+               / "hil_demo_moteus.toml").read_text()
+
+
+def moteus_scenario(changes: dict[str, dict[str, Any]] | None = None):
+    """The shipped moteus demo scenario with keys changed per table."""
+    return scenario_with(changes or {}, MOTEUS_TOML)
+
+
+def moteus_torques(frames: list[can.Message]) -> list[tuple[float, int, float | None]]:
+    """(time, servo, feed-forward torque or None for a frame without one) of every frame
+    the controller sends to a moteus servo, parsed by the moteus package."""
+    import moteus
+    out = []
+    for m in frames:
+        if m.is_extended_id and m.arbitration_id & 0x8000 and m.arbitration_id & 0x7F in NODES:
+            cmd = moteus.parse_registers(bytes(m.data)).command
+            out.append((m.timestamp, m.arbitration_id & 0x7F,
+                        cmd.get(moteus.Register.COMMAND_FEEDFORWARD_TORQUE)))
+    return out
+
+
+def moteus_replies(frames: list[can.Message]) -> list[tuple[float, int, dict]]:
+    """(time, servo, registers) of every reply of a servo, parsed by the moteus package."""
+    import moteus
+    return [(m.timestamp, (m.arbitration_id >> 8) & 0x7F,
+             moteus.parse_registers(bytes(m.data)).response) for m in frames
+            if m.is_extended_id and not m.arbitration_id & 0x8000
+            and (m.arbitration_id >> 8) & 0x7F in NODES]
+
+
+def moteus_zero_from(frames: list[can.Message]) -> float:
+    """Earliest time from which no frame to a servo carries a non-zero torque."""
+    cmds = moteus_torques(frames)
+    t_zero = cmds[-1][0] if cmds else 0.0
+    for t, _, value in reversed(cmds):
+        if value not in (None, 0.0):
+            break
+        t_zero = t
+    return t_zero
