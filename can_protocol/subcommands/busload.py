@@ -8,11 +8,15 @@ import sys
 
 from can_protocol.budget import busload
 from can_protocol.ids import BusConfig
+from can_protocol.moteus_budget import moteus_busload
 from can_protocol.odrive_budget import lowest_standard_bitrate, odrive_busload
 
 
 def _do_busload(args: argparse.Namespace) -> int:
-    if args.drives == "odrive":
+    if args.drives == "moteus":
+        result = moteus_busload(args.rate, args.schedule, args.bitrate,
+                                int(args.data_bitrate or 5_000_000), contract_fd=args.fd)
+    elif args.drives == "odrive":
         if args.fd:
             print("can-protocol busload: error: CANSimple drives are classic CAN (no --fd)",
                   file=sys.stderr)
@@ -49,7 +53,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="the CAN FD variant (same payloads, bit-rate switch)")
     parser.add_argument("--data-bitrate", type=float, default=None,
                         help="CAN FD data-phase bit rate (default 5e6)")
-    parser.add_argument("--drives", choices=("sphere", "odrive"), default="sphere",
+    parser.add_argument("--drives", choices=("sphere", "odrive", "moteus"), default="sphere",
                         help="drive family on the bus (default sphere, the contract's)")
     parser.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
                         help="ODrive firmware line (with --drives odrive)")
