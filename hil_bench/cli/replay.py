@@ -38,8 +38,9 @@ def add_subparser(subparsers: Any) -> None:
     into.add_argument("--config", help="scenario TOML of the controller to replay into")
     into.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                       help="override a config field, e.g. law.gains.k=20 (repeatable)")
-    into.add_argument("--compare", nargs="+", default=list(DEFAULT_COMPARE), metavar="MESSAGE",
-                      help=f"messages to compare (default: {' '.join(DEFAULT_COMPARE)})")
+    into.add_argument("--compare", nargs="+", default=None, metavar="MESSAGE",
+                      help=f"messages to compare (default: {' '.join(DEFAULT_COMPARE)}; "
+                           f"with moteus drives their command frames)")
     into.add_argument("--mode", choices=("auto", "lockstep", "realtime"), default="auto")
     into.add_argument("--ignore-e2e", action="store_true",
                       help="compare signals, not CRC/counter (recording started mid-run)")
@@ -73,8 +74,12 @@ def _do_replay(args: argparse.Namespace) -> int:
         return _to_bus(args, trace, db)
     try:
         core = load_core_factory(args.config, args.set)()
-        result = replay_into_controller(trace, core, db=db, compare=args.compare,
-                                        mode=args.mode, compare_e2e=not args.ignore_e2e)
+        raw = drive_frames(core)
+        compare = args.compare if args.compare is not None else (
+            [] if raw else list(DEFAULT_COMPARE))
+        result = replay_into_controller(trace, core, db=db, compare=compare,
+                                        mode=args.mode, compare_e2e=not args.ignore_e2e,
+                                        raw_compare=raw)
     except (CoreUnavailable, KeyError, ValueError) as exc:
         print(f"hil-bench replay: {exc}", file=sys.stderr)
         return 2
@@ -85,6 +90,18 @@ def _do_replay(args: argparse.Namespace) -> int:
     else:
         print(format_replay(result))
     return 0 if result.bit_exact else 1
+
+
+def drive_frames(core: Any) -> dict[str, int]:
+    """The frames outside the DBC the controller sends to its drives, compared by
+    replay: the command frames of moteus servos (name -> 29-bit id); none otherwise."""
+    drives = getattr(getattr(core, "config", None), "drives", None)
+    if drives is None or drives.kind != "moteus":
+        return {}
+    import can_protocol.moteus as mo
+    return {f"moteus_{j.node}": mo.arbitration_id(j.node, drives.host_id, reply=True,
+                                                  prefix=j.can_prefix)
+            for j in drives.joints}
 
 
 def _to_bus(args: argparse.Namespace, trace: Any, db: Any) -> int:

@@ -43,7 +43,7 @@ import numpy as np
 
 from firmware_py.runtime.lockstep import LockstepServer
 from hil_bench.trace.decode import load_dbc
-from hil_bench.trace.frames import FLAG_ERROR, FLAG_REMOTE, Trace
+from hil_bench.trace.frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, Trace
 
 __all__ = ["CoreLike", "FrameSide", "Divergence", "ReplayResult", "replay_into_controller",
            "DEFAULT_COMPARE"]
@@ -51,6 +51,17 @@ __all__ = ["CoreLike", "FrameSide", "Divergence", "ReplayResult", "replay_into_c
 #: Messages compared by default: the torque commands to the two motor controllers.
 DEFAULT_COMPARE: tuple[str, ...] = ("TorqueCmd_M0", "TorqueCmd_M1")
 _E2E_SIGNALS = frozenset(("E2E_CRC", "E2E_Counter"))
+#: added to a 29-bit id in the tables below: an 11-bit and a 29-bit id of the same number
+#: are different frames
+_EXT = 1 << 29
+
+
+@dataclass(frozen=True)
+class _RawMessage:
+    """A compared frame outside the DBC (a drive family's own framing), by id."""
+
+    name: str
+    frame_id: int
 
 
 class CoreLike(Protocol):
@@ -225,6 +236,7 @@ def replay_into_controller(
     compare_e2e: bool = True,
     controller_node: str = "Controller",
     on_tick: Callable[[float, list[can.Message]], None] | None = None,
+    raw_compare: dict[str, int] | None = None,
 ) -> ReplayResult:
     """Feed ``trace`` into ``core`` and compare the frames it produces.
 
@@ -244,6 +256,10 @@ def replay_into_controller(
         except ``E2E_CRC``/``E2E_Counter`` (a recording that started mid-run).
     on_tick : callable, optional
         Called with (tick time, produced frames) after every tick.
+    raw_compare : dict, optional
+        Frames outside the DBC the controller sends, compared byte for byte: name ->
+        29-bit id (a drive family's own frames, e.g. the moteus commands; every frame
+        of the id is compared in order).
 
     Returns
     -------
@@ -256,6 +272,9 @@ def replay_into_controller(
         m = db.get_message_by_name(name)  # KeyError names the unknown message
         cmp_msgs[m.frame_id] = m
     outputs = {m.frame_id for m in db.messages if controller_node in m.senders}
+    for name, arb in (raw_compare or {}).items():
+        cmp_msgs[arb | _EXT] = _RawMessage(name, arb)
+        outputs.add(arb | _EXT)
     step_of = getattr(core, "step_of", None) or _step_decoder(db)
     if mode == "auto":
         step_id = next((m.frame_id for m in db.messages if m.name == "Step"), None)
@@ -285,7 +304,7 @@ def replay_into_controller(
         tick_info = (now, k)
         state, reason = core.state, core.fault_reason
         for f in frames:
-            p = pairs.get(f.arbitration_id)
+            p = pairs.get(f.arbitration_id | _EXT if f.is_extended_id else f.arbitration_id)
             if p is not None:
                 p.produced.append((f, now, k, state, reason))
         if on_tick is not None:
@@ -306,7 +325,8 @@ def replay_into_controller(
         stats = result.per_message[db_msg.name]
         stats["compared"] += 1
         result.compared += 1
-        if compare_e2e:
+        raw = isinstance(db_msg, _RawMessage)
+        if compare_e2e or raw:
             same = rec == got
         else:
             same = _signals_equal(db_msg, rec, got)
@@ -316,12 +336,14 @@ def replay_into_controller(
         result.mismatched += 1
         stats["mismatched"] += 1
         result.last_mismatch_time_s = float(trace.t[row])
-        _track_diff(result, db_msg, rec, got)
+        if not raw:
+            _track_diff(result, db_msg, rec, got)
+        dbm = None if raw else db_msg
         if result.first is None:
             result.first = Divergence(
                 message=db_msg.name, ordinal=ordinal, trace_index=row,
                 time_s=float(trace.t[row]), tick_time_s=now, step_index=k,
-                recorded=_side(db_msg, arb, rec), produced=_side(db_msg, arb, got),
+                recorded=_side(dbm, arb & ~_EXT, rec), produced=_side(dbm, arb & ~_EXT, got),
                 state=state, fault_reason=reason, matched_before=result.matched)
 
     wall0 = time.perf_counter()
@@ -331,6 +353,8 @@ def replay_into_controller(
         if flags[i] & skip:
             continue
         arb = arbs[i]
+        if flags[i] & FLAG_EXTENDED:
+            arb |= _EXT
         t = times[i]
         if t_first is None:
             t_first = t
@@ -370,7 +394,8 @@ def replay_into_controller(
             result.first = Divergence(
                 message=name, ordinal=ordinal, trace_index=row, time_s=float(trace.t[row]),
                 tick_time_s=tick_info[0], step_index=tick_info[1],
-                recorded=_side(cmp_msgs[arb], arb, trace.payload(row)), produced=None,
+                recorded=_side(None if isinstance(cmp_msgs[arb], _RawMessage) else cmp_msgs[arb],
+                               arb & ~_EXT, trace.payload(row)), produced=None,
                 state=core.state, fault_reason=core.fault_reason,
                 matched_before=result.matched)
     result.final_state, result.final_fault_reason = core.state, core.fault_reason
