@@ -126,7 +126,11 @@ def _do_run(args: argparse.Namespace) -> int:
     filters = receive_filters(getattr(config, "bus", None) or BusConfig(),
                               getattr(config, "drives", None)) \
         if args.kernel_filters else None
-    with make_bus(args.interface, args.channel, can_filters=filters) as bus:
+    from firmware_py.drives import family_class
+    drives = getattr(config, "drives", None)
+    fd = (getattr(config, "bus", None) or BusConfig()).fd or (
+        drives is not None and family_class(drives.kind).fd)
+    with make_bus(args.interface, args.channel, can_filters=filters, fd=fd) as bus:
         core = run_controller(config, bus, lockstep=args.lockstep, record=args.record,
                               record_max_bytes=args.record_max_bytes,
                               duration_s=args.duration, max_steps=args.max_steps,

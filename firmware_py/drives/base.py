@@ -34,6 +34,8 @@ class DriveFamily(ABC):
     #: Whether :attr:`raw_ids` are 29-bit (extended) ids; an 11-bit frame with the same
     #: number is not the family's.
     raw_extended: bool = False
+    #: Whether the family's frames are CAN FD (the bus is then opened FD capable).
+    fd: bool = False
     #: Extra supervisor streams the family keeps fresh (``host.sup.last_seen``): the
     #: controller is ``ready`` (armable) only while they are.
     streams: tuple[str, ...] = ()

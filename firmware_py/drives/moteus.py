@@ -70,6 +70,7 @@ class MoteusDrives(DriveFamily):
 
     native = False
     raw_extended = True
+    fd = True
 
     def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
         super().__init__(drives, config, host)

@@ -109,7 +109,8 @@ class _VirtualBus(VirtualBus):
 
 
 def make_bus(interface: str, channel: str, *, receive_own_messages: bool = False,
-             can_filters: list[dict[str, int]] | None = None, **kwargs: Any) -> can.BusABC:
+             can_filters: list[dict[str, int]] | None = None, fd: bool = False,
+             **kwargs: Any) -> can.BusABC:
     """Open a bus.
 
     Parameters
@@ -119,6 +120,8 @@ def make_bus(interface: str, channel: str, *, receive_own_messages: bool = False
     receive_own_messages : deliver this bus's own sends back to it.
     can_filters : python-can filter dicts (``can_id``, ``can_mask``); on socketcan they
         are installed in the kernel.
+    fd : open the interface CAN FD capable (socketcan: FD frames are sent and received
+        only then; the virtual bus carries them always).
     kwargs : passed to the interface (e.g. ``preserve_timestamps`` for ``virtual``).
     """
     if interface not in INTERFACES:
@@ -130,6 +133,8 @@ def make_bus(interface: str, channel: str, *, receive_own_messages: bool = False
         return _VirtualBus(channel, receive_own_messages=receive_own_messages,
                            can_filters=can_filters, **kwargs)
     kwargs.pop("preserve_timestamps", None)
+    if fd:
+        kwargs["fd"] = True
     return can.Bus(interface=interface, channel=channel, ignore_config=True,
                    receive_own_messages=receive_own_messages, can_filters=can_filters, **kwargs)
 

@@ -68,7 +68,10 @@ def _do_emulate(args: argparse.Namespace) -> int:
         filters = emulator_receive_filters(scenario, getattr(scenario, "bus", None)
                                            or BusConfig()) \
             if args.kernel_filters else None
-        with make_bus(args.interface, args.channel, can_filters=filters) as bus:
+        drives = getattr(scenario, "drives", None)
+        fd = (getattr(scenario, "bus", None) or BusConfig()).fd or (
+            drives is not None and drives.kind == "moteus")   # moteus: CAN FD frames
+        with make_bus(args.interface, args.channel, can_filters=filters, fd=fd) as bus:
             emu = run_emulator(scenario, bus, lockstep=args.lockstep, record=args.record,
                                record_max_bytes=args.record_max_bytes,
                                duration_s=args.duration, extra_faults=faults, noise=args.noise,

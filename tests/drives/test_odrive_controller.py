@@ -146,7 +146,7 @@ def C_T(m) -> float:      # noqa: N802
 @pytest.mark.parametrize(("change", "match"), [
     ({"joints": [{"node": 0}, {"node": 3}]}, "0x001 = ESTOP"),
     ({"joints": [{"node": 1}]}, "two joints"),
-    ({"kind": "moteus"}, "is not one of"),
+    ({"kind": "vesc"}, "is not one of"),
 ])
 def test_configuration_errors_are_clear(change, match):
     raw = {"drives": change}
