@@ -1,9 +1,10 @@
 """Lock-step HIL speed per drive family, side by side (JSON lines).
 
-The ODrive demo scenario and the same scenario with the native drives (``[drives]``
-removed), alternated ``--rounds`` times in one process so that machine load hits both
-alike; per run: CPU seconds of this process per simulated second and per control step
-(``parts_s`` split: emulator, controller, bus and glue). Read the ratio, not the digits.
+The ODrive demo scenario, the moteus demo scenario and the ODrive one with the native
+drives (``[drives]`` removed), alternated ``--rounds`` times in one process so that
+machine load hits them alike; per run: CPU seconds of this process per simulated second
+and per control step (``parts_s`` split: emulator, controller, bus and glue). Read the
+ratio, not the digits.
 Usage: ``python benchmarks/bench_drives.py [--seconds 4] [--rounds 3]``.
 """
 
@@ -17,7 +18,9 @@ from pathlib import Path
 from hil_bench.hil.run import run_hil
 from hil_bench.scenario import load_scenario
 
-SCENARIO = Path(__file__).resolve().parents[1] / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
+_SCENARIOS = Path(__file__).resolve().parents[1] / "hil_bench" / "scenarios"
+SCENARIO = _SCENARIOS / "hil_demo_odrive.toml"
+MOTEUS = _SCENARIOS / "hil_demo_moteus.toml"
 
 
 def main() -> None:
@@ -26,7 +29,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
     odrive = load_scenario(SCENARIO)
-    profiles = {"odrive": odrive, "sphere": dataclasses.replace(odrive, drives=None)}
+    profiles = {"odrive": odrive, "moteus": load_scenario(MOTEUS),
+                "sphere": dataclasses.replace(odrive, drives=None)}
     for p in profiles.values():            # compile and warm up
         run_hil(p, duration_s=0.2)
     for r in range(args.rounds):

@@ -99,7 +99,7 @@ def test_mode_sequence_watchdog_and_latched_modes():
     assert sv.mode == mo.Mode.STOPPED
     sv.set_fault(33, 0.1)
     emu.handle(_frame(1, mo.QUERY), 0.1)
-    (r,) = _replies(emu, 0.102)
+    *_, r = _replies(emu, 0.102)              # (after the answer to the ignored command)
     values = moteus.protocol.parse_reply(bytes(r.data))
     assert values[R.MODE] == moteus.Mode.FAULT and values[R.FAULT] == 33
 
