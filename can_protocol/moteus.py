@@ -267,17 +267,24 @@ def parse(data: bytes) -> list[Subframe]:
     return out
 
 
+#: the FD length that holds n bytes, n = 0..64 (a table: pad_fd runs on every frame)
+_FD_LENGTH_OF = [next(k for k in FD_LENGTHS if k >= n) for n in range(65)]
+
+
 def fd_length(size: int) -> int:
     """The smallest CAN FD data length holding ``size`` bytes."""
-    for length in FD_LENGTHS:
-        if length >= size:
-            return length
-    raise ValueError(f"a CAN FD frame holds at most 64 bytes, got {size!r}")
+    if not 0 <= size <= 64:
+        raise ValueError(f"a CAN FD frame holds at most 64 bytes, got {size!r}")
+    return _FD_LENGTH_OF[size]
 
 
 def pad_fd(data: bytes) -> bytes:
     """``data`` padded with 0x50 (no-op) to a valid CAN FD length."""
-    return data + bytes((NOP,)) * (fd_length(len(data)) - len(data))
+    n = len(data)
+    if n > 64:
+        raise ValueError(f"a CAN FD frame holds at most 64 bytes, got {n}")
+    pad = _FD_LENGTH_OF[n] - n
+    return data + b"\x50" * pad if pad else data
 
 
 def fault_name(code: int) -> str:
@@ -360,10 +367,12 @@ class TorqueCommand:
                      + write_block(WRITE, F32, Register.COMMAND_TIMEOUT, [watchdog_timeout_s])
                      + QUERY)
         self._pack = _STRUCTS[F32].pack
+        # the padding is the same every period: added to the tail once
+        self.tail = pad_fd(self.head + b"\0\0\0\0" + self.tail)[len(self.head) + 4:]
 
     def data(self, torque_nm: float) -> bytes:
         """The frame's data for a feed-forward torque [N m, motor side]."""
-        return pad_fd(self.head + self._pack(torque_nm) + self.tail)
+        return self.head + self._pack(torque_nm) + self.tail
 
 
 def message(arbitration_id: int, data: bytes, *, fd: bool = True,
