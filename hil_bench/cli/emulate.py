@@ -10,7 +10,12 @@ from can_protocol.recording import RecordingError, size_argument
 from firmware_py.config.typed import ConfigError
 from hil_bench.buses import BusSpecError, add_bus_arguments, make_bus
 from hil_bench.emulator.config import parse_fault_spec
-from hil_bench.emulator.factory import emulator_receive_filters, with_odrive_faults
+from hil_bench.emulator.factory import (
+    emulator_receive_filters,
+    with_moteus_faults,
+    with_odrive_faults,
+)
+from hil_bench.emulator.moteus.config import parse_moteus_fault
 from hil_bench.emulator.odrive.config import parse_odrive_fault
 from hil_bench.hil.emulate import run_emulator
 from hil_bench.scenario import load_scenario
@@ -42,6 +47,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--odrive-fault", action="append", default=[], metavar="SPEC",
                    help="ODrive drives: KIND:NODE[:START[:DURATION]] in plant time, "
                         "repeatable (e.g. drv_fault:1:2.0; docs/drives.md)")
+    p.add_argument("--moteus-fault", action="append", default=[], metavar="SPEC",
+                   help="moteus drives: KIND:NODE[:START[:DURATION]] in plant time, "
+                        "repeatable (e.g. motor_driver_fault:1:2.0; docs/drives.md)")
     p.add_argument("--no-noise", dest="noise", action="store_false",
                    help="ideal sensors (quantised, no noise or bias)")
     p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
@@ -65,6 +73,9 @@ def _do_emulate(args: argparse.Namespace) -> int:
         if args.odrive_fault:
             scenario = with_odrive_faults(scenario, [parse_odrive_fault(s)
                                                      for s in args.odrive_fault])
+        if args.moteus_fault:
+            scenario = with_moteus_faults(scenario, [parse_moteus_fault(s)
+                                                     for s in args.moteus_fault])
         filters = emulator_receive_filters(scenario, getattr(scenario, "bus", None)
                                            or BusConfig()) \
             if args.kernel_filters else None

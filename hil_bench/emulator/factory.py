@@ -8,7 +8,8 @@ from typing import Any
 from firmware_py.config.typed import ConfigError
 from hil_bench.emulator.core import EmulatorCore, receive_filters
 
-__all__ = ["make_emulator", "emulator_receive_filters", "with_odrive_faults"]
+__all__ = ["make_emulator", "emulator_receive_filters", "with_odrive_faults",
+           "with_moteus_faults"]
 
 
 def make_emulator(scenario: Any, **kwargs: Any) -> EmulatorCore:
@@ -46,3 +47,15 @@ def with_odrive_faults(scenario: Any, faults: list[Any]) -> Any:
     cfg = getattr(scenario, "odrive_emulator", None) or ODriveEmulatorConfig()
     cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
     return dataclasses.replace(scenario, odrive_emulator=cfg)
+
+
+def with_moteus_faults(scenario: Any, faults: list[Any]) -> Any:
+    """``scenario`` with ``faults`` added to ``[moteus_emulator] faults``."""
+    drives = getattr(scenario, "drives", None)
+    if drives is None or drives.kind != "moteus":
+        raise ConfigError("--moteus-fault: the scenario's drives are not moteus servos "
+                          "([drives] kind = \"moteus\")")
+    from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
+    cfg = getattr(scenario, "moteus_emulator", None) or MoteusEmulatorConfig()
+    cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
+    return dataclasses.replace(scenario, moteus_emulator=cfg)

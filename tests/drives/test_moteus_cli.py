@@ -1,0 +1,65 @@
+"""The moteus profile's controller and emulator as the two command-line processes on one
+virtual bus (kernel filters on, 29-bit and FD frames recorded): the commands to the
+servos equal the in-process run's; the emulator's --moteus-fault option."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import can
+import pytest
+
+from firmware_py import cli as firmware_cli
+from firmware_py.config.typed import ConfigError
+from hil_bench.cli import main as bench_cli
+from hil_bench.hil.run import run_hil
+from hil_bench.scenario import load_scenario
+
+SCENARIO = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "hil_demo_moteus.toml"
+
+
+def servo_commands(frames) -> list[tuple[int, bool, bytes]]:
+    """(id, FD, payload) of every host -> servo frame, in bus order."""
+    return [(m.arbitration_id, bool(m.is_fd), bytes(m.data)) for m in frames
+            if m.is_extended_id and m.arbitration_id & 0x8000
+            and m.arbitration_id & 0x7F in (1, 3)]
+
+
+def test_moteus_processes_match_the_in_process_run(tmp_path: Path) -> None:
+    channel = "cli-moteus"
+    ctrl_log, emu_log = tmp_path / "controller.log", tmp_path / "emulator.log"
+    codes: dict[str, int] = {}
+
+    def controller() -> None:
+        codes["ctrl"] = firmware_cli.main(
+            ["run", "--config", str(SCENARIO), "--interface", "virtual", "--channel", channel,
+             "--lockstep", "--record", str(ctrl_log), "--idle-timeout", "2",
+             "--kernel-filters"])
+
+    th = threading.Thread(target=controller)
+    th.start()
+    codes["emu"] = bench_cli.main(
+        ["emulate", "--config", str(SCENARIO), "--interface", "virtual", "--channel",
+         channel, "--lockstep", "--duration", "0.4", "--record", str(emu_log),
+         "--kernel-filters", "--timeout", "30"])
+    th.join(timeout=30)
+    assert codes == {"ctrl": 0, "emu": 0}
+    recorded = servo_commands(can.LogReader(str(emu_log)))
+    reference = servo_commands(run_hil(load_scenario(SCENARIO), duration_s=0.4,
+                                       keep_frames=True).frames)
+    assert len(recorded) >= 400 and all(fd for _, fd, _ in recorded)
+    assert recorded[:len(reference)] == reference[:len(recorded)]
+    assert servo_commands(can.LogReader(str(ctrl_log)))[:len(recorded)] == recorded
+
+
+def test_emulate_moteus_fault_option() -> None:
+    from hil_bench.emulator.factory import with_moteus_faults, with_odrive_faults
+    from hil_bench.emulator.moteus.config import parse_moteus_fault
+    sc = with_moteus_faults(load_scenario(SCENARIO), [parse_moteus_fault("under_voltage:3:1.5")])
+    assert sc.moteus_emulator.faults[-1].node == 3
+    assert sc.moteus_emulator.faults[-1].start_s == 1.5
+    with pytest.raises(ConfigError, match="KIND"):
+        parse_moteus_fault("brownout:3")
+    with pytest.raises(ConfigError, match="not ODrives"):
+        with_odrive_faults(sc, [])
