@@ -59,6 +59,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                    help="receive only the robot's frames (kernel filters on socketcan)")
     p.add_argument("--timeout", type=float, default=2.0, metavar="S",
                    help="lock-step: wait this long for step-done (default 2)")
+    p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+                   help="lock-step: wait this long for the controller's first status before "
+                        "the first step (default 60; a controller compiling its kernels "
+                        "cold takes longer on a slow computer)")
     p.set_defaults(func=_do_emulate)
 
 
@@ -86,7 +90,8 @@ def _do_emulate(args: argparse.Namespace) -> int:
             emu = run_emulator(scenario, bus, lockstep=args.lockstep, record=args.record,
                                record_max_bytes=args.record_max_bytes,
                                duration_s=args.duration, extra_faults=faults, noise=args.noise,
-                               seed=args.seed, auto_arm=args.auto_arm, timeout_s=args.timeout)
+                               seed=args.seed, auto_arm=args.auto_arm, timeout_s=args.timeout,
+                               startup_timeout_s=args.startup_timeout)
     except (ConfigError, BusSpecError, RecordingError, OSError) as exc:
         print(f"hil-bench emulate: error: {exc}", file=sys.stderr)
         return 2

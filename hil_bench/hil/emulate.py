@@ -30,12 +30,14 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
                  record: str | Path | None = None, duration_s: float | None = None,
                  extra_faults: tuple[FaultEvent, ...] = (), noise: bool = True, seed: int = 1,
                  auto_arm: bool = True, timeout_s: float = 2.0,
+                 startup_timeout_s: float = 60.0,
                  stop: threading.Event | None = None,
                  record_max_bytes: int | None = None) -> EmulatorCore:
     """Emulate the scenario's robot on ``bus``; return the core (final state, counters).
 
     lockstep : None = ``[runtime] timing``; duration_s : plant time after release
     (default ``[scenario] duration_s``); extra_faults : added to ``[faults]``;
+    startup_timeout_s : lock-step: how long step 0 waits for the controller's first status;
     record_max_bytes : rotate the recording at this size (None = one file).
     """
     timing = scenario.runtime.timing if scenario.runtime else "realtime"
@@ -48,6 +50,7 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
     with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):
         if use_lockstep:
             unanswered = run_emulator_lockstep(emu, bus, T, timeout_s=timeout_s,
+                                               startup_timeout_s=startup_timeout_s,
                                                listener=recorder, stop=stop)
             log.info("emulator: lock-step done at plant time %.3f s, %d steps unanswered",
                      emu.plant_time, unanswered)

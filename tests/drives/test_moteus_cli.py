@@ -42,7 +42,8 @@ def test_moteus_processes_match_the_in_process_run(tmp_path: Path) -> None:
     codes["emu"] = bench_cli.main(
         ["emulate", "--config", str(SCENARIO), "--interface", "virtual", "--channel",
          channel, "--lockstep", "--duration", "0.4", "--record", str(emu_log),
-         "--kernel-filters", "--timeout", "30"])
+         "--kernel-filters", "--timeout", "30",
+         "--startup-timeout", "600"])
     th.join(timeout=30)
     assert codes == {"ctrl": 0, "emu": 0}
     recorded = servo_commands(can.LogReader(str(emu_log)))

@@ -39,7 +39,8 @@ def test_controller_and_emulator_processes_match_the_in_process_run(
     codes["emu"] = bench_cli.main(
         ["emulate", "--config", str(config_file), "--interface", "virtual", "--channel",
          channel, "--lockstep", "--duration", "0.4", "--record", str(emu_log),
-         "--kernel-filters", "--timeout", "30"])
+         "--kernel-filters", "--timeout", "30",
+         "--startup-timeout", "600"])
     th.join(timeout=30)
     assert codes == {"ctrl": 0, "emu": 0}
     recorded = torque_frames(list(can.LogReader(str(emu_log))))

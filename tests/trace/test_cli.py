@@ -127,7 +127,8 @@ def test_record_max_bytes_rotates_the_recordings_of_both_processes(
     codes["emu"] = cli_main.main(
         ["emulate", "--config", str(demo_config), "--interface", "virtual", "--channel",
          channel, "--lockstep", "--duration", "0.3", "--record", str(emu_asc),
-         "--record-max-bytes", "16KiB", "--timeout", "30"])
+         "--record-max-bytes", "16KiB", "--timeout", "30",
+         "--startup-timeout", "600"])
     th.join(timeout=60)  # the controller stops 5 s after the last step
     assert codes == {"ctrl": 0, "emu": 0}
 
