@@ -16,7 +16,9 @@ Departures from the paper's ball law (eqs. 23-41), each explained in docs/ball-r
   gain ``M`` of (21a); the paper's ``sigma_min(H)`` is reported as a diagnostic;
 * the position reference is evaluated from data in the kernel: the paper's circle and the
   lemniscate in closed form, other planar paths (firmware_py.control.paths) from a table of
-  polynomial pieces, so no horizon for long runs.
+  polynomial pieces, so no horizon for long runs; the law's reference object (what the
+  simulator and the bench evaluate the error against) is the circle's closed form too
+  (firmware_py.control.circle), not the paper law's integrated table, which ends.
 
 Kernels: firmware_py/control/ball_robot_kernels.py.
 """
@@ -32,8 +34,8 @@ import numpy as np
 from firmware_py.config.typed import require
 from firmware_py.control import ball_robot_kernels as K
 from firmware_py.control.basis import n_basis
+from firmware_py.control.circle import CircleReference
 from firmware_py.control.paths import REF_CIRCLE, PathReference
-from firmware_py.control.reference import RollingReference
 from firmware_py.model.ball import ball_param_vector
 
 if TYPE_CHECKING:
@@ -119,7 +121,7 @@ class BallRobotLaw:
     diag_names = BALL_ROBOT_DIAG
 
     def __init__(self, pv: np.ndarray, gv: np.ndarray,
-                 reference: RollingReference | PathReference, dt: float,
+                 reference: CircleReference | PathReference, dt: float,
                  adaptive: bool = True, basis_code: int = 2, basis_order: int = 1,
                  basis_param: float = 20.0) -> None:
         self.pv = np.ascontiguousarray(pv, dtype=np.float64)
@@ -134,8 +136,8 @@ class BallRobotLaw:
                                               reference.table)
             self.p0 = reference.start
         else:
-            # the circle from the start of its table, evaluated in closed form by the kernel
-            self.p0 = (float(reference.kx[0, 0]), float(reference.kx[0, 1]))
+            # the circle from its start, evaluated in closed form by the kernel
+            self.p0 = reference.start
             self.rkind = REF_CIRCLE
             self.rp = np.array([reference.amp, reference.rate, reference.R, *self.p0])
             self.rtab = np.zeros((1, 12))
@@ -178,7 +180,7 @@ class BallRobotLaw:
         raise NotImplementedError("ball_robot is a sampled law (command filter, slew limit)")
 
 
-def default_window_s(reference: RollingReference | PathReference) -> float:
+def default_window_s(reference: CircleReference | PathReference) -> float:
     """The basis window a reference calls for when ``[law.basis] window_s`` is left out:
     the period of a periodic path (circle, lemniscate), else the time the path takes to its
     end (docs/ball-robot.md, "Basis for paths")."""
@@ -192,7 +194,6 @@ def default_window_s(reference: RollingReference | PathReference) -> float:
 def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
     """Registry factory: the ball robot law from a controller configuration."""
     from firmware_py.control.paths import PATH_KINDS, path_from_config
-    from firmware_py.control.reference import reference_from_config
 
     law = config.law
     gen = None
@@ -204,9 +205,11 @@ def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
         ref = gen.reference
     elif config.reference.kind in PATH_KINDS:
         ref = path_from_config(config.reference, config.model, law.gains)
+    elif config.reference.kind in ("rolling", "circle"):
+        r = config.reference
+        ref = CircleReference(config.model.R, r.x0, r.omega_amp, r.omega_rate)
     else:
-        ref = reference_from_config(config.reference, "ball", config.model.R,
-                                    config.scenario.duration_s)
+        raise ValueError(f"reference.kind: {config.reference.kind!r} is not a ball reference")
     lim, ad = law.limits, law.adaptation
     b = law.basis.with_window(default_window_s(ref))
     gv = pack_gains(law.gains, gain=ad.gain, sigma=ad.sigma, bound=ad.bound,
