@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -69,10 +68,8 @@ def test_full_realistic_run_meets_the_bound(scenario):
 @pytest.mark.slow
 def test_long_run_stays_bounded(scenario):
     """Ten minutes at 500 Hz: the bounded basis and drift protection keep the FAT terms put."""
-    # the reference is tabulated for [scenario] duration_s, so lengthen the scenario itself
-    long = dataclasses.replace(scenario, scenario=dataclasses.replace(scenario.scenario,
-                                                                       duration_s=600.0))
-    res = simulate_scenario(long, adaptive=True, record_hz=10.0)
+    # the scenario as shipped (60 s): the reference has no horizon (firmware_py.control.circle)
+    res = simulate_scenario(scenario, adaptive=True, duration_s=600.0, record_hz=10.0)
     assert res.completed, res.reason
     assert res.metrics()["rms_e_tail"] <= E_TAIL_MAX
     nd = res.diag[:, res.diag_names.index("norm_dhat")]
