@@ -88,6 +88,11 @@ def _localizer_metrics(res: HilResult, est: np.ndarray) -> dict[str, Any]:
         "estimate_error_rms_tail_m": float(np.sqrt(np.mean(est[tail] ** 2))) if n else None,
         "estimate_error_max_after_3s_m": (float(est[res.t >= 3.0].max())
                                           if n and res.t[-1] >= 3.0 else None),
+        # the must-show: a start error corrected within 3 s, true error <= 2 cm after
+        "true_error_at_3s_m": (float(res.pos_err[np.searchsorted(res.t, 3.0)])
+                               if n and res.t[-1] >= 3.0 else None),
+        "true_error_max_after_3s_m": (float(res.pos_err[res.t >= 3.0].max())
+                                      if n and res.t[-1] >= 3.0 else None),
     }
 
 
@@ -223,6 +228,8 @@ def _localizer_rows(loc: dict[str, Any] | None, mm: Any) -> list[tuple[str, str]
         ("fix error RMS (outliers excluded)", mm(loc["fix_error_rms_m"])),
         ("estimate's error vs truth, RMS last quarter / max after 3 s",
          f"{mm(loc['estimate_error_rms_tail_m'])} / {mm(loc['estimate_error_max_after_3s_m'])}"),
+        ("true tracking error at 3 s / max after 3 s",
+         f"{mm(loc['true_error_at_3s_m'])} / {mm(loc['true_error_max_after_3s_m'])}"),
         ("radius scale estimated", f"{loc['radius_scale']:.5f} +- {loc['radius_scale_std']:.5f}"),
     ]
 
