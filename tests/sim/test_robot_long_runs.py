@@ -12,6 +12,7 @@ about two elsewhere (docs/ball-robot.md, "Ten minutes").
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -42,10 +43,16 @@ def test_ten_minutes_true_state(name: str) -> None:
     assert res.duration_s == pytest.approx(T)
     assert np.all(np.isfinite(res.plant)) and np.all(np.isfinite(res.z))
     rms_bound, max_bound = BOUNDS[name]
-    assert res.metrics()["rms_e_tail"] <= rms_bound
-    assert res.pos_err[res.t >= 60.0].max() <= max_bound
     nd = res.diag[:, res.diag_names.index("norm_dhat")]
     late, early = nd[res.t >= 300.0], nd[(res.t >= 60.0) & (res.t < 300.0)]
+    # the figures of docs/ball-robot.md §11 (pytest -s)
+    print(json.dumps({"scenario": name, "rms_e_tail_m": res.metrics()["rms_e_tail"],
+                      "max_after_60s_m": float(res.pos_err[res.t >= 60.0].max()),
+                      "max_3_60s_m": float(res.pos_err[(res.t >= 3.0) & (res.t < 60.0)].max()),
+                      "max_abs_tau": res.max_abs_tau, "norm_dhat_early_late":
+                      [float(early.max()), float(late.max())]}))
+    assert res.metrics()["rms_e_tail"] <= rms_bound
+    assert res.pos_err[res.t >= 60.0].max() <= max_bound
     assert late.max() <= 1.2 * early.max() + 1e-9         # no slow wind-up
     assert res.max_abs_tau <= sc.law.limits.tau_max + 1e-12
     q = res.meas[:, 8:10]
