@@ -1,0 +1,133 @@
+"""The Textual dashboard of ``firmware-py monitor``.
+
+Screen updates run on a Textual timer (``refresh_s``, late ticks skipped); each takes one
+snapshot of the model from the listener and redraws the panels from it. The bus reader
+is a python-can Notifier thread (:mod:`.listener`), so the screen never holds up a
+frame. Command keys are priority bindings: they act whatever has the focus, and no
+dialog ever stands before them. Plots are Textual's own ``Sparkline`` (no further
+dependency; a bucketed mean per column is what an operator reads at a glance).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from statistics import fmean
+
+import can
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.widgets import Footer, Label, Sparkline, Static
+
+from firmware_py.monitor import render
+from firmware_py.monitor.commands import CommandPort
+from firmware_py.monitor.listener import ModelListener
+from firmware_py.monitor.model import Snapshot
+
+__all__ = ["MonitorApp", "PLOTS"]
+
+#: (widget id, label, unit, how to take the series from a snapshot)
+PLOTS = (
+    ("tau-cmd-0", "torque cmd 0", "N m", lambda s: s.torque_cmd[0]),
+    ("tau-cmd-1", "torque cmd 1", "N m", lambda s: s.torque_cmd[1]),
+    ("tau-app-0", "torque applied 0", "N m", lambda s: s.torque_applied[0]),
+    ("tau-app-1", "torque applied 1", "N m", lambda s: s.torque_applied[1]),
+    ("angle-0", "pendulum angle 0", "rad", lambda s: s.angle[0]),
+    ("angle-1", "pendulum angle 1", "rad", lambda s: s.angle[1]),
+    ("shell-rate", "shell rate |w|", "rad/s", lambda s: s.shell_rate),
+)
+
+
+class MonitorApp(App):
+    """The console: ``listener`` feeds the model; ``port`` sends commands (None: a
+    replayed trace, commands off)."""
+
+    TITLE = "sphere-hil monitor"
+    CSS = """
+    Screen { layout: vertical; }
+    #top { height: auto; }
+    #controller { width: 1fr; border: round $primary; padding: 0 1; }
+    #commands { width: 1fr; border: round $error; padding: 0 1; }
+    #middle { height: auto; }
+    #streams { width: 1fr; border: round $primary; padding: 0 1; }
+    #drives { width: 1fr; border: round $primary; padding: 0 1; }
+    #plots { height: auto; border: round $primary; padding: 0 1; }
+    #plots Label { height: 1; }
+    #plots Sparkline { height: 1; }
+    #bottom { height: auto; }
+    #estimator { width: 1fr; border: round $primary; padding: 0 1; }
+    #history { width: 1fr; border: round $primary; padding: 0 1; }
+    """
+    BINDINGS = [
+        Binding("space", "command('estop')", "E-STOP", priority=True),
+        Binding("e", "command('estop')", "E-STOP", show=False, priority=True),
+        Binding("a", "command('arm')", "arm", priority=True),
+        Binding("d", "command('disarm')", "disarm", priority=True),
+        Binding("c", "command('clear')", "clear", priority=True),
+        Binding("r", "command('release')", "release", priority=True),
+        Binding("q", "quit", "quit", priority=True),
+    ]
+
+    def __init__(self, listener: ModelListener, port: CommandPort | None = None,
+                 refresh_s: float = 0.1, source: str = "") -> None:
+        super().__init__()
+        self.listener = listener
+        self.port = port
+        self.refresh_s = refresh_s
+        self.source = source
+        #: (wall time at the start of a screen update, state, fault) of recent updates
+        self.refresh_log: deque[tuple[float, str, str]] = deque(maxlen=10000)
+        self.sent: list[tuple[str, float]] = []
+
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="top"):
+            yield Static(id="controller")
+            yield Static(id="commands")
+        with Horizontal(id="middle"):
+            yield Static(id="streams")
+            yield Static(id="drives")
+        with Vertical(id="plots"):
+            for wid, _, _, _ in PLOTS:
+                yield Label(id=f"{wid}-label")
+                yield Sparkline([], id=wid, summary_function=fmean)
+        with Horizontal(id="bottom"):
+            yield Static(id="estimator")
+            yield Static(id="history")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.sub_title = self.source
+        self.update_panels()
+        self.set_interval(self.refresh_s, self.update_panels)
+
+    def update_panels(self) -> None:
+        """One screen update from one snapshot."""
+        start = time.monotonic()
+        s = self.listener.snapshot()
+        self.refresh_log.append((start, s.state, s.fault))
+        self._draw(s)
+
+    def _draw(self, s: Snapshot) -> None:
+        q = self.query_one
+        q("#controller", Static).update(render.controller_panel(s))
+        q("#commands", Static).update(render.command_panel(s, self.port is not None))
+        q("#streams", Static).update(render.streams_table(s))
+        q("#drives", Static).update(render.drives_table(s))
+        for wid, name, unit, take in PLOTS:
+            series = take(s)
+            q(f"#{wid}-label", Label).update(render.plot_label(name, series, unit))
+            q(f"#{wid}", Sparkline).data = series
+        q("#estimator", Static).update(render.estimator_panel(s))
+        q("#history", Static).update(render.history_panel(s))
+
+    def action_command(self, command: str) -> None:
+        if self.port is None:
+            self.notify("trace replay: no bus to send on", severity="warning")
+            return
+        try:
+            self.port.send(command)
+        except (can.CanError, OSError) as exc:
+            self.notify(f"{command} not sent: {exc}", severity="error")
+            return
+        self.sent.append((command, time.monotonic()))

@@ -1,0 +1,83 @@
+"""``firmware-py monitor``: arguments and the start of the console.
+
+    firmware-py monitor [--interface socketcan] [--channel can0] [--config F]
+                        [--refresh S] [--bitrate B]
+    firmware-py monitor --trace FILE [--speed X] [--config F]
+
+Textual is imported only when the console starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import can
+
+import can_protocol as cp
+from firmware_py.runtime.bus import add_bus_arguments, make_bus
+
+__all__ = ["add_monitor_parser", "build_model"]
+
+
+def add_monitor_parser(sub: Any) -> None:
+    """Register the ``monitor`` subcommand on an argparse subparsers object."""
+    mon = sub.add_parser("monitor", help="operator's console: watch and command the bus")
+    add_bus_arguments(mon)
+    mon.add_argument("--trace", metavar="FILE",
+                     help="replay a recorded trace (.log/.asc/.blf/.csv) at its own speed "
+                          "instead of reading a bus (commands off)")
+    mon.add_argument("--speed", type=float, default=1.0, help="trace replay speed (default 1)")
+    mon.add_argument("--config", metavar="F",
+                     help="controller TOML: node ids ([bus]) and drive family ([drives])")
+    mon.add_argument("--refresh", type=float, default=0.1, metavar="S",
+                     help="screen update period [s] (default 0.1)")
+    mon.add_argument("--bitrate", type=float, default=1e6,
+                     help="nominal bit rate for the bus load [bit/s] (default 1e6)")
+    mon.set_defaults(func=_do_monitor)
+
+
+def build_model(config_path: str | None, bitrate: float = 1e6) -> Any:
+    """The bus model for a controller configuration (None: the defaults)."""
+    from firmware_py.monitor.model import BusModel
+
+    if config_path is None:
+        return BusModel(bitrate=bitrate)
+    from firmware_py.config.controller import load_controller_config
+
+    config = load_controller_config(config_path)
+    return BusModel(getattr(config, "bus", None) or cp.BusConfig(),
+                    getattr(config, "drives", None), bitrate=bitrate)
+
+
+def _do_monitor(args: argparse.Namespace) -> int:
+    from firmware_py.monitor.app import MonitorApp
+    from firmware_py.monitor.commands import CommandPort
+    from firmware_py.monitor.listener import ModelListener, TraceFeeder
+
+    if not args.refresh > 0 or not args.speed > 0:
+        print("firmware-py monitor: error: --refresh and --speed must be > 0", file=sys.stderr)
+        return 2
+    try:
+        model = build_model(args.config, args.bitrate)
+    except ValueError as exc:
+        print(f"firmware-py monitor: error: {exc}", file=sys.stderr)
+        return 2
+    listener = ModelListener(model)
+    if args.trace:
+        feeder = TraceFeeder(args.trace, listener, args.speed).start()
+        try:
+            MonitorApp(listener, None, args.refresh, f"trace {args.trace}").run()
+        finally:
+            feeder.stop()
+        return 0
+    bus = make_bus(args.interface, args.channel)
+    notifier = can.Notifier(bus, [listener], timeout=0.1)
+    try:
+        port = CommandPort(bus, listener, model.bus)
+        MonitorApp(listener, port, args.refresh, f"{args.interface} {args.channel}").run()
+    finally:
+        notifier.stop()
+        bus.shutdown()
+    return 0

@@ -1,0 +1,179 @@
+"""Drive panels, one small adapter per drive family.
+
+An adapter reads the frames of its family and names the drives' states and errors. It
+gets contract frames already decoded (:meth:`DriveAdapter.on_frame`) and the raw frames
+of :attr:`DriveAdapter.raw_ids` (:meth:`DriveAdapter.on_raw`), and reports joint angles
+and applied torques to the model through a :class:`JointSink`. A new family is one more
+subclass and one entry in :data:`ADAPTERS`. Pure: times come in as arguments.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import can
+
+import can_protocol as cp
+import can_protocol.odrive as od
+from firmware_py.config.drives import DrivesConfig
+
+__all__ = ["DriveRow", "JointSink", "DriveAdapter", "SphereDrives", "ODriveDrives",
+           "ADAPTERS", "make_adapter"]
+
+
+@dataclass(frozen=True)
+class DriveRow:
+    """One drive as the screen shows it."""
+
+    name: str
+    state: str
+    errors: str
+    torque_nm: float
+    current_a: float
+    bus_voltage_v: float
+    age_s: float
+    faulted: bool
+
+
+class JointSink(Protocol):
+    """What an adapter reports to the model (joint 0 first)."""
+
+    def joint_angle(self, joint: int, angle_rad: float, t: float) -> None: ...
+
+    def torque_applied(self, joint: int, torque_nm: float, t: float) -> None: ...
+
+    def event(self, t: float, text: str) -> None: ...
+
+
+@dataclass
+class _Drive:
+    name: str
+    state: str = "-"
+    errors: str = ""
+    torque_nm: float = math.nan
+    current_a: float = math.nan
+    bus_voltage_v: float = math.nan
+    seen: float = -math.inf
+    faulted: bool = False
+
+    def row(self, now: float) -> DriveRow:
+        return DriveRow(self.name, self.state, self.errors, self.torque_nm, self.current_a,
+                        self.bus_voltage_v, now - self.seen, self.faulted)
+
+
+class DriveAdapter(ABC):
+    """The drive panel of one family."""
+
+    family: str = ""
+    raw_ids: frozenset[int] = frozenset()
+
+    def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
+        self.bus = bus
+        self.sink = sink
+        self.drives: list[_Drive] = []
+
+    def on_frame(self, frame: Any, t: float) -> None:
+        """A decoded frame of the contract."""
+        return None
+
+    @abstractmethod
+    def on_raw(self, msg: can.Message, t: float) -> None:
+        """A frame whose id is in :attr:`raw_ids`."""
+
+    def rows(self, now: float) -> list[DriveRow]:
+        return [d.row(now) for d in self.drives]
+
+    def _set(self, drive: _Drive, t: float, state: str, errors: str, faulted: bool) -> None:
+        if (state, errors) != (drive.state, drive.errors) and drive.seen > -math.inf:
+            self.sink.event(t, f"{drive.name}: {drive.state} -> {state}"
+                               + (f" ({errors})" if errors else ""))
+        drive.state, drive.errors, drive.faulted, drive.seen = state, errors, faulted, t
+
+
+class SphereDrives(DriveAdapter):
+    """The contract's own motor controllers: Encoder and MotorStatus frames."""
+
+    family = "sphere"
+
+    def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
+        super().__init__(bus, drives, sink)
+        self.joint_of = {node: j for j, node in enumerate(bus.motors)}
+        self.drives = [_Drive(f"motor {j} (node {n})") for j, n in enumerate(bus.motors)]
+
+    def on_frame(self, frame: Any, t: float) -> None:
+        j = self.joint_of.get(frame.node)
+        if j is None:
+            return
+        if isinstance(frame, cp.Encoder):
+            self.sink.joint_angle(j, frame.angle_rad, t)
+        elif isinstance(frame, cp.MotorStatus):
+            d = self.drives[j]
+            fault = "" if frame.fault == cp.MotorFault.NONE else frame.fault.name
+            self._set(d, t, frame.state.name, fault,
+                      frame.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP))
+            d.torque_nm, d.current_a = frame.torque_nm, frame.current_a
+            d.bus_voltage_v = frame.bus_voltage_v
+            self.sink.torque_applied(j, frame.torque_nm, t)
+
+    def on_raw(self, msg: can.Message, t: float) -> None:
+        return None
+
+
+class ODriveDrives(DriveAdapter):
+    """ODrive axes on CANSimple: heartbeats (state, error bits), encoder estimates,
+    torques, bus voltage and current."""
+
+    family = "odrive"
+
+    def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
+        super().__init__(bus, drives, sink)
+        if drives is None or not drives.joints:
+            raise ValueError("the odrive drive panel needs the [drives] table (--config F)")
+        self.fw = drives.firmware
+        self.codecs = od.CODECS[self.fw]
+        self.joints = list(drives.joints)
+        self.joint_of = {jd.node: j for j, jd in enumerate(self.joints)}
+        self.drives = [_Drive(f"axis {j} (node {jd.node})") for j, jd in enumerate(self.joints)]
+        self.raw_ids = frozenset(i for jd in self.joints for i in od.node_ids(jd.node))
+
+    def on_raw(self, msg: can.Message, t: float) -> None:
+        if msg.is_remote_frame:
+            return
+        node, cmd = od.split_id(msg.arbitration_id)
+        j = self.joint_of.get(node)
+        codec = self.codecs.get(cmd)
+        if j is None or codec is None or len(msg.data) != codec.dlc:
+            return
+        d, jd = self.drives[j], self.joints[j]
+        values = codec.decode(bytes(msg.data))
+        if cmd == od.Cmd.HEARTBEAT:
+            errors = "+".join(od.error_names(values.axis_error, self.fw))
+            try:
+                state = od.AxisState(values.axis_state).name
+            except ValueError:
+                state = f"STATE_{values.axis_state}"
+            self._set(d, t, state, errors, bool(values.axis_error))
+        elif cmd == od.Cmd.GET_ENCODER_ESTIMATES:
+            k = jd.direction * 2.0 * math.pi / jd.gear_ratio
+            self.sink.joint_angle(j, k * (values.pos_estimate - jd.zero_offset_turns), t)
+        elif cmd == od.Cmd.GET_TORQUES:
+            # motor-side torque estimate, as the joint sees it through the gearbox
+            d.torque_nm = values.torque_estimate
+            self.sink.torque_applied(j, jd.direction * jd.gear_ratio * values.torque_estimate, t)
+        elif cmd == od.Cmd.GET_BUS_VOLTAGE_CURRENT:
+            d.bus_voltage_v, d.current_a = values.bus_voltage, values.bus_current
+
+
+ADAPTERS: dict[str, type[DriveAdapter]] = {"sphere": SphereDrives, "odrive": ODriveDrives}
+
+
+def make_adapter(bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink
+                 ) -> DriveAdapter:
+    """The adapter of ``drives.kind`` (``sphere`` without a ``[drives]`` table)."""
+    kind = drives.kind if drives is not None else "sphere"
+    if kind not in ADAPTERS:
+        raise ValueError(f"drives.kind {kind!r} has no drive panel; known: {sorted(ADAPTERS)}")
+    return ADAPTERS[kind](bus, drives, sink)

@@ -1,0 +1,130 @@
+"""Text of the console's panels from a :class:`~firmware_py.monitor.model.Snapshot`
+(Rich renderables; no Textual here, so the panels are testable on their own)."""
+
+from __future__ import annotations
+
+import math
+
+from rich.table import Table
+from rich.text import Text
+
+from firmware_py.monitor.model import Snapshot
+
+__all__ = ["controller_panel", "streams_table", "drives_table", "estimator_panel",
+           "history_panel", "command_panel", "plot_label", "STATE_STYLE"]
+
+STATE_STYLE = {"RUNNING": "bold green", "ARMED": "bold yellow", "READY": "bold cyan",
+               "FAULT": "bold white on red", "ESTOP": "bold white on red",
+               "WAITING_FOR_SENSORS": "yellow", "BOOT": "yellow"}
+_STALE_S = 0.25        # a stream older than this is shown as stale
+
+
+def _ms(s: float) -> str:
+    return "-" if not math.isfinite(s) else f"{s * 1e3:.1f} ms"
+
+
+def _age(s: float) -> str:
+    if not math.isfinite(s):
+        return "never"
+    return f"{s * 1e3:.0f} ms" if s < 10 else f"{s:.0f} s"
+
+
+def controller_panel(s: Snapshot) -> Text:
+    t = Text()
+    t.append("controller ", "bold")
+    t.append(f" {s.state} ", STATE_STYLE.get(s.state, "bold"))
+    if s.degraded:
+        t.append("  DEGRADED", "bold yellow")
+    t.append("\nfault  ")
+    t.append(s.fault or "none", "bold red" if s.fault else "green")
+    t.append(f"\nloop   period {_ms(s.period_s)}  jitter {_ms(s.period_jitter_s)}"
+             f"  overruns {s.overruns}")
+    if s.timing is not None:
+        p50, p99, mx, jit = s.timing
+        t.append(f"\ncompute p50 {p50} us  p99 {p99} us  max {mx} us  jitter max {jit} us")
+    else:
+        t.append("\ncompute -")
+    t.append(f"\nrejected by controller {s.controller_rejected}   ")
+    t.append(f"bus load {s.busload * 100:.1f} %", "bold red" if s.busload > 0.5 else "")
+    t.append(f"   frames {s.frames}   t {s.now:.2f} s")
+    return t
+
+
+def streams_table(s: Snapshot) -> Table:
+    table = Table("stream", "rate Hz", "age", "frames", "E2E rej", "last reject",
+                  box=None, pad_edge=False, header_style="bold")
+    for r in s.streams:
+        stale = r.age_s > _STALE_S
+        table.add_row(r.name, f"{r.rate_hz:.0f}", Text(_age(r.age_s),
+                      "bold red" if stale else ""), str(r.frames),
+                      Text(str(r.rejected), "bold red" if r.rejected else ""), r.last_reject)
+    if s.other_ids:
+        table.add_row("other ids", "", "", str(s.other_ids), "", "not in the contract")
+    return table
+
+
+def drives_table(s: Snapshot) -> Table:
+    table = Table(f"drive ({s.drives_family})", "state", "errors", "torque", "current",
+                  "bus V", "age", box=None, pad_edge=False, header_style="bold")
+    for d in s.drives:
+        style = "bold white on red" if d.faulted else ""
+        table.add_row(d.name, Text(d.state, style), Text(d.errors or "-",
+                      "bold red" if d.errors else ""),
+                      f"{d.torque_nm:+.3f}", f"{d.current_a:+.2f}", f"{d.bus_voltage_v:.1f}",
+                      _age(d.age_s))
+    return table
+
+
+def estimator_panel(s: Snapshot) -> Text:
+    t = Text()
+    t.append("estimator ", "bold")
+    t.append(s.estimator, "green" if s.estimator == "ok" else "bold yellow")
+    if s.fix is not None:
+        x, y, std, age = s.fix
+        t.append(f"\nposition (fix) x {x:+.3f} y {y:+.3f} m  std {std * 1e3:.0f} mm"
+                 f"  age {_age(age)}")
+    else:
+        t.append("\nposition: no fixes on the bus")
+    if s.setpoint is not None:
+        vx, vy, age = s.setpoint
+        t.append(f"\nreference (setpoint) vx {vx:+.3f} vy {vy:+.3f} m/s  age {_age(age)}")
+        if s.fix_velocity is not None:
+            fx, fy = s.fix_velocity
+            t.append(f"\nvelocity from fixes {fx:+.3f} {fy:+.3f} m/s  error "
+                     f"{math.hypot(fx - vx, fy - vy):.3f} m/s")
+    else:
+        t.append("\nreference: no setpoints on the bus")
+    return t
+
+
+def history_panel(s: Snapshot, lines: int = 8) -> Text:
+    t = Text()
+    t.append("history\n", "bold")
+    for ev in list(s.history)[-lines:]:
+        t.append(f"{ev.t:9.3f}  {ev.text}\n", "bold red" if ev.fault else "")
+    return t
+
+
+def command_panel(s: Snapshot, live: bool) -> Text:
+    t = Text()
+    if live:
+        t.append("space/e E-STOP", "bold white on red")
+        t.append("  a arm  d disarm  c clear  r release  q quit")
+    else:
+        t.append("trace replay: commands off", "bold yellow")
+        t.append("  q quit")
+    c = s.command
+    if c is not None:
+        t.append(f"\nlast command {c.command}: ")
+        if c.confirmed is None:
+            t.append("sent, waiting for the bus", "bold yellow")
+        else:
+            t.append(f"confirmed {c.state} after {(c.confirmed - c.sent) * 1e3:.0f} ms",
+                     "bold green")
+    return t
+
+
+def plot_label(name: str, series: tuple[float, ...], unit: str) -> str:
+    if not series:
+        return f"{name}: -"
+    return (f"{name}: {series[-1]:+.3f} {unit}  [{min(series):+.3f} .. {max(series):+.3f}]")
