@@ -6,6 +6,13 @@ is a python-can Notifier thread (:mod:`.listener`), so the screen never holds up
 frame. Command keys are priority bindings: they act whatever has the focus, and no
 dialog ever stands before them. Plots are Textual's own ``Sparkline`` (no further
 dependency; a bucketed mean per column is what an operator reads at a glance).
+
+The E-stop key does not wait for the event loop: the driver hands every key event to
+``send_message`` (from its input thread on a terminal, from the test pilot headless),
+and the console wraps that method so that an E-stop key sends the E-stop frame right
+there, before the event is queued behind a screen update (a full redraw takes tens of
+milliseconds on a loaded machine). The key's binding stays as the fallback for a
+driver that does not pass through ``send_message``.
 """
 
 from __future__ import annotations
@@ -15,9 +22,12 @@ from collections import deque
 from statistics import fmean
 
 import can
+from textual import events
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
+from textual.message import Message
 from textual.widgets import Footer, Label, Sparkline, Static
 
 from firmware_py.monitor import render
@@ -25,7 +35,9 @@ from firmware_py.monitor.commands import CommandPort
 from firmware_py.monitor.listener import ModelListener
 from firmware_py.monitor.model import Snapshot
 
-__all__ = ["MonitorApp", "PLOTS"]
+__all__ = ["MonitorApp", "PLOTS", "ESTOP_KEYS"]
+
+ESTOP_KEYS = frozenset({"space", "e"})
 
 #: (widget id, label, unit, how to take the series from a snapshot)
 PLOTS = (
@@ -39,6 +51,10 @@ PLOTS = (
 )
 
 
+class EstopFailed(Message):
+    """The E-stop frame could not be sent (posted from the key's thread)."""
+
+
 class MonitorApp(App):
     """The console: ``listener`` feeds the model; ``port`` sends commands (None: a
     replayed trace, commands off)."""
@@ -46,16 +62,16 @@ class MonitorApp(App):
     TITLE = "sphere-hil monitor"
     CSS = """
     Screen { layout: vertical; }
-    #top { height: auto; }
-    #controller { width: 1fr; border: round $primary; padding: 0 1; }
-    #commands { width: 1fr; border: round $error; padding: 0 1; }
-    #middle { height: auto; }
+    #top { height: 8; }
+    #controller { width: 3fr; border: round $primary; padding: 0 1; }
+    #commands { width: 2fr; border: round $error; padding: 0 1; }
+    #middle { height: 19; }
     #streams { width: 1fr; border: round $primary; padding: 0 1; }
     #drives { width: 1fr; border: round $primary; padding: 0 1; }
-    #plots { height: auto; border: round $primary; padding: 0 1; }
-    #plots Label { height: 1; }
+    #plots { height: 16; border: round $primary; padding: 0 1; }
+    #plots Label { height: 1; width: 1fr; }
     #plots Sparkline { height: 1; }
-    #bottom { height: auto; }
+    #bottom { height: 1fr; min-height: 8; }
     #estimator { width: 1fr; border: round $primary; padding: 0 1; }
     #history { width: 1fr; border: round $primary; padding: 0 1; }
     """
@@ -98,6 +114,7 @@ class MonitorApp(App):
 
     def on_mount(self) -> None:
         self.sub_title = self.source
+        self._hook_estop()
         self.update_panels()
         self.set_interval(self.refresh_s, self.update_panels)
 
@@ -105,21 +122,53 @@ class MonitorApp(App):
         """One screen update from one snapshot."""
         start = time.monotonic()
         s = self.listener.snapshot()
+        try:
+            self._draw(s)
+        except NoMatches:
+            return              # a last timer tick while the app closes its screen
         self.refresh_log.append((start, s.state, s.fault))
-        self._draw(s)
 
     def _draw(self, s: Snapshot) -> None:
         q = self.query_one
-        q("#controller", Static).update(render.controller_panel(s))
-        q("#commands", Static).update(render.command_panel(s, self.port is not None))
-        q("#streams", Static).update(render.streams_table(s))
-        q("#drives", Static).update(render.drives_table(s))
+        # every panel has a fixed size (CSS): an update redraws, it never re-lays out
+        q("#controller", Static).update(render.controller_panel(s), layout=False)
+        q("#commands", Static).update(render.command_panel(s, self.port is not None),
+                                      layout=False)
+        q("#streams", Static).update(render.streams_table(s), layout=False)
+        q("#drives", Static).update(render.drives_table(s), layout=False)
         for wid, name, unit, take in PLOTS:
             series = take(s)
-            q(f"#{wid}-label", Label).update(render.plot_label(name, series, unit))
+            q(f"#{wid}-label", Label).update(render.plot_label(name, series, unit),
+                                             layout=False)
             q(f"#{wid}", Sparkline).data = series
-        q("#estimator", Static).update(render.estimator_panel(s))
-        q("#history", Static).update(render.history_panel(s))
+        q("#estimator", Static).update(render.estimator_panel(s), layout=False)
+        q("#history", Static).update(render.history_panel(s), layout=False)
+
+    def _hook_estop(self) -> None:
+        driver = self._driver
+        if driver is None or self.port is None:
+            return
+        forward = driver.send_message
+
+        def send_message(message) -> None:
+            if isinstance(message, events.Key) and message.key in ESTOP_KEYS:
+                if not self._estop_now():
+                    self.post_message(EstopFailed())     # thread-safe, never waits
+                return
+            forward(message)
+
+        driver.send_message = send_message
+
+    def _estop_now(self) -> bool:
+        try:
+            self.port.send("estop")
+        except (can.CanError, OSError):
+            return False
+        self.sent.append(("estop", time.monotonic()))
+        return True
+
+    def on_estop_failed(self, message: EstopFailed) -> None:
+        self.notify("E-stop NOT sent: bus error", severity="error")
 
     def action_command(self, command: str) -> None:
         if self.port is None:

@@ -8,6 +8,7 @@ expected state.
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import can
@@ -28,11 +29,18 @@ class CommandPort:
         self.listener = listener
         self.config = config
         self.state_file = state_file
+        # the E-stop key sends from the terminal's input thread, the other keys from the
+        # event loop: one at a time, so the alive counters stay in sequence
+        self._lock = threading.Lock()
+        #: (command, listener clock when ``bus.send`` returned: the frame is on the bus)
+        self.log: list[tuple[str, float]] = []
 
     def send(self, command: str) -> can.Message:
         """Put ``command`` (arm, disarm, clear, release, estop) on the bus; return it."""
         if command not in COMMANDS:
             raise ValueError(f"command {command!r} is not one of {sorted(COMMANDS)}")
-        msg = send_command(self.bus, command, self.config, self.state_file)
+        with self._lock:
+            msg = send_command(self.bus, command, self.config, self.state_file)
+            self.log.append((command, self.listener.clock()))
         self.listener.command_sent(command)
         return msg

@@ -142,6 +142,8 @@ class BusModel:
         self._state_code: cp.ControllerState | None = None
         self.degraded = False
         self.fault = ""
+        #: wall time the current state and fault reason first arrived
+        self.state_wall = math.nan
         self.overruns = 0
         self.controller_rejected = 0
         self.timing: tuple[int, int, int, int] | None = None
@@ -239,6 +241,7 @@ class BusModel:
             faulted = state in _FAULTED
             text = f"controller {state.name}" + (f": {fault}" if fault else "")
             self.event(t, text, fault=faulted)
+            self.state_wall = wall
         if bool(frame.degraded) != self.degraded:
             self.event(t, "position estimate " + ("degraded (no fixes)" if frame.degraded
                                                   else "fused again"))

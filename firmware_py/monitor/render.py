@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-from rich.table import Table
 from rich.text import Text
 
 from firmware_py.monitor.model import Snapshot
@@ -50,29 +49,33 @@ def controller_panel(s: Snapshot) -> Text:
     return t
 
 
-def streams_table(s: Snapshot) -> Table:
-    table = Table("stream", "rate Hz", "age", "frames", "E2E rej", "last reject",
-                  box=None, pad_edge=False, header_style="bold")
-    for r in s.streams:
-        stale = r.age_s > _STALE_S
-        table.add_row(r.name, f"{r.rate_hz:.0f}", Text(_age(r.age_s),
-                      "bold red" if stale else ""), str(r.frames),
-                      Text(str(r.rejected), "bold red" if r.rejected else ""), r.last_reject)
+def streams_table(s: Snapshot, lines: int = 16) -> Text:
+    """Fixed-width columns (a Rich Table's measuring pass costs more than the whole model)."""
+    t = Text()
+    t.append(f"{'stream':<18}{'rate Hz':>8}{'age':>9}{'frames':>9}{'E2E rej':>8}  last reject\n",
+             "bold")
+    for r in s.streams[:lines]:
+        t.append(f"{r.name:<18}{r.rate_hz:>8.0f}")
+        t.append(f"{_age(r.age_s):>9}", "bold red" if r.age_s > _STALE_S else "")
+        t.append(f"{r.frames:>9}")
+        t.append(f"{r.rejected:>8}", "bold red" if r.rejected else "")
+        t.append(f"  {r.last_reject}\n")
     if s.other_ids:
-        table.add_row("other ids", "", "", str(s.other_ids), "", "not in the contract")
-    return table
+        t.append(f"{'other ids':<18}{'':>8}{'':>9}{s.other_ids:>9}{'':>8}  not in the contract\n")
+    return t
 
 
-def drives_table(s: Snapshot) -> Table:
-    table = Table(f"drive ({s.drives_family})", "state", "errors", "torque", "current",
-                  "bus V", "age", box=None, pad_edge=False, header_style="bold")
+def drives_table(s: Snapshot) -> Text:
+    t = Text()
+    t.append(f"{'drive (' + s.drives_family + ')':<18}{'state':<22}{'torque':>8}{'current':>8}"
+             f"{'bus V':>6}{'age':>8}\n", "bold")
     for d in s.drives:
-        style = "bold white on red" if d.faulted else ""
-        table.add_row(d.name, Text(d.state, style), Text(d.errors or "-",
-                      "bold red" if d.errors else ""),
-                      f"{d.torque_nm:+.3f}", f"{d.current_a:+.2f}", f"{d.bus_voltage_v:.1f}",
-                      _age(d.age_s))
-    return table
+        t.append(f"{d.name:<18}")
+        t.append(f"{d.state:<22}", "bold white on red" if d.faulted else "")
+        t.append(f"{d.torque_nm:>+8.3f}{d.current_a:>+8.2f}{d.bus_voltage_v:>6.1f}"
+                 f"{_age(d.age_s):>8}\n")
+        t.append(f"  errors: {d.errors or '-'}\n", "bold red" if d.errors else "")
+    return t
 
 
 def estimator_panel(s: Snapshot) -> Text:
