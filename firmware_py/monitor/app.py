@@ -65,13 +65,14 @@ class MonitorApp(App):
     #top { height: 8; }
     #controller { width: 3fr; border: round $primary; padding: 0 1; }
     #commands { width: 2fr; border: round $error; padding: 0 1; }
-    #middle { height: 19; }
+    #middle { height: 17; }
     #streams { width: 1fr; border: round $primary; padding: 0 1; }
     #drives { width: 1fr; border: round $primary; padding: 0 1; }
     #plots { height: 16; border: round $primary; padding: 0 1; }
     #plots Label { height: 1; width: 1fr; }
     #plots Sparkline { height: 1; }
     #bottom { height: 1fr; min-height: 8; }
+    #top > Static, #middle > Static, #bottom > Static { height: 100%; }
     #estimator { width: 1fr; border: round $primary; padding: 0 1; }
     #history { width: 1fr; border: round $primary; padding: 0 1; }
     """

@@ -48,3 +48,44 @@ def record(frames: list[can.Message], path: Path) -> Path:
         for m in frames:
             log.on_message_received(m)
     return path
+
+
+def synthetic_trace(path: Path, seconds: float = 1.0, fault_at: float = 0.8) -> int:
+    """A 500 Hz run written as a python-can log: sensors, torques, heartbeats, status at
+    10 Hz; the IMU falls silent 20 ms before ``fault_at``, where the controller reports
+    SENSOR_STALE (IMU_GYRO); one IMU frame has a bad CRC. Returns the frame count."""
+    import can_protocol as cp
+
+    cfg = cp.BusConfig()
+    imu, ctrl = cp.Sender(cfg, own_node=cfg.imu), cp.Sender(cfg, own_node=cfg.controller)
+    motors = [cp.Sender(cfg, own_node=n) for n in cfg.motors]
+    frames = []
+    for k in range(int(round(seconds / 0.002))):
+        t = k * 0.002
+        out = []
+        if t < fault_at - 0.02:
+            out += [imu.imu_gyro(0.1, 0.2, 0.3), imu.imu_accel(0.0, 0.0, 9.81)]
+            if k == 100:
+                out[0].data[0] ^= 0xFF
+        for j, node in enumerate(cfg.motors):
+            out.append(motors[j].encoder(node, 0.01 * j + 0.001 * k, 0.1))
+        running = t < fault_at
+        for j, node in enumerate(cfg.motors):
+            out.append(ctrl.torque_cmd(node, 0.2 * (1 - 2 * j) if running else 0.0,
+                                       cp.TorqueMode.TORQUE if running else cp.TorqueMode.IDLE))
+        if k % 10 == 0:
+            for j, node in enumerate(cfg.motors):
+                out.append(motors[j].motor_status(
+                    node, cp.MotorState.ARMED if running else cp.MotorState.DISARMED,
+                    cp.MotorFault.NONE, 0.2 * (1 - 2 * j) if running else 0.0, 1.0, 24.0))
+        if k % 50 == 0 or abs(t - fault_at) < 1e-9:
+            state = cp.ControllerState.RUNNING if running else cp.ControllerState.FAULT
+            reason = cp.FaultReason.NONE if running else cp.FaultReason.SENSOR_STALE
+            detail = 0 if running else int(cp.Function.IMU_GYRO)
+            out.append(ctrl.controller_status(state, reason, detail))
+            out.append(ctrl.controller_timing(60, 120, 150, 30))
+        for m in out:
+            m.timestamp = 1000.0 + t
+        frames += out
+    record(frames, path)
+    return len(frames)
