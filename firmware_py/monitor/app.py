@@ -87,7 +87,7 @@ class MonitorApp(App):
     ]
 
     def __init__(self, listener: ModelListener, port: CommandPort | None = None,
-                 refresh_s: float = 0.1, source: str = "") -> None:
+                 refresh_s: float = 0.25, source: str = "") -> None:
         super().__init__()
         self.listener = listener
         self.port = port
@@ -96,6 +96,7 @@ class MonitorApp(App):
         #: (wall time at the start of a screen update, state, fault) of recent updates
         self.refresh_log: deque[tuple[float, str, str]] = deque(maxlen=10000)
         self.sent: list[tuple[str, float]] = []
+        self._shown: dict[str, object] = {}
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="top"):
@@ -130,20 +131,28 @@ class MonitorApp(App):
         self.refresh_log.append((start, s.state, s.fault))
 
     def _draw(self, s: Snapshot) -> None:
-        q = self.query_one
-        # every panel has a fixed size (CSS): an update redraws, it never re-lays out
-        q("#controller", Static).update(render.controller_panel(s), layout=False)
-        q("#commands", Static).update(render.command_panel(s, self.port is not None),
-                                      layout=False)
-        q("#streams", Static).update(render.streams_table(s), layout=False)
-        q("#drives", Static).update(render.drives_table(s), layout=False)
+        # every panel has a fixed size (CSS): an update redraws, it never re-lays out;
+        # a panel whose text did not change is not redrawn (a redraw is most of the cost)
+        live = self.port is not None
+        self._put("controller", render.controller_panel(s))
+        self._put("commands", render.command_panel(s, live))
+        self._put("streams", render.streams_table(s))
+        self._put("drives", render.drives_table(s))
         for wid, name, unit, take in PLOTS:
             series = take(s)
-            q(f"#{wid}-label", Label).update(render.plot_label(name, series, unit),
-                                             layout=False)
-            q(f"#{wid}", Sparkline).data = series
-        q("#estimator", Static).update(render.estimator_panel(s), layout=False)
-        q("#history", Static).update(render.history_panel(s), layout=False)
+            self._put(f"{wid}-label", render.plot_label(name, series, unit))
+            if self._shown.get(wid) != series:
+                self._shown[wid] = series
+                self.query_one(f"#{wid}", Sparkline).data = series
+        self._put("estimator", render.estimator_panel(s))
+        self._put("history", render.history_panel(s))
+
+    def _put(self, wid: str, content) -> None:
+        key = (content.plain, tuple(content.spans)) if hasattr(content, "spans") else content
+        if self._shown.get(wid) == key:
+            return
+        self._shown[wid] = key
+        self.query_one(f"#{wid}", Static).update(content, layout=False)
 
     def _hook_estop(self) -> None:
         driver = self._driver

@@ -31,8 +31,8 @@ def add_monitor_parser(sub: Any) -> None:
     mon.add_argument("--speed", type=float, default=1.0, help="trace replay speed (default 1)")
     mon.add_argument("--config", metavar="F",
                      help="controller TOML: node ids ([bus]) and drive family ([drives])")
-    mon.add_argument("--refresh", type=float, default=0.1, metavar="S",
-                     help="screen update period [s] (default 0.1)")
+    mon.add_argument("--refresh", type=float, default=0.25, metavar="S",
+                     help="screen update period [s] (default 0.25)")
     mon.add_argument("--bitrate", type=float, default=1e6,
                      help="nominal bit rate for the bus load [bit/s] (default 1e6)")
     mon.set_defaults(func=_do_monitor)

@@ -21,6 +21,8 @@ from firmware_py.monitor.model import BusModel, Snapshot
 
 __all__ = ["ModelListener", "TraceFeeder"]
 
+_BATCH_S = 1e-3
+
 
 class ModelListener(can.Listener):
     """Thread-safe entry of frames into a model."""
@@ -85,7 +87,9 @@ class TraceFeeder:
                     if t0 is None:
                         t0, w0 = msg.timestamp, time.perf_counter()
                     delay = w0 + (msg.timestamp - t0) / self.speed - time.perf_counter()
-                    if delay > 0 and self._stop.wait(delay):
+                    # frames due within a millisecond go together: one wake-up per
+                    # control period of a 500 Hz trace instead of one per frame
+                    if delay > _BATCH_S and self._stop.wait(delay):
                         return
                     self.listener.on_message_received(msg)
                     self.sent += 1
