@@ -36,12 +36,15 @@ def run(seconds: float, monitor: bool, realtime: bool = False, scenario=None):
     if monitor:
         model = BusModel()
         bus = make_bus("virtual", chan)
-        notifier = can.Notifier(bus, [ModelListener(model)], timeout=0.05)
+        listener = ModelListener(model)
+        notifier = can.Notifier(bus, [listener], timeout=0.05)
     try:
         res = run_hil(scenario or default_scenario(), duration_s=seconds, noise=True,
                       realtime=realtime, channel=chan, keep_frames=True)
     finally:
         if notifier is not None:
             notifier.stop()
+            while (msg := bus.recv(timeout=0.0)) is not None:    # still queued at the end
+                listener.on_message_received(msg)
             bus.shutdown()
     return res, model

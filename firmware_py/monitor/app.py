@@ -65,7 +65,7 @@ class MonitorApp(App):
     #top { height: 8; }
     #controller { width: 3fr; border: round $primary; padding: 0 1; }
     #commands { width: 2fr; border: round $error; padding: 0 1; }
-    #middle { height: 17; }
+    #middle { height: 20; }
     #streams { width: 1fr; border: round $primary; padding: 0 1; }
     #drives { width: 1fr; border: round $primary; padding: 0 1; }
     #plots { height: 16; border: round $primary; padding: 0 1; }

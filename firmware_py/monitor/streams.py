@@ -1,12 +1,15 @@
 """Per-stream statistics of received frames: rate, age, E2E rejections.
 
 Rates are counted over a sliding window of bus timestamps (``window_s``): the rate is
-``(n - 1) / (t_last - t_first)`` of the frames stamped within the window before ``now``,
-the age is ``now - t_last``. Pure: times come in as arguments.
+``n / window_s`` for the ``n`` frames stamped within the window before ``now`` (so a
+stream that stops decays to 0 over one window), or ``(n - 1) / (t_last - t_first)``
+while the stream is younger than the window; the age is ``now - t_last``. Pure: times
+come in as arguments.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -35,12 +38,15 @@ class StreamStats:
     rejected: int = 0
     last_reject: str = ""
     stamps: deque = field(default_factory=deque)
+    first: float = math.nan
 
     def __post_init__(self) -> None:
         self.stamps = deque(maxlen=self.maxlen)
 
     def accept(self, t: float) -> None:
         """A valid frame stamped ``t`` [s]."""
+        if not self.frames:
+            self.first = t
         self.frames += 1
         self.stamps.append(t)
 
@@ -52,7 +58,7 @@ class StreamStats:
     def rate(self, now: float, window_s: float) -> float:
         """Frames per second over the window ending at ``now`` (0 with fewer than two)."""
         stamps = self.stamps
-        if len(stamps) < 2 or now - stamps[-1] > window_s:
+        if not stamps or now - stamps[-1] > window_s:
             return 0.0
         lo = now - window_s
         n, first = 0, stamps[-1]
@@ -60,6 +66,8 @@ class StreamStats:
             if t < lo:
                 break
             n, first = n + 1, t
+        if now - self.first >= window_s:
+            return n / window_s
         span = stamps[-1] - first
         return (n - 1) / span if n > 1 and span > 0 else 0.0
 
