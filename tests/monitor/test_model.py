@@ -33,16 +33,16 @@ def _run(model: BusModel, n: int = 500, period: float = 0.002) -> None:
 def test_rate_age_and_plots_of_a_500_hz_stream() -> None:
     m = BusModel()
     _run(m)
-    s = m.snapshot(wall=100.0 + 0.998 + 0.010)        # 10 ms after the last frame
+    s = m.snapshot(wall=100.0 + 0.998 + 0.011)        # 11 ms after the last frame
     rows = {r.name: r for r in s.streams}
     assert rows["imu_gyro"].frames == 500
-    # a full window: the 496 frames stamped within the last second (0.008 .. 0.998 s)
-    assert rows["imu_gyro"].rate_hz == pytest.approx(496.0, rel=1e-9)
+    # a full window: the 495 frames stamped within the last second (0.010 .. 0.998 s)
+    assert rows["imu_gyro"].rate_hz == pytest.approx(495.0, rel=1e-9)
     young = BusModel()                                        # younger than the window
     _run(young, n=250)
     rows_young = {r.name: r for r in young.snapshot(wall=100.0 + 0.498).streams}
     assert rows_young["imu_gyro"].rate_hz == pytest.approx(500.0, rel=1e-9)
-    assert rows["imu_gyro"].age_s == pytest.approx(0.010, abs=1e-9)
+    assert rows["imu_gyro"].age_s == pytest.approx(0.011, abs=1e-9)
     assert s.period_s == pytest.approx(0.002, rel=1e-9) and s.period_jitter_s < 1e-9
     assert s.shell_rate[-1] == pytest.approx(0.5, abs=2e-3)             # |(0.3, 0.4, 0)|
     assert s.torque_cmd[0][-1] == pytest.approx(0.999, abs=1e-3)
