@@ -12,11 +12,14 @@ The E-stop key does not wait for the event loop: the driver hands every key even
 and the console wraps that method so that an E-stop key sends the E-stop frame right
 there, before the event is queued behind a screen update (a full redraw takes tens of
 milliseconds on a loaded machine). The key's binding stays as the fallback for a
-driver that does not pass through ``send_message``.
+driver that does not pass through ``send_message``. While the console runs, its process
+hands the interpreter lock on every 1 ms instead of Python's 5 ms, so that the thread of
+a key press and the bus reader wait less behind a redraw.
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import deque
 from statistics import fmean
@@ -38,6 +41,7 @@ from firmware_py.monitor.model import Snapshot
 __all__ = ["MonitorApp", "PLOTS", "ESTOP_KEYS"]
 
 ESTOP_KEYS = frozenset({"space", "e"})
+_SWITCH_INTERVAL_S = 0.001
 
 #: (widget id, label, unit, how to take the series from a snapshot)
 PLOTS = (
@@ -116,9 +120,14 @@ class MonitorApp(App):
 
     def on_mount(self) -> None:
         self.sub_title = self.source
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(_SWITCH_INTERVAL_S)
         self._hook_estop()
         self.update_panels()
         self.set_interval(self.refresh_s, self.update_panels)
+
+    def on_unmount(self) -> None:
+        sys.setswitchinterval(self._switch_interval)
 
     def update_panels(self) -> None:
         """One screen update from one snapshot."""

@@ -119,7 +119,12 @@ async def _press_estop(tmp_path) -> dict:
                 await pilot.pause(0.1)
             keys.stop = True
             keys.go.set()
-            await pilot.pause(0.3)
+            for _ in range(100):       # the next status frame (10 Hz of bus time) confirms
+                await pilot.pause(0.05)
+                c = listener.snapshot().command
+                if c.confirmed is not None:
+                    break
+            await pilot.pause(0.3)                 # and a screen update shows it
             after = listener.snapshot()
             out["wall_rate"] = (after.frames - frames0) / (time.monotonic() - wall0)
             out["updates_while_pressing"] = len(app.refresh_log) - updates_before
