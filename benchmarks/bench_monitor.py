@@ -14,10 +14,13 @@
 3. ``realtime_with_without``: real-time runs (``--realtime-seconds``) with and without the
    console: real-time frames are not bit-comparable between any two runs (the loop's
    timing differs), so this compares the controller's torque-frame intervals (p50, p99,
-   max) and the frame counts per second.
+   max) and the frames per second the emulator received. The console's model runs in
+   the run's own process here (on the robot it is a process of its own), so this is the
+   harder case for the controller's thread.
 
-Run: ``python benchmarks/bench_monitor.py [--seconds 10] [--trace-seconds 30]``. The
-machine is shared; CPU and timing figures are noisy, the frame comparison is exact.
+Run: ``python benchmarks/bench_monitor.py [--seconds 10] [--trace-seconds 30]
+[--refresh 0.25]``. The machine is shared; CPU and timing figures are noisy, the frame
+comparison is exact.
 """
 
 from __future__ import annotations
@@ -71,7 +74,7 @@ def _frames_on_screen(session: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def monitor_cpu(seconds: float, trace_seconds: float) -> dict:
+def monitor_cpu(seconds: float, trace_seconds: float, refresh_s: float = 0.25) -> dict:
     if shutil.which("tmux") is None:
         return {"name": "monitor_cpu", "error": "tmux is not installed"}
     res, _ = run(trace_seconds, monitor=False)
@@ -85,7 +88,7 @@ def monitor_cpu(seconds: float, trace_seconds: float) -> dict:
         exe = Path(sys.executable).with_name("firmware-py")
         session = f"bench-monitor-{uuid.uuid4().hex[:8]}"
         subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", "160", "-y", "60",
-                        f"exec {exe} monitor --trace {path}"], check=True)
+                        f"exec {exe} monitor --trace {path} --refresh {refresh_s}"], check=True)
         try:
             pid = _console_pid(session)
             for _ in range(600):                # started: frames counted on the screen
@@ -101,6 +104,7 @@ def monitor_cpu(seconds: float, trace_seconds: float) -> dict:
     return {"name": "monitor_cpu", "bus_rate_hz": 500, "trace_frames_per_s": trace_rate,
             "frames_per_s": (f1 - f0) / (w1 - w0) if f0 is not None and f1 else None,
             "cpu_share_of_one_core": (c1 - c0) / (w1 - w0), "wall_s": w1 - w0,
+            "refresh_s": refresh_s,
             "goal": "< 0.30"}
 
 
@@ -128,7 +132,7 @@ def realtime_with_without(seconds: float) -> dict:
         res, model = run(seconds, monitor=monitor, realtime=True)
         out[key] = _intervals(res.frames) | {"final_state": res.final_state}
         if model is not None:
-            out[key]["console_saw_all"] = model.frames == len(res.frames)
+            out[key]["console_frames_per_s"] = model.frames / seconds
     return out
 
 
@@ -138,9 +142,10 @@ def main() -> None:
     ap.add_argument("--trace-seconds", type=float, default=30.0)
     ap.add_argument("--lockstep-seconds", type=float, default=2.0)
     ap.add_argument("--realtime-seconds", type=float, default=3.0)
+    ap.add_argument("--refresh", type=float, default=0.25, help="console screen update [s]")
     ap.add_argument("--only", choices=["cpu", "lockstep", "realtime"])
     args = ap.parse_args()
-    cases = {"cpu": lambda: monitor_cpu(args.seconds, args.trace_seconds),
+    cases = {"cpu": lambda: monitor_cpu(args.seconds, args.trace_seconds, args.refresh),
              "lockstep": lambda: lockstep_same(args.lockstep_seconds),
              "realtime": lambda: realtime_with_without(args.realtime_seconds)}
     for name, case in cases.items():

@@ -13,7 +13,7 @@ and the console wraps that method so that an E-stop key sends the E-stop frame r
 there, before the event is queued behind a screen update (a full redraw takes tens of
 milliseconds on a loaded machine). The key's binding stays as the fallback for a
 driver that does not pass through ``send_message``. While the console runs, its process
-hands the interpreter lock on every 1 ms instead of Python's 5 ms, so that the thread of
+hands the interpreter lock on every 2 ms instead of Python's 5 ms, so that the thread of
 a key press and the bus reader wait less behind a redraw.
 """
 
@@ -41,7 +41,7 @@ from firmware_py.monitor.model import Snapshot
 __all__ = ["MonitorApp", "PLOTS", "ESTOP_KEYS"]
 
 ESTOP_KEYS = frozenset({"space", "e"})
-_SWITCH_INTERVAL_S = 0.001
+_SWITCH_INTERVAL_S = 0.002
 
 #: (widget id, label, unit, how to take the series from a snapshot)
 PLOTS = (
