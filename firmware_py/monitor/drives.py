@@ -86,6 +86,10 @@ class DriveAdapter(ABC):
     def rows(self, now: float) -> list[DriveRow]:
         return [d.row(now) for d in self.drives]
 
+    def stream_name(self, arbitration_id: int) -> str:
+        """The streams panel's name of a raw id of this family."""
+        return f"0x{arbitration_id:03X}"
+
     def _set(self, drive: _Drive, t: float, state: str, errors: str, faulted: bool) -> None:
         if (state, errors) != (drive.state, drive.errors) and drive.seen > -math.inf:
             self.sink.event(t, f"{drive.name}: {drive.state} -> {state}"
@@ -138,6 +142,12 @@ class ODriveDrives(DriveAdapter):
         self.joint_of = {jd.node: j for j, jd in enumerate(self.joints)}
         self.drives = [_Drive(f"axis {j} (node {jd.node})") for j, jd in enumerate(self.joints)]
         self.raw_ids = frozenset(i for jd in self.joints for i in od.node_ids(jd.node))
+
+    def stream_name(self, arbitration_id: int) -> str:
+        node, cmd = od.split_id(arbitration_id)
+        j = self.joint_of.get(node, node)
+        codec = self.codecs.get(cmd)
+        return f"odrive{j}_{codec.name.lower() if codec else hex(cmd)}"
 
     def on_raw(self, msg: can.Message, t: float) -> None:
         if msg.is_remote_frame:

@@ -25,7 +25,7 @@ from firmware_py.config.drives import DrivesConfig
 from firmware_py.monitor.drives import DriveRow, make_adapter
 from firmware_py.monitor.streams import StreamRow, StreamStats
 
-__all__ = ["BusModel", "Snapshot", "Event", "CommandStatus", "CONFIRMS"]
+__all__ = ["BusModel", "Snapshot", "Event", "CommandStatus", "CONFIRMS", "fault_text"]
 
 #: Controller states that confirm each operator command on the bus.
 CONFIRMS: dict[str, frozenset[cp.ControllerState]] = {
@@ -93,6 +93,8 @@ class Snapshot:
 
 def _name(function: cp.Function, node: int, bus: cp.BusConfig) -> str:
     base = function.name.lower()
+    if function == cp.Function.ESTOP:
+        return f"{base}_{'controller' if node == bus.controller else 'bench'}"
     if node in bus.motors:
         return f"{base}_{bus.motors.index(node)}"
     return base
@@ -191,6 +193,11 @@ class BusModel:
                 self._bits_sum -= self._bits.popleft()[1]
         fid = msg.arbitration_id
         if fid in self.adapter.raw_ids:
+            raw = self._stream_of.get(fid)
+            if raw is None:
+                raw = self._stream_of[fid] = StreamStats(self.adapter.stream_name(fid))
+            if not msg.is_remote_frame:
+                raw.accept(t)
             self.adapter.on_raw(msg, t)
             return
         stream = self._stream_of.get(fid)

@@ -91,7 +91,7 @@ async def _press_estop(tmp_path) -> dict:
     try:
         async with app.run_test(size=(160, 60)) as pilot:
             run = asyncio.create_task(asyncio.to_thread(
-                run_hil, default_scenario(), duration_s=6.0, noise=True, channel=chan,
+                run_hil, default_scenario(), duration_s=15.0, noise=True, channel=chan,
                 operator=_paced([])))
             for _ in range(400):                  # until the robot runs, the plots filled
                 await pilot.pause(0.05)

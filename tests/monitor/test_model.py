@@ -144,6 +144,9 @@ def test_odrive_adapter_names_axis_state_and_error_bits() -> None:
     # 0.9 motor turns through 1:9, reversed: -0.1 joint turns
     assert s.angle[1][-1] == pytest.approx(-0.1 * 2 * math.pi, rel=1e-6)
     assert s.other_ids == 0                       # the ODrive ids are the adapter's
+    rows = {r.name: r for r in s.streams}
+    assert rows["odrive1_heartbeat"].frames == 2
+    assert rows["odrive1_get_encoder_estimates"].frames == 1
 
 
 def test_odrive_panel_needs_the_drives_table() -> None:
