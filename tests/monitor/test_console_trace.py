@@ -93,3 +93,12 @@ def test_the_real_screen_in_tmux(tmp_path) -> None:
     for text in ("controller", "FAULT", "SENSOR_STALE (IMU_GYRO)", "imu_gyro", "encoder_0",
                  "torque cmd 0", "trace replay: commands off", "E2E rej"):
         assert text in screen, f"{text!r} not on the screen:\n{screen}"
+
+
+def test_cli_refuses_bad_arguments(tmp_path, capsys) -> None:
+    from firmware_py.cli import main
+
+    assert main(["monitor", "--trace", str(tmp_path / "nope.log")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["monitor", "--trace", str(tmp_path / "x.log"), "--refresh", "0"]) == 2
+    assert "must be > 0" in capsys.readouterr().err
