@@ -101,6 +101,7 @@ class MonitorApp(App):
         self.refresh_log: deque[tuple[float, str, str]] = deque(maxlen=10000)
         self.sent: list[tuple[str, float]] = []
         self._shown: dict[str, object] = {}
+        self._error_shown = False
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="top"):
@@ -138,13 +139,17 @@ class MonitorApp(App):
         except NoMatches:
             return              # a last timer tick while the app closes its screen
         self.refresh_log.append((start, s.state, s.fault))
+        error = self.listener.error
+        if error is not None and not self._error_shown:
+            self._error_shown = True
+            self.notify(f"bus reader stopped: {error}", severity="error", timeout=60)
 
     def _draw(self, s: Snapshot) -> None:
         # every panel has a fixed size (CSS): an update redraws, it never re-lays out;
         # a panel whose text did not change is not redrawn (a redraw is most of the cost)
         live = self.port is not None
         self._put("controller", render.controller_panel(s))
-        self._put("commands", render.command_panel(s, live))
+        self._put("commands", render.command_panel(s, live, self.source))
         self._put("streams", render.streams_table(s))
         self._put("drives", render.drives_table(s))
         for wid, name, unit, take in PLOTS:

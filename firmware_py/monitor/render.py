@@ -108,8 +108,10 @@ def history_panel(s: Snapshot, lines: int = 8) -> Text:
     return t
 
 
-def command_panel(s: Snapshot, live: bool) -> Text:
+def command_panel(s: Snapshot, live: bool, source: str = "") -> Text:
     t = Text()
+    if source:
+        t.append(f"{source}\n", "dim")
     if live:
         t.append("space/e E-STOP", "bold white on red")
         t.append("  a arm  d disarm  c clear  r release  q quit")
