@@ -34,7 +34,7 @@ def _capture(frames: list[can.Message], wait_for: str, after_s: float, out: Path
         exe = Path(sys.executable).with_name("firmware-py")
         session = f"capture-{uuid.uuid4().hex[:8]}"
         subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", "160", "-y", "60",
-                        f"exec {exe} monitor --trace {path}"], check=True)
+                        "-c", tmp, f"exec {exe} monitor --trace {path.name}"], check=True)
         try:
             screen = ""
             for _ in range(1200):
