@@ -25,6 +25,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "demo",
     "study",
     "arm64",
+    "campaign",
 )
 
 
