@@ -125,7 +125,7 @@ def _client(workers: int, scheduler: str | None, scheduler_file: str | None) -> 
     if scheduler_file:
         return Client(scheduler_file=scheduler_file), None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+                           dashboard_address=":0")
     return Client(cluster), cluster
 
 

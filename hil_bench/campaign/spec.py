@@ -26,8 +26,8 @@ from typing import Any, Literal
 from firmware_py.config.typed import ConfigError, build, load_toml, require
 from hil_bench.emulator.config import FAULT_KINDS
 
-__all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "InputSpec", "CampaignSpec",
-           "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "NO_FAULT"]
+__all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "InputSpec",
+           "CampaignSpec", "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "NO_FAULT"]
 
 #: the shipped specs (package data; ``campaigns/`` at the repository root links here)
 SPEC_DIR = Path(__file__).parent / "specs"

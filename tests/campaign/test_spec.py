@@ -1,0 +1,62 @@
+"""Campaign specs: the shipped ones load, bad ones fail with the key named."""
+
+from __future__ import annotations
+
+import pytest
+
+from firmware_py.config.typed import ConfigError
+from hil_bench.campaign.spec import load_spec, spec_path
+
+from .conftest import TINY
+
+
+@pytest.mark.parametrize("name", ["quick", "robot"])
+def test_shipped_specs_load(name):
+    spec = load_spec(name)
+    assert spec.campaign.name == name
+    assert spec.n_runs == spec.campaign.draws * len(spec.campaign.laws)
+    assert spec_path(f"campaigns/{name}.toml").resolve() == spec_path(name).resolve()
+
+
+def test_robot_spec_ranges():
+    """+-20 % on masses, length and pendulum inertia, +-5 % radius, about the design."""
+    spec = load_spec("robot")
+    by = {i.key: i for i in spec.inputs}
+    for key, design, rel in (("plant.params.m", 0.5, 0.2), ("plant.params.mp", 1.0, 0.2),
+                             ("plant.params.l", 0.15, 0.2), ("plant.params.Jpc", 0.02, 0.2),
+                             ("plant.params.R", 0.2, 0.05)):
+        assert by[key].low == pytest.approx(design * (1 - rel))
+        assert by[key].high == pytest.approx(design * (1 + rel))
+    assert "stop_answering" in by["fault"].values
+
+
+def _bad(tmp_path, old, new):
+    p = tmp_path / "bad.toml"
+    text = TINY.replace(old, new)
+    assert text != TINY
+    p.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        load_spec(p)
+    return str(exc.value)
+
+
+@pytest.mark.parametrize("old,new,where", [
+    ('key = "plant.params.mp"', 'key = "plant.params.mpp"', "inputs[0].key"),
+    ('key = "plant.params.mp"', 'key = "plantparams"', "inputs[0].key"),
+    ("low = 0.8", "low = 1.5", "inputs[0].high"),
+    ('design = "lhs"', 'design = "grid"', "campaign.design"),
+    ('design = "lhs"', 'design = "sobol"', "campaign.draws"),
+    ("draws = 6", "draws = 0", "campaign.draws"),
+    ('values = ["none", "drop_frames"]', 'values = ["none", "explode"]', "inputs[2].values"),
+    ('laws = ["adaptive", "nonadaptive"]', 'laws = ["adaptive", "adaptive"]', "campaign.laws"),
+    ("[criteria]", "[criterion]", "criterion"),
+    ('base = "hil_demo"', 'base = "no_such_scenario"', "campaign.base"),
+])
+def test_bad_spec_names_the_key(tmp_path, old, new, where):
+    msg = _bad(tmp_path, old, new)
+    assert "bad.toml" in msg and where in msg, msg
+
+
+def test_missing_file():
+    with pytest.raises(ConfigError, match="no such config file"):
+        load_spec("/nonexistent/spec.toml")
