@@ -1,0 +1,25 @@
+"""HIL mode: the same draws over the bus, with an injected fault (slow: lock-step runs)."""
+
+from __future__ import annotations
+
+import pytest
+
+from hil_bench.campaign.run import run_index
+from hil_bench.campaign.spec import load_spec
+
+from .conftest import TINY, comparable
+
+
+@pytest.mark.slow
+def test_hil_rows_and_fault(tmp_path):
+    text = TINY.replace("[criteria]", "[faults]\nstart_s = 0.3\nduration_s = 0.5\n\n[criteria]")
+    text = text.replace('values = ["none", "drop_frames"]', 'values = ["stop_answering"]')
+    p = tmp_path / "hil.toml"
+    p.write_text(text)
+    spec = load_spec(p).with_mode("hil")
+    row = run_index(spec, 0)
+    assert row["mode"] == "hil" and row["error"] == "", row["error"]
+    assert row["fault_applied"] == "stop_answering"
+    # the robot stopped answering: the controller must stop safely (zero torque, a reason)
+    assert not row["completed"] and row["safe_stop"] and row["passed"], row
+    assert comparable([run_index(spec, 0)]) == comparable([row])   # reruns bit for bit
