@@ -72,11 +72,11 @@ def summarize(spec: CampaignSpec, rows: list[dict[str, Any]], out: str | Path
         "sensitivity": {law: {label: v for (_, label), v in zip(
             numeric, stats.sensitivity(rs, [c for c, _ in numeric]).values(), strict=True)}
             for law, rs in by_law.items()},
-        "worst": [{"index": r["index"], "draw": r["draw"], "law": r["law"],
-                   "rms_e_tail": r["rms_e_tail"], "completed": r["completed"],
-                   "reason": r["reason"], "error": r["error"],
-                   "command": rerun_command(spec, out, r["index"])}
-                  for r in stats.worst(rows)],
+        "worst": {law: [{"index": r["index"], "draw": r["draw"], "law": r["law"],
+                         "rms_e_tail": r["rms_e_tail"], "completed": r["completed"],
+                         "reason": r["reason"], "error": r["error"],
+                         "command": rerun_command(spec, out, r["index"])}
+                        for r in stats.worst(rs)] for law, rs in by_law.items()},
     }
     if "adaptive" in by_law and "nonadaptive" in by_law:
         s["paired"] = stats.paired(rows, "adaptive", "nonadaptive")
@@ -225,16 +225,22 @@ def _markdown(spec: CampaignSpec, s: dict[str, Any], figures: list[str]) -> str:
             v = s["sensitivity"][law][label]
             cells += [f"{v['rho_metric']:+.2f}", f"{v['rho_pass']:+.2f}"]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    lines += ["", "## The 10 worst runs", "", "| index | law | rms e tail | outcome | rerun |",
-              "| --- | --- | --- | --- | --- |"]
-    for w in s["worst"]:
-        e = w["rms_e_tail"]
-        out = w["error"] or w["reason"]
-        lines.append(f"| {w['index']} | {w['law']} | "
-                     f"{'-' if not math.isfinite(e) else f'{1e3 * e:.1f} mm'} | "
-                     f"{out[:80]} | `{w['command']}` |")
+    for law, worst in s["worst"].items():
+        lines += _worst_table(law, worst)
     lines += [""] + [f"![{f}]({f})" for f in figures] + [""]
     return "\n".join(lines)
+
+
+def _worst_table(law: str, worst: list[dict[str, Any]]) -> list[str]:
+    lines = ["", f"## The 10 worst runs of the {law} law", "",
+             "| index | rms e tail | outcome | rerun |", "| --- | --- | --- | --- |"]
+    for w in worst:
+        e = w["rms_e_tail"]
+        out = w["error"] or w["reason"]
+        lines.append(f"| {w['index']} | "
+                     f"{'-' if not math.isfinite(e) else f'{1e3 * e:.1f} mm'} | "
+                     f"{out[:80]} | `{w['command']}` |")
+    return lines
 
 
 def write_report(spec: CampaignSpec, out: str | Path) -> dict[str, Any]:

@@ -63,7 +63,9 @@ def test_report_of_the_tiny_campaign(tiny, serial_rows, tmp_path):
     assert set(s["laws"]) == {"adaptive", "nonadaptive"}
     assert s["laws"]["adaptive"]["n"] == tiny.campaign.draws
     assert s["paired"]["pairs"] == tiny.campaign.draws
-    assert len(s["worst"]) == 10 and "--rerun" in s["worst"][0]["command"]
+    assert len(s["worst"]["adaptive"]) == tiny.campaign.draws
+    assert all(w["law"] == "nonadaptive" for w in s["worst"]["nonadaptive"])
+    assert "--rerun" in s["worst"]["adaptive"][0]["command"]
     for f in ("report.md", "summary.json", "error_distribution.png", "paired.png",
               "inputs_vs_metric.png", "sensitivity.png"):
         assert (out / f).stat().st_size > 0, f
