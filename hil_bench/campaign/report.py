@@ -29,6 +29,7 @@ def rerun_command(spec: CampaignSpec, out: str | Path, index: int) -> str:
     """The one command that reruns ``index`` alone and writes its figures."""
     path = spec.path or spec.campaign.name
     mode = f" --mode {spec.campaign.mode}" if spec.campaign.mode != _file_mode(spec) else ""
+    mode += "".join(f" --without {k}" for k in spec.disabled)
     return (f"hil-bench campaign --spec {path}{mode} --rerun {index} "
             f"--out {Path(out) / f'rerun-{index}'}")
 

@@ -160,6 +160,7 @@ class CampaignSpec:
     text: str = field(repr=False, default="")
     base_text: str = field(repr=False, default="")
     path: Path | None = None
+    disabled: tuple[str, ...] = ()
 
     @property
     def n_runs(self) -> int:
@@ -175,8 +176,21 @@ class CampaignSpec:
 
     @property
     def digest(self) -> str:
-        """sha256 of the spec text: a store belongs to exactly one spec."""
-        return hashlib.sha256(self.text.encode()).hexdigest()[:16]
+        """sha256 of the spec text (and of the inputs switched off): a store belongs to
+        exactly one spec."""
+        extra = "" if not self.disabled else "\n#without " + ",".join(self.disabled)
+        return hashlib.sha256((self.text + extra).encode()).hexdigest()[:16]
+
+    def without(self, key: str) -> CampaignSpec:
+        """The same draws with input ``key`` drawn but not applied in any mode (e.g. the
+        bus runs without their injected faults): the design keeps its dimension, so every
+        other input keeps its values."""
+        from dataclasses import replace
+
+        if key not in {i.key for i in self.inputs}:
+            raise ConfigError(f"--without {key!r}: no such input in the spec")
+        inputs = tuple(replace(i, modes=()) if i.key == key else i for i in self.inputs)
+        return replace(self, inputs=inputs, disabled=tuple(sorted({*self.disabled, key})))
 
     def with_mode(self, mode: str) -> CampaignSpec:
         """The same spec and draws in another run mode."""

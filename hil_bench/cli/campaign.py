@@ -29,6 +29,8 @@ def add_subparser(subparsers: Any) -> None:
     p.add_argument("--resume", action="store_true", help="run only the indices not yet in DIR")
     p.add_argument("--mode", choices=("offline", "hil"),
                    help="override the spec's run mode (same draws)")
+    p.add_argument("--without", action="append", default=[], metavar="KEY",
+                   help="draw input KEY but do not apply it (e.g. fault), same draws")
     p.add_argument("--limit", type=int, metavar="K", help="only the first K draws")
     p.add_argument("--rerun", type=int, metavar="INDEX",
                    help="run this index alone and write its figures into --out")
@@ -46,6 +48,8 @@ def _do_campaign(args: argparse.Namespace) -> int:
         spec = load_spec(args.spec)
         if args.mode:
             spec = spec.with_mode(args.mode)
+        for key in args.without:
+            spec = spec.without(key)
         if args.limit is not None and args.limit < 1:
             raise ConfigError(f"--limit: must be >= 1, got {args.limit}")
         if args.rerun is not None:

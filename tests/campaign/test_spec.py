@@ -60,3 +60,16 @@ def test_bad_spec_names_the_key(tmp_path, old, new, where):
 def test_missing_file():
     with pytest.raises(ConfigError, match="no such config file"):
         load_spec("/nonexistent/spec.toml")
+
+
+def test_without_keeps_the_draws(tiny):
+    from hil_bench.campaign.apply import faults_for
+    from hil_bench.campaign.design import draw
+
+    off = tiny.with_mode("hil").without("fault")
+    assert off.digest != tiny.with_mode("hil").digest
+    assert [draw(off, d) for d in range(6)] == [draw(tiny, d) for d in range(6)]
+    assert all(faults_for(off, draw(off, d), 0) is None for d in range(6))
+    assert any(faults_for(tiny, draw(tiny, d), 0) is not None for d in range(6))
+    with pytest.raises(ConfigError, match="no such input"):
+        tiny.without("nope")
