@@ -4,17 +4,15 @@ servos equal the in-process run's; the emulator's --moteus-fault option."""
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 import can
 import pytest
 
-from firmware_py import cli as firmware_cli
 from firmware_py.config.typed import ConfigError
-from hil_bench.cli import main as bench_cli
 from hil_bench.hil.run import run_hil
 from hil_bench.scenario import load_scenario
+from tests.cli_pair import run_cli_pair
 
 SCENARIO = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "hil_demo_moteus.toml"
 
@@ -28,24 +26,7 @@ def servo_commands(frames) -> list[tuple[int, bool, bytes]]:
 
 def test_moteus_processes_match_the_in_process_run(tmp_path: Path) -> None:
     channel = "cli-moteus"
-    ctrl_log, emu_log = tmp_path / "controller.log", tmp_path / "emulator.log"
-    codes: dict[str, int] = {}
-
-    def controller() -> None:
-        codes["ctrl"] = firmware_cli.main(
-            ["run", "--config", str(SCENARIO), "--interface", "virtual", "--channel", channel,
-             "--lockstep", "--record", str(ctrl_log), "--idle-timeout", "2",
-             "--kernel-filters"])
-
-    th = threading.Thread(target=controller)
-    th.start()
-    codes["emu"] = bench_cli.main(
-        ["emulate", "--config", str(SCENARIO), "--interface", "virtual", "--channel",
-         channel, "--lockstep", "--duration", "0.4", "--record", str(emu_log),
-         "--kernel-filters", "--timeout", "30",
-         "--startup-timeout", "600"])
-    th.join(timeout=30)
-    assert codes == {"ctrl": 0, "emu": 0}
+    ctrl_log, emu_log = run_cli_pair(SCENARIO, channel, tmp_path)
     recorded = servo_commands(can.LogReader(str(emu_log)))
     reference = servo_commands(run_hil(load_scenario(SCENARIO), duration_s=0.4,
                                        keep_frames=True).frames)

@@ -4,16 +4,15 @@ bit for bit, as the in-process run."""
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 import can
 
 import can_protocol.odrive as od
-from firmware_py import cli as firmware_cli
 from hil_bench.cli import main as bench_cli
 from hil_bench.hil.run import run_hil
 from hil_bench.scenario import load_scenario
+from tests.cli_pair import run_cli_pair
 
 SCENARIO = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
 
@@ -32,24 +31,7 @@ def drive_commands(frames) -> list[tuple[int, bytes]]:
 
 def test_odrive_processes_match_the_in_process_run(tmp_path: Path) -> None:
     channel = "cli-odrive"
-    ctrl_log, emu_log = tmp_path / "controller.log", tmp_path / "emulator.log"
-    codes: dict[str, int] = {}
-
-    def controller() -> None:
-        codes["ctrl"] = firmware_cli.main(
-            ["run", "--config", str(SCENARIO), "--interface", "virtual", "--channel", channel,
-             "--lockstep", "--record", str(ctrl_log), "--idle-timeout", "2",
-             "--kernel-filters"])
-
-    th = threading.Thread(target=controller)
-    th.start()
-    codes["emu"] = bench_cli.main(
-        ["emulate", "--config", str(SCENARIO), "--interface", "virtual", "--channel",
-         channel, "--lockstep", "--duration", "0.4", "--record", str(emu_log),
-         "--kernel-filters", "--timeout", "30",
-         "--startup-timeout", "600"])
-    th.join(timeout=30)
-    assert codes == {"ctrl": 0, "emu": 0}
+    ctrl_log, emu_log = run_cli_pair(SCENARIO, channel, tmp_path)
     recorded = drive_commands(can.LogReader(str(emu_log)))
     reference = drive_commands(run_hil(load_scenario(SCENARIO), duration_s=0.4,
                                        keep_frames=True).frames)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import threading
 from pathlib import Path
 
 import can
@@ -13,6 +12,7 @@ from firmware_py import cli as firmware_cli
 from hil_bench.cli import main as bench_cli
 from hil_bench.hil.run import run_hil, torque_frames
 from hil_bench.hil.setup import default_scenario
+from tests.cli_pair import run_cli_pair
 
 
 @pytest.fixture(scope="module")
@@ -25,24 +25,7 @@ def config_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_controller_and_emulator_processes_match_the_in_process_run(
         config_file: Path, tmp_path: Path) -> None:
     channel = "cli-lockstep"
-    ctrl_log, emu_log = tmp_path / "controller.log", tmp_path / "emulator.log"
-    codes: dict[str, int] = {}
-
-    def controller() -> None:
-        codes["ctrl"] = firmware_cli.main(
-            ["run", "--config", str(config_file), "--interface", "virtual", "--channel", channel,
-             "--lockstep", "--record", str(ctrl_log), "--idle-timeout", "2",
-             "--kernel-filters"])
-
-    th = threading.Thread(target=controller)
-    th.start()
-    codes["emu"] = bench_cli.main(
-        ["emulate", "--config", str(config_file), "--interface", "virtual", "--channel",
-         channel, "--lockstep", "--duration", "0.4", "--record", str(emu_log),
-         "--kernel-filters", "--timeout", "30",
-         "--startup-timeout", "600"])
-    th.join(timeout=30)
-    assert codes == {"ctrl": 0, "emu": 0}
+    ctrl_log, emu_log = run_cli_pair(config_file, channel, tmp_path)
     recorded = torque_frames(list(can.LogReader(str(emu_log))))
     reference = torque_frames(run_hil(default_scenario(), duration_s=0.4, noise=True,
                                       keep_frames=True).frames)
