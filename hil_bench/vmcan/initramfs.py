@@ -13,6 +13,7 @@ import shlex
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from hil_bench.vmcan.interfaces import CANFD_MTU, parse_interface
 from hil_bench.vmcan.visible import HIDDEN_ROOTS, hidden_root
 
 __all__ = [
@@ -87,7 +88,8 @@ def init_script(
     modules : module file names under ``/modules`` in load order.
     run_dir : absolute host path of the run directory; it is shared writable and
         mounted at the same path inside the chroot, so paths agree on both sides.
-    interfaces : vcan interfaces to create and bring up before the command runs.
+    interfaces : vcan interfaces to create and bring up before the command runs
+        (``NAME@fd``: with the CAN FD MTU).
     params : module file name -> ``insmod`` parameters (default: vcan with ``echo=1``).
     keep_paths : host directories under a root of ``HIDDEN_ROOTS`` (``/tmp``, ``/run``:
         a checkout, the working directory, a virtual environment) that stay visible,
@@ -115,8 +117,11 @@ def init_script(
         f"insmod /modules/{q(m)} {params.get(m, '')} || echo 'vmcan: insmod {m} failed'"
         for m in modules
     )
+    specs = [parse_interface(i) for i in interfaces]
     links = " ; ".join(
-        f"ip link add dev {q(i)} type vcan && ip link set dev {q(i)} up" for i in interfaces
+        f"ip link add dev {q(v.name)} type vcan && "
+        + (f"ip link set dev {q(v.name)} mtu {CANFD_MTU} && " if v.fd else "")
+        + f"ip link set dev {q(v.name)} up" for v in specs
     )
     ctl = f"{run_dir}/.vmcan"
     opts = f"trans=virtio,version=9p2000.L,msize={_MSIZE}"

@@ -9,6 +9,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from hil_bench.vmcan.interfaces import CANFD_MTU, parse_interface
 from hil_bench.vmcan.result import VcanRun, VmError
 
 __all__ = ["native_vcan_available", "run_native"]
@@ -57,12 +58,17 @@ def run_native(
     created: list[str] = []
     setup: list[str] = []
     try:
-        for name in interfaces:
+        for name, fd in map(parse_interface, interfaces):
             if not _exists(name):
                 res = _ip("link", "add", "dev", name, "type", "vcan")
                 if res.returncode != 0:
                     raise VmError(f"cannot create {name}: {res.stderr.strip()}")
                 created.append(name)
+            if fd:   # the MTU changes only while the interface is down
+                _ip("link", "set", "dev", name, "down")
+                res = _ip("link", "set", "dev", name, "mtu", str(CANFD_MTU))
+                if res.returncode != 0:
+                    raise VmError(f"cannot give {name} the CAN FD MTU: {res.stderr.strip()}")
             res = _ip("link", "set", "dev", name, "up")
             setup.append(res.stdout + res.stderr)
         start = time.monotonic()

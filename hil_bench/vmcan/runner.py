@@ -67,7 +67,8 @@ def run_with_vcan(
     Parameters
     ----------
     argv : the command, e.g. ``[sys.executable, "-m", "pytest", ...]``.
-    interfaces : vcan interfaces to bring up (``("vcan0", "vcan1")`` for two).
+    interfaces : vcan interfaces to bring up (``("vcan0", "vcan1")`` for two;
+        ``"vcan3@fd"`` with the CAN FD MTU).
     run_dir : where the run's files go (``run_dir/out`` is ``$VMCAN_OUT``); a new
         temporary directory when omitted (left in place for inspection).
     env : extra environment variables for the command.

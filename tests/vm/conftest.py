@@ -21,6 +21,7 @@ HERE = Path(__file__).parent
 ROOT = HERE.parents[1]
 SCENARIO = ROOT / "hil_bench" / "scenarios" / "ball_robot.toml"
 ODRIVE_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
+MOTEUS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_moteus.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
 
 
@@ -69,7 +70,8 @@ def _numba_env() -> dict[str, str]:
             "MPLCONFIGDIR": str(cache_dir() / "mpl")}
 
 
-def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float) -> dict:
+def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float,
+                 interfaces: tuple[str, ...] = ("vcan0", "vcan1", "vcan2")) -> dict:
     """Boot a kernel with vcan0..vcan2 up and run ``cases`` of ``guest_cases.py`` (all of
     its default cases when empty) in one Python process; the case results, parsed."""
     from hil_bench.vmcan import AssetsError, VmError, run_with_vcan
@@ -86,13 +88,14 @@ def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float) 
         "VMCAN_SCENARIO": str(SCENARIO),
         "VMCAN_DURATION": DURATION_S,
         "VMCAN_ODRIVE_SCENARIO": str(ODRIVE_SCENARIO),
+        "VMCAN_MOTEUS_SCENARIO": str(MOTEUS_SCENARIO),
         # the guest's own budget, under the host's timeout so the results are written
         "VMCAN_BATCH_BUDGET_S": str(int(timeout_s - 60)),
     }
     try:
         run = run_with_vcan(
             [sys.executable, str(HERE / "guest_cases.py"), "--out", str(results), *cases],
-            interfaces=("vcan0", "vcan1", "vcan2"),
+            interfaces=interfaces,
             run_dir=run_dir,
             env=guest_env,
             cwd=str(ROOT),
@@ -132,15 +135,20 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 @pytest.fixture(scope="session")
 def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """The ODrive lock-step pair and the real-time process pair, one after the other, in
-    a guest of their own: after the first batch's cases they ran out of its budget."""
+    """The ODrive and moteus lock-step pairs and the real-time process pair, one after the
+    other, in a guest of their own (the moteus pair on an FD-MTU vcan): after the first
+    batch's cases they ran out of its budget."""
     run_dir = _run_dir(tmp_path_factory, "vmcan_pairs")
     reference = _reference_run(run_dir, _numba_env())          # fills the cache (native)
     reference_odrive = _reference_run(run_dir, _numba_env(), ODRIVE_SCENARIO,
                                       "reference_odrive")
-    batch = _guest_batch(run_dir, ["lockstep_odrive", "realtime_processes"], "pairs",
-                         timeout_s=1200)
-    return {**batch, "reference": reference, "reference_odrive": reference_odrive}
+    reference_moteus = _reference_run(run_dir, _numba_env(), MOTEUS_SCENARIO,
+                                      "reference_moteus")
+    batch = _guest_batch(run_dir, ["lockstep_odrive", "lockstep_moteus", "realtime_processes"],
+                         "pairs", timeout_s=1500,
+                         interfaces=("vcan0", "vcan1", "vcan2", "vcan3@fd"))
+    return {**batch, "reference": reference, "reference_odrive": reference_odrive,
+            "reference_moteus": reference_moteus}
 
 
 def _case_of(batch: dict, name: str) -> dict:

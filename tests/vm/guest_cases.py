@@ -351,14 +351,18 @@ def _alarm(_signum, _frame):
 #: budget (``$VMCAN_BATCH_BUDGET_S``): four interpreters at once under TCG would slow
 #: every pair down. They run in a guest of their own (``vm_batch_pairs``), so the
 #: kernel and runtime cases of the first batch do not take their time.
-SEQUENTIAL = ("lockstep_odrive", "realtime_processes")
+SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "realtime_processes")
+#: drive profile -> (scenario variable, interface): moteus speaks CAN FD on an FD-MTU vcan
+PAIRS = {"lockstep_odrive": ("VMCAN_ODRIVE_SCENARIO", "vcan2"),
+         "lockstep_moteus": ("VMCAN_MOTEUS_SCENARIO", "vcan3")}
 
 
 def _sequential(name: str, remaining_s: float) -> dict:
     if name == "realtime_processes":
         return realtime_processes(remaining_s)
-    scenario = os.environ["VMCAN_ODRIVE_SCENARIO"]
-    pair = LockstepProcesses(scenario, channel="vcan2", prefix="odrive_")
+    variable, channel = PAIRS[name]
+    pair = LockstepProcesses(os.environ[variable], channel=channel,
+                             prefix=name.removeprefix("lockstep_") + "_")
     pair.start()
     return pair.collect(remaining_s)
 

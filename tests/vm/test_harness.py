@@ -196,3 +196,21 @@ def test_frame_words_and_first_difference() -> None:
     assert first_difference(words, list(words)) is None
     assert first_difference(words, ["042#01AA", "043#"]) == "frame 0: 042#01AB != 042#01AA"
     assert first_difference(words, words[:1]).startswith("lengths differ: 2 != 1")
+
+
+def test_an_fd_interface_gets_the_canfd_mtu_before_it_goes_up() -> None:
+    text = init_script(["vcan.ko"], "/tmp/run", ["vcan0", "vcan3@fd"])
+    assert "ip link add dev vcan0 type vcan && ip link set dev vcan0 up" in text
+    assert ("ip link add dev vcan3 type vcan && ip link set dev vcan3 mtu 72 && "
+            "ip link set dev vcan3 up") in text
+    assert "vcan3@fd" not in text
+
+
+def test_interface_specs_are_checked() -> None:
+    from hil_bench.vmcan.interfaces import parse_interface
+
+    assert parse_interface("vcan1") == ("vcan1", False)
+    assert parse_interface("vcan3@fd") == ("vcan3", True)
+    for bad in ("", "@fd", "vcan3@xl"):
+        with pytest.raises(ValueError, match="NAME or NAME@fd"):
+            parse_interface(bad)
