@@ -89,3 +89,20 @@ def synthetic_trace(path: Path, seconds: float = 1.0, fault_at: float = 0.8) -> 
         frames += out
     record(frames, path)
     return len(frames)
+
+
+def wait_for_frames(listener, count: int, timeout_s: float = 30.0) -> None:
+    """Block until the listener's model has taken ``count`` frames: the Notifier's thread
+    reads the virtual bus behind a lock-step run that sends far faster than real time, and
+    ``Notifier.stop`` does not drain what is still queued."""
+    import time
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        with listener.lock:
+            if listener.model.frames >= count:
+                return
+        time.sleep(0.01)
+    with listener.lock:
+        got = listener.model.frames
+    raise AssertionError(f"the monitor took {got} of {count} frames within {timeout_s} s")

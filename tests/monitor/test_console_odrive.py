@@ -13,6 +13,7 @@ from firmware_py.monitor.model import BusModel
 from firmware_py.runtime.bus import make_bus
 from hil_bench.hil.run import run_hil
 from tests.drives.helpers import odrive_scenario
+from tests.monitor.helpers import wait_for_frames
 
 
 @pytest.mark.slow
@@ -22,9 +23,11 @@ def test_odrive_run_on_the_console() -> None:
     chan = f"mon-{uuid.uuid4().hex[:8]}"
     bus = make_bus("virtual", chan)
     model = BusModel(scenario.controller.bus, drives)
-    notifier = can.Notifier(bus, [ModelListener(model)], timeout=0.05)
+    listener = ModelListener(model)
+    notifier = can.Notifier(bus, [listener], timeout=0.05)
     try:
-        res = run_hil(scenario, duration_s=1.0, noise=True, channel=chan)
+        res = run_hil(scenario, duration_s=1.0, noise=True, channel=chan, keep_frames=True)
+        wait_for_frames(listener, len(res.frames))
     finally:
         notifier.stop()
         bus.shutdown()
