@@ -21,6 +21,9 @@ from hil_bench.emulator.core import EmulatorCore
 
 __all__ = ["LockstepBench", "run_emulator_lockstep", "run_emulator_realtime"]
 
+#: frames read per tick, without waiting, when the real-time loop is behind its deadline
+_LATE_READS = 64
+
 log = logging.getLogger(__name__)
 
 
@@ -129,15 +132,25 @@ def run_emulator_realtime(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
         deadline = k * tick_s
         if deadline > duration_s:
             break
+        late_reads = 0
         while True:
+            # behind the deadline (a slow or loaded computer) the frames already queued are
+            # still read, without waiting, up to a bound so that the plant still advances:
+            # skipping the read whenever the tick is late left an emulator that never kept
+            # up deaf to the controller (it never saw READY, so it never armed it)
             remaining = deadline - (clock() - origin)
             if remaining <= 1e-6:
-                break
-            msg = bus.recv(timeout=remaining)
-            if msg is not None:
-                if listener is not None:
-                    listener.on_message_received(msg)
-                emu.handle(msg, clock() - origin)
+                if late_reads >= _LATE_READS:
+                    break
+                late_reads += 1
+            msg = bus.recv(timeout=max(remaining, 0.0))
+            if msg is None:
+                if remaining <= 1e-6:
+                    break
+                continue
+            if listener is not None:
+                listener.on_message_received(msg)
+            emu.handle(msg, clock() - origin)
         now = clock() - origin
         _send(bus, emu.advance(now) + emu.operator_frames(now), listener)
         if on_tick is not None:
