@@ -10,15 +10,9 @@ import pytest
 
 from tests.drives.test_odrive_cli import drive_commands
 
-pytestmark = [
-    pytest.mark.vm,
-    # Known open (issue 12): under TCG on a 2-core machine the ODrive pair did not
-    # finish in the shared batch (840 s); it now runs first in a guest batch of its own
-    # (before the real-time pair), not yet seen to complete. Not strict: an XPASS
-    # shows the day it completes.
-    pytest.mark.xfail(reason="ODrive pair not seen to finish under TCG (issue 12)",
-                      strict=False),
-]
+# In a guest of its own (the pairs batch, first): 226 s of its 1440 s budget on a quiet
+# 2-core host under TCG (controller bound at 97 s, emulator done at 221 s).
+pytestmark = pytest.mark.vm
 
 
 @pytest.fixture
