@@ -11,14 +11,9 @@ import pytest
 
 from tests.drives.test_moteus_cli import servo_commands
 
-pytestmark = [
-    pytest.mark.vm,
-    # Not yet seen to complete: the moteus pair runs in the pairs batch after the ODrive
-    # pair, which itself has not been seen to finish under TCG on this 2-core machine.
-    # Not strict: an XPASS shows the day it completes.
-    pytest.mark.xfail(reason="moteus pair on an FD vcan not seen to finish under TCG "
-                             "(issue 16)", strict=False),
-]
+# In the pairs batch after the ODrive pair: 202 s in the guest on a quiet 2-core host
+# under TCG (controller bound at 60 s, emulator done at 197 s).
+pytestmark = pytest.mark.vm
 
 
 @pytest.fixture
