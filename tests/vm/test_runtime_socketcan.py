@@ -168,10 +168,10 @@ def realtime(vm_pair_case) -> dict:
     return data
 
 
-@pytest.mark.xfail(reason="real-time pair under TCG: the controller reported READY but the "
-                          "emulator, always behind its 0.5 ms tick, never read a frame and never "
-                          "armed it; fixed in run_emulator_realtime, not yet seen in the guest "
-                          "(issue 11 part 6)", strict=False)
+@pytest.mark.xfail(reason="real-time pair under TCG: the emulator arms a READY controller, "
+                          "but the controller reads its socket slower than the sensor frames "
+                          "arrive and never takes the arm frame (issue 11 part 6)",
+                   strict=False)
 def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     from hil_bench.trace.readers import read_trace
     from hil_bench.trace.timing import command_timing
@@ -192,10 +192,10 @@ def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     assert ctl.delays_s.max() < 5 * 0.02, ctl.as_dict()
 
 
-@pytest.mark.xfail(reason="real-time pair under TCG: the controller reported READY but the "
-                          "emulator, always behind its 0.5 ms tick, never read a frame and never "
-                          "armed it; fixed in run_emulator_realtime, not yet seen in the guest "
-                          "(issue 11 part 6)", strict=False)
+@pytest.mark.xfail(reason="real-time pair under TCG: the emulator arms a READY controller, "
+                          "but the controller reads its socket slower than the sensor frames "
+                          "arrive and never takes the arm frame (issue 11 part 6)",
+                   strict=False)
 def test_realtime_controller_stamps_its_commands_as_the_kernel_does(realtime) -> None:
     """The controller's own stamp of a torque frame against candump's (the kernel's echo
     of the same frame): the same base, apart by about the duration of ``send``."""
