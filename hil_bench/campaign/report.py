@@ -115,7 +115,7 @@ def _figures(spec: CampaignSpec, rows: list[dict[str, Any]], summary: dict[str, 
     ax.set(xscale="log", xlabel="rms position error, last quarter [mm]", ylabel="runs",
            title="Error distribution")
     ax.legend()
-    names.append(_save(fig, out / "error_distribution.png"))
+    names.append(save_figure(fig, out / "error_distribution.png"))
 
     numeric = _numeric_inputs(spec)
     if numeric:
@@ -137,7 +137,7 @@ def _figures(spec: CampaignSpec, rows: list[dict[str, Any]], summary: dict[str, 
             ax.axis("off")
         axes.flat[0].legend(fontsize=7)
         fig.suptitle(f"Inputs against the metric, {law} law (pass/fail)")
-        names.append(_save(fig, out / "inputs_vs_metric.png"))
+        names.append(save_figure(fig, out / "inputs_vs_metric.png"))
 
         fig, ax = plt.subplots(figsize=(7, 0.35 * len(numeric) + 1.5))
         ypos = np.arange(len(numeric))
@@ -148,7 +148,7 @@ def _figures(spec: CampaignSpec, rows: list[dict[str, Any]], summary: dict[str, 
         ax.axvline(0, color="k", lw=0.8)
         ax.set(xlabel="Spearman rank correlation with rms e tail", title="Sensitivity")
         ax.legend()
-        names.append(_save(fig, out / "sensitivity.png"))
+        names.append(save_figure(fig, out / "sensitivity.png"))
 
     if "paired" in summary:
         by = {(r["draw"], r["law"]): r for r in rows}
@@ -166,12 +166,13 @@ def _figures(spec: CampaignSpec, rows: list[dict[str, Any]], summary: dict[str, 
             ax.axhline(limit * 1e3, color="grey", lw=0.8)
         ax.set(xscale="log", yscale="log", xlabel="adaptive rms e tail [mm]",
                ylabel="non-adaptive rms e tail [mm]", title="Paired on the same draws")
-        names.append(_save(fig, out / "paired.png"))
+        names.append(save_figure(fig, out / "paired.png"))
     plt.close("all")
     return names
 
 
-def _save(fig: Any, path: Path) -> str:
+def save_figure(fig: Any, path: Path) -> str:
+    """Lay out and write ``fig`` to ``path`` (100 dpi); its file name, for the report."""
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     return path.name

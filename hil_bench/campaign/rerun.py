@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from hil_bench.campaign.report import save_figure
 from hil_bench.campaign.run import run_index, simulate_index
 from hil_bench.campaign.spec import CampaignSpec
 
@@ -32,11 +33,11 @@ def _offline_figures(res: Any, out: Path) -> list[str]:
     ax.plot(res.plant[:, 0], res.plant[:, 1], label="robot (true)")
     ax.set(xlabel="u_b [m]", ylabel="v_b [m]", title="Path on the plane", aspect="equal")
     ax.legend()
-    names.append(_save(fig, out / "path.png"))
+    names.append(save_figure(fig, out / "path.png"))
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(res.t, res.pos_err * 1e3)
     ax.set(xlabel="t [s]", ylabel="|e_pos| [mm]", title=f"Position error: {res.reason}")
-    names.append(_save(fig, out / "position_error.png"))
+    names.append(save_figure(fig, out / "position_error.png"))
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for j in range(2):
         axes[0].plot(res.t, res.tau[:, j], label=f"tau{j + 1}")
@@ -45,15 +46,9 @@ def _offline_figures(res: Any, out: Path) -> list[str]:
     axes[1].set(xlabel="t [s]", ylabel="[deg]")
     axes[0].legend()
     axes[1].legend()
-    names.append(_save(fig, out / "torques_pendulum.png"))
+    names.append(save_figure(fig, out / "torques_pendulum.png"))
     plt.close("all")
     return names
-
-
-def _save(fig: Any, path: Path) -> str:
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    return path.name
 
 
 def rerun(spec: CampaignSpec, index: int, out: str | Path) -> dict[str, Any]:

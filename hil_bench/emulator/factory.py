@@ -37,25 +37,28 @@ def emulator_receive_filters(scenario: Any, bus: Any) -> list[dict[str, int]]:
     return receive_filters(bus)
 
 
+def _with_drive_faults(scenario: Any, faults: list[Any], kind: str, table: str,
+                       default: Any, option: str, what: str) -> Any:
+    """``scenario`` with ``faults`` added to its ``[<table>] faults`` (the emulator table of
+    drive family ``kind``; ``default`` when the scenario has none)."""
+    drives = getattr(scenario, "drives", None)
+    if drives is None or drives.kind != kind:
+        raise ConfigError(f"{option}: the scenario's drives are not {what} "
+                          f"([drives] kind = \"{kind}\")")
+    cfg = getattr(scenario, table, None) or default
+    cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
+    return dataclasses.replace(scenario, **{table: cfg})
+
+
 def with_odrive_faults(scenario: Any, faults: list[Any]) -> Any:
     """``scenario`` with ``faults`` added to ``[odrive_emulator] faults``."""
-    drives = getattr(scenario, "drives", None)
-    if drives is None or drives.kind != "odrive":
-        raise ConfigError("--odrive-fault: the scenario's drives are not ODrives "
-                          "([drives] kind = \"odrive\")")
     from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
-    cfg = getattr(scenario, "odrive_emulator", None) or ODriveEmulatorConfig()
-    cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
-    return dataclasses.replace(scenario, odrive_emulator=cfg)
+    return _with_drive_faults(scenario, faults, "odrive", "odrive_emulator",
+                              ODriveEmulatorConfig(), "--odrive-fault", "ODrives")
 
 
 def with_moteus_faults(scenario: Any, faults: list[Any]) -> Any:
     """``scenario`` with ``faults`` added to ``[moteus_emulator] faults``."""
-    drives = getattr(scenario, "drives", None)
-    if drives is None or drives.kind != "moteus":
-        raise ConfigError("--moteus-fault: the scenario's drives are not moteus servos "
-                          "([drives] kind = \"moteus\")")
     from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
-    cfg = getattr(scenario, "moteus_emulator", None) or MoteusEmulatorConfig()
-    cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
-    return dataclasses.replace(scenario, moteus_emulator=cfg)
+    return _with_drive_faults(scenario, faults, "moteus", "moteus_emulator",
+                              MoteusEmulatorConfig(), "--moteus-fault", "moteus servos")
