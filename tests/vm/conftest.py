@@ -23,6 +23,7 @@ SCENARIO = ROOT / "hil_bench" / "scenarios" / "ball_robot.toml"
 ODRIVE_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
 MOTEUS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_moteus.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
+BOOT_ALLOWANCE_S = 240  # of a batch's host timeout, kept for the boot and the results
 
 
 def _in_ci() -> bool:
@@ -89,8 +90,9 @@ def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float,
         "VMCAN_DURATION": DURATION_S,
         "VMCAN_ODRIVE_SCENARIO": str(ODRIVE_SCENARIO),
         "VMCAN_MOTEUS_SCENARIO": str(MOTEUS_SCENARIO),
-        # the guest's own budget, under the host's timeout so the results are written
-        "VMCAN_BATCH_BUDGET_S": str(int(timeout_s - 60)),
+        # the guest's own budget, under the host's timeout so the results are written: the
+        # host's limit also covers the boot (a minute or two under TCG on a loaded machine)
+        "VMCAN_BATCH_BUDGET_S": str(int(timeout_s - BOOT_ALLOWANCE_S)),
     }
     try:
         run = run_with_vcan(
@@ -102,14 +104,22 @@ def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float,
             timeout_s=timeout_s,
         )
     except (AssetsError, VmError) as exc:
-        unavailable(str(exc))
+        if not results.exists():
+            unavailable(str(exc))
+        # over the host's limit after some cases were done: theirs are kept, and the
+        # others fail with what the guest printed (not one error for the whole batch)
+        printed = run_dir / ".vmcan" / "output.txt"
+        output = printed.read_text(errors="replace") if printed.exists() else ""
+        sys.stderr.write(f"\nvmcan {label}: {exc}\n{output}\n")
+        return {"run": None, "output": f"{exc}\nguest output:\n{output}",
+                "cases": json.loads(results.read_text())}
     sys.stderr.write(
         f"\nvmcan {label}: backend={run.backend} wall={run.wall_s:.1f}s boot={run.boot_s} "
         f"rc={run.returncode}\n{run.output}\n"
     )
     if not results.exists():
         pytest.fail(f"the {label} batch wrote no results (rc {run.returncode}):\n{run.output}")
-    return {"run": run, "cases": json.loads(results.read_text())}
+    return {"run": run, "output": run.output, "cases": json.loads(results.read_text())}
 
 
 def _run_dir(tmp_path_factory: pytest.TempPathFactory, name: str) -> Path:
@@ -145,7 +155,7 @@ def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
     reference_moteus = _reference_run(run_dir, _numba_env(), MOTEUS_SCENARIO,
                                       "reference_moteus")
     batch = _guest_batch(run_dir, ["lockstep_odrive", "lockstep_moteus", "realtime_processes"],
-                         "pairs", timeout_s=1500,
+                         "pairs", timeout_s=1800,
                          interfaces=("vcan0", "vcan1", "vcan2", "vcan3@fd"))
     return {**batch, "reference": reference, "reference_odrive": reference_odrive,
             "reference_moteus": reference_moteus}
@@ -154,7 +164,7 @@ def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def _case_of(batch: dict, name: str) -> dict:
     entry = batch["cases"].get(name)
     if entry is None:
-        pytest.fail(f"case {name!r} did not run; batch output:\n{batch['run'].output}")
+        pytest.fail(f"case {name!r} did not run; batch output:\n{batch['output']}")
     if not entry["ok"]:
         pytest.fail(f"case {name!r} raised in the guest:\n{entry['error']}")
     return entry["data"]

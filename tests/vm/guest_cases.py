@@ -352,6 +352,11 @@ def _alarm(_signum, _frame):
 #: every pair down. They run in a guest of their own (``vm_batch_pairs``), so the
 #: kernel and runtime cases of the first batch do not take their time.
 SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "realtime_processes")
+#: each sequential case's own wall-time cap (s), on top of the batch's budget: a case that
+#: hangs (a real-time emulator that is never released) must leave the others their time
+#: and the batch its results. Seen on a quiet machine: ODrive 141-226 s, moteus 202 s.
+SEQUENTIAL_CAP_S = {"lockstep_odrive": 540.0, "lockstep_moteus": 540.0,
+                    "realtime_processes": 240.0}
 #: drive profile -> (scenario variable, interface): moteus speaks CAN FD on an FD-MTU vcan
 PAIRS = {"lockstep_odrive": ("VMCAN_ODRIVE_SCENARIO", "vcan2"),
          "lockstep_moteus": ("VMCAN_MOTEUS_SCENARIO", "vcan3")}
@@ -409,8 +414,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in [c for c in SEQUENTIAL if c in args.cases]:
         start = time.monotonic()
         try:
+            left = max(30.0, budget - (start - t_batch))
             results[name] = {"ok": True, "data": _sequential(
-                name, max(30.0, budget - (start - t_batch)))}
+                name, min(left, SEQUENTIAL_CAP_S[name]))}
         except Exception:  # noqa: BLE001
             results[name] = {"ok": False, "error": traceback.format_exc()}
         results[name]["seconds"] = round(time.monotonic() - start, 3)

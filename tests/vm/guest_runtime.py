@@ -198,6 +198,7 @@ class LockstepProcesses:
         self.channel = channel
         self.prefix = prefix
         self.result: dict = {}
+        self.procs: list[subprocess.Popen] = []
         self.lockstep_done = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
 
@@ -220,6 +221,7 @@ class LockstepProcesses:
                 ["firmware-py", "run", *bus_args, "--idle-timeout", "300",
                  "--record", str(self.out / (self.prefix + "controller_record.log"))],
                 stdout=ctl_out, stderr=subprocess.STDOUT)
+            self.procs += [dump, ctl]
             while ctl.poll() is None and _receivers(self.channel) <= baseline:
                 time.sleep(0.2)
             r["controller_bound_s"] = round(time.monotonic() - t0, 1)
@@ -228,6 +230,7 @@ class LockstepProcesses:
                  "--timeout", "300",
                  "--record", str(self.out / (self.prefix + "emulator_record.log"))],
                 stdout=emu_out, stderr=subprocess.STDOUT)
+            self.procs.append(emu)
             r["emulator_rc"] = emu.wait(timeout=900)
             r["emulator_done_s"] = round(time.monotonic() - t0, 1)
             time.sleep(1.0)
@@ -255,9 +258,26 @@ class LockstepProcesses:
             if not self.thread.is_alive():     # the lock-step part raised
                 return self.result
             if time.monotonic() > end:
-                raise TimeoutError("controller/emulator processes still running")
+                self._kill_all()
+                raise TimeoutError(
+                    f"controller/emulator processes still running after {timeout_s:.0f} s "
+                    f"(killed, so the next case has the machine)\n{self._tails()}")
         self.thread.join(timeout=max(0.0, end - time.monotonic()))
         return dict(self.result)
+
+    def _kill_all(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+
+    def _tails(self) -> str:
+        parts = []
+        for side in ("controller", "emulator"):
+            path = self.out / f"{self.prefix}{side}.txt"
+            text = path.read_text(errors="replace")[-1500:] if path.exists() else "(none)"
+            parts.append(f"--- {side} output, tail ---\n{text}")
+        return "\n".join(parts)
 
 
 def realtime_processes(timeout_s: float) -> dict:
