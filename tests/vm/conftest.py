@@ -24,6 +24,7 @@ ODRIVE_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
 MOTEUS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_moteus.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
 BOOT_ALLOWANCE_S = 240  # of a batch's host timeout, kept for the boot and the results
+PAIRS_TIMEOUT_S = 2100  # the pairs batch: its cases' caps (guest_cases.py) plus the boot
 
 
 def _in_ci() -> bool:
@@ -155,7 +156,7 @@ def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
     reference_moteus = _reference_run(run_dir, _numba_env(), MOTEUS_SCENARIO,
                                       "reference_moteus")
     batch = _guest_batch(run_dir, ["lockstep_odrive", "lockstep_moteus", "realtime_processes"],
-                         "pairs", timeout_s=1800,
+                         "pairs", timeout_s=PAIRS_TIMEOUT_S,
                          interfaces=("vcan0", "vcan1", "vcan2", "vcan3@fd"))
     return {**batch, "reference": reference, "reference_odrive": reference_odrive,
             "reference_moteus": reference_moteus}
