@@ -18,9 +18,14 @@
    the run's own process here (on the robot it is a process of its own), so this is the
    harder case for the controller's thread.
 
+``--baseline DIR`` runs the CPU case side by side: the same recorded trace replayed by
+the console of this tree and by the console of the source tree ``DIR`` (another
+checkout, put first on ``PYTHONPATH`` of its console), alternating, ``--repeat`` times
+each; one JSON line per console run with ``tree`` naming the side.
+
 Run: ``python benchmarks/bench_monitor.py [--seconds 10] [--trace-seconds 30]
-[--refresh 0.25]``. The machine is shared; CPU and timing figures are noisy, the frame
-comparison is exact.
+[--refresh 0.25] [--baseline DIR --repeat 2]``. The machine is shared; CPU and timing
+figures are noisy, the frame comparison is exact.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from monitor_runs import digest, run  # noqa: E402
 import can_protocol as cp  # noqa: E402
 
 _TICKS = os.sysconf("SC_CLK_TCK")
+_HERE = Path(__file__).resolve().parent
 
 
 def _cpu_s(pid: int) -> float:
@@ -74,33 +80,50 @@ def _frames_on_screen(session: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
-def monitor_cpu(seconds: float, trace_seconds: float, refresh_s: float = 0.25) -> dict:
+def monitor_cpu(seconds: float, trace_seconds: float, refresh_s: float = 0.25,
+                baseline: str | None = None, repeat: int = 1) -> list[dict]:
     if shutil.which("tmux") is None:
-        return {"name": "monitor_cpu", "error": "tmux is not installed"}
+        return [{"name": "monitor_cpu", "error": "tmux is not installed"}]
     res, _ = run(trace_seconds, monitor=False)
+    trees = [("this", None)] + ([("baseline", str(Path(baseline).resolve()))]
+                                if baseline else [])
+    out = []
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "run.log"
         with can.Logger(str(path)) as log:
             for m in res.frames:
                 log.on_message_received(m)
-        span = res.frames[-1].timestamp - res.frames[0].timestamp
-        trace_rate = len(res.frames) / span
-        exe = Path(sys.executable).with_name("firmware-py")
-        session = f"bench-monitor-{uuid.uuid4().hex[:8]}"
-        subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", "160", "-y", "60",
-                        f"exec {exe} monitor --trace {path} --refresh {refresh_s}"], check=True)
-        try:
-            pid = _console_pid(session)
-            for _ in range(600):                # started: frames counted on the screen
-                time.sleep(0.1)
-                if (_frames_on_screen(session) or 0) > 0:
-                    break
-            time.sleep(1.0)
-            c0, w0, f0 = _cpu_s(pid), time.monotonic(), _frames_on_screen(session)
-            time.sleep(min(seconds, span - 3.0))
-            c1, w1, f1 = _cpu_s(pid), time.monotonic(), _frames_on_screen(session)
-        finally:
-            subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
+        for _ in range(repeat):
+            for tree, src in trees:
+                row = _console_cpu(path, res.frames, seconds, refresh_s, src)
+                out.append(row | {"tree": tree, "source": src or str(_HERE.parent)})
+    return out
+
+
+def _console_cpu(path: Path, frames: list[can.Message], seconds: float, refresh_s: float,
+                 source: str | None) -> dict:
+    """CPU share of one console replaying ``path`` in tmux (``source``: the tree to run
+    it from, None this one)."""
+    span = frames[-1].timestamp - frames[0].timestamp
+    trace_rate = len(frames) / span
+    exe = Path(sys.executable).with_name("firmware-py")
+    env = f"env PYTHONPATH={source} " if source else ""
+    session = f"bench-monitor-{uuid.uuid4().hex[:8]}"
+    subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", "160", "-y", "60",
+                    f"exec {env}{exe} monitor --trace {path} --refresh {refresh_s}"],
+                   check=True)
+    try:
+        pid = _console_pid(session)
+        for _ in range(600):                # started: frames counted on the screen
+            time.sleep(0.1)
+            if (_frames_on_screen(session) or 0) > 0:
+                break
+        time.sleep(1.0)
+        c0, w0, f0 = _cpu_s(pid), time.monotonic(), _frames_on_screen(session)
+        time.sleep(min(seconds, span - 3.0))
+        c1, w1, f1 = _cpu_s(pid), time.monotonic(), _frames_on_screen(session)
+    finally:
+        subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
     return {"name": "monitor_cpu", "bus_rate_hz": 500, "trace_frames_per_s": trace_rate,
             "frames_per_s": (f1 - f0) / (w1 - w0) if f0 is not None and f1 else None,
             "cpu_share_of_one_core": (c1 - c0) / (w1 - w0), "wall_s": w1 - w0,
@@ -144,13 +167,18 @@ def main() -> None:
     ap.add_argument("--realtime-seconds", type=float, default=3.0)
     ap.add_argument("--refresh", type=float, default=0.25, help="console screen update [s]")
     ap.add_argument("--only", choices=["cpu", "lockstep", "realtime"])
+    ap.add_argument("--baseline", metavar="DIR",
+                    help="source tree of a second console to run side by side (CPU case)")
+    ap.add_argument("--repeat", type=int, default=1, help="CPU runs per tree")
     args = ap.parse_args()
-    cases = {"cpu": lambda: monitor_cpu(args.seconds, args.trace_seconds, args.refresh),
-             "lockstep": lambda: lockstep_same(args.lockstep_seconds),
-             "realtime": lambda: realtime_with_without(args.realtime_seconds)}
+    cases = {"cpu": lambda: monitor_cpu(args.seconds, args.trace_seconds, args.refresh,
+                                        args.baseline, args.repeat),
+             "lockstep": lambda: [lockstep_same(args.lockstep_seconds)],
+             "realtime": lambda: [realtime_with_without(args.realtime_seconds)]}
     for name, case in cases.items():
         if args.only in (None, name):
-            print(json.dumps(case()), flush=True)
+            for row in case():
+                print(json.dumps(row), flush=True)
 
 
 if __name__ == "__main__":

@@ -4,8 +4,11 @@ Screen updates run on a Textual timer (``refresh_s``, late ticks skipped); each 
 snapshot of the model from the listener and redraws the panels from it. The bus reader
 is a python-can Notifier thread (:mod:`.listener`), so the screen never holds up a
 frame. Command keys are priority bindings: they act whatever has the focus, and no
-dialog ever stands before them. Plots are Textual's own ``Sparkline`` (no further
-dependency; a bucketed mean per column is what an operator reads at a glance).
+dialog ever stands before them. The plots are one ``Static`` holding one text per update
+(:func:`~firmware_py.monitor.render.plots_panel`: a label line and a bar line per plot,
+the samples averaged to the panel's width in numpy), not a ``Sparkline`` widget per plot:
+a Sparkline colours every column on its own, and those thousand style changes per update
+were most of the console's CPU time in the compositor and the terminal driver.
 
 The E-stop key does not wait for the event loop: the driver hands every key event to
 ``send_message`` (from its input thread on a terminal, from the test pilot headless),
@@ -22,36 +25,38 @@ from __future__ import annotations
 import sys
 import time
 from collections import deque
-from statistics import fmean
 
 import can
+from rich.text import Text
 from textual import events
 from textual.app import App, ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal, Vertical
+from textual.containers import Horizontal
 from textual.css.query import NoMatches
 from textual.message import Message
-from textual.widgets import Footer, Label, Sparkline, Static
+from textual.widgets import Footer
 
 from firmware_py.monitor import render
 from firmware_py.monitor.commands import CommandPort
 from firmware_py.monitor.listener import ModelListener
 from firmware_py.monitor.model import Snapshot
+from firmware_py.monitor.panel import TextPanel
 
 __all__ = ["MonitorApp", "PLOTS", "ESTOP_KEYS"]
 
 ESTOP_KEYS = frozenset({"space", "e"})
 _SWITCH_INTERVAL_S = 0.002
+_PLOT_WIDTH = 100          # columns of a plot before the panel has its size
 
-#: (widget id, label, unit, how to take the series from a snapshot)
+#: (label, unit, how to take the series from a snapshot)
 PLOTS = (
-    ("tau-cmd-0", "torque cmd 0", "N m", lambda s: s.torque_cmd[0]),
-    ("tau-cmd-1", "torque cmd 1", "N m", lambda s: s.torque_cmd[1]),
-    ("tau-app-0", "torque applied 0", "N m", lambda s: s.torque_applied[0]),
-    ("tau-app-1", "torque applied 1", "N m", lambda s: s.torque_applied[1]),
-    ("angle-0", "pendulum angle 0", "rad", lambda s: s.angle[0]),
-    ("angle-1", "pendulum angle 1", "rad", lambda s: s.angle[1]),
-    ("shell-rate", "shell rate |w|", "rad/s", lambda s: s.shell_rate),
+    ("torque cmd 0", "N m", lambda s: s.torque_cmd[0]),
+    ("torque cmd 1", "N m", lambda s: s.torque_cmd[1]),
+    ("torque applied 0", "N m", lambda s: s.torque_applied[0]),
+    ("torque applied 1", "N m", lambda s: s.torque_applied[1]),
+    ("pendulum angle 0", "rad", lambda s: s.angle[0]),
+    ("pendulum angle 1", "rad", lambda s: s.angle[1]),
+    ("shell rate |w|", "rad/s", lambda s: s.shell_rate),
 )
 
 
@@ -73,10 +78,8 @@ class MonitorApp(App):
     #streams { width: 1fr; border: round $primary; padding: 0 1; }
     #drives { width: 1fr; border: round $primary; padding: 0 1; }
     #plots { height: 16; border: round $primary; padding: 0 1; }
-    #plots Label { height: 1; width: 1fr; }
-    #plots Sparkline { height: 1; }
     #bottom { height: 1fr; min-height: 8; }
-    #top > Static, #middle > Static, #bottom > Static { height: 100%; }
+    #top > TextPanel, #middle > TextPanel, #bottom > TextPanel { height: 100%; }
     #estimator { width: 1fr; border: round $primary; padding: 0 1; }
     #history { width: 1fr; border: round $primary; padding: 0 1; }
     """
@@ -100,29 +103,27 @@ class MonitorApp(App):
         #: (wall time at the start of a screen update, state, fault) of recent updates
         self.refresh_log: deque[tuple[float, str, str]] = deque(maxlen=10000)
         self.sent: list[tuple[str, float]] = []
-        self._shown: dict[str, object] = {}
+        self._panels: dict[str, TextPanel] = {}
         self._error_shown = False
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="top"):
-            yield Static(id="controller")
-            yield Static(id="commands")
+            yield TextPanel(id="controller")
+            yield TextPanel(id="commands")
         with Horizontal(id="middle"):
-            yield Static(id="streams")
-            yield Static(id="drives")
-        with Vertical(id="plots"):
-            for wid, _, _, _ in PLOTS:
-                yield Label(id=f"{wid}-label")
-                yield Sparkline([], id=wid, summary_function=fmean)
+            yield TextPanel(id="streams")
+            yield TextPanel(id="drives")
+        yield TextPanel(id="plots")
         with Horizontal(id="bottom"):
-            yield Static(id="estimator")
-            yield Static(id="history")
+            yield TextPanel(id="estimator")
+            yield TextPanel(id="history")
         yield Footer()
 
     def on_mount(self) -> None:
         self.sub_title = self.source
         self._switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(_SWITCH_INTERVAL_S)
+        self._panels = {p.id: p for p in self.query(TextPanel)}
         self._hook_estop()
         self.update_panels()
         self.set_interval(self.refresh_s, self.update_panels)
@@ -145,28 +146,27 @@ class MonitorApp(App):
             self.notify(f"bus reader stopped: {error}", severity="error", timeout=60)
 
     def _draw(self, s: Snapshot) -> None:
-        # every panel has a fixed size (CSS): an update redraws, it never re-lays out;
-        # a panel whose text did not change is not redrawn (a redraw is most of the cost)
+        # every panel has a fixed size (CSS): an update repaints, it never re-lays out;
+        # a panel repaints only its changed lines (a repaint is most of the cost)
         live = self.port is not None
         self._put("controller", render.controller_panel(s))
         self._put("commands", render.command_panel(s, live, self.source))
         self._put("streams", render.streams_table(s))
         self._put("drives", render.drives_table(s))
-        for wid, name, unit, take in PLOTS:
-            series = take(s)
-            self._put(f"{wid}-label", render.plot_label(name, series, unit))
-            if self._shown.get(wid) != series:
-                self._shown[wid] = series
-                self.query_one(f"#{wid}", Sparkline).data = series
+        width = self._panel("plots").content_size.width or _PLOT_WIDTH
+        plots = [(name, unit, take(s)) for name, unit, take in PLOTS]
+        self._put("plots", render.plots_panel(plots, width))
         self._put("estimator", render.estimator_panel(s))
         self._put("history", render.history_panel(s))
 
-    def _put(self, wid: str, content) -> None:
-        key = (content.plain, tuple(content.spans)) if hasattr(content, "spans") else content
-        if self._shown.get(wid) == key:
-            return
-        self._shown[wid] = key
-        self.query_one(f"#{wid}", Static).update(content, layout=False)
+    def _panel(self, wid: str) -> TextPanel:
+        panel = self._panels.get(wid)
+        if panel is None or not panel.is_attached:
+            panel = self._panels[wid] = self.query_one(f"#{wid}", TextPanel)
+        return panel
+
+    def _put(self, wid: str, content: Text) -> None:
+        self._panel(wid).show(content)
 
     def _hook_estop(self) -> None:
         driver = self._driver

@@ -4,13 +4,16 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
+import numpy as np
 from rich.text import Text
 
 from firmware_py.monitor.model import Snapshot
 
 __all__ = ["controller_panel", "streams_table", "drives_table", "estimator_panel",
-           "history_panel", "command_panel", "plot_label", "STATE_STYLE"]
+           "history_panel", "command_panel", "plot_label", "sparkline", "plots_panel",
+           "STATE_STYLE"]
 
 STATE_STYLE = {"RUNNING": "bold green", "ARMED": "bold yellow", "READY": "bold cyan",
                "FAULT": "bold white on red", "ESTOP": "bold white on red",
@@ -133,3 +136,49 @@ def plot_label(name: str, series: tuple[float, ...], unit: str) -> str:
     if not series:
         return f"{name}: -"
     return (f"{name}: {series[-1]:+.3f} {unit}  [{min(series):+.3f} .. {max(series):+.3f}]")
+
+
+_BARS = np.array(list("▁▂▃▄▅▆▇█"))
+
+
+def sparkline(series: Sequence[float], width: int) -> str:
+    """``series`` as one line of ``width`` bars: column ``k`` is the mean of the samples
+    ``[k n / width, (k + 1) n / width)`` (every sample in one column; with fewer samples
+    than columns each sample spans several), its height ``int(7 (v - lo) / (hi - lo))``
+    of eight with ``lo``, ``hi`` the range of the samples (the buckets and heights of
+    Textual's ``Sparkline`` with a mean per bucket, computed in numpy)."""
+    n = len(series)
+    if width <= 0:
+        return ""
+    if n == 0:
+        return "▁" * width
+    data = np.asarray(series, dtype=float)
+    if n >= width:
+        starts = np.arange(width) * n // width
+        sums = np.add.reduceat(data, starts)
+        values = sums / np.diff(np.append(starts, n))
+    else:
+        values = data[np.arange(width) * n // width]
+    lo, hi = float(data.min()), float(data.max())
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        finite = data[np.isfinite(data)]
+        if finite.size == 0:
+            return "?" * width
+        lo, hi = float(finite.min()), float(finite.max())
+    extent = hi - lo or 1.0
+    idx = np.nan_to_num((values - lo) / extent * 7.0, nan=0.0, posinf=7.0, neginf=0.0)
+    return "".join(_BARS[np.clip(idx.astype(int), 0, 7)])
+
+
+def plots_panel(plots: Sequence[tuple[str, str, Sequence[float]]], width: int,
+                style: str = "green") -> Text:
+    """All plots as one text: per plot (name, unit, series) its label line and its
+    :func:`sparkline` line of ``width`` columns (one style per line: a handful of
+    segments for the whole panel, where a widget per plot with a colour per bar costs the
+    terminal a style change per column)."""
+    t = Text(no_wrap=True, overflow="crop")
+    for name, unit, series in plots:
+        t.append(plot_label(name, series, unit) + "\n")
+        t.append(sparkline(series, width) + "\n", style)
+    t.rstrip()
+    return t
