@@ -132,10 +132,15 @@ def command_panel(s: Snapshot, live: bool, source: str = "") -> Text:
     return t
 
 
-def plot_label(name: str, series: tuple[float, ...], unit: str) -> str:
-    if not series:
+def plot_label(name: str, series: Sequence[float], unit: str) -> str:
+    if not len(series):
         return f"{name}: -"
-    return (f"{name}: {series[-1]:+.3f} {unit}  [{min(series):+.3f} .. {max(series):+.3f}]")
+    data = np.asarray(series, dtype=float)
+    return _label(name, data, unit)
+
+
+def _label(name: str, data: np.ndarray, unit: str) -> str:
+    return f"{name}: {data[-1]:+.3f} {unit}  [{data.min():+.3f} .. {data.max():+.3f}]"
 
 
 _BARS = np.array(list("▁▂▃▄▅▆▇█"))
@@ -147,16 +152,18 @@ def sparkline(series: Sequence[float], width: int) -> str:
     than columns each sample spans several), its height ``int(7 (v - lo) / (hi - lo))``
     of eight with ``lo``, ``hi`` the range of the samples (the buckets and heights of
     Textual's ``Sparkline`` with a mean per bucket, computed in numpy)."""
-    n = len(series)
     if width <= 0:
         return ""
-    if n == 0:
+    if not len(series):
         return "▁" * width
-    data = np.asarray(series, dtype=float)
+    return _bars(np.asarray(series, dtype=float), width)
+
+
+def _bars(data: np.ndarray, width: int) -> str:
+    n = len(data)
     if n >= width:
         starts = np.arange(width) * n // width
-        sums = np.add.reduceat(data, starts)
-        values = sums / np.diff(np.append(starts, n))
+        values = np.add.reduceat(data, starts) / np.diff(np.append(starts, n))
     else:
         values = data[np.arange(width) * n // width]
     lo, hi = float(data.min()), float(data.max())
@@ -178,7 +185,12 @@ def plots_panel(plots: Sequence[tuple[str, str, Sequence[float]]], width: int,
     terminal a style change per column)."""
     t = Text(no_wrap=True, overflow="crop")
     for name, unit, series in plots:
-        t.append(plot_label(name, series, unit) + "\n")
-        t.append(sparkline(series, width) + "\n", style)
+        if len(series):
+            data = np.fromiter(series, dtype=float, count=len(series))
+            t.append(_label(name, data, unit) + "\n")
+            t.append(_bars(data, width) + "\n", style)
+        else:
+            t.append(f"{name}: -\n")
+            t.append("▁" * width + "\n", style)
     t.rstrip()
     return t
