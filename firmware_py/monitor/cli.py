@@ -1,7 +1,7 @@
 """``firmware-py monitor``: arguments and the start of the console.
 
     firmware-py monitor [--interface socketcan] [--channel can0] [--config F]
-                        [--refresh S] [--bitrate B]
+                        [--refresh S] [--bitrate B] [--data-bitrate B]
     firmware-py monitor --trace FILE [--speed X] [--config F]
 
 Textual is imported only when the console starts.
@@ -35,20 +35,24 @@ def add_monitor_parser(sub: Any) -> None:
                      help="screen update period [s] (default 0.25)")
     mon.add_argument("--bitrate", type=float, default=1e6,
                      help="nominal bit rate for the bus load [bit/s] (default 1e6)")
+    mon.add_argument("--data-bitrate", type=float, default=5e6,
+                     help="CAN FD data-phase bit rate for the bus load [bit/s] (default 5e6)")
     mon.set_defaults(func=_do_monitor)
 
 
-def build_model(config_path: str | None, bitrate: float = 1e6) -> Any:
+def build_model(config_path: str | None, bitrate: float = 1e6,
+                data_bitrate: float = 5e6) -> Any:
     """The bus model for a controller configuration (None: the defaults)."""
     from firmware_py.monitor.model import BusModel
 
     if config_path is None:
-        return BusModel(bitrate=bitrate)
+        return BusModel(bitrate=bitrate, data_bitrate=data_bitrate)
     from firmware_py.config.controller import load_controller_config
 
     config = load_controller_config(config_path)
     return BusModel(getattr(config, "bus", None) or cp.BusConfig(),
-                    getattr(config, "drives", None), bitrate=bitrate)
+                    getattr(config, "drives", None), bitrate=bitrate,
+                    data_bitrate=data_bitrate)
 
 
 def _do_monitor(args: argparse.Namespace) -> int:
@@ -60,7 +64,7 @@ def _do_monitor(args: argparse.Namespace) -> int:
         print("firmware-py monitor: error: --refresh and --speed must be > 0", file=sys.stderr)
         return 2
     try:
-        model = build_model(args.config, args.bitrate)
+        model = build_model(args.config, args.bitrate, args.data_bitrate)
     except ValueError as exc:
         print(f"firmware-py monitor: error: {exc}", file=sys.stderr)
         return 2
@@ -72,7 +76,7 @@ def _do_monitor(args: argparse.Namespace) -> int:
         finally:
             feeder.stop()
         return 0
-    bus = make_bus(args.interface, args.channel)
+    bus = make_bus(args.interface, args.channel, fd=model.adapter.fd)
     notifier = can.Notifier(bus, [listener], timeout=0.1)
     try:
         port = CommandPort(bus, listener, model.bus)

@@ -10,6 +10,7 @@ subclass and one entry in :data:`ADAPTERS`. Pure: times come in as arguments.
 from __future__ import annotations
 
 import math
+import struct
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -17,11 +18,12 @@ from typing import Any, Protocol
 import can
 
 import can_protocol as cp
+import can_protocol.moteus as mo
 import can_protocol.odrive as od
 from firmware_py.config.drives import DrivesConfig
 
 __all__ = ["DriveRow", "JointSink", "DriveAdapter", "SphereDrives", "ODriveDrives",
-           "ADAPTERS", "make_adapter"]
+           "MoteusDrives", "ADAPTERS", "make_adapter"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,10 @@ class DriveRow:
     bus_voltage_v: float
     age_s: float
     faulted: bool
+    position_rev: float = math.nan      # motor side, as the drive reports it
+    velocity_rev_s: float = math.nan
+    command: str = ""                   # what the controller last sent the drive
+    last_fault: str = ""                # the last fault seen, with its bus time
 
 
 class JointSink(Protocol):
@@ -58,10 +64,15 @@ class _Drive:
     bus_voltage_v: float = math.nan
     seen: float = -math.inf
     faulted: bool = False
+    position_rev: float = math.nan
+    velocity_rev_s: float = math.nan
+    command: str = ""
+    last_fault: str = ""
 
     def row(self, now: float) -> DriveRow:
         return DriveRow(self.name, self.state, self.errors, self.torque_nm, self.current_a,
-                        self.bus_voltage_v, now - self.seen, self.faulted)
+                        self.bus_voltage_v, now - self.seen, self.faulted,
+                        self.position_rev, self.velocity_rev_s, self.command, self.last_fault)
 
 
 class DriveAdapter(ABC):
@@ -69,6 +80,11 @@ class DriveAdapter(ABC):
 
     family: str = ""
     raw_ids: frozenset[int] = frozenset()
+    #: whether :attr:`raw_ids` are 29-bit ids (an 11-bit frame of the same number is not
+    #: the family's)
+    raw_extended: bool = False
+    #: whether the family's frames are CAN FD (the console opens its bus FD capable)
+    fd: bool = False
 
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         self.bus = bus
@@ -177,7 +193,97 @@ class ODriveDrives(DriveAdapter):
             d.bus_voltage_v, d.current_a = values.bus_voltage, values.bus_current
 
 
-ADAPTERS: dict[str, type[DriveAdapter]] = {"sphere": SphereDrives, "odrive": ODriveDrives}
+#: the head of the controller's torque command (mode 10, then the feed-forward torque as
+#: float32; ``can_protocol.moteus.TorqueCommand``)
+_MOTEUS_TORQUE_HEAD = (mo.block_header(mo.WRITE, mo.INT8, mo.Register.MODE, 1)
+                       + bytes((mo.Mode.POSITION,))
+                       + mo.block_header(mo.WRITE, mo.F32,
+                                         mo.Register.COMMAND_FEEDFORWARD_TORQUE, 1))
+_F32 = struct.Struct("<f")
+_MOTEUS_FAULTED = (mo.Mode.FAULT, mo.Mode.TIMEOUT)
+
+
+class MoteusDrives(DriveAdapter):
+    """moteus servos on CAN FD: their replies to the controller's query (mode by name,
+    fault code by name, position, velocity, torque) and the controller's commands to them
+    (torque with the feed-forward value, stop, query alone).
+
+    Joint side as the controller's family (docs/drives.md): angle ``direction * (pos -
+    zero_offset_turns) * 2 pi / gear_ratio``, applied joint torque ``direction *
+    gear_ratio * torque``; the panel shows the servo's own (motor-side) values."""
+
+    family = "moteus"
+    raw_extended = True
+    fd = True
+
+    def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
+        super().__init__(bus, drives, sink)
+        if drives is None or not drives.joints:
+            raise ValueError("the moteus drive panel needs the [drives] table (--config F)")
+        hid = drives.host_id
+        self.joints = list(drives.joints)
+        self.reply_of = {mo.arbitration_id(hid, jd.node, prefix=jd.can_prefix): j
+                         for j, jd in enumerate(self.joints)}
+        self.command_of = {mo.arbitration_id(jd.node, hid, reply=True, prefix=jd.can_prefix): j
+                           for j, jd in enumerate(self.joints)}
+        self.drives = [_Drive(f"servo {j} (id {jd.node})") for j, jd in enumerate(self.joints)]
+        self.raw_ids = frozenset(self.reply_of) | frozenset(self.command_of)
+        #: replies whose registers are not the query's (another host's, a bad frame)
+        self.unparsed = 0
+
+    def stream_name(self, arbitration_id: int) -> str:
+        j = self.reply_of.get(arbitration_id)
+        if j is not None:
+            return f"moteus{j}_reply"
+        return f"moteus{self.command_of.get(arbitration_id)}_command"
+
+    def on_raw(self, msg: can.Message, t: float) -> None:
+        if msg.is_remote_frame:
+            return
+        data = bytes(msg.data)
+        j = self.reply_of.get(msg.arbitration_id)
+        if j is None:
+            self.drives[self.command_of[msg.arbitration_id]].command = _moteus_command(data)
+            return
+        try:
+            st = mo.parse_state(data)
+        except ValueError:
+            st = None
+        if st is None:
+            self.unparsed += 1
+            return
+        d, jd = self.drives[j], self.joints[j]
+        fault = mo.fault_name(st.fault) if st.fault else ""
+        if st.mode == mo.Mode.TIMEOUT and not fault:
+            fault = "watchdog timeout"
+        if fault and fault != d.errors:
+            # a stop clears the servo's fault: the panel keeps the last one
+            d.last_fault = f"{fault} at {t:.3f} s"
+        self._set(d, t, mo.mode_name(st.mode), fault, st.mode in _MOTEUS_FAULTED)
+        d.position_rev, d.velocity_rev_s, d.torque_nm = st.position, st.velocity, st.torque
+        k = jd.direction * 2.0 * math.pi / jd.gear_ratio
+        self.sink.joint_angle(j, k * (st.position - jd.zero_offset_turns), t)
+        self.sink.torque_applied(j, jd.direction * jd.gear_ratio * st.torque, t)
+
+
+def _moteus_command(data: bytes) -> str:
+    """What a command frame to a servo asks for, in a few words."""
+    if data.startswith(_MOTEUS_TORQUE_HEAD) and len(data) >= len(_MOTEUS_TORQUE_HEAD) + 4:
+        return f"torque {_F32.unpack_from(data, len(_MOTEUS_TORQUE_HEAD))[0]:+.4f} N m"
+    if data.startswith(mo.STOP):
+        return "stop"
+    if data.startswith(mo.QUERY):
+        return "query"
+    try:
+        writes = [s for s in mo.parse(data) if s.kind == mo.WRITE]
+    except ValueError:
+        return "unparsed"
+    mode = next((s.value for s in writes if s.register == mo.Register.MODE), None)
+    return f"mode {mo.mode_name(int(mode))}" if mode is not None else "other"
+
+
+ADAPTERS: dict[str, type[DriveAdapter]] = {"sphere": SphereDrives, "odrive": ODriveDrives,
+                                           "moteus": MoteusDrives}
 
 
 def make_adapter(bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink

@@ -7,8 +7,11 @@ everything the screen shows. Time: rates and ages are on the bus's own time stam
 arrived, so a replayed trace and a lock-step run (virtual stamps) read the same as a
 live bus. Command confirmation is on the wall clock of the caller. No I/O, no clock.
 
-Bus load: worst-case stuffed bits of every frame (:func:`can_protocol.budget.classic_frame_bits`)
-over the window, divided by the bit rate.
+Bus load: the worst-case time on the bus of every frame over the window, in bits at the
+nominal rate, divided by that rate: a classic frame's stuffed bits
+(:func:`can_protocol.budget.classic_frame_bits`), an FD frame's duration with bit-rate
+switch (:func:`can_protocol.budget.fd_frame_time_s`, data phase at ``data_bitrate``)
+times the nominal rate; a 29-bit id adds its 20 more arbitration bits (unstuffed).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from dataclasses import dataclass
 import can
 
 import can_protocol as cp
-from can_protocol.budget import classic_frame_bits
+from can_protocol.budget import classic_frame_bits, fd_frame_time_s
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.monitor.drives import DriveRow, make_adapter
 from firmware_py.monitor.streams import StreamRow, StreamStats
@@ -37,6 +40,7 @@ CONFIRMS: dict[str, frozenset[cp.ControllerState]] = {
 }
 _FAULTED = (cp.ControllerState.FAULT, cp.ControllerState.ESTOP)
 _TIMESTAMPED = 200          # torque-command intervals kept for the loop period
+_EXTENDED = 1 << 29         # keys 29-bit ids apart from 11-bit ones of the same number
 
 
 @dataclass(frozen=True)
@@ -121,14 +125,18 @@ class BusModel:
     ----------
     bus : node ids and identifier layout; drives : ``[drives]`` (None: the sphere family);
     window_s : rate and bus-load window [s]; history : samples kept per plot;
-    bitrate : nominal bit rate of the bus [bit/s].
+    bitrate : nominal bit rate of the bus [bit/s]; data_bitrate : the data phase of CAN
+    FD frames [bit/s].
     """
 
     def __init__(self, bus: cp.BusConfig | None = None, drives: DrivesConfig | None = None,
-                 window_s: float = 1.0, history: int = 2000, bitrate: float = 1e6) -> None:
+                 window_s: float = 1.0, history: int = 2000, bitrate: float = 1e6,
+                 data_bitrate: float = 5e6) -> None:
         self.bus = bus or cp.BusConfig()
         self.window_s = window_s
         self.bitrate = bitrate
+        self.data_bitrate = data_bitrate
+        self._fd_bits: dict[int, int] = {}
         self.rx = cp.Receiver(self.bus)
         self.adapter = make_adapter(self.bus, drives, self)
         self._stream_of: dict[int, StreamStats] = {}
@@ -185,20 +193,24 @@ class BusModel:
         self.frames += 1
         self.last_stamp, self.last_wall = t, wall
         if not msg.is_error_frame and not msg.is_remote_frame:
-            bits = classic_frame_bits(min(len(msg.data), 8))
+            bits = self._bits_of(msg)
             self._bits.append((t, bits))
             self._bits_sum += bits
             lo = t - self.window_s
             while self._bits and self._bits[0][0] < lo:
                 self._bits_sum -= self._bits.popleft()[1]
         fid = msg.arbitration_id
-        if fid in self.adapter.raw_ids:
-            raw = self._stream_of.get(fid)
+        if fid in self.adapter.raw_ids and msg.is_extended_id == self.adapter.raw_extended:
+            key = fid | _EXTENDED if msg.is_extended_id else fid
+            raw = self._stream_of.get(key)
             if raw is None:
-                raw = self._stream_of[fid] = StreamStats(self.adapter.stream_name(fid))
+                raw = self._stream_of[key] = StreamStats(self.adapter.stream_name(fid))
             if not msg.is_remote_frame:
                 raw.accept(t)
             self.adapter.on_raw(msg, t)
+            return
+        if msg.is_extended_id:        # the contract's ids are 11-bit
+            self.other_ids += 1
             return
         stream = self._stream_of.get(fid)
         try:
@@ -211,6 +223,17 @@ class BusModel:
             return
         stream.accept(t)
         self._handle(frame, t, wall)
+
+    def _bits_of(self, msg: can.Message) -> int:
+        n = len(msg.data)
+        if msg.is_fd:
+            bits = self._fd_bits.get(n)
+            if bits is None:
+                bits = self._fd_bits[n] = round(
+                    fd_frame_time_s(n, self.bitrate, self.data_bitrate) * self.bitrate)
+        else:
+            bits = classic_frame_bits(min(n, 8))
+        return bits + 20 if msg.is_extended_id else bits
 
     def _handle(self, frame: cp.Frame, t: float, wall: float) -> None:
         kind = type(frame)

@@ -69,6 +69,8 @@ def streams_table(s: Snapshot, lines: int = 16) -> Text:
 
 
 def drives_table(s: Snapshot) -> Text:
+    if s.drives_family == "moteus":
+        return _moteus_table(s)
     t = Text()
     t.append(f"{'drive (' + s.drives_family + ')':<18}{'state':<22}{'torque':>8}{'current':>8}"
              f"{'bus V':>6}{'age':>8}\n", "bold")
@@ -78,6 +80,24 @@ def drives_table(s: Snapshot) -> Text:
         t.append(f"{d.torque_nm:>+8.3f}{d.current_a:>+8.2f}{d.bus_voltage_v:>6.1f}"
                  f"{_age(d.age_s):>8}\n")
         t.append(f"  errors: {d.errors or '-'}\n", "bold red" if d.errors else "")
+    return t
+
+
+def _moteus_table(s: Snapshot) -> Text:
+    """moteus servos: mode, motor-side torque / position / velocity, age; the fault code
+    by name and the last command sent to the servo."""
+    t = Text()
+    t.append(f"{'drive (moteus)':<18}{'mode':<22}{'torque':>8}{'pos rev':>9}{'vel rev/s':>10}"
+             f"{'age':>8}\n", "bold")
+    for d in s.drives:
+        t.append(f"{d.name:<18}")
+        t.append(f"{d.state:<22}", "bold white on red" if d.faulted else "")
+        t.append(f"{d.torque_nm:>+8.3f}{d.position_rev:>+9.4f}{d.velocity_rev_s:>+10.3f}"
+                 f"{_age(d.age_s):>8}\n")
+        t.append(f"  fault: {d.errors or '-'}", "bold red" if d.errors else "")
+        t.append(f"   command: {d.command or '-'}")
+        t.append(f"\n  last fault: {d.last_fault}\n" if d.last_fault else "\n",
+                 "red" if d.last_fault else "")
     return t
 
 
