@@ -51,6 +51,8 @@ class JointSink(Protocol):
 
     def torque_applied(self, joint: int, torque_nm: float, t: float) -> None: ...
 
+    def torque_commanded(self, joint: int, torque_nm: float, t: float) -> None: ...
+
     def event(self, t: float, text: str) -> None: ...
 
 
@@ -191,6 +193,9 @@ class ODriveDrives(DriveAdapter):
             self.sink.torque_applied(j, jd.direction * jd.gear_ratio * values.torque_estimate, t)
         elif cmd == od.Cmd.GET_BUS_VOLTAGE_CURRENT:
             d.bus_voltage_v, d.current_a = values.bus_voltage, values.bus_current
+        elif cmd == od.Cmd.SET_INPUT_TORQUE:
+            # the controller's motor-side command, as the joint sees it
+            self.sink.torque_commanded(j, jd.direction * jd.gear_ratio * values.input_torque, t)
 
 
 #: the head of the controller's torque command (mode 10, then the feed-forward torque as
@@ -243,7 +248,12 @@ class MoteusDrives(DriveAdapter):
         data = bytes(msg.data)
         j = self.reply_of.get(msg.arbitration_id)
         if j is None:
-            self.drives[self.command_of[msg.arbitration_id]].command = _moteus_command(data)
+            j = self.command_of[msg.arbitration_id]
+            jd = self.joints[j]
+            text, ff = _moteus_command(data)
+            self.drives[j].command = text
+            # a stop or a query alone asks for no torque: 0 on the plot
+            self.sink.torque_commanded(j, jd.direction * jd.gear_ratio * ff, t)
             return
         try:
             st = mo.parse_state(data)
@@ -266,20 +276,23 @@ class MoteusDrives(DriveAdapter):
         self.sink.torque_applied(j, jd.direction * jd.gear_ratio * st.torque, t)
 
 
-def _moteus_command(data: bytes) -> str:
-    """What a command frame to a servo asks for, in a few words."""
+def _moteus_command(data: bytes) -> tuple[str, float]:
+    """What a command frame to a servo asks for, in a few words, and its feed-forward
+    torque [N m, motor side] (0 without one)."""
     if data.startswith(_MOTEUS_TORQUE_HEAD) and len(data) >= len(_MOTEUS_TORQUE_HEAD) + 4:
-        return f"torque {_F32.unpack_from(data, len(_MOTEUS_TORQUE_HEAD))[0]:+.4f} N m"
+        ff = _F32.unpack_from(data, len(_MOTEUS_TORQUE_HEAD))[0]
+        return f"torque {ff:+.4f} N m", ff
     if data.startswith(mo.STOP):
-        return "stop"
+        return "stop", 0.0
     if data.startswith(mo.QUERY):
-        return "query"
+        return "query", 0.0
     try:
-        writes = [s for s in mo.parse(data) if s.kind == mo.WRITE]
+        writes = {s.register: s.value for s in mo.parse(data) if s.kind == mo.WRITE}
     except ValueError:
-        return "unparsed"
-    mode = next((s.value for s in writes if s.register == mo.Register.MODE), None)
-    return f"mode {mo.mode_name(int(mode))}" if mode is not None else "other"
+        return "unparsed", 0.0
+    ff = writes.get(mo.Register.COMMAND_FEEDFORWARD_TORQUE, 0.0)
+    mode = writes.get(mo.Register.MODE)
+    return (f"mode {mo.mode_name(int(mode))}" if mode is not None else "other"), ff
 
 
 ADAPTERS: dict[str, type[DriveAdapter]] = {"sphere": SphereDrives, "odrive": ODriveDrives,

@@ -171,7 +171,6 @@ class BusModel:
         self.applied = (deque(maxlen=history), deque(maxlen=history))
         self.angle = (deque(maxlen=history), deque(maxlen=history))
         self.shell_rate: deque[float] = deque(maxlen=history)
-        self._m0 = self.bus.motors[0]
 
     # -- the adapter's sink -------------------------------------------------------------
     def joint_angle(self, joint: int, angle_rad: float, t: float) -> None:
@@ -179,6 +178,12 @@ class BusModel:
 
     def torque_applied(self, joint: int, torque_nm: float, t: float) -> None:
         self.applied[joint].append(torque_nm)
+
+    def torque_commanded(self, joint: int, torque_nm: float, t: float) -> None:
+        """A joint torque the controller sent; joint 0's stamps give the loop period."""
+        self.torque_cmd[joint].append(torque_nm)
+        if joint == 0:
+            self._torque_t.append(t)
 
     def event(self, t: float, text: str, fault: bool = False) -> None:
         ev = Event(t, text, fault)
@@ -238,10 +243,7 @@ class BusModel:
     def _handle(self, frame: cp.Frame, t: float, wall: float) -> None:
         kind = type(frame)
         if kind is cp.TorqueCmd:
-            j = self.bus.motors.index(frame.node)
-            self.torque_cmd[j].append(frame.torque_nm)
-            if frame.node == self._m0:
-                self._torque_t.append(t)
+            self.torque_commanded(self.bus.motors.index(frame.node), frame.torque_nm, t)
         elif kind is cp.ImuGyro:
             self.imu_status = frame.status
             self.shell_rate.append(math.sqrt(frame.wx * frame.wx + frame.wy * frame.wy

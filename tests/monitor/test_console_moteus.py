@@ -72,6 +72,9 @@ def test_moteus_run_on_the_console() -> None:
         assert rows[f"moteus{j}_command"].frames > 400
     assert s.other_ids == 0 and model.adapter.unparsed == 0
     assert len(s.angle[0]) > 400 and all(math.isfinite(a) for a in s.angle[0])
+    # the commanded torques come from the command frames (joint side), one per period
+    assert len(s.torque_cmd[0]) > 400 and any(v != 0.0 for v in s.torque_cmd[0])
+    assert s.period_s == pytest.approx(0.002, rel=1e-6)
     # FD frames count at their FD duration: the bus load is that of the demo's frames
     assert 0.05 < s.busload < 0.9
     assert "drive (moteus)" in drives and drives.count("POSITION") == 2

@@ -41,3 +41,6 @@ def test_odrive_run_on_the_console() -> None:
         assert f"odrive{j}_heartbeat" in names and f"odrive{j}_get_encoder_estimates" in names
     assert s.other_ids == 0
     assert len(s.angle[0]) > 100 and s.state == "RUNNING"
+    # the torque commands are ODrive Set_Input_Torque frames: on the plot, loop period 2 ms
+    assert len(s.torque_cmd[0]) > 400 and len(s.torque_cmd[1]) > 400
+    assert s.period_s == pytest.approx(0.002, rel=1e-6)

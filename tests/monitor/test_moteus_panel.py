@@ -66,6 +66,8 @@ def test_commands_by_what_they_ask() -> None:
         assert m.snapshot(0.002 * k).drives[0].command == seen
     rows = {r.name: r for r in m.snapshot(0.01).streams}
     assert rows["moteus0_command"].frames == 4
+    # joint side: gear 9, direction +1; no feed-forward torque is 0 on the plot
+    assert m.snapshot(0.01).torque_cmd[0] == (0.0, 0.0, pytest.approx(-1.125), 0.0)
 
 
 def test_only_29_bit_frames_are_the_servos() -> None:
