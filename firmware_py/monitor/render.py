@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 from rich.text import Text
@@ -163,7 +164,7 @@ def _label(name: str, data: np.ndarray, unit: str) -> str:
     return f"{name}: {data[-1]:+.3f} {unit}  [{data.min():+.3f} .. {data.max():+.3f}]"
 
 
-_BARS = np.array(list("▁▂▃▄▅▆▇█"))
+_BARS = "▁▂▃▄▅▆▇█"
 
 
 def sparkline(series: Sequence[float], width: int) -> str:
@@ -182,19 +183,32 @@ def sparkline(series: Sequence[float], width: int) -> str:
 def _bars(data: np.ndarray, width: int) -> str:
     n = len(data)
     if n >= width:
-        starts = np.arange(width) * n // width
-        values = np.add.reduceat(data, starts) / np.diff(np.append(starts, n))
+        starts, counts = _buckets(n, width)
+        values = np.add.reduceat(data, starts) / counts
     else:
-        values = data[np.arange(width) * n // width]
+        values = data[_stretch(n, width)]
     lo, hi = float(data.min()), float(data.max())
     if not (math.isfinite(lo) and math.isfinite(hi)):
         finite = data[np.isfinite(data)]
         if finite.size == 0:
             return "?" * width
         lo, hi = float(finite.min()), float(finite.max())
-    extent = hi - lo or 1.0
-    idx = np.nan_to_num((values - lo) / extent * 7.0, nan=0.0, posinf=7.0, neginf=0.0)
-    return "".join(_BARS[np.clip(idx.astype(int), 0, 7)])
+    idx = (values - lo) * (7.0 / (hi - lo or 1.0))
+    idx[~(idx >= 0.0)] = 0.0             # NaN (and below the range): the floor
+    np.minimum(idx, 7.0, out=idx)
+    bars = _BARS
+    return "".join([bars[k] for k in idx.astype(np.int64).tolist()])
+
+
+@lru_cache(maxsize=64)
+def _buckets(n: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    starts = np.arange(width) * n // width
+    return starts, np.diff(np.append(starts, n)).astype(float)
+
+
+@lru_cache(maxsize=64)
+def _stretch(n: int, width: int) -> np.ndarray:
+    return np.arange(width) * n // width
 
 
 def plots_panel(plots: Sequence[tuple[str, str, Sequence[float]]], width: int,
