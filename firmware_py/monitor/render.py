@@ -4,13 +4,17 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from functools import lru_cache
 
+import numpy as np
 from rich.text import Text
 
 from firmware_py.monitor.model import Snapshot
 
 __all__ = ["controller_panel", "streams_table", "drives_table", "estimator_panel",
-           "history_panel", "command_panel", "plot_label", "STATE_STYLE"]
+           "history_panel", "command_panel", "plot_label", "sparkline", "plots_panel",
+           "STATE_STYLE"]
 
 STATE_STYLE = {"RUNNING": "bold green", "ARMED": "bold yellow", "READY": "bold cyan",
                "FAULT": "bold white on red", "ESTOP": "bold white on red",
@@ -66,6 +70,8 @@ def streams_table(s: Snapshot, lines: int = 16) -> Text:
 
 
 def drives_table(s: Snapshot) -> Text:
+    if s.drives_family == "moteus":
+        return _moteus_table(s)
     t = Text()
     t.append(f"{'drive (' + s.drives_family + ')':<18}{'state':<22}{'torque':>8}{'current':>8}"
              f"{'bus V':>6}{'age':>8}\n", "bold")
@@ -75,6 +81,24 @@ def drives_table(s: Snapshot) -> Text:
         t.append(f"{d.torque_nm:>+8.3f}{d.current_a:>+8.2f}{d.bus_voltage_v:>6.1f}"
                  f"{_age(d.age_s):>8}\n")
         t.append(f"  errors: {d.errors or '-'}\n", "bold red" if d.errors else "")
+    return t
+
+
+def _moteus_table(s: Snapshot) -> Text:
+    """moteus servos: mode, motor-side torque / position / velocity, age; the fault code
+    by name and the last command sent to the servo."""
+    t = Text()
+    t.append(f"{'drive (moteus)':<18}{'mode':<22}{'torque':>8}{'pos rev':>9}{'vel rev/s':>10}"
+             f"{'age':>8}\n", "bold")
+    for d in s.drives:
+        t.append(f"{d.name:<18}")
+        t.append(f"{d.state:<22}", "bold white on red" if d.faulted else "")
+        t.append(f"{d.torque_nm:>+8.3f}{d.position_rev:>+9.4f}{d.velocity_rev_s:>+10.3f}"
+                 f"{_age(d.age_s):>8}\n")
+        t.append(f"  fault: {d.errors or '-'}", "bold red" if d.errors else "")
+        t.append(f"   command: {d.command or '-'}")
+        t.append(f"\n  last fault: {d.last_fault}\n" if d.last_fault else "\n",
+                 "red" if d.last_fault else "")
     return t
 
 
@@ -129,7 +153,78 @@ def command_panel(s: Snapshot, live: bool, source: str = "") -> Text:
     return t
 
 
-def plot_label(name: str, series: tuple[float, ...], unit: str) -> str:
-    if not series:
+def plot_label(name: str, series: Sequence[float], unit: str) -> str:
+    if not len(series):
         return f"{name}: -"
-    return (f"{name}: {series[-1]:+.3f} {unit}  [{min(series):+.3f} .. {max(series):+.3f}]")
+    data = np.asarray(series, dtype=float)
+    return _label(name, data, unit)
+
+
+def _label(name: str, data: np.ndarray, unit: str) -> str:
+    return f"{name}: {data[-1]:+.3f} {unit}  [{data.min():+.3f} .. {data.max():+.3f}]"
+
+
+_BARS = "▁▂▃▄▅▆▇█"
+
+
+def sparkline(series: Sequence[float], width: int) -> str:
+    """``series`` as one line of ``width`` bars: column ``k`` is the mean of the samples
+    ``[k n / width, (k + 1) n / width)`` (every sample in one column; with fewer samples
+    than columns each sample spans several), its height ``int(7 (v - lo) / (hi - lo))``
+    of eight with ``lo``, ``hi`` the range of the samples (the buckets and heights of
+    Textual's ``Sparkline`` with a mean per bucket, computed in numpy)."""
+    if width <= 0:
+        return ""
+    if not len(series):
+        return "▁" * width
+    return _bars(np.asarray(series, dtype=float), width)
+
+
+def _bars(data: np.ndarray, width: int) -> str:
+    n = len(data)
+    if n >= width:
+        starts, counts = _buckets(n, width)
+        values = np.add.reduceat(data, starts) / counts
+    else:
+        values = data[_stretch(n, width)]
+    lo, hi = float(data.min()), float(data.max())
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        finite = data[np.isfinite(data)]
+        if finite.size == 0:
+            return "?" * width
+        lo, hi = float(finite.min()), float(finite.max())
+    idx = (values - lo) * (7.0 / (hi - lo or 1.0))
+    idx[~(idx >= 0.0)] = 0.0             # NaN (and below the range): the floor
+    np.minimum(idx, 7.0, out=idx)
+    bars = _BARS
+    return "".join([bars[k] for k in idx.astype(np.int64).tolist()])
+
+
+@lru_cache(maxsize=64)
+def _buckets(n: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    starts = np.arange(width) * n // width
+    return starts, np.diff(np.append(starts, n)).astype(float)
+
+
+@lru_cache(maxsize=64)
+def _stretch(n: int, width: int) -> np.ndarray:
+    return np.arange(width) * n // width
+
+
+def plots_panel(plots: Sequence[tuple[str, str, Sequence[float]]], width: int,
+                style: str = "green") -> Text:
+    """All plots as one text: per plot (name, unit, series) its label line and its
+    :func:`sparkline` line of ``width`` columns (one style per line: a handful of
+    segments for the whole panel, where a widget per plot with a colour per bar costs the
+    terminal a style change per column)."""
+    t = Text(no_wrap=True, overflow="crop")
+    for name, unit, series in plots:
+        if len(series):
+            data = np.fromiter(series, dtype=float, count=len(series))
+            t.append(_label(name, data, unit) + "\n")
+            t.append(_bars(data, width) + "\n", style)
+        else:
+            t.append(f"{name}: -\n")
+            t.append("▁" * width + "\n", style)
+    t.rstrip()
+    return t
