@@ -57,7 +57,10 @@ class MotorFault(enum.IntEnum):
 
 
 class ControllerState(enum.IntEnum):
-    """ControllerStatus.State (the controller core's state strings, upper-cased)."""
+    """ControllerStatus.State (the controller core's state strings, upper-cased).
+
+    HOLDING is ``running`` on the operator's setpoints with no live setpoint: braking to
+    rest or at rest within the path limits (not a fault; the next setpoint is RUNNING)."""
 
     BOOT = 0
     WAITING_FOR_SENSORS = 1
@@ -66,6 +69,7 @@ class ControllerState(enum.IntEnum):
     RUNNING = 4
     FAULT = 5
     ESTOP = 6
+    HOLDING = 7
 
 
 class FaultReason(enum.IntEnum):

@@ -29,7 +29,8 @@ __all__ = ["BusModel", "Snapshot", "Event", "CommandStatus", "CONFIRMS", "fault_
 
 #: Controller states that confirm each operator command on the bus.
 CONFIRMS: dict[str, frozenset[cp.ControllerState]] = {
-    "arm": frozenset({cp.ControllerState.ARMED, cp.ControllerState.RUNNING}),
+    "arm": frozenset({cp.ControllerState.ARMED, cp.ControllerState.RUNNING,
+                      cp.ControllerState.HOLDING}),
     "disarm": frozenset({cp.ControllerState.READY, cp.ControllerState.WAITING_FOR_SENSORS}),
     "clear": frozenset({cp.ControllerState.READY, cp.ControllerState.WAITING_FOR_SENSORS}),
     "release": frozenset({cp.ControllerState.READY, cp.ControllerState.WAITING_FOR_SENSORS}),

@@ -12,8 +12,8 @@ from firmware_py.monitor.model import Snapshot
 __all__ = ["controller_panel", "streams_table", "drives_table", "estimator_panel",
            "history_panel", "command_panel", "plot_label", "STATE_STYLE"]
 
-STATE_STYLE = {"RUNNING": "bold green", "ARMED": "bold yellow", "READY": "bold cyan",
-               "FAULT": "bold white on red", "ESTOP": "bold white on red",
+STATE_STYLE = {"RUNNING": "bold green", "HOLDING": "bold blue", "ARMED": "bold yellow",
+               "READY": "bold cyan", "FAULT": "bold white on red", "ESTOP": "bold white on red",
                "WAITING_FOR_SENSORS": "yellow", "BOOT": "yellow"}
 _STALE_S = 0.25        # a stream older than this is shown as stale
 

@@ -101,6 +101,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self._init_intake()
         self._init_output()
         self._fault_detail = 0
+        self._setpoint_logged = ""
         self._t_run0 = 0.0
         self._last_tick: float | None = None
         self.loop = LoopStats()
@@ -135,6 +136,17 @@ class ControllerCore(FrameIntake, FrameOutput):
             self._fault_detail = detail
         self.sup.fault(reason)
 
+    def _log_setpoint_state(self, state: str, t: float) -> None:
+        # each change of the operator's reference once in the log (HOLDING on the bus)
+        self._setpoint_logged = state
+        if state == "driving":
+            log.info("setpoints: driving at t = %.3f s", t)
+        elif state == "braking":
+            log.info("setpoints: none for %.2f s at t = %.3f s: braking to rest (holding)",
+                     self._setpoints.timeout_s, t)
+        else:
+            log.info("setpoints: at rest, holding at t = %.3f s", t)
+
     def report_bus_error(self, kind: str, now: float) -> None:
         """A send failed (``"enobufs"``, ``"bus_error"``): fault, zero torque from now on."""
         self.bus_errors += 1
@@ -162,8 +174,9 @@ class ControllerCore(FrameIntake, FrameOutput):
         self._estimate(dt, now)
         if sup.state == "armed":
             self.z = self.law.reset()
-            if getattr(self.law, "setpoints", None) is not None:
-                self.law.setpoints.reset()
+            if self._setpoints is not None:
+                self._setpoints.reset()
+                self._setpoint_logged = self._setpoints.state
             self.limiter.reset()
             self._t_run0 = now
             sup.start_running()
@@ -178,7 +191,10 @@ class ControllerCore(FrameIntake, FrameOutput):
         self._events = []
         frames.extend(self.drives.torque_frames(tau.tolist(), running, now))
         # the test of :meth:`_status`, here so that a tick without status frames builds no list
-        if sup.state != self._reported_state or not now - self._last_status < self._status_period:
+        state = sup.state
+        if self._setpoints is not None:
+            state = self.announced_state()
+        if state != self._reported_state or not now - self._last_status < self._status_period:
             frames.extend(self._status(now))
         pending = self._pending_step
         if pending is not None:
@@ -231,8 +247,11 @@ class ControllerCore(FrameIntake, FrameOutput):
         if not math.isfinite(sum(meas.tolist())):
             self._fault("estimator_nonfinite")
             return None
-        if getattr(self.law, "setpoints", None) is not None:
-            self.law.setpoints.advance(now - self._t_run0)
+        gen = self._setpoints
+        if gen is not None:
+            gen.advance(now - self._t_run0)
+            if gen.state != self._setpoint_logged:
+                self._log_setpoint_state(gen.state, now - self._t_run0)
         tau_raw, z_new, diag = self.law.step(now - self._t_run0, meas, self.z)
         self.diag = diag
         code = int(diag[0])

@@ -9,6 +9,10 @@ count and the receiver's rejections; the timing frame the loop's compute and jit
 figures. The torque commands and the step-done frame of every period are encoded in
 :meth:`ControllerCore.tick <firmware_py.runtime.core.ControllerCore.tick>` itself, where
 a method call per period would be pure cost.
+
+The state announced is the supervisor's, except that ``running`` on an operator's setpoint
+reference ([reference] kind = "setpoint") with no live setpoint (none yet, or none for
+the timeout: braking to rest or at rest) is announced ``holding`` (:meth:`announced_state`).
 """
 
 from __future__ import annotations
@@ -66,6 +70,7 @@ class FrameOutput:
     _fault_detail: int
     drives: Any
     estimator: object
+    law: Any
 
     def _init_output(self) -> None:
         # the state last announced and when: the tick sends status frames on a change or
@@ -73,6 +78,16 @@ class FrameOutput:
         self._last_status = -math.inf
         self._reported_state = ""
         self._status_period = self.rt.status_period_s
+        self._setpoints = getattr(self.law, "setpoints", None)
+
+    def announced_state(self) -> str:
+        """The state the status frame carries (module docstring): ``holding`` for
+        ``running`` on setpoints while none is live, else the supervisor's state."""
+        state = self.sup.state
+        gen = self._setpoints
+        if gen is not None and state == "running" and gen.state != "driving":
+            return "holding"
+        return state
 
     def hello_frames(self, now: float) -> list[can.Message]:
         """Status frames sent before the first lock-step step, so that the bench knows
@@ -86,7 +101,7 @@ class FrameOutput:
         return self.drives.shutdown_frames(now)
 
     def _status(self, now: float) -> list[can.Message]:
-        state = self.sup.state
+        state = self.announced_state()
         if state == self._reported_state and now - self._last_status < self.rt.status_period_s:
             return []
         self._reported_state = state

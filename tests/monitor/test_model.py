@@ -12,6 +12,7 @@ import can_protocol.odrive as od
 from can_protocol.budget import classic_frame_bits
 from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.monitor.model import BusModel, fault_text
+from firmware_py.monitor.render import STATE_STYLE, controller_panel
 
 CFG = cp.BusConfig()
 
@@ -92,6 +93,22 @@ def test_controller_fault_is_named_with_its_stream_and_kept_in_the_history() -> 
                                            "controller FAULT: SENSOR_STALE (IMU_GYRO)"]
     assert m.state_wall == 0.1
     assert fault_text(cp.FaultReason.OVERRUN, 0) == "OVERRUN"
+
+
+def test_holding_is_shown_by_name_and_is_not_a_fault() -> None:
+    m = BusModel()
+    tx = cp.Sender(CFG, own_node=CFG.controller)
+    m.command_sent("arm", wall=0.0)
+    for k, state in enumerate([cp.ControllerState.RUNNING, cp.ControllerState.HOLDING,
+                               cp.ControllerState.HOLDING, cp.ControllerState.RUNNING]):
+        m.feed(_stamp(tx.controller_status(state, cp.FaultReason.NONE), 0.1 * k), 0.1 * k)
+        if k == 2:
+            held = m.snapshot(0.25)
+    assert held.state == "HOLDING" and held.fault == "" and not held.faults
+    assert "HOLDING" in controller_panel(held).plain
+    assert [e.text for e in m.snapshot(0.35).history] == [
+        "controller RUNNING", "controller HOLDING", "controller RUNNING"]
+    assert STATE_STYLE["HOLDING"] != STATE_STYLE["FAULT"]
 
 
 def test_a_command_is_confirmed_by_the_expected_state_only() -> None:

@@ -177,3 +177,18 @@ def test_step_virtual_time_full_range_round_trip():
         assert (step.step_index, step.virtual_time_us) == (k % 65536, t_us)
     with pytest.raises(cp.EncodeError, match="VirtualTime"):
         tx.step(1, 2**32)
+
+
+def test_holding_is_a_controller_state_cantools_reads():
+    """HOLDING (7, sphere-1.4): cantools decodes the controller's frame by name, and the
+    enum equals the DBC's value table."""
+    db = cp.load_database()
+    msg = db.get_message_by_name("ControllerStatus")
+    tx = cp.Sender(cp.BusConfig(), own_node=cp.BusConfig().controller)
+    frame = tx.controller_status(cp.ControllerState.HOLDING, cp.FaultReason.NONE)
+    decoded = msg.decode(bytes(frame.data))
+    assert str(decoded["State"]) == "HOLDING" and str(decoded["FaultReason"]) == "NONE"
+    assert cp.Receiver(cp.BusConfig()).decode(frame).state is cp.ControllerState.HOLDING
+    table = {int(k): str(v) for k, v in msg.get_signal_by_name("State").choices.items()}
+    assert table == {s.value: s.name for s in cp.ControllerState}
+    assert db.version == "sphere-1.4"

@@ -113,3 +113,44 @@ def test_fuzzed_setpoint_frames_keep_the_reference_within_the_limits() -> None:
     assert np.hypot(r[:, 5], r[:, 6]).max() <= lim.speed * (1 + 1e-6) + lim.jerk * T * T
     assert np.hypot(r[:, 10], r[:, 11]).max() <= lim.acc * (1 + 1e-9)
     assert core.state in ("running", "fault")
+
+
+def test_status_frames_say_holding_when_setpoints_stop_and_running_when_they_resume(
+        caplog: pytest.LogCaptureFixture) -> None:
+    config = scenario_with({"scenario": {"duration_s": 1.0},
+                            "reference": {"kind": "setpoint", "timeout_s": 0.2}}).controller
+    core, robot = ControllerCore(config), Robot()
+    rx = cp.Receiver(BUS)
+    status: list[tuple[int, cp.ControllerState, cp.FaultReason]] = []
+
+    def tick(k: int, extra=()) -> None:
+        t = k * T
+        for m in robot.frames(t) + list(extra):
+            core.handle(m, t)
+        for m in core.tick(t):
+            f = rx.decode(m)
+            if isinstance(f, cp.ControllerStatus):
+                status.append((k, f.state, f.fault_reason))
+
+    caplog.set_level("INFO", logger="firmware_py.runtime.core")
+    tick(0)
+    tick(1, [robot.tx.arm_cmd(BUS.controller, cp.ArmCommand.ARM, timestamp=T)])
+    # setpoints every 50 ms from step 100 to 400, none until 800, then again
+    for k in range(2, 1000):
+        live = (100 <= k < 400 or k >= 800) and k % 25 == 0
+        tick(k, [robot.tx.setpoint(BUS.controller, 0.2, 0.0)] if live else [])
+    states = [s for _, s, _ in status]
+    H, R = cp.ControllerState.HOLDING, cp.ControllerState.RUNNING
+    assert all(r == cp.FaultReason.NONE for _, _, r in status)
+    assert core.state == "running" and core.fault_reason is None
+    # held before the first setpoint, running on them, holding from the timeout
+    # (step 375 + 0.2 s = 475) until the next one (800), then running again
+    changes = [(k, s) for (k, s, _), prev in zip(status, [None] + states[:-1], strict=True)
+               if s != prev]
+    # (armed and running start in one tick: ARMED is never announced)
+    assert changes == [(0, cp.ControllerState.READY), (1, H), (100, R), (475, H), (800, R)]
+    # the status period (10 Hz) goes on while holding: frames say HOLDING, not a fault
+    assert sum(1 for k, s, _ in status if 477 <= k < 800 and s == H) >= 6
+    text = caplog.text
+    assert "braking to rest (holding)" in text and "at rest, holding" in text
+    assert text.count("setpoints: driving") == 2
