@@ -106,8 +106,9 @@ def test_holding_is_shown_by_name_and_is_not_a_fault() -> None:
             held = m.snapshot(0.25)
     assert held.state == "HOLDING" and held.fault == "" and not held.faults
     assert "HOLDING" in controller_panel(held).plain
-    assert [e.text for e in m.snapshot(0.35).history] == [
+    assert [e.text for e in m.snapshot(0.35).history if e.text.startswith("controller")] == [
         "controller RUNNING", "controller HOLDING", "controller RUNNING"]
+    assert m.snapshot(0.35).command.state == "RUNNING"        # the arm command confirmed
     assert STATE_STYLE["HOLDING"] != STATE_STYLE["FAULT"]
 
 
