@@ -52,8 +52,10 @@ FIXED_RATE_HZ: dict[Function, float] = {
     Function.CONTROLLER_TIMING: 10.0,
     Function.POSITION_FIX: 50.0,
 }
+# the operator sends velocity setpoints or target points (same DLC): one 20 Hz allowance
 EVENT_ALLOWANCE_HZ: dict[Function, float] = {Function.ESTOP: 10.0, Function.ARM_CMD: 10.0,
-                                             Function.SETPOINT: 20.0}
+                                             Function.SETPOINT: 20.0,
+                                             Function.TARGET_POINT: 0.0}
 FD_DLC_SIZES = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 BUDGET = 0.5
 

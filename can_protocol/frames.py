@@ -24,6 +24,7 @@ __all__ = [
     "ControllerStatus",
     "ControllerTiming",
     "Setpoint",
+    "TargetPoint",
     "DBC_NAMES",
     "EStop",
     "Encoder",
@@ -209,8 +210,20 @@ class Setpoint(NamedTuple):
     vy: float
 
 
+class TargetPoint(NamedTuple):
+    """Operator's target point [m] in the plane to controller ``node``, with the cruise
+    speed [m/s] to go there at (0: the path's speed limit)."""
+
+    node: int
+    counter: int
+    speed: float
+    x_m: float
+    y_m: float
+
+
 Frame = (EStop | TorqueCmd | ArmCmd | Encoder | ImuGyro | ImuAccel | ImuMag | Step | StepDone
-         | MotorStatus | ControllerStatus | ControllerTiming | PositionFix | Setpoint)
+         | MotorStatus | ControllerStatus | ControllerTiming | PositionFix | Setpoint
+         | TargetPoint)
 
 FRAME_TYPES: dict[Function, type] = {
     Function.ESTOP: EStop,
@@ -227,6 +240,7 @@ FRAME_TYPES: dict[Function, type] = {
     Function.CONTROLLER_TIMING: ControllerTiming,
     Function.POSITION_FIX: PositionFix,
     Function.SETPOINT: Setpoint,
+    Function.TARGET_POINT: TargetPoint,
 }
 
 # DBC message name (or name prefix before "_<instance>") of each function.
@@ -245,6 +259,7 @@ DBC_NAMES: dict[Function, str] = {
     Function.CONTROLLER_TIMING: "ControllerTiming",
     Function.POSITION_FIX: "PositionFix",
     Function.SETPOINT: "Setpoint",
+    Function.TARGET_POINT: "TargetPoint",
 }
 
 # Value fields after (node, counter): (field, DBC signal, enum returned or None).
@@ -279,4 +294,5 @@ FIELDS: dict[Function, tuple[tuple[str, str, type | None], ...]] = {
                             ("heading_valid", "HeadingValid", None),
                             ("heading_rad", "Heading", None)),
     Function.SETPOINT: (("mode", "Mode", None), ("vx", "Vx", None), ("vy", "Vy", None)),
+    Function.TARGET_POINT: (("speed", "Speed", None), ("x_m", "X", None), ("y_m", "Y", None)),
 }

@@ -52,6 +52,7 @@ class Function(enum.IntEnum):
     CONTROLLER_TIMING = 11
     POSITION_FIX = 12
     SETPOINT = 13
+    TARGET_POINT = 14
 
 
 # The priority classes of the requirement, highest first; within a class order is free.
@@ -67,7 +68,7 @@ PRIORITY_CLASSES: tuple[tuple[str, frozenset[Function]], ...] = (
     # a fix carries its own age and is fused as a delayed measurement: arbitration delay
     # costs it nothing, so it yields to every frame but the operator's setpoint (the last code)
     ("localization", frozenset({Function.POSITION_FIX})),
-    ("setpoint", frozenset({Function.SETPOINT})),
+    ("setpoint", frozenset({Function.SETPOINT, Function.TARGET_POINT})),
 )
 
 
@@ -152,7 +153,7 @@ def id_table(config: BusConfig) -> list[tuple[Function, int, int]]:
     """Every (function, node, arbitration id) the contract uses under ``config``.
 
     Per function the node in the id is the sender, except for the commands
-    (TORQUE_CMD, ARM_CMD, SETPOINT), where it is the receiving node.
+    (TORQUE_CMD, ARM_CMD, SETPOINT, TARGET_POINT), where it is the receiving node.
     """
     m0, m1 = config.motors
     nodes: dict[Function, tuple[int, ...]] = {
@@ -170,6 +171,7 @@ def id_table(config: BusConfig) -> list[tuple[Function, int, int]]:
         Function.CONTROLLER_TIMING: (config.controller,),
         Function.POSITION_FIX: (config.localizer,),
         Function.SETPOINT: (config.controller,),
+        Function.TARGET_POINT: (config.controller,),
     }
     return [(f, n, frame_id(config, f, n)) for f in Function for n in nodes[f]]
 

@@ -113,6 +113,12 @@ class Sender:
         """Operator's velocity setpoint [m/s] to controller ``node``."""
         return self._build(Function.SETPOINT, node, (0, vx, vy), timestamp)
 
+    def target_point(self, node: int, x_m: float, y_m: float, speed: float = 0.0,
+                     timestamp: float = 0.0) -> can.Message:
+        """Operator's target point [m] to controller ``node``, cruise ``speed`` [m/s]
+        (0: the path's speed limit; sent in 0.05 m/s steps)."""
+        return self._build(Function.TARGET_POINT, node, (speed, x_m, y_m), timestamp)
+
     def encoder(self, node: int, angle_rad: float, velocity_rad_s: float,
                 timestamp: float = 0.0) -> can.Message:
         """Joint angle [rad] and velocity [rad/s] of motor controller ``node``."""

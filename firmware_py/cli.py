@@ -21,9 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -71,11 +69,18 @@ def _build_parser() -> argparse.ArgumentParser:
     cmd = sub.add_parser("command", help="send an operator command to the controller")
     cmd.add_argument("what", choices=sorted(COMMANDS) + ["drive"],
                      help="arm, disarm, clear (a fault), release (an E-stop), estop, drive "
-                          "(velocity setpoints for --for S, then the robot brakes to rest)")
+                          "(velocity setpoints for --for S, then the robot brakes to rest; "
+                          "or --to X Y: go to the point and hold it)")
     cmd.add_argument("--vx", type=float, default=0.0, help="drive: velocity along x [m/s]")
     cmd.add_argument("--vy", type=float, default=0.0, help="drive: velocity along y [m/s]")
     cmd.add_argument("--for", dest="for_s", type=float, default=1.0, metavar="S",
                      help="drive: send setpoints for S s (default 1)")
+    cmd.add_argument("--to", nargs=2, type=float, metavar=("X", "Y"),
+                     help="drive: target point [m]: the robot plans a path there within its "
+                          "limits and holds it at rest (no timeout; a velocity cancels it)")
+    cmd.add_argument("--speed", type=float, default=0.0, metavar="V",
+                     help="drive --to: cruise speed [m/s], 0..0.75 in 0.05 steps (default 0: "
+                          "the controller's speed limit)")
     add_bus_arguments(cmd)
     cmd.set_defaults(func=_do_command)
     add_monitor_parser(sub)
@@ -146,15 +151,23 @@ def _do_run(args: argparse.Namespace) -> int:
 
 def _do_command(args: argparse.Namespace) -> int:
     if args.what == "drive":
-        from firmware_py.runtime.operator import send_setpoints
+        from firmware_py.runtime.operator import send_setpoints, send_target
 
         try:
             with make_bus(args.interface, args.channel) as bus:
-                n = send_setpoints(bus, args.vx, args.vy, args.for_s)
+                if args.to is not None:
+                    n = send_target(bus, args.to[0], args.to[1], args.speed)
+                else:
+                    n = send_setpoints(bus, args.vx, args.vy, args.for_s)
         except ValueError as exc:
             print(f"firmware-py command drive: error: {exc}", file=sys.stderr)
             return 2
-        print(f"firmware-py: sent {n} setpoints ({args.vx:g}, {args.vy:g}) m/s", file=sys.stderr)
+        if args.to is not None:
+            print(f"firmware-py: sent the target point ({args.to[0]:g}, {args.to[1]:g}) m "
+                  f"({n} frames)", file=sys.stderr)
+        else:
+            print(f"firmware-py: sent {n} setpoints ({args.vx:g}, {args.vy:g}) m/s",
+                  file=sys.stderr)
         return 0
     with make_bus(args.interface, args.channel) as bus:
         msg = send_command(bus, args.what)
@@ -166,29 +179,26 @@ def _do_command(args: argparse.Namespace) -> int:
 def _do_teleop(args: argparse.Namespace) -> int:
     import curses
 
-    from firmware_py.runtime.operator import SETPOINT_RATE_HZ, send_setpoints, teleop_key
+    from firmware_py.runtime.operator import TELEOP_HELP, teleop_loop
 
     def loop(screen) -> None:
         screen.nodelay(True)
         screen.keypad(True)
-        vx = vy = 0.0
+
+        def read_key() -> str:
+            try:
+                return screen.getkey()
+            except curses.error:          # no key pressed (non-blocking)
+                return ""
+
+        def show(line: str) -> None:
+            screen.erase()
+            screen.addstr(0, 0, TELEOP_HELP)
+            screen.addstr(1, 0, line)
+            screen.refresh()
+
         with make_bus(args.interface, args.channel) as bus:
-            while True:
-                key = ""
-                try:
-                    key = screen.getkey()
-                except curses.error:
-                    pass
-                vx, vy, done = teleop_key(vx, vy, key, args.step, args.max_speed)
-                if done:
-                    return
-                screen.erase()
-                screen.addstr(0, 0, "arrows: velocity, space: stop, q: quit")
-                screen.addstr(1, 0, f"vx {vx:+.2f} m/s  vy {vy:+.2f} m/s  speed "
-                                    f"{math.hypot(vx, vy):.2f} m/s")
-                screen.refresh()
-                send_setpoints(bus, vx, vy, 0.0)
-                time.sleep(1.0 / SETPOINT_RATE_HZ)
+            teleop_loop(bus, read_key, show, args.step, args.max_speed)
 
     curses.wrapper(loop)
     return 0

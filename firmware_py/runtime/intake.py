@@ -49,7 +49,8 @@ def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None
     in the kernel on socketcan); the drives' frames are those of ``drives``' family."""
     F = cp.Function
     wanted = [(F.IMU_GYRO, bus.imu), (F.IMU_ACCEL, bus.imu), (F.IMU_MAG, bus.imu),
-              (F.STEP, bus.bench), (F.ARM_CMD, bus.controller), (F.SETPOINT, bus.controller)]
+              (F.STEP, bus.bench), (F.ARM_CMD, bus.controller), (F.SETPOINT, bus.controller),
+              (F.TARGET_POINT, bus.controller)]
     ids = [cp.frame_id(bus, f, n) for f, n in wanted]
     drives = drives or DrivesConfig()
     family = family_class(drives.kind)
@@ -93,7 +94,8 @@ class FrameIntake:
                     cp.Encoder: self._take_encoder, cp.Step: self._take_step,
                     cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
                     cp.MotorStatus: self._take_motor_status,
-                    cp.Setpoint: self._take_setpoint, cp.PositionFix: self._take_fix}
+                    cp.Setpoint: self._take_setpoint, cp.PositionFix: self._take_fix,
+                    cp.TargetPoint: self._take_target}
         drives = self.drives
         if not drives.native:
             # the contract's motor frames are not the drives' language: not consumed
@@ -196,6 +198,12 @@ class FrameIntake:
         if (gen is not None and value.node == self.bus.controller and value.mode == 0
                 and self.sup.state == "running"):
             gen.command(now - self._t_run0, value.vx, value.vy)
+
+    def _take_target(self, value: cp.TargetPoint, now: float) -> None:
+        # a target point for the same law, while running only (a destination: no timeout)
+        gen = getattr(self.law, "setpoints", None)
+        if gen is not None and value.node == self.bus.controller and self.sup.state == "running":
+            gen.target(now - self._t_run0, value.x_m, value.y_m, value.speed)
 
     def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
         if value.node == self.bus.controller:

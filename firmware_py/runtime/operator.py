@@ -1,5 +1,6 @@
 """Operator commands to the controller from a shell: arm, disarm, clear, release, E-stop,
-and velocity setpoints (``drive`` for a time, ``teleop`` from the arrow keys).
+velocity setpoints (``drive`` for a time, ``teleop`` from the arrow keys) and target points
+(``drive --to``).
 
 Each command is one E2E-protected frame. Its alive counter must follow the previous
 command's (the receiver rejects a repeated counter and a jump), so the counter of each
@@ -22,7 +23,7 @@ import can
 import can_protocol as cp
 
 __all__ = ["COMMANDS", "send_command", "default_state_file", "send_setpoints", "teleop_key",
-           "SETPOINT_RATE_HZ"]
+           "SETPOINT_RATE_HZ", "send_target", "teleop_loop", "TELEOP_HELP"]
 
 SETPOINT_RATE_HZ = 20.0  # the DBC's allowance for Setpoint; the controller's timeout is longer
 
@@ -100,6 +101,67 @@ def send_setpoints(bus: can.BusABC, vx: float, vy: float, duration_s: float,
     except OSError:
         pass
     return n
+
+
+def send_target(bus: can.BusABC, x: float, y: float, speed: float = 0.0,
+                config: cp.BusConfig | None = None, state_file: Path | None = None,
+                repeats: int = 3, rate_hz: float = SETPOINT_RATE_HZ,
+                sleep: Callable[[float], None] = time.sleep) -> int:
+    """Send the target point ``(x, y)`` [m] at cruise ``speed`` [m/s] (0: the controller's
+    limit) ``repeats`` times at ``rate_hz`` (the same target again changes nothing in the
+    controller: repeats only cover a lost frame). The controller goes there and holds; no
+    timeout applies. Returns frames sent; a value outside the frame's range is an error."""
+    vals = (x, y, speed)
+    if not all(math.isfinite(v) for v in vals) or not 0.0 <= speed <= 0.75 \
+            or not (abs(x) <= 30.0 and abs(y) <= 30.0) or repeats < 1:
+        raise ValueError(f"target ({x!r}, {y!r}) m at {speed!r} m/s is not valid "
+                         "(|x|, |y| <= 30 m, speed 0..0.75 m/s)")
+    cfg = config or cp.BusConfig()
+    state_file = state_file or default_state_file()
+    counters = _counters(state_file)
+    fid = cp.frame_id(cfg, cp.Function.TARGET_POINT, cfg.controller)
+    start = int(counters.get("target_point", 0)) % 16
+    for k in range(repeats):
+        data = cp.encode_payload(cp.TargetPoint(cfg.controller, (start + k) % 16, speed, x, y))
+        bus.send(can.Message(arbitration_id=fid, is_extended_id=False, data=data,
+                             dlc=len(data)))
+        if k + 1 < repeats:
+            sleep(1.0 / rate_hz)
+    counters["target_point"] = (start + repeats) % 16
+    try:
+        state_file.write_text(json.dumps(counters))
+    except OSError:
+        pass
+    return repeats
+
+
+TELEOP_HELP = "arrows: velocity, space: stop, q: quit"
+
+
+def teleop_loop(bus: can.BusABC, read_key: Callable[[], str], show: Callable[[str], None],
+                step: float = 0.05, vmax: float = 0.5, rate_hz: float = SETPOINT_RATE_HZ,
+                sleep: Callable[[float], None] = time.sleep,
+                state_file: Path | None = None, config: cp.BusConfig | None = None) -> int:
+    """The terminal loop of ``firmware-py teleop``: at ``rate_hz``, take the key pressed
+    (``read_key()``: ``""`` when none, curses names such as ``"KEY_UP"``), update the
+    velocity (:func:`teleop_key`), ``show`` the line with the velocity and speed, and send
+    it as a setpoint. Quitting (q), or leaving by any exception (Ctrl-C, a lost
+    terminal), sends a zero setpoint, so the robot brakes at once instead of coasting for
+    the controller's timeout. Returns the setpoints sent."""
+    vx = vy = 0.0
+    sent = 0
+    try:
+        while True:
+            vx, vy, done = teleop_key(vx, vy, read_key(), step, vmax)
+            if done:
+                break
+            show(f"vx {vx:+.2f} m/s  vy {vy:+.2f} m/s  speed {math.hypot(vx, vy):.2f} m/s")
+            sent += send_setpoints(bus, vx, vy, 0.0, config, state_file)
+            sleep(1.0 / rate_hz)
+    finally:
+        show("stop: vx +0.00 m/s  vy +0.00 m/s  speed 0.00 m/s")
+        sent += send_setpoints(bus, 0.0, 0.0, 0.0, config, state_file)
+    return sent
 
 
 def teleop_key(vx: float, vy: float, key: str, step: float, vmax: float

@@ -61,6 +61,87 @@ def test_fuzzed_setpoints_never_leave_the_limits():
     np.testing.assert_allclose(dp, 0.5 * (r[1:, 5:7] + r[:-1, 5:7]) * DT, atol=1e-6)
 
 
+def test_fuzzed_target_points_and_setpoints_never_leave_the_limits():
+    rng = np.random.default_rng(11)
+    gen = SetpointGenerator((0.0, 0.0), LIM, DT)
+    junk = [math.nan, math.inf, -math.inf, 0.0]
+
+    def operator(g, t):
+        u = rng.random()
+        if u < 0.01:                                # a target anywhere in the frame's range
+            x, y = rng.uniform(-30.0, 30.0, 2) if rng.random() < 0.3 else rng.normal(0, 1, 2)
+            speed = float(rng.choice([0.0, 0.05, 0.3, 0.75, -0.1, junk[rng.integers(4)]]))
+            if rng.random() < 0.1:
+                x = junk[rng.integers(len(junk))]
+            ok = g.target(t, float(x), float(y), speed)
+            assert ok == (math.isfinite(x) and math.isfinite(speed) and speed >= 0.0)
+        elif u < 0.015:
+            g.command(t, *(float(v) for v in rng.normal(0.0, 0.5, 2)))
+
+    r = _run(gen, 30000, operator)
+    v = np.hypot(r[:, 5], r[:, 6])
+    a = np.hypot(r[:, 10], r[:, 11])
+    assert np.all(np.isfinite(r))
+    assert v.max() <= LIM.speed * (1 + 1e-6) + LIM.jerk * DT * DT
+    assert a.max() <= LIM.acc * (1 + 1e-9)
+    # one smooth motion: continuous velocity, positions the integral of it
+    assert np.abs(np.diff(r[:, 5:7], axis=0)).max() <= LIM.acc * DT * (1 + 1e-6)
+    dp = np.diff(r[:, 0:2], axis=0)
+    np.testing.assert_allclose(dp, 0.5 * (r[1:, 5:7] + r[:-1, 5:7]) * DT, atol=1e-6)
+
+
+def test_a_target_point_is_reached_at_rest_and_held_without_more_frames():
+    gen = SetpointGenerator((0.2, -0.1), LIM, DT, timeout_s=0.3)
+    states = []
+
+    def operator(g, t):
+        if t == 0.1:
+            assert g.target(t, 1.7, 0.9, 0.3)        # once: a destination, no timeout
+        states.append(g.state)
+
+    r = _run(gen, 6000, operator)
+    t = r[:, -1]
+    v = np.hypot(r[:, 5], r[:, 6])
+    jerk = np.hypot(*(np.diff(r[:, 10:12], axis=0) / DT).T)
+    arrive = states.index(HOLDING, states.index(DRIVING))
+    assert t[arrive] < 11.0 and set(states[arrive:]) == {HOLDING}
+    assert np.all(r[arrive:, 0:2] == (1.7, 0.9)) and np.all(v[arrive:] == 0.0)
+    assert 0.3 - 1e-9 <= v.max() <= 0.3 + 1e-9                  # the cruise asked for
+    assert np.hypot(r[:, 10], r[:, 11]).max() <= LIM.acc * (1 + 1e-9)
+    assert jerk.max() <= LIM.jerk * (1 + 1e-6)
+    # along the straight line from the start to the point
+    d = r[:, 0:2] - (0.2, -0.1)
+    u = np.array([1.5, 1.0]) / np.hypot(1.5, 1.0)
+    assert np.abs(d[:, 0] * u[1] - d[:, 1] * u[0]).max() < 1e-9
+    assert gen.target(t[-1], 1.7, 0.9) and gen.state == DRIVING       # there already
+    gen.advance(t[-1] + DT)
+    assert gen.state == HOLDING and gen.p == [1.7, 0.9]
+
+
+def test_a_target_while_driving_brakes_first_and_a_setpoint_takes_over_smoothly():
+    gen = SetpointGenerator((0.0, 0.0), LIM, DT, timeout_s=0.3)
+    states = []
+
+    def operator(g, t):
+        k = round(t / DT)
+        if k < 1000 and k % 25 == 0:
+            g.command(t, 0.0, 0.4)                  # driving along +y
+        if k == 1000:
+            g.target(t, 1.0, 0.0)                   # then to a point off to the side
+        if k >= 2500 and k % 25 == 0:
+            g.command(t, -0.1, 0.0)                 # cancelled by a velocity on the way
+        states.append(g.state)
+
+    r = _run(gen, 3500, operator)
+    v = r[:, 5:7]
+    assert np.abs(np.diff(v, axis=0)).max() <= LIM.acc * DT * (1 + 1e-6)
+    k_rest = 1000 + int(np.argmax(np.hypot(*v[1000:].T) == 0.0))   # braked to rest first
+    assert k_rest > 1000 and r[k_rest, 1] > r[1000, 1]
+    assert v[k_rest + 200, 0] > 0.05                                # then toward x = 1
+    assert states[2400] == DRIVING and v[2499, 0] > 0.05
+    assert v[-1, 0] == pytest.approx(-0.1, abs=1e-9) and states[-1] == DRIVING
+
+
 @pytest.mark.parametrize("speed", [0.05, 0.3, 0.5])
 def test_timeout_brakes_to_rest_within_the_predicted_distance_then_resumes(speed):
     gen = SetpointGenerator((0.0, 0.0), LIM, DT, timeout_s=0.3)

@@ -97,6 +97,7 @@ def test_fuzzed_setpoint_frames_keep_the_reference_within_the_limits() -> None:
             core.handle(m, t)
         core.tick(t)
 
+    tid = cp.frame_id(BUS, cp.Function.TARGET_POINT, BUS.controller)
     tick(0)
     tick(1, [robot.tx.arm_cmd(BUS.controller, cp.ArmCommand.ARM, timestamp=T)])
     rows = []
@@ -104,11 +105,17 @@ def test_fuzzed_setpoint_frames_keep_the_reference_within_the_limits() -> None:
         extra = []
         if rng.random() < 0.3:                        # valid frames with any in-range values
             extra.append(robot.tx.setpoint(BUS.controller, *rng.uniform(-2.0, 2.0, 2)))
-        if rng.random() < 0.3:                        # random payloads (CRC mostly wrong)
+        if rng.random() < 0.05:                       # target points anywhere in range
+            extra.append(robot.tx.target_point(BUS.controller, *rng.uniform(-30.0, 30.0, 2),
+                                               speed=float(rng.choice([0.0, 0.05, 0.75]))))
+        if rng.random() < 0.005:                      # random payloads (CRC mostly wrong)
             data = bytes(rng.integers(0, 256, int(rng.integers(0, 9))).tolist())
-            extra.append(can.Message(arbitration_id=fid, is_extended_id=False, data=data))
+            extra.append(can.Message(arbitration_id=rng.choice([fid, tid]),
+                                     is_extended_id=False, data=data))
         tick(k, extra)
-        rows.append(core.law.reference.at(core.law_time))
+        if core.state == "running":       # (a faulted core no longer advances it)
+            rows.append(core.law.reference.at(core.law_time))
+    assert len(rows) > 1000
     r = np.array(rows)
     assert np.hypot(r[:, 5], r[:, 6]).max() <= lim.speed * (1 + 1e-6) + lim.jerk * T * T
     assert np.hypot(r[:, 10], r[:, 11]).max() <= lim.acc * (1 + 1e-9)
@@ -154,3 +161,36 @@ def test_status_frames_say_holding_when_setpoints_stop_and_running_when_they_res
     text = caplog.text
     assert "braking to rest (holding)" in text and "at rest, holding" in text
     assert text.count("setpoints: driving") == 2
+
+
+def test_a_target_point_frame_is_reached_at_rest_and_announced_holding() -> None:
+    config = scenario_with({"scenario": {"duration_s": 1.0},
+                            "reference": {"kind": "setpoint", "timeout_s": 0.2}}).controller
+    core, robot = ControllerCore(config), Robot()
+    rx = cp.Receiver(BUS)
+    x0 = core.law.reference.at(0.0)[:2]
+    goal = (float(x0[0]) + 0.3, float(x0[1]) - 0.2)
+    status = []
+
+    def tick(k: int, extra=()) -> None:
+        t = k * T
+        for m in robot.frames(t) + list(extra):
+            core.handle(m, t)
+        for m in core.tick(t):
+            f = rx.decode(m)
+            if isinstance(f, cp.ControllerStatus):
+                status.append((k, f.state))
+
+    tick(0)
+    tick(1, [robot.tx.arm_cmd(BUS.controller, cp.ArmCommand.ARM, timestamp=T)])
+    for k in range(2, 3000):       # sent 3 times 50 ms apart, as `command drive --to`
+        tick(k, [robot.tx.target_point(BUS.controller, *goal, speed=0.2)]
+             if k in (50, 75, 100) else [])
+    r = core.law.reference.at(core.law_time)
+    assert core.state == "running" and core.fault_reason is None
+    assert (r[0], r[1]) == pytest.approx(goal, abs=1e-6) and r[5] == r[6] == 0.0
+    H, R = cp.ControllerState.HOLDING, cp.ControllerState.RUNNING
+    changes = [(k, s) for (k, s), prev in zip(status, [None] + status[:-1], strict=True)
+               if prev is None or s != prev[1]]
+    assert [s for _, s in changes][-3:] == [H, R, H] and changes[-2][0] == 50
+    assert changes[-1][0] > 50 + int(1.8 / 0.2 / T / 10)        # not before it could arrive
