@@ -1,16 +1,18 @@
-"""A scripted operator offline: velocity setpoints into the ball robot law on the true plant.
+"""A scripted operator offline: setpoints into the ball robot law on the true plant.
 
 ``run_setpoints(scenario, script, duration_s)`` closes the loop of ``hil_bench.sim`` (law at
 ``[sim] control_hz``, RK4 plant) with the reference of a
 :class:`firmware_py.control.setpoint.SetpointGenerator` fed by ``script(t) -> (vx, vy) |
-None`` (None: nothing sent this period, so the setpoint timeout can run out). Not over the
-bus: the ``Setpoint`` frame is not part of the contract yet.
+To(x, y, speed) | None``: a velocity, a target point, or nothing this period (so the
+setpoint timeout can run out). Offline, without the bus (the HIL twin is
+``hil_bench.hil.operator``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,7 +20,18 @@ from firmware_py.control.ball_robot import BallRobotLaw
 from firmware_py.control.setpoint import SetpointGenerator
 from hil_bench.sim import build_law, make_adapter
 
-__all__ = ["SetpointRun", "run_setpoints"]
+__all__ = ["SetpointRun", "run_setpoints", "To", "Script"]
+
+
+class To(NamedTuple):
+    """A target point [m] of a script, at cruise ``speed`` [m/s] (0: the limit)."""
+
+    x: float
+    y: float
+    speed: float = 0.0
+
+
+Script = Callable[[float], "tuple[float, float] | To | None"]
 
 
 @dataclass(frozen=True)
@@ -37,8 +50,8 @@ class SetpointRun:
     faults: int
 
 
-def run_setpoints(scenario, script: Callable[[float], tuple[float, float] | None],
-                  duration_s: float, timeout_s: float = 0.3) -> SetpointRun:
+def run_setpoints(scenario, script: Script, duration_s: float, timeout_s: float = 0.3
+                  ) -> SetpointRun:
     """Closed loop of ``scenario``'s ball robot law following ``script``'s setpoints."""
     base = build_law(scenario)
     start = base.reference.at(0.0)
@@ -57,7 +70,9 @@ def run_setpoints(scenario, script: Callable[[float], tuple[float, float] | None
     for k in range(n):
         t = k * law.dt
         sp = script(t)
-        if sp is not None:
+        if isinstance(sp, To):
+            gen.target(t, float(sp.x), float(sp.y), float(sp.speed))
+        elif sp is not None:
             gen.command(t, float(sp[0]), float(sp[1]))
         gen.advance(t)
         tau, z, diag = law.step(t, adapter.measure(y), z)

@@ -194,3 +194,31 @@ def test_the_law_follows_setpoints_and_stops_on_timeout():
     err = np.hypot(*(run.p - run.p_ref).T)
     assert err[np.searchsorted(t, 8.0):k_stop].max() < 0.03    # held where it stopped
     assert run.p_ref[-1, 0] < run.p_ref[k_stop, 0] - 0.2        # resumed on the next setpoints
+
+
+@pytest.mark.slow
+def test_the_law_reaches_a_target_point_within_2_cm_and_holds_it():
+    from hil_bench.sim.operator import To, run_setpoints
+
+    sc = load_scenario(SCEN)
+    x0, y0 = (float(v) for v in sc.reference.x0[:2])
+    goal = (x0 + 1.2, y0 - 0.7)
+
+    def script(t):
+        return To(*goal, 0.3) if abs(t - 0.5) < 1e-9 else None      # one frame
+
+    run = run_setpoints(sc, script, 16.0, timeout_s=0.3)
+    t = run.t
+    assert run.faults == 0
+    assert np.abs(run.tau).max() <= sc.law.limits.tau_max
+    assert np.abs(run.q).max() <= sc.law.gains.q_max
+    k_arrive = run.states.index(HOLDING, run.states.index(DRIVING))
+    assert np.all(run.p_ref[k_arrive:] == goal)
+    err = np.hypot(*(run.p[k_arrive:] - goal).T)
+    k_settle = np.searchsorted(t, t[k_arrive] + 2.0)
+    print(f"arrived {t[k_arrive]:.2f} s, error at arrival {err[0]:.4f} m, "
+          f"max after 2 s {err[k_settle - k_arrive:].max():.4f} m, end {err[-1]:.4f} m, "
+          f"peak speed {np.hypot(*run.v_ref.T).max():.3f} m/s")
+    assert t[-1] - t[k_arrive] > 4.0
+    assert err[k_settle - k_arrive:].max() < 0.02                  # reached and held
+    assert np.hypot(*run.v_ref.T).max() <= 0.3 + 1e-9
