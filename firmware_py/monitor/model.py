@@ -90,6 +90,7 @@ class Snapshot:
     torque_applied: tuple[tuple[float, ...], tuple[float, ...]]
     angle: tuple[tuple[float, ...], tuple[float, ...]]
     shell_rate: tuple[float, ...]
+    target: tuple[float, float, float, float] | None = None   # x, y [m], speed [m/s], age [s]
 
 
 def _name(function: cp.Function, node: int, bus: cp.BusConfig) -> str:
@@ -157,6 +158,7 @@ class BusModel:
         self.fix: cp.PositionFix | None = None
         self._fixes: deque[tuple[float, float, float]] = deque(maxlen=64)
         self.setpoint: tuple[float, float, float] | None = None
+        self.target: tuple[float, float, float, float] | None = None
         self._bits: deque[tuple[float, int]] = deque()
         self._bits_sum = 0
         self._torque_t: deque[float] = deque(maxlen=_TIMESTAMPED)
@@ -237,6 +239,8 @@ class BusModel:
             self._fixes.append((t, frame.x_m, frame.y_m))
         elif kind is cp.Setpoint:
             self.setpoint = (frame.vx, frame.vy, t)
+        elif kind is cp.TargetPoint:
+            self.target = (frame.x_m, frame.y_m, frame.speed, t)
         elif kind is cp.ArmCmd and frame.node == self.bus.controller:
             self.event(t, f"command on the bus: {frame.command.name}")
         else:
@@ -329,4 +333,5 @@ class BusModel:
             torque_cmd=(tuple(self.torque_cmd[0]), tuple(self.torque_cmd[1])),
             torque_applied=(tuple(self.applied[0]), tuple(self.applied[1])),
             angle=(tuple(self.angle[0]), tuple(self.angle[1])),
-            shell_rate=tuple(self.shell_rate))
+            shell_rate=tuple(self.shell_rate),
+            target=None if self.target is None else (*self.target[:3], now - self.target[3]))

@@ -95,8 +95,13 @@ def estimator_panel(s: Snapshot) -> Text:
             fx, fy = s.fix_velocity
             t.append(f"\nvelocity from fixes {fx:+.3f} {fy:+.3f} m/s  error "
                      f"{math.hypot(fx - vx, fy - vy):.3f} m/s")
-    else:
+    elif s.target is None:
         t.append("\nreference: no setpoints on the bus")
+    if s.target is not None:
+        x, y, speed, age = s.target
+        t.append(f"\nreference (target) x {x:+.3f} y {y:+.3f} m  at "
+                 + (f"{speed:.2f} m/s" if speed > 0 else "the speed limit")
+                 + f"  age {_age(age)}")
     return t
 
 

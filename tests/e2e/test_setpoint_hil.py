@@ -52,3 +52,26 @@ def test_setpoints_over_the_bus_drive_stop_and_resume():
     print(f"moved while holding {held:.4f} m")
     assert held < 0.02
     assert y[-1, 0] < y[k_stop, 0] - 0.2             # resumed along -x
+
+
+@pytest.mark.slow
+def test_a_target_point_over_the_bus_is_reached_and_held():
+    from hil_bench.sim.operator import To
+
+    sc = load_scenario(scenario_path("teleop"))
+    x0, y0 = (float(v) for v in sc.reference.x0[:2])
+    goal = (x0 + 0.8, y0 + 0.5)
+    op = ScriptedOperator(lambda t: To(*goal, 0.25) if 1.0 <= t < 1.15 else None)
+    res = run_hil(sc, duration_s=12.0, operator=op)
+    assert res.final_state == "running" and res.fault_reason is None
+    assert op.sent == 3                              # as `command drive --to` sends it
+    t, y, ref = res.t - res.t[0], res.y[:, 0:2], res.ref[:, 0:2]
+    at_goal = np.all(np.abs(ref - goal) < 1e-9, axis=1)
+    k_arrive = int(np.argmax(at_goal))
+    assert at_goal[k_arrive:].all() and t[k_arrive] < 8.0
+    err = np.hypot(*(y - goal).T)
+    k_settle = np.searchsorted(t, t[k_arrive] + 3.0)
+    print(f"target reached by the reference at {t[k_arrive]:.2f} s; robot "
+          f"{err[k_arrive]:.4f} m from it then, max {err[k_settle:].max():.4f} m from "
+          f"{t[k_settle]:.2f} s to the end, {err[-1]:.4f} m at the end")
+    assert err[k_settle:].max() < 0.02 and err[-1] < 0.01

@@ -112,6 +112,19 @@ def test_holding_is_shown_by_name_and_is_not_a_fault() -> None:
     assert STATE_STYLE["HOLDING"] != STATE_STYLE["FAULT"]
 
 
+def test_a_target_point_is_shown_in_the_reference_lines() -> None:
+    from firmware_py.monitor.render import estimator_panel
+
+    m = BusModel()
+    op = cp.Sender(CFG, own_node=CFG.bench)
+    m.feed(_stamp(op.target_point(CFG.controller, 1.25, -0.5, 0.3), 1.0), 1.0)
+    s = m.snapshot(1.5)
+    assert s.target == pytest.approx((1.25, -0.5, 0.3, 0.5))
+    text = estimator_panel(s).plain
+    assert "reference (target) x +1.250 y -0.500 m  at 0.30 m/s  age 500 ms" in text
+    assert "no setpoints" not in text
+
+
 def test_a_command_is_confirmed_by_the_expected_state_only() -> None:
     m = BusModel()
     tx = cp.Sender(CFG, own_node=CFG.controller)
