@@ -28,6 +28,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-noise", dest="noise", action="store_false", help="ideal sensors")
     p.add_argument("--duration", type=float, metavar="S", help="plant time to run")
     p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
+    p.add_argument("--operator", metavar="FILE",
+                   help="operator script (CSV t,kind,x,y[,speed]; kind velocity, target or "
+                        "stop) sent as Setpoint/TargetPoint frames; needs a [reference] kind = "
+                        "\"setpoint\" scenario such as hil_bench/scenarios/teleop.toml")
     p.add_argument("--dump-config", metavar="FILE",
                    help="write the default demo scenario to FILE and exit")
     p.set_defaults(func=_do_demo)
@@ -40,13 +44,13 @@ def _do_demo(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(args.config) if args.config else None
         m = run_demo(args.out, scenario, realtime=args.realtime, noise=args.noise,
-                     duration_s=args.duration, seed=args.seed)
+                     duration_s=args.duration, seed=args.seed, operator=args.operator)
     except (ConfigError, OSError) as exc:
         print(f"hil-bench demo: error: {exc}", file=sys.stderr)
         return 2
     keys = ("scenario", "law", "mode", "duration_s", "completed", "fault_reason", "rms_e_tail",
             "max_abs_e_tail", "max_abs_tau", "realtime_factor", "max_position_deviation_from_sim",
-            "rms_e_tail_ratio_vs_native")
+            "rms_e_tail_ratio_vs_native", "operator")
     print(json.dumps({k: m.get(k) for k in keys}, indent=2))
     print(f"report written to {args.out}/", file=sys.stderr)
     return 0 if m["completed"] else 1

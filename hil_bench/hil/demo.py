@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 
 from can_protocol.recording import open_recorder
+from firmware_py.config.typed import ConfigError
+from hil_bench.hil.operator import ScriptedOperator, load_operator_script
 from hil_bench.hil.run import HilResult, run_hil
 from hil_bench.hil.setup import default_scenario
 from hil_bench.scenario import Scenario
@@ -180,20 +182,34 @@ def _save(fig: Any, path: Path) -> str:
 
 def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
              realtime: bool = False, noise: bool = True, duration_s: float | None = None,
-             seed: int = 1, with_sim: bool = True) -> dict[str, Any]:
-    """Run the demo and write the report folder ``out``; return the metrics."""
+             seed: int = 1, with_sim: bool = True,
+             operator: str | Path | None = None) -> dict[str, Any]:
+    """Run the demo and write the report folder ``out``; return the metrics. ``operator``:
+    an operator CSV file (``hil_bench.hil.operator.load_operator_script``) sent over the bus
+    to a ``[reference] kind = "setpoint"`` scenario (lock-step only)."""
     scenario = scenario or default_scenario()
+    op = None
+    if operator is not None:
+        if scenario.reference.kind != "setpoint":
+            raise ConfigError(f"--operator: the scenario's [reference] kind is "
+                              f"{scenario.reference.kind!r}; setpoints need kind = \"setpoint\" "
+                              "(e.g. hil_bench/scenarios/teleop.toml)")
+        if realtime:
+            raise ConfigError("--operator: a scripted operator runs in lock-step only")
+        op = ScriptedOperator(load_operator_script(operator), getattr(scenario, "bus", None))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     recorder = open_recorder(out / "trace.log")
     try:
         res = run_hil(scenario, duration_s=duration_s, noise=noise, seed=seed,
-                      realtime=realtime, listener=recorder)
+                      realtime=realtime, listener=recorder, operator=op)
     finally:
         recorder.stop()
     sim = simulate_scenario(scenario, duration_s=res.t[-1]) if with_sim and res.t.size else None
     m = metrics(res, sim, scenario)
     m["noise"] = noise
+    if op is not None:
+        m["operator"] = {"file": str(operator), "frames_sent": op.sent}
     drives = getattr(scenario, "drives", None)
     m["drives"] = drives.kind if drives is not None else "sphere"
     if drives is not None and drives.kind != "sphere" and res.t.size:

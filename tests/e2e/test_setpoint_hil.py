@@ -75,3 +75,45 @@ def test_a_target_point_over_the_bus_is_reached_and_held():
           f"{err[k_arrive]:.4f} m from it then, max {err[k_settle:].max():.4f} m from "
           f"{t[k_settle]:.2f} s to the end, {err[-1]:.4f} m at the end")
     assert err[k_settle:].max() < 0.02 and err[-1] < 0.01
+
+
+def test_an_operator_file_is_read_into_a_script_and_bad_ones_are_refused(tmp_path):
+    from firmware_py.config.typed import ConfigError
+    from hil_bench.hil.operator import load_operator_script
+    from hil_bench.sim.operator import To
+
+    good = tmp_path / "op.csv"
+    good.write_text("# drive, stop, go\nt,kind,x,y,speed\n1.0,velocity,0.2,0.1,\n"
+                    "3.0,stop,0,0,\n4.0,target,0.5,-0.5,0.3\n")
+    s = load_operator_script(good)
+    assert s(0.5) is None and s(1.0) == (0.2, 0.1) and s(2.99) == (0.2, 0.1)
+    assert s(3.5) is None
+    assert [s(4.0 + 0.05 * k) for k in range(4)] == [To(0.5, -0.5, 0.3)] * 3 + [None]
+    for text, why in [("t,kind,x\n1,velocity,0\n", "header"),
+                      ("t,kind,x,y\n1,fly,0,0\n", ":2: expected"),
+                      ("t,kind,x,y\n1,velocity,a,0\n", ":2: not a number"),
+                      ("t,kind,x,y\n2,stop,0,0\n1,stop,0,0\n", ":3: t must increase"),
+                      ("t,kind,x,y,speed\n1,target,0,0,-1\n", ":2: t >= 0"),
+                      ("t,kind,x,y\n", "no commands")]:
+        bad = tmp_path / "bad.csv"
+        bad.write_text(text)
+        with pytest.raises(ConfigError, match=why):
+            load_operator_script(bad)
+
+
+@pytest.mark.slow
+def test_hil_bench_demo_with_the_shipped_operator(tmp_path, capsys):
+    import json
+
+    from hil_bench.cli.main import main as bench_main
+
+    out = tmp_path / "demo"
+    csv = scenario_path("teleop").with_name("teleop_operator.csv")
+    assert bench_main(["demo", "--config", str(scenario_path("teleop")), "--operator",
+                       str(csv), "--duration", "16", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["completed"] and m["fault_reason"] is None
+    assert m["operator"]["frames_sent"] == 80 + 40 + 3     # 4 s + 2 s at 20 Hz, 3 targets
+    assert bench_main(["demo", "--operator", str(csv), "--duration", "1",
+                       "--out", str(tmp_path / "x")]) == 2     # the circle: refused
+    assert "kind = \"setpoint\"" in capsys.readouterr().err
