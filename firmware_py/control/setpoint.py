@@ -63,8 +63,9 @@ def braking_distance(v: float, lim: ResolvedLimits) -> float:
 
 
 class SetpointGenerator:
-    """Velocity setpoints -> reference (module docstring). ``reference`` is the
-    :class:`PathReference` to give the law; its one-row table is rewritten in place."""
+    """Setpoints (a velocity or a target point) -> reference (module docstring).
+    ``reference`` is the :class:`PathReference` to give the law; its one-row table is
+    rewritten in place."""
 
     def __init__(self, start: tuple[float, float], limits: ResolvedLimits, dt: float,
                  timeout_s: float = 0.3) -> None:
@@ -73,6 +74,9 @@ class SetpointGenerator:
         self.table = np.zeros((1, N_PIECE_COLS))
         self.reference = PathReference("setpoint", REF_PIECES, np.zeros(5), self.table, limits,
                                        math.inf)
+        # once here, so that the period a first target point arrives in does not pay for
+        # the first, cold call of the planner
+        _shifted(plan_waypoints([(0.0, 0.0), (1.0, 0.0)], limits.speed, 0.0, limits), 0.1, 0)
         self.reset()
 
     def reset(self) -> None:
