@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+import can_protocol as cp
 from firmware_py.control.ball_robot import make_law
 from firmware_py.control.setpoint import braking_distance
 from hil_bench.hil.operator import ScriptedOperator
@@ -28,9 +29,18 @@ def script(t: float):
 def test_setpoints_over_the_bus_drive_stop_and_resume():
     sc = load_scenario(scenario_path("teleop"))
     op = ScriptedOperator(script)
-    res = run_hil(sc, duration_s=14.0, operator=op)
+    res = run_hil(sc, duration_s=14.0, operator=op, keep_frames=True)
     assert res.final_state == "running" and res.fault_reason is None
     assert 150 <= op.sent <= 170                     # 20 Hz over 8 s of setpoints
+    # what the bus says: HOLDING from the timeout to the next setpoint, never a fault
+    rx, t_first = cp.Receiver(sc.bus or cp.BusConfig()), res.frames[0].timestamp
+    status = [(m.timestamp - t_first, f.state, f.fault_reason) for m in res.frames
+              if isinstance(f := rx.decode(m), cp.ControllerStatus)]
+    H, R = cp.ControllerState.HOLDING, cp.ControllerState.RUNNING
+    assert all(r == cp.FaultReason.NONE for _, _, r in status)
+    assert {s for t, s, _ in status if 7.0 <= t < 9.9} == {H}
+    assert {s for t, s, _ in status if 2.0 <= t < 5.9} == {R}
+    assert {s for t, s, _ in status if 10.5 <= t < 12.0} == {R}
     t, y, ref = res.t - res.t[0], res.y[:, 0:2], res.ref[:, 0:2]
     lim = make_law(sc.controller, 0.002).reference.limits
     predicted = braking_distance(math.hypot(0.25, 0.1), lim)
