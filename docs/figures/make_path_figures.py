@@ -9,6 +9,8 @@ Writes ``paths_figure8.png``, ``paths_waypoints.png``, ``paths_basis.png`` and
 with the true state (``hil_bench.sim``) on ``hil_bench/scenarios/{figure8,waypoints}.toml``,
 adaptive and non-adaptive, and the basis choices measured for each path. ``--quick``
 shortens the runs (smoke test only). The runs over the bus are ``hil-bench demo --config``.
+``--setpoint`` (``paths_setpoint.png``) and ``--target`` (``paths_target.png``) run the
+scripted operator only, merging their numbers into ``paths_metrics.json``.
 """
 
 from __future__ import annotations
@@ -215,18 +217,93 @@ def setpoint_metrics(out: Path) -> None:
     path.write_text(json.dumps(metrics, indent=1) + "\n")
 
 
+def target_metrics(out: Path) -> None:
+    """Scripted operator (hil_bench.sim.operator): drive at (0.25, 0.1) m/s, then at 2.5 s
+    (still moving) one target point frame for (1.2, -0.6) m at 0.3 m/s: the reference brakes
+    to rest, then plans to the point; a second one at 14 s for the start at the limit
+    speed. Waypoints scenario plant, true state."""
+    from hil_bench.sim.operator import To, run_setpoints
+
+    path = out / "paths_metrics.json"
+    metrics = json.loads(path.read_text()) if path.exists() else {}
+    sc = load_scenario(scenario_path("waypoints"))
+    x0, y0 = (float(v) for v in sc.reference.x0[:2])
+    goals = [(x0 + 1.2, y0 - 0.6, 0.3, 2.5), (x0, y0, 0.0, 14.0)]
+
+    def script(t: float) -> tuple[float, float] | To | None:
+        if t < 2.5 - 1e-9:
+            return 0.25, 0.1
+        for gx, gy, speed, t_send in goals:
+            if abs(t - t_send) < 1e-9:
+                return To(gx, gy, speed)
+        return None
+
+    run = run_setpoints(sc, script, 26.0, timeout_s=0.3)
+    t = run.t
+    rows = {}
+    fig, axs = plt.subplots(1, 3, figsize=(14, 3.9))
+    axs[0].plot(run.p_ref[:, 0], run.p_ref[:, 1], "k--", lw=1, label="reference")
+    axs[0].plot(run.p[:, 0], run.p[:, 1], lw=0.9, label="robot (adaptive)")
+    for i, (gx, gy, speed, t_send) in enumerate(goals):
+        axs[0].plot([gx], [gy], "x", ms=9, mew=2, color="C3",
+                    label="target points" if i == 0 else None)
+        t_next = goals[i + 1][3] if i + 1 < len(goals) else t[-1]
+        at = np.all(run.p_ref == (gx, gy), axis=1) & (t >= t_send) & (t <= t_next)
+        k = int(np.argmax(at))
+        err = np.hypot(run.p[:, 0] - gx, run.p[:, 1] - gy)
+        settle = (t >= t[k] + 2.0) & (t < t_next)
+        rows[f"target {i + 1}"] = {
+            "point_m": [round(gx, 3), round(gy, 3)], "speed_asked": speed,
+            "sent_s": t_send, "reference_arrives_s": round(float(t[k]), 3),
+            "robot_error_at_arrival_m": round(float(err[k]), 4),
+            "max_error_from_2s_after_m": round(float(err[settle].max()), 4),
+            "error_before_next_m": round(float(err[np.searchsorted(t, t_next) - 1]), 4),
+            "peak_reference_speed": round(float(np.hypot(*run.v_ref[(t >= t_send)
+                                                         & (t < t_next)].T).max()), 3)}
+        axs[2].semilogy(t[(t >= t_send) & (t < t_next)],
+                        np.maximum(err[(t >= t_send) & (t < t_next)], 1e-5), lw=0.8,
+                        label=f"to target {i + 1}")
+    rows["faults"] = run.faults
+    rows["max_abs_tau"] = round(float(np.abs(run.tau).max()), 3)
+    axs[0].set_xlabel("x [m]")
+    axs[0].set_ylabel("y [m]")
+    axs[0].set_aspect("equal")
+    axs[0].legend(fontsize=7)
+    axs[0].set_title("drive, then two target points")
+    axs[1].plot(t, np.hypot(*run.v_ref.T), lw=0.9, label="reference speed [m/s]")
+    for _, _, _, t_send in goals:
+        axs[1].axvline(t_send, color="C3", ls=":", lw=0.8)
+    axs[1].set_xlabel("t [s] (dotted: target point frames)")
+    axs[1].legend(fontsize=7)
+    axs[2].axhline(0.02, color="k", ls=":", lw=0.8)
+    axs[2].set_xlabel("t [s]")
+    axs[2].set_ylabel("robot to target point [m]")
+    axs[2].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "paths_target.png", dpi=110)
+    plt.close(fig)
+    metrics["target"] = rows
+    print("target", json.dumps(rows), flush=True)
+    path.write_text(json.dumps(metrics, indent=1) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=HERE)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--setpoint", action="store_true",
                     help="only the scripted-operator runs, merged into paths_metrics.json")
+    ap.add_argument("--target", action="store_true",
+                    help="only the target-point run, merged into paths_metrics.json")
     ap.add_argument("--hil", action="store_true",
                     help="only the runs over the bus (EKF-fed), merged into paths_metrics.json")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.setpoint:
         setpoint_metrics(args.out)
+        return
+    if args.target:
+        target_metrics(args.out)
         return
     if args.hil:
         hil_metrics(args.out / "paths_metrics.json", 12.0 if args.quick else None)
