@@ -16,8 +16,8 @@ __all__ = ["controller_panel", "streams_table", "drives_table", "estimator_panel
            "history_panel", "command_panel", "plot_label", "sparkline", "plots_panel",
            "STATE_STYLE"]
 
-STATE_STYLE = {"RUNNING": "bold green", "ARMED": "bold yellow", "READY": "bold cyan",
-               "FAULT": "bold white on red", "ESTOP": "bold white on red",
+STATE_STYLE = {"RUNNING": "bold green", "HOLDING": "bold blue", "ARMED": "bold yellow",
+               "READY": "bold cyan", "FAULT": "bold white on red", "ESTOP": "bold white on red",
                "WAITING_FOR_SENSORS": "yellow", "BOOT": "yellow"}
 _STALE_S = 0.25        # a stream older than this is shown as stale
 
@@ -119,8 +119,13 @@ def estimator_panel(s: Snapshot) -> Text:
             fx, fy = s.fix_velocity
             t.append(f"\nvelocity from fixes {fx:+.3f} {fy:+.3f} m/s  error "
                      f"{math.hypot(fx - vx, fy - vy):.3f} m/s")
-    else:
+    elif s.target is None:
         t.append("\nreference: no setpoints on the bus")
+    if s.target is not None:
+        x, y, speed, age = s.target
+        t.append(f"\nreference (target) x {x:+.3f} y {y:+.3f} m  at "
+                 + (f"{speed:.2f} m/s" if speed > 0 else "the speed limit")
+                 + f"  age {_age(age)}")
     return t
 
 
