@@ -2,7 +2,9 @@
 
 Deadlines are absolute, ``t0 + k T``, so the loop never drifts by sleeping a period
 after its work. Between deadlines the loop blocks in ``bus.recv`` (that is its sleep)
-and hands every frame to the core with its receive time. At a deadline it ticks the
+and hands every frame to the core with its receive time; behind a deadline it still
+reads up to ``can_protocol.rxwait.LATE_READS`` frames already queued before it ticks
+(:func:`can_protocol.rxwait.receive_until`, the emulator's wait too). At a deadline it ticks the
 core and sends what the tick returns. A tick that ends after the next deadline is an
 overrun; deadlines already missed are skipped (counted), never bunched up.
 Period jitter (|actual period - T|) and compute time go into
@@ -22,6 +24,7 @@ from typing import Any
 
 import can
 
+from can_protocol.rxwait import receive_until
 from firmware_py.runtime.stats import LoopStats, LoopStatsWindow
 
 __all__ = ["run_realtime", "send_frames", "bus_error_kind"]
@@ -72,6 +75,10 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
     """
     stats = LoopStatsWindow(window)
     origin = clock()
+
+    def since() -> float:
+        return clock() - origin
+
     k = 0
     deadline = 0.0
     prev_start: float | None = None
@@ -83,23 +90,16 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
             break
         if duration_s is not None and deadline > duration_s:
             break
-        # wait for the deadline, receiving as we go
-        while True:
-            remaining = deadline - (clock() - origin)
-            if remaining <= 1e-6:     # a microsecond early is on time
-                break
-            try:
-                msg = bus.recv(timeout=remaining)
-            except (can.CanError, OSError) as exc:
-                # interface down, controller error: fault (zero torque) and keep the loop
-                # alive, so that the torque frames resume once the bus is back
-                core.report_bus_error(bus_error_kind(exc), clock() - origin)
-                time.sleep(max(0.0, deadline - (clock() - origin)))
-                break
-            if msg is not None:
-                if listener is not None:
-                    listener.on_message_received(msg)
-                core.handle(msg, clock() - origin)
+        # wait for the deadline, receiving as we go; behind it, still read the frames
+        # already queued (bounded): a controller that never keeps up must still take an
+        # arm command and every sensor frame (can_protocol.rxwait)
+        try:
+            receive_until(bus, deadline, since, core.handle, listener=listener)
+        except (can.CanError, OSError) as exc:
+            # interface down, controller error: fault (zero torque) and keep the loop
+            # alive, so that the torque frames resume once the bus is back
+            core.report_bus_error(bus_error_kind(exc), since())
+            time.sleep(max(0.0, deadline - since()))
         start = clock() - origin
         frames = core.tick(start)
         send_frames(core, bus, frames, start, listener)

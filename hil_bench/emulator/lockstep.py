@@ -17,12 +17,10 @@ from collections.abc import Callable
 
 import can
 
+from can_protocol.rxwait import receive_until
 from hil_bench.emulator.core import EmulatorCore
 
 __all__ = ["LockstepBench", "run_emulator_lockstep", "run_emulator_realtime"]
-
-#: frames read per tick, without waiting, when the real-time loop is behind its deadline
-_LATE_READS = 64
 
 log = logging.getLogger(__name__)
 
@@ -125,6 +123,10 @@ def run_emulator_realtime(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
     """Run the emulator on the wall clock: frames in as they come, plant advanced and
     frames out every ``tick_s`` on absolute deadlines."""
     origin = clock()
+
+    def since() -> float:
+        return clock() - origin
+
     k = 0
     while True:
         if stop is not None and stop.is_set():
@@ -132,25 +134,9 @@ def run_emulator_realtime(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
         deadline = k * tick_s
         if deadline > duration_s:
             break
-        late_reads = 0
-        while True:
-            # behind the deadline (a slow or loaded computer) the frames already queued are
-            # still read, without waiting, up to a bound so that the plant still advances:
-            # skipping the read whenever the tick is late left an emulator that never kept
-            # up deaf to the controller (it never saw READY, so it never armed it)
-            remaining = deadline - (clock() - origin)
-            if remaining <= 1e-6:
-                if late_reads >= _LATE_READS:
-                    break
-                late_reads += 1
-            msg = bus.recv(timeout=max(remaining, 0.0))
-            if msg is None:
-                if remaining <= 1e-6:
-                    break
-                continue
-            if listener is not None:
-                listener.on_message_received(msg)
-            emu.handle(msg, clock() - origin)
+        # behind the deadline the frames already queued are still read, bounded, so that
+        # an emulator that never keeps up still hears the controller (can_protocol.rxwait)
+        receive_until(bus, deadline, since, emu.handle, listener=listener)
         now = clock() - origin
         _send(bus, emu.advance(now) + emu.operator_frames(now), listener)
         if on_tick is not None:

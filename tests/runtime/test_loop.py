@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from collections import deque
+
 import can
 import pytest
 
+import can_protocol as cp
+from can_protocol.rxwait import LATE_READS
 from firmware_py.runtime.loop import run_realtime
 
 
@@ -90,3 +94,129 @@ def test_an_overrun_skips_the_missed_deadlines() -> None:
     assert all(round(t / 0.002, 6).is_integer() for t in core.ticks)
     assert core.overruns == 1
     assert stats.jitter_max_us == pytest.approx(4000.0, rel=1e-6)
+
+
+# -- a controller that never keeps up ------------------------------------------------------
+
+BUS = cp.BusConfig()
+TORQUE_IDS = {cp.frame_id(BUS, cp.Function.TORQUE_CMD, n) for n in BUS.motors}
+
+
+class BehindClock(FakeClock):
+    """Every reading ``step`` later: longer than a period, so always behind."""
+
+    def __init__(self, step: float) -> None:
+        super().__init__()
+        self.step = step
+
+    def __call__(self) -> float:
+        self.t += self.step
+        return self.t
+
+
+class RobotBus(can.BusABC):
+    """A robot at rest on a queue: after each controller tick it queues one period's
+    sensor and drive status frames, and an arm command once it has seen READY (what the
+    emulator does)."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="robot")
+        self.tx = cp.Sender(BUS, own_node=BUS.bench)
+        self.rx = cp.Receiver(BUS)
+        self.queue: deque[can.Message] = deque()
+        self.sent: list[can.Message] = []
+        self.read = 0
+        self.timeouts: set[float] = set()
+        self.armed_sent = False
+
+    def send(self, msg, timeout=None):
+        self.sent.append(msg)
+        value = self.rx.decode(msg)
+        if (isinstance(value, cp.ControllerStatus) and not self.armed_sent
+                and value.state == cp.ControllerState.READY):
+            self.queue.append(self.tx.arm_cmd(BUS.controller, cp.ArmCommand.ARM))
+            self.armed_sent = True
+
+    def period(self) -> None:
+        tx = self.tx
+        self.queue.extend([tx.imu_gyro(0.0, 0.0, 0.0), tx.imu_accel(0.0, 0.0, 9.81)]
+                          + [tx.encoder(n, 0.0, 0.0) for n in BUS.motors]
+                          + [tx.motor_status(n, cp.MotorState.ARMED, cp.MotorFault.NONE,
+                                             0.0, 0.0, 24.0) for n in BUS.motors])
+
+    def recv(self, timeout=None):
+        self.timeouts.add(timeout)
+        if self.queue:
+            self.read += 1
+            return self.queue.popleft()
+        return None
+
+    def _recv_internal(self, timeout):
+        return None, False
+
+
+class SlowCore:
+    """The real core; after each tick the robot queues its next period's frames (and
+    ``flood`` position fixes more), and a disarm after the 20th running tick."""
+
+    def __init__(self, core, bus: RobotBus, flood: int = 0) -> None:
+        self.core, self.bus, self.flood = core, bus, flood
+        self.reads: list[int] = []
+        self.states: list[str] = []
+
+    def __getattr__(self, name):
+        return getattr(self.core, name)
+
+    def tick(self, now):
+        self.reads.append(self.bus.read)
+        frames = self.core.tick(now)
+        self.states.append(self.core.state)
+        self.bus.period()
+        if self.states.count("running") == 20 and self.states[-1] == "running":
+            self.bus.queue.append(self.bus.tx.arm_cmd(BUS.controller, cp.ArmCommand.DISARM))
+        for _ in range(self.flood):
+            self.bus.queue.append(self.bus.tx.position_fix(0.0, 0.0, 0.01, 0.0))
+        return frames
+
+
+@pytest.fixture(scope="module")
+def slow_config():
+    from hil_bench.hil.setup import scenario_with
+    # 500 Hz; a tick here lasts about 15 periods of the clock below, so the streams are
+    # stale only after 50, and every tick overruns
+    return scenario_with({"scenario": {"duration_s": 1.0},
+                          "runtime": {"stale_periods": 50,
+                                      "overrun_limit": 100000}}).controller
+
+
+def _slow_run(config, flood: int = 0, seconds: float = 3.0):
+    from firmware_py.runtime.core import ControllerCore
+    bus = RobotBus()
+    bus.period()
+    slow = SlowCore(ControllerCore(config), bus, flood)
+    clock = BehindClock(1.5 * slow.core.dt)
+    stats = run_realtime(slow, bus, slow.core.dt, duration_s=seconds, clock=clock)
+    bus.shutdown()
+    return slow, bus, stats
+
+
+def test_a_controller_behind_every_deadline_still_takes_arm_and_disarm(slow_config) -> None:
+    slow, bus, stats = _slow_run(slow_config)
+    assert stats.overruns == stats.ticks > 50           # every tick is late
+    assert bus.timeouts == {0.0}                        # and never waits
+    assert bus.armed_sent and "ready" in slow.states
+    first = slow.states.index("running")
+    assert slow.states.index("ready") < first < 10
+    # the disarm queued after the 20th running tick is taken at the next tick
+    assert slow.states[first:first + 20] == ["running"] * 20
+    assert "running" not in slow.states[first + 20:]
+    assert len(bus.queue) == 6        # only the frames queued after the last tick are left
+    torques = [m for m in bus.sent if m.arbitration_id in TORQUE_IDS]
+    assert len(torques) == 2 * stats.ticks
+
+
+def test_a_flood_cannot_starve_the_late_controller(slow_config) -> None:
+    slow, bus, stats = _slow_run(slow_config, flood=500, seconds=10.0)
+    reads = [b - a for a, b in zip(slow.reads, slow.reads[1:], strict=False)]
+    assert stats.ticks == len(slow.reads) > 20          # it kept ticking
+    assert max(reads) == LATE_READS                     # at most the bound per tick
