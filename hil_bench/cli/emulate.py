@@ -61,8 +61,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                    help="lock-step: wait this long for step-done (default 2)")
     p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
                    help="lock-step: wait this long for the controller's first status before "
-                        "the first step (default 60; a controller compiling its kernels "
-                        "cold takes longer on a slow computer)")
+                        "the first step; real time: stop (exit 1) when the robot is not "
+                        "released this long after the start (default 60; a controller "
+                        "compiling its kernels cold takes longer on a slow computer)")
     p.set_defaults(func=_do_emulate)
 
 
@@ -98,4 +99,8 @@ def _do_emulate(args: argparse.Namespace) -> int:
     state = emu.controller_state.name if emu.controller_state is not None else "unknown"
     print(f"hil-bench emulate: plant time {emu.plant_time:.3f} s, controller {state}",
           file=sys.stderr)
+    if emu.t_release is None:
+        print("hil-bench emulate: the robot was never released (the controller never armed)",
+              file=sys.stderr)
+        return 1
     return 0

@@ -38,6 +38,8 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
     lockstep : None = ``[runtime] timing``; duration_s : plant time after release
     (default ``[scenario] duration_s``); extra_faults : added to ``[faults]``;
     startup_timeout_s : lock-step: how long step 0 waits for the controller's first status;
+    real time: how long the robot waits to be released (a controller that never arms
+    leaves the emulator to stop on its own, the robot never released);
     record_max_bytes : rotate the recording at this size (None = one file).
     """
     timing = scenario.runtime.timing if scenario.runtime else "realtime"
@@ -56,7 +58,14 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
                      emu.plant_time, unanswered)
         else:
             def until(e: EmulatorCore, now: float) -> None:
-                if e.t_release is not None and e.plant_time >= T:
+                if e.t_release is not None:
+                    if e.plant_time >= T:
+                        stop.set()
+                elif now > startup_timeout_s:
+                    log.error("emulator: the robot was not released within %.1f s (the "
+                              "controller, %s, never armed it); stopping", startup_timeout_s,
+                              e.controller_state.name if e.controller_state is not None
+                              else "never heard")
                     stop.set()
 
             # both directions on the wall clock, as candump and the controller record
