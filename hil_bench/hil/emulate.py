@@ -71,8 +71,10 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
             # both directions on the wall clock, as candump and the controller record
             sink = None if recorder is None else WallClockRecording(recorder)
             try:
-                run_emulator_realtime(emu, bus, duration_s=1e9, stop=stop, listener=sink,
-                                      on_tick=until)
+                # one tick per plant step, at most 2 kHz: a 500 Hz plant ticks 4 times less
+                # often than the 2 kHz default, what a slow computer can keep up with
+                run_emulator_realtime(emu, bus, duration_s=1e9, tick_s=max(emu.h, 5e-4),
+                                      stop=stop, listener=sink, on_tick=until)
             finally:
                 if sink is not None:
                     sink.flush()

@@ -297,12 +297,16 @@ def realtime_processes(timeout_s: float) -> dict:
                 and time.monotonic() < end:
             time.sleep(0.2)
         r["controller_bound_s"] = round(time.monotonic() - t0, 1)
+        # the emulator gives up on its own (exit 1, "never released") when the
+        # controller, still loading its kernels after binding, never arms it in time
+        startup = max(60.0, end - time.monotonic() - 60.0)
+        r["emulator_startup_timeout_s"] = round(startup, 1)
         emu = subprocess.Popen(
             ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
-             "--record", str(paths["emulator"])],
+             "--startup-timeout", f"{startup:.0f}", "--record", str(paths["emulator"])],
             stdout=emu_out, stderr=subprocess.STDOUT)
         try:
-            r["emulator_rc"] = emu.wait(timeout=max(30.0, end - time.monotonic()))
+            r["emulator_rc"] = emu.wait(timeout=startup + 60.0)
         except subprocess.TimeoutExpired:   # never released: the controller never armed
             emu.send_signal(signal.SIGTERM)
             r["emulator_rc"] = (f"stopped after {time.monotonic() - t0:.0f} s "
