@@ -260,6 +260,15 @@ class LockstepProcesses:
         return dict(self.result)
 
 
+def realtime_scenario_text(source: str | Path) -> str:
+    """The real-time case's scenario: ``source`` with a 500 Hz plant and
+    :data:`REALTIME_TABLES` (also what ``benchmarks/bench_realtime_pair.py`` runs)."""
+    text = Path(source).read_text()
+    if "plant_hz = 2000.0" not in text:
+        raise ValueError(f"{source}: no 'plant_hz = 2000.0' to lower")
+    return text.replace("plant_hz = 2000.0", "plant_hz = 500.0") + REALTIME_TABLES
+
+
 def realtime_processes(timeout_s: float) -> dict:
     """Both processes on the wall clock (the native scenario on vcan1), each recording its
     side, candump beside: the traces' time base.
@@ -275,9 +284,8 @@ def realtime_processes(timeout_s: float) -> dict:
     source = os.environ.get("VMCAN_SCENARIO", str(
         Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "ball_robot.toml"))
     end = time.monotonic() + timeout_s
-    text = Path(source).read_text().replace("plant_hz = 2000.0", "plant_hz = 500.0")
     scenario = out / "realtime.toml"
-    scenario.write_text(text + REALTIME_TABLES)
+    scenario.write_text(realtime_scenario_text(source))
     bus_args = ["--config", str(scenario), "--interface", "socketcan",
                 "--channel", LOCKSTEP_CHANNEL, "--realtime"]
     r: dict = {"scenario": str(scenario)}
