@@ -280,6 +280,15 @@ class LockstepProcesses:
         return "\n".join(parts)
 
 
+def realtime_scenario_text(source: str | Path) -> str:
+    """The real-time case's scenario: ``source`` with a 500 Hz plant and
+    :data:`REALTIME_TABLES` (also what ``benchmarks/bench_realtime_pair.py`` runs)."""
+    text = Path(source).read_text()
+    if "plant_hz = 2000.0" not in text:
+        raise ValueError(f"{source}: no 'plant_hz = 2000.0' to lower")
+    return text.replace("plant_hz = 2000.0", "plant_hz = 500.0") + REALTIME_TABLES
+
+
 def realtime_processes(timeout_s: float) -> dict:
     """Both processes on the wall clock (the native scenario on vcan1), each recording its
     side, candump beside: the traces' time base.
@@ -295,9 +304,8 @@ def realtime_processes(timeout_s: float) -> dict:
     source = os.environ.get("VMCAN_SCENARIO", str(
         Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios" / "ball_robot.toml"))
     end = time.monotonic() + timeout_s
-    text = Path(source).read_text().replace("plant_hz = 2000.0", "plant_hz = 500.0")
     scenario = out / "realtime.toml"
-    scenario.write_text(text + REALTIME_TABLES)
+    scenario.write_text(realtime_scenario_text(source))
     bus_args = ["--config", str(scenario), "--interface", "socketcan",
                 "--channel", LOCKSTEP_CHANNEL, "--realtime"]
     r: dict = {"scenario": str(scenario)}
@@ -317,12 +325,16 @@ def realtime_processes(timeout_s: float) -> dict:
                 and time.monotonic() < end:
             time.sleep(0.2)
         r["controller_bound_s"] = round(time.monotonic() - t0, 1)
+        # the emulator gives up on its own (exit 1, "never released") when the
+        # controller, still loading its kernels after binding, never arms it in time
+        startup = max(60.0, end - time.monotonic() - 60.0)
+        r["emulator_startup_timeout_s"] = round(startup, 1)
         emu = subprocess.Popen(
             ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
-             "--record", str(paths["emulator"])],
+             "--startup-timeout", f"{startup:.0f}", "--record", str(paths["emulator"])],
             stdout=emu_out, stderr=subprocess.STDOUT)
         try:
-            r["emulator_rc"] = emu.wait(timeout=max(30.0, end - time.monotonic()))
+            r["emulator_rc"] = emu.wait(timeout=startup + 60.0)
         except subprocess.TimeoutExpired:   # never released: the controller never armed
             emu.send_signal(signal.SIGTERM)
             r["emulator_rc"] = (f"stopped after {time.monotonic() - t0:.0f} s "
