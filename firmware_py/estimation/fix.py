@@ -42,6 +42,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from scipy.stats import chi2
@@ -49,6 +50,8 @@ from scipy.stats import chi2
 from firmware_py.config.localizer import LocalizerParams
 from firmware_py.estimation import fix_kernels as FK
 from firmware_py.estimation.estimator import ShellEstimator
+from firmware_py.estimation.fix_history import History
+from firmware_py.estimation.fix_replay import SCALE_MAX, SCALE_MIN, replay_kernel
 from firmware_py.estimation.kernels import N_ERR, ST_ACCEL_ACCEPTED, ST_GYRO_ACCEPTED
 from firmware_py.estimation.types import Estimate, Health
 
@@ -85,21 +88,6 @@ class FixStatus:
     alignment_heading: float
 
 
-class _Entry:
-    """One control period of the history: its time, step, inputs and posterior."""
-
-    __slots__ = ("t", "dt", "imu", "fixes", "nom", "P", "aug")
-
-    def __init__(self) -> None:
-        self.t = 0.0
-        self.dt = 0.0
-        self.imu: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
-        self.fixes: list[tuple[np.ndarray, float, float]] = []
-        self.nom = np.zeros(18)
-        self.P = np.zeros((N_ERR, N_ERR))
-        self.aug = np.zeros(2 + N_ERR)   # [s, sigma_s^2, c (17)]
-
-
 def procrustes_2d(p: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, float]:
     """Least-squares ``(o, phi)`` of ``z_i = o + Rz(phi) p_i`` for (N, 2) point pairs."""
     pm, zm = p.mean(axis=0), z.mean(axis=0)
@@ -116,20 +104,26 @@ class PositionFixFilter:
 
     Same per-period interface (``predict``, ``update_imu``, ``update_encoders``,
     ``estimate``), plus :meth:`update_fix` and :meth:`fix_status`. Everything else is
-    the wrapped estimator's (``base``).
+    the wrapped estimator's (``base``). ``replay``: how a fix re-runs the history,
+    ``"compiled"`` (one call of ``fix_replay.replay_kernel``) or ``"python"`` (the same
+    steps as a Python loop over the filter's kernels; the reference the compiled one is
+    tested and benchmarked against).
     """
 
-    def __init__(self, base: ShellEstimator, params: LocalizerParams) -> None:
+    def __init__(self, base: ShellEstimator, params: LocalizerParams,
+                 replay: Literal["compiled", "python"] = "compiled") -> None:
+        if replay not in ("compiled", "python"):
+            raise ValueError(f"replay must be 'compiled' or 'python', got {replay!r}")
         self.base = base
         self.ekf = base.ekf
         self.cfg = params
+        self.replay = replay
         self._R0 = float(base.params.R)
         self._s0 = float(base.cfg.rolling_radius_scale)
         self._gate = float(chi2.ppf(params.gate_probability, 2))
-        self._depth = int(math.ceil(params.max_age_s / base.dt)) + 2
+        self._rw2 = params.radius_scale_rw**2
         self._radius = params.radius_state
-        self._hist: deque[_Entry] = deque()
-        self._pool: list[_Entry] = []
+        self._h = History(int(math.ceil(params.max_age_s / base.dt)) + 2)
         self._s = self._s0
         self._sig = 0.0
         self._c = np.zeros(N_ERR)
@@ -149,10 +143,7 @@ class PositionFixFilter:
         self._sig = cfg.radius_scale_std**2 if self._radius else 0.0
         self._c[:] = 0.0
         self.ekf.R_shell = self._R0 * self._s
-        self._pool.extend(self._hist)
-        self._hist.clear()
-        first = self._new_entry(self.base.t, 0.0)
-        self._hist.append(first)
+        self._h.clear(self.base.t)
         self.counts = dict.fromkeys(("accepted", "rejected_gate", "late", "invalid",
                                      "aligning", "reacquired"), 0)
         self._gated_run = 0
@@ -170,28 +161,23 @@ class PositionFixFilter:
         self._rot_inv = np.array([[c, s], [-s, c]])     # Rz(-heading)
         self._aligned = aligned
 
-    def _new_entry(self, t: float, dt: float) -> _Entry:
-        e = self._pool.pop() if self._pool else _Entry()
-        e.t = t
-        e.dt = dt
-        e.imu.clear()
-        e.fixes.clear()
-        return e
-
     # -- state snapshots ---------------------------------------------------------------
-    def _save(self, e: _Entry) -> None:
-        np.copyto(e.nom, self.ekf.nominal)
-        np.copyto(e.P, self.ekf.P)
-        e.aug[0] = self._s
-        e.aug[1] = self._sig
-        e.aug[2:] = self._c
+    def _save(self, slot: int) -> None:
+        h = self._h
+        np.copyto(h.nom[slot], self.ekf.nominal)
+        np.copyto(h.P[slot], self.ekf.P)
+        aug = h.aug[slot]
+        aug[0] = self._s
+        aug[1] = self._sig
+        aug[2:] = self._c
 
-    def _load(self, e: _Entry) -> None:
-        np.copyto(self.ekf.nominal, e.nom)
-        np.copyto(self.ekf.P, e.P)
-        self._s = float(e.aug[0])
-        self._sig = float(e.aug[1])
-        self._c[:] = e.aug[2:]
+    def _load(self, slot: int) -> None:
+        h = self._h
+        np.copyto(self.ekf.nominal, h.nom[slot])
+        np.copyto(self.ekf.P, h.P[slot])
+        self._s = float(h.aug[slot, 0])
+        self._sig = float(h.aug[slot, 1])
+        self._c[:] = h.aug[slot, 2:]
         self.ekf.R_shell = self._R0 * self._s
 
     # -- per period --------------------------------------------------------------------
@@ -200,15 +186,14 @@ class PositionFixFilter:
         base = self.base
         dt = base.dt if dt is None else float(dt)
         p_before = self.ekf.nominal[16:18].copy()
-        self._save(self._hist[-1])
+        h = self._h
+        self._save(h.slot(h.n - 1))
         base.predict(dt)                  # validates dt; dt = 0 changes nothing
         if dt == 0.0:
             return
         if self._radius:
             self._aug_predict_dt(p_before, dt)
-        if len(self._hist) >= self._depth:
-            self._pool.append(self._hist.popleft())
-        self._hist.append(self._new_entry(base.t, dt))
+        h.push(base.t, dt)
         self._since_fix += dt
         self._supervise()
 
@@ -223,7 +208,7 @@ class PositionFixFilter:
         if base.counts["imu_frames"] > n0:
             m = None if mag is None or not base.imu.magnetometer else np.array(mag, float)
             g, a = np.array(gyro, float), np.array(accel, float)
-            self._hist[-1].imu.append((g, a, m))
+            self._h.add_imu(g, a, m)
             if self._radius:
                 self._aug_imu(nom_b, P_b, g, a, self._imu_status())
         return ok
@@ -267,7 +252,7 @@ class PositionFixFilter:
         self._set_scale(self._s + ds)
 
     def _set_scale(self, s: float) -> None:
-        self._s = min(max(s, 0.5), 2.0)
+        self._s = min(max(s, SCALE_MIN), SCALE_MAX)
         self.ekf.R_shell = self._R0 * self._s
 
     # -- fixes ---------------------------------------------------------------------------
@@ -286,7 +271,8 @@ class PositionFixFilter:
             return "invalid"
         age = max(float(age), 0.0)
         tc = self.base.t - age
-        j = self._entry_at(tc) if age <= self.cfg.max_age_s else None
+        h = self._h
+        j = h.entry_at(tc) if age <= self.cfg.max_age_s else None
         if j is None:
             counts["late"] += 1
             return "late"
@@ -297,12 +283,13 @@ class PositionFixFilter:
             return "aligning"
         z = self._rot_inv @ (z_loc - self._origin)
         r_var = max(float(std), self.cfg.min_std_m) ** 2
+        sl = h.slot(j)
+        dtc = tc - float(h.t[sl])
         for attempt in range(2):
-            e = self._hist[j]
-            live = j == len(self._hist) - 1
+            live = j == h.n - 1
             nom, P, s = ((self.ekf.nominal, self.ekf.P, self._s) if live
-                         else (e.nom, e.P, float(e.aug[0])))
-            d2 = self._innovation(nom, P, s, z, r_var, tc - e.t)
+                         else (h.nom[sl], h.P[sl], float(h.aug[sl, 0])))
+            d2 = self._innovation(nom, P, s, z, r_var, dtc)
             if d2 <= self._gate:
                 break
             if attempt == 0:
@@ -311,22 +298,13 @@ class PositionFixFilter:
                 counts["rejected_gate"] += 1
                 return "rejected_gate"
             self._inflate()      # the fix that triggered it counts as accepted if it now fits
-        e.fixes.append((z, r_var, tc - e.t))
-        self._refilter(j)
+        self._refilter(j, h.add_fix(j, z, r_var, dtc))
         counts["accepted"] += 1
         self._gated_run = 0
         self._acquired = True
         self._since_fix = min(self._since_fix, age)
         self._supervise()
         return "accepted"
-
-    def _entry_at(self, tc: float) -> int | None:
-        """Index of the last history entry at or before ``tc`` (None: older than all)."""
-        hist = self._hist
-        for k in range(len(hist) - 1, -1, -1):
-            if hist[k].t <= tc + 1e-9:
-                return k
-        return None
 
     def _contact(self, nom: np.ndarray, s: float, dtc: float) -> np.ndarray:
         out = np.empty(2)
@@ -348,55 +326,75 @@ class PositionFixFilter:
             self._set_scale(self._s + ds)
         return True
 
-    def _refilter(self, j: int) -> None:
-        """Re-run the history from entry ``j`` (its fixes applied) to the present."""
-        hist = self._hist
-        last = len(hist) - 1
+    def _refilter(self, j: int, first: int) -> None:
+        """Re-run the history from entry ``j`` to the present: at ``j`` its fixes from
+        index ``first`` on (the earlier ones are in its posterior), at each later period
+        the prediction, its IMU frames and all its fixes."""
+        if self.replay == "python":
+            self._refilter_python(j, first)
+            return
+        ekf, base, h = self.ekf, self.base, self._h
+        self._s, self._sig = replay_kernel(
+            j, h.n, h.head, h.depth, h.dt, h.nom, h.P, h.aug, h.n_imu, h.imu, h.n_fix, h.fix,
+            first, ekf.nominal, ekf.P, ekf.F, ekf._H3, ekf._S3, ekf.d2, self._c, self._s,
+            self._sig, self._radius, self._R0, ekf.jerk_psd, ekf.gyro_rw_psd,
+            ekf.accel_rw_psd, base._mount, base._sat_g, base._sat_a, ekf.gyro_var,
+            ekf.accel_var, ekf.mag_var, ekf.mag_field, ekf.gate, ekf.lever_arm, ekf.g,
+            self._gate, self._rw2)
+        ekf.R_shell = self._R0 * self._s
+
+    def _refilter_python(self, j: int, first: int) -> None:
+        """:meth:`_refilter` as a Python loop over the filter's kernels (the reference)."""
+        h = self._h
+        last = h.n - 1
         if j < last:
-            self._load(hist[j])
+            self._load(h.slot(j))
         ekf, base = self.ekf, self.base
         for k in range(j, last + 1):
-            e = hist[k]
+            sl = h.slot(k)
             if k > j:
                 p_before = ekf.nominal[16:18].copy()
-                ekf.predict(e.dt)
+                dt = float(h.dt[sl])
+                ekf.predict(dt)
                 if self._radius:
-                    self._aug_predict_dt(p_before, e.dt)
-                for g, a, m in e.imu:
+                    self._aug_predict_dt(p_before, dt)
+                for i in range(int(h.n_imu[sl])):
+                    row = h.imu[sl, i]
+                    g, a = row[0:3].copy(), row[3:6].copy()
                     if self._radius:
                         nom_b, P_b = ekf.nominal.copy(), ekf.P.copy()
                     st = ekf.update_imu_frame(g, a, base._mount, base._sat_g, base._sat_a)
                     if self._radius:
                         self._aug_imu(nom_b, P_b, g, a, st)
-                    if m is not None:
-                        ekf.update_mag(base._mount @ m)
-            for z, r_var, dtc in e.fixes:
-                self._apply_fix(z, r_var, dtc)
+                    if row[9] != 0.0:
+                        ekf.update_mag(base._mount @ row[6:9])
+            for i in range(first if k == j else 0, int(h.n_fix[sl])):
+                f = h.fix[sl, i]
+                self._apply_fix(f[0:2].copy(), float(f[2]), float(f[3]))
             if k < last:
-                self._save(e)
+                self._save(sl)
 
     def _aug_predict_dt(self, p_before: np.ndarray, dt: float) -> None:
         FK.aug_predict(self.ekf.nominal, p_before, self.ekf.P, self.ekf.F, self._c, self._s,
                        self._sig)
-        self._sig += self.cfg.radius_scale_rw**2 * dt
+        self._sig += self._rw2 * dt
 
     def _inflate(self) -> None:
         """Open the position covariance (lost or never acquired): every snapshot and now."""
         add = self.cfg.reacquire_std_m**2
-        for e in self._hist:
-            e.P[15, 15] += add
-            e.P[16, 16] += add
+        self._h.inflate_position(add)
         self.ekf.P[15, 15] += add
         self.ekf.P[16, 16] += add
         self._gated_run = 0
         self.counts["reacquired"] += 1
 
     def _collect(self, z_loc: np.ndarray, j: int, tc: float) -> None:
-        e = self._hist[j]
-        live = j == len(self._hist) - 1
-        nom = self.ekf.nominal if live else e.nom
-        s = self._s if live else float(e.aug[0])
-        self._align_pairs.append((self._contact(nom, s, tc - e.t), z_loc))
+        h = self._h
+        sl = h.slot(j)
+        live = j == h.n - 1
+        nom = self.ekf.nominal if live else h.nom[sl]
+        s = self._s if live else float(h.aug[sl, 0])
+        self._align_pairs.append((self._contact(nom, s, tc - float(h.t[sl])), z_loc))
         if len(self._align_pairs) < self.cfg.align_fixes:
             return
         ps = np.array([a for a, _ in self._align_pairs])
