@@ -180,6 +180,19 @@ class PositionFixFilter:
         self._c[:] = h.aug[slot, 2:]
         self.ekf.R_shell = self._R0 * self._s
 
+    def exercise_kernels(self) -> None:
+        """Call every compiled kernel of the fix fusion once (a first call compiles it or
+        loads it from the cache): a period, then a fix at the previous one, re-run to the
+        present, whatever the alignment. Changes this filter's state and alignment: call
+        it on a scratch filter (``runtime.build.warm_up``)."""
+        self._set_alignment(self._origin, self._heading, True)
+        self.predict()
+        self.update_imu(np.zeros(3), np.array([0.0, 0.0, self.ekf.g]), self.base.t)
+        p = np.empty(2)
+        FK.contact_at(self.ekf.nominal, self.ekf.R_shell, 0.0, p)
+        z = np.linalg.solve(self._rot_inv, p) + self._origin
+        self.update_fix(float(z[0]), float(z[1]), 0.01, self.base.dt)
+
     # -- per period --------------------------------------------------------------------
     def predict(self, dt: float | None = None) -> None:
         """The wrapped ``predict`` (same contract), recorded in the history."""

@@ -70,8 +70,7 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
     scratch.update_encoders(np.zeros(2), np.zeros(2), 0.0)
     if type(scratch) is ShellEstimator:     # the core's per-period call (period_kernel)
         scratch.predict_update_imu(dt, np.zeros(3), np.array([0.0, 0.0, 9.81]), 2.0 * dt)
-    if isinstance(scratch, PositionFixFilter):
-        scratch.predict(dt)
-        scratch.update_fix(float(x0[0]), float(x0[1]), 0.01, dt)
+    if isinstance(scratch, PositionFixFilter):     # the fix fusion's, replay included
+        scratch.exercise_kernels()
     scratch.estimate()
     scratch.measured_state(np.zeros(12))

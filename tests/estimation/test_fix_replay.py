@@ -152,3 +152,14 @@ def test_replay_mode_validated() -> None:
     with pytest.raises(ValueError, match="replay"):
         PositionFixFilter(ShellEstimator(spec, EncoderSpec(), BALL, dt=spec.dt),
                           LocalizerParams(), replay="fast")
+
+
+def test_exercise_kernels_runs_the_replay_whatever_the_alignment() -> None:
+    from firmware_py.estimation.fix_replay import replay_kernel
+
+    spec = ImuSpec()
+    f = PositionFixFilter(ShellEstimator(spec, EncoderSpec(), BALL, dt=spec.dt),
+                          LocalizerParams(alignment="estimate", origin=(1.0, 2.0)))
+    f.exercise_kernels()
+    assert f.fix_status().accepted == 1
+    assert replay_kernel.signatures
