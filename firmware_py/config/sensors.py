@@ -126,12 +126,20 @@ class EstimatorParams:
     ``wheel_radius_multiplier`` of a wheel odometry): 1 uses the design radius; a value
     measured by a calibration roll (``firmware-py calibrate-radius``, docs/estimation.md)
     removes the dead-reckoning drift a radius error causes.
+
+    ``gyro_reacquire_after`` consecutive gated gyro frames open the rate and angular
+    acceleration covariances by ``reacquire_omega_std`` [rad/s], ``reacquire_alpha_std``
+    [rad/s^2] and retry the frame's gyro (``firmware_py.estimation.reacquire``: a slip
+    transient; 0 never); ``gate_fault_count`` consecutive gated frames still fault.
     """
 
     angular_jerk_psd: float = 100.0
     rolling_radius_scale: float = 1.0
     gate_probability: float = 0.9999
     gate_fault_count: int = 50
+    gyro_reacquire_after: int = 5
+    reacquire_omega_std: float = 0.5
+    reacquire_alpha_std: float = 20.0
     stale_imu_s: float = 0.02
     stale_encoders_s: float = 0.02
     max_tilt_std: float = 0.1
@@ -153,6 +161,10 @@ class EstimatorParams:
                 f"must be in (0.5, 1), got {self.gate_probability!r}")
         require(self.gate_fault_count >= 1, "gate_fault_count",
                 f"must be >= 1, got {self.gate_fault_count!r}")
+        require(self.gyro_reacquire_after >= 0, "gyro_reacquire_after",
+                f"must be >= 0 (0: never), got {self.gyro_reacquire_after!r}")
+        _positive("reacquire_omega_std", self.reacquire_omega_std)
+        _positive("reacquire_alpha_std", self.reacquire_alpha_std)
         for name in ("stale_imu_s", "stale_encoders_s", "max_tilt_std", "max_omega_std",
                      "max_yaw_std", "initial_tilt_std", "initial_yaw_std", "initial_omega_std",
                      "initial_alpha_std", "initial_position_std"):

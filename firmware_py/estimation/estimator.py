@@ -37,6 +37,7 @@ from firmware_py.estimation.kernels import (
     world_cov,
 )
 from firmware_py.estimation.measured import measured_state_kernel
+from firmware_py.estimation.reacquire import gyro_reacquire_kernel
 from firmware_py.estimation.types import Estimate, Health, build_frozen
 from firmware_py.model.kinematics import chart_margin, matrix_to_chart
 from firmware_py.model.params import BallParams
@@ -101,6 +102,8 @@ class ShellEstimator:
         self._sat_a = imu.accel_range - 0.5 * imu.accel_lsb
         self._max_tilt_var = self.cfg.max_tilt_std**2
         self._max_omega_var = self.cfg.max_omega_std**2
+        self._reacq_omega_var = self.cfg.reacquire_omega_std**2
+        self._reacq_alpha_var = self.cfg.reacquire_alpha_std**2
         self.reset(quat0, position0, omega0)
 
     def reset(self, quat0: Sequence[float] = (1.0, 0.0, 0.0, 0.0),
@@ -142,11 +145,12 @@ class ShellEstimator:
         self._last_imu_t = -math.inf
         self._last_enc_t = -math.inf
         self._gyro_gated_run = 0
+        self.reacquired = False     # the last IMU frame's gyro was re-acquired
         self.fault_reason: str | None = None
         self.counts = dict.fromkeys(
             ("imu_frames", "missed_periods", "rejected_nonfinite", "rejected_saturated",
              "rejected_gate_gyro", "rejected_gate_accel", "rejected_gate_mag",
-             "rejected_encoders"), 0)
+             "rejected_encoders", "gyro_reacquired"), 0)
 
     # -- per period ------------------------------------------------------------------
     def predict(self, dt: float | None = None) -> None:
@@ -211,7 +215,7 @@ class ShellEstimator:
             return False
         if not fuse:
             return False
-        return self._imu_status(st, t)
+        return self._imu_status(st, t, g)
 
     def update_imu(self, gyro: np.ndarray | Sequence[float], accel: np.ndarray | Sequence[float],
                    t: float, mag: np.ndarray | Sequence[float] | None = None) -> bool:
@@ -229,13 +233,15 @@ class ShellEstimator:
         if t <= self._last_imu_t:
             return False
         st = self.ekf.update_imu_frame(g, a, self._mount, self._sat_g, self._sat_a)
-        return self._imu_status(st, t, mag)
+        return self._imu_status(st, t, g, mag)
 
-    def _imu_status(self, st: int, t: float, mag: np.ndarray | Sequence[float] | None = None
-                    ) -> bool:
+    def _imu_status(self, st: int, t: float, gyro: np.ndarray,
+                    mag: np.ndarray | Sequence[float] | None = None) -> bool:
         # the counters and the gating fault of an IMU frame the filter has taken (status
-        # bits ``st`` of ``kernels.imu_frame_kernel``), then the optional magnetometer
+        # bits ``st`` of ``kernels.imu_frame_kernel``; ``gyro`` its sensor-frame reading),
+        # the gyro's re-acquisition, then the optional magnetometer
         counts = self.counts
+        self.reacquired = False
         if st & ST_NONFINITE:
             counts["rejected_nonfinite"] += 1
             return False
@@ -246,8 +252,15 @@ class ShellEstimator:
         if st & ST_GYRO_ACCEPTED:
             self._gyro_gated_run = 0
         elif st & ST_GYRO_GATED:
-            counts["rejected_gate_gyro"] += 1
             self._gyro_gated_run += 1
+            if self._gyro_gated_run == self.cfg.gyro_reacquire_after and self.reacquire_gyro(
+                    gyro):
+                counts["gyro_reacquired"] += 1
+                self._gyro_gated_run = 0
+                self.reacquired = True
+                st |= ST_GYRO_ACCEPTED
+            else:
+                counts["rejected_gate_gyro"] += 1
         if st & ST_ACCEL_GATED:
             counts["rejected_gate_accel"] += 1
         accepted = bool(st & (ST_GYRO_ACCEPTED | ST_ACCEL_ACCEPTED))
@@ -258,6 +271,14 @@ class ShellEstimator:
         if self._gyro_gated_run >= self.cfg.gate_fault_count and self.fault_reason is None:
             self.fault_reason = "estimator_gating"
         return accepted
+
+    def reacquire_gyro(self, gyro: np.ndarray) -> bool:
+        """Open the rate covariances and retry the gyro update of a sensor-frame reading
+        (``reacquire.gyro_reacquire_kernel``); True if it now passes the gate."""
+        ekf = self.ekf
+        return bool(gyro_reacquire_kernel(ekf.nominal, ekf.P, self._mount @ gyro, ekf.gyro_var,
+                                          ekf.gate, self._reacq_omega_var,
+                                          self._reacq_alpha_var, ekf._H3, ekf._S3, ekf.d2))
 
     def _update_mag(self, mag: Sequence[float]) -> bool:
         m = np.asarray(mag, dtype=float)

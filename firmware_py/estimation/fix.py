@@ -52,7 +52,12 @@ from firmware_py.estimation import fix_kernels as FK
 from firmware_py.estimation.estimator import ShellEstimator
 from firmware_py.estimation.fix_history import History
 from firmware_py.estimation.fix_replay import SCALE_MAX, SCALE_MIN, replay_kernel
-from firmware_py.estimation.kernels import N_ERR, ST_ACCEL_ACCEPTED, ST_GYRO_ACCEPTED
+from firmware_py.estimation.kernels import (
+    N_ERR,
+    ST_ACCEL_ACCEPTED,
+    ST_GYRO_ACCEPTED,
+    ST_GYRO_GATED,
+)
 from firmware_py.estimation.types import Estimate, Health
 
 __all__ = ["FixStatus", "PositionFixFilter", "procrustes_2d"]
@@ -221,9 +226,9 @@ class PositionFixFilter:
         if base.counts["imu_frames"] > n0:
             m = None if mag is None or not base.imu.magnetometer else np.array(mag, float)
             g, a = np.array(gyro, float), np.array(accel, float)
-            self._h.add_imu(g, a, m)
+            self._h.add_imu(g, a, m, base.reacquired)
             if self._radius:
-                self._aug_imu(nom_b, P_b, g, a, self._imu_status())
+                self._aug_imu(nom_b, P_b, g, a, self._imu_status(base.reacquired))
         return ok
 
     def update_encoders(self, q: Sequence[float], dq: Sequence[float], t: float) -> bool:
@@ -247,10 +252,13 @@ class PositionFixFilter:
         return getattr(self.base, name)
 
     # -- the radius-scale block ----------------------------------------------------------
-    def _imu_status(self) -> int:
-        """Which halves of the last IMU frame the filter accepted (its distances d2)."""
+    def _imu_status(self, reacquired: bool) -> int:
+        """Which halves of the last IMU frame the filter accepted (its distances d2).
+        A re-acquired gyro (accepted on its retry, ``reacquire``) does not count: the
+        block's update recomputes the frame from the state before it, without the
+        opened covariance, so it leaves that gyro out (an approximation, rare)."""
         d2, gate = self.ekf.d2, self.ekf.gate
-        return ((ST_GYRO_ACCEPTED if d2[0] <= gate else 0)
+        return ((ST_GYRO_ACCEPTED if d2[0] <= gate and not reacquired else 0)
                 | (ST_ACCEL_ACCEPTED if d2[1] <= gate else 0))
 
     def _aug_imu(self, nom_b: np.ndarray, P_b: np.ndarray, g: np.ndarray, a: np.ndarray,
@@ -353,7 +361,7 @@ class PositionFixFilter:
             self._sig, self._radius, self._R0, ekf.jerk_psd, ekf.gyro_rw_psd,
             ekf.accel_rw_psd, base._mount, base._sat_g, base._sat_a, ekf.gyro_var,
             ekf.accel_var, ekf.mag_var, ekf.mag_field, ekf.gate, ekf.lever_arm, ekf.g,
-            self._gate, self._rw2)
+            self._gate, self._rw2, base._reacq_omega_var, base._reacq_alpha_var)
         ekf.R_shell = self._R0 * self._s
 
     def _refilter_python(self, j: int, first: int) -> None:
@@ -377,6 +385,8 @@ class PositionFixFilter:
                     if self._radius:
                         nom_b, P_b = ekf.nominal.copy(), ekf.P.copy()
                     st = ekf.update_imu_frame(g, a, base._mount, base._sat_g, base._sat_a)
+                    if row[10] != 0.0 and st & ST_GYRO_GATED:
+                        base.reacquire_gyro(g)
                     if self._radius:
                         self._aug_imu(nom_b, P_b, g, a, st)
                     if row[9] != 0.0:

@@ -2,7 +2,8 @@
 
 Per control period (an entry): its time and step, the posterior at its end (nominal
 state, ``P``, the radius-scale block ``[s, sigma_s^2, c (17)]``), the IMU frames fused in
-it (``[gyro (3), accel (3), mag (3), has_mag]``, sensor frame) and the fixes applied at
+it (``[gyro (3), accel (3), mag (3), has_mag, reacquired]``, sensor frame; the last
+flag: the frame's gyro was re-acquired, ``reacquire``) and the fixes applied at
 it (``[z_x, z_y, r_var, dt_c]``, controller frame). Why arrays: the compiled replay
 (``fix_replay.replay_kernel``) reads and rewrites them in place, with no Python object
 per period. Entry ``k`` (0 the oldest, ``n - 1`` the live period, whose posterior is the
@@ -31,7 +32,7 @@ class History:
         self.P = np.zeros((d, N_ERR, N_ERR))
         self.aug = np.zeros((d, 2 + N_ERR))
         self.n_imu = np.zeros(d, dtype=np.int64)
-        self.imu = np.zeros((d, 1, 10))
+        self.imu = np.zeros((d, 1, 11))
         self.n_fix = np.zeros(d, dtype=np.int64)
         self.fix = np.zeros((d, 1, 4))
         self.head = 0
@@ -60,7 +61,8 @@ class History:
         self.n_fix[s] = 0
         return s
 
-    def add_imu(self, gyro: np.ndarray, accel: np.ndarray, mag: np.ndarray | None) -> None:
+    def add_imu(self, gyro: np.ndarray, accel: np.ndarray, mag: np.ndarray | None,
+                reacquired: bool = False) -> None:
         """Record an IMU frame fused in the live period."""
         s = self.slot(self.n - 1)
         i = int(self.n_imu[s])
@@ -74,6 +76,7 @@ class History:
         else:
             row[6:9] = mag
             row[9] = 1.0
+        row[10] = 1.0 if reacquired else 0.0
         self.n_imu[s] = i + 1
 
     def add_fix(self, k: int, z: np.ndarray, r_var: float, dtc: float) -> int:

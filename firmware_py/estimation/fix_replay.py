@@ -20,11 +20,13 @@ from numba import njit
 from firmware_py.estimation.fix_kernels import aug_imu_update, aug_predict, fix_update
 from firmware_py.estimation.kernels import (
     N_ERR,
+    ST_GYRO_GATED,
     imu_frame_kernel,
     mag_model,
     predict_kernel,
     update3,
 )
+from firmware_py.estimation.reacquire import gyro_reacquire_kernel
 
 __all__ = ["replay_kernel", "SCALE_MIN", "SCALE_MAX"]
 
@@ -36,13 +38,16 @@ SCALE_MAX = 2.0
 @njit(cache=True)
 def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_nfix, h_fix,
                   first_fix, xn, P, F, H, S, d2, c, s, sig, radius, R0, qj, qbg, qba, mount,
-                  sat_g, sat_a, rg, ra, rm, field, gate, lever, g, fix_gate, rw2):
+                  sat_g, sat_a, rg, ra, rm, field, gate, lever, g, fix_gate, rw2, reacq_w,
+                  reacq_a):
     """Re-filter entries ``j .. n - 1`` of the ring (module docstring) into the live state
     ``xn``, ``P``, ``c`` (in place); ``s``, ``sig``: the radius scale and its variance at
     the live state (used when ``j`` is the live entry). At entry ``j`` only its fixes from
     index ``first_fix`` on are applied (the earlier ones are in its stored posterior).
     ``F``, ``H``, ``S``, ``d2``: the filter's work arrays, left as the last step left
-    them. Returns the live ``(s, sigma_s^2)``.
+    them. An IMU frame whose gyro was re-acquired live (``reacquire``) is re-acquired
+    again if its gyro fails the gate again (``reacq_w``, ``reacq_a``: the variances the
+    covariance is opened by). Returns the live ``(s, sigma_s^2)``.
     """
     last = n - 1
     slot = (head + j) % depth
@@ -83,6 +88,9 @@ def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_n
                     Pb = P.copy()
                 st = imu_frame_kernel(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever,
                                       R, g, H, S, d2)
+                if h_imu[slot, i, 10] != 0.0 and st & ST_GYRO_GATED:
+                    gyro_reacquire_kernel(xn, P, np.dot(mount, gs), rg, gate, reacq_w, reacq_a,
+                                          H, S, d2)
                 if radius:
                     sig, ds = aug_imu_update(xb, Pb, c, sig, np.dot(mount, gs),
                                              np.dot(mount, acs), st, rg, ra, lever, R, g)

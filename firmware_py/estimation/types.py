@@ -49,6 +49,7 @@ class Health:
     rejected_gate_accel: int
     rejected_gate_mag: int
     rejected_encoders: int
+    gyro_reacquired: int
 
 
 @dataclass(frozen=True)
