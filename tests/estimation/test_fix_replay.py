@@ -163,3 +163,25 @@ def test_exercise_kernels_runs_the_replay_whatever_the_alignment() -> None:
     f.exercise_kernels()
     assert f.fix_status().accepted == 1
     assert replay_kernel.signatures
+
+
+def test_compiled_replay_equals_the_python_loop_across_a_gyro_reacquisition() -> None:
+    # the slip transient of test_reacquire: the live gyro is re-acquired, and fixes 40 ms
+    # old re-run those periods (the frame's flag re-acquires again in both loops)
+    from tests.estimation.test_reacquire import slip_imu
+
+    spec = ImuSpec()
+    filters = _pair(LocalizerParams(radius_state=True), spec)
+    for k, (quat, _, gyro, accel) in enumerate(slip_imu(0.4)):
+        for f in filters:
+            if k == 0:
+                f.reset(quat, (0.0, 0.0), (0.0, 0.0, 0.0))
+            else:
+                f.predict()
+            f.update_imu(gyro, accel, k * spec.dt)
+        if k % 10 == 5:
+            got = [f.update_fix(0.0, 0.0, 0.005, 0.04) for f in filters]
+            assert got[0] == got[1]
+            _assert_same(*filters)
+    assert all(f.base.counts["gyro_reacquired"] >= 1 for f in filters)
+    assert filters[0].fix_status() == filters[1].fix_status()

@@ -16,36 +16,43 @@ SPEC = ImuSpec()
 DT = SPEC.dt
 
 
-def _slip_run(est_params: EstimatorParams, alpha_slip: float = 40.0, t_slip: float = 0.04,
-              gyro_offset: np.ndarray | None = None, duration: float = 0.6, seed: int = 2):
-    """At rest until 0.2 s, then the shell spins up about x at ``alpha_slip`` [rad/s^2]
-    for ``t_slip`` s while its centre stays put (it slips: the contact lets go), then
-    rolls on at the rate reached. ``gyro_offset``: added to the gyro from 0.2 s on (a
-    sensor fault instead). Returns the estimator and the body-rate error at the end (the
-    world rate also carries the yaw error the transient left, unobservable here)."""
+def slip_imu(duration: float, alpha_slip: float = 40.0, t_slip: float = 0.04,
+             gyro_offset: np.ndarray | None = None, seed: int = 2):
+    """IMU samples ``(true quat, true world rate, gyro, accel)``: at rest until 0.2 s,
+    then the shell spins up about x at ``alpha_slip`` [rad/s^2] for ``t_slip`` s while
+    its centre stays put (it slips: the contact lets go), then rolls on at the rate
+    reached. ``gyro_offset``: added to the gyro from 0.2 s on (a sensor fault instead).
+    One per period."""
     imu = ImuModel(SPEC, R=BALL.R, g=BALL.g, seed=seed)
-    est = ShellEstimator(SPEC, EncoderSpec(), BALL, est_params, dt=DT)
-    mount = quat_matrix(np.asarray(SPEC.mount_quat, float))
-    r0 = Rotation.identity()
     theta, w = 0.0, 0.0
-    quat = wxyz(r0)
     for k in range(int(duration / DT)):
         t = k * DT
-        slipping = 0.2 <= t < 0.2 + t_slip
-        a = alpha_slip if slipping else 0.0
-        quat = wxyz(Rotation.from_rotvec([theta, 0.0, 0.0]) * r0)
-        omega, alpha = np.array([w, 0.0, 0.0]), np.array([a, 0.0, 0.0])
-        # the centre: still while slipping, rolling (omega x r, constant) after
-        s = imu.measure(quat, omega, alpha, np.zeros(3))
+        a = alpha_slip if 0.2 <= t < 0.2 + t_slip else 0.0
+        quat = wxyz(Rotation.from_rotvec([theta, 0.0, 0.0]))
+        # the centre: still while slipping, rolling at a constant rate after
+        omega = np.array([w, 0.0, 0.0])
+        s = imu.measure(quat, omega, np.array([a, 0.0, 0.0]), np.zeros(3))
         gyro = s.gyro if gyro_offset is None or t < 0.2 else s.gyro + gyro_offset
+        yield quat, omega, gyro, s.accel
+        theta += w * DT + 0.5 * a * DT * DT
+        w += a * DT
+
+
+def _slip_run(est_params: EstimatorParams, duration: float = 0.6, **kw):
+    """The estimator through :func:`slip_imu`; returns it and the body-rate error at the
+    end (the world rate also carries the yaw error the transient left, unobservable
+    here)."""
+    est = ShellEstimator(SPEC, EncoderSpec(), BALL, est_params, dt=DT)
+    mount = quat_matrix(np.asarray(SPEC.mount_quat, float))
+    last = None
+    for k, sample in enumerate(slip_imu(duration, **kw)):
+        quat, _, gyro, accel = last = sample
         if k == 0:
             est.reset(quat, (0.0, 0.0), quat_matrix(quat) @ mount @ gyro)
         else:
             est.predict(DT)
-        est.update_imu(gyro, s.accel, t)
-        theta += w * DT + 0.5 * a * DT * DT
-        w += a * DT
-    w_body = quat_matrix(quat).T @ omega      # the last sample's truth
+        est.update_imu(gyro, accel, k * DT)
+    w_body = quat_matrix(last[0]).T @ last[1]       # the truth at the last sample
     return est, float(np.linalg.norm(est.ekf.nominal[4:7] - w_body))
 
 
