@@ -176,6 +176,7 @@ def run_one(sc: Any, duration: float, seed: int, loc: LocalizerSimConfig | None,
         "outliers_injected": adapter.loc.outliers if adapter.loc is not None else 0,
         "slipping_fraction": plant.slipping_steps / max(plant.steps, 1),
         "estimator_faults": adapter.faults,
+        "gyro_reacquired": adapter.estimator.base.counts["gyro_reacquired"],
         "update_fix_mean_us": (adapter.fix_s / max(st.accepted + st.rejected_gate, 1)) * 1e6,
         "wall_s": round(wall, 1),
     }

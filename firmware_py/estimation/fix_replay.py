@@ -6,33 +6,225 @@ propagation (``kernels.predict_kernel``, eq. (1) for the position), the radius-s
 block's propagation, each stored IMU frame (``kernels.imu_frame_kernel`` and the block's
 share, ``fix_kernels.aug_imu_update``), the optional magnetometer update, then the
 period's fixes (``fix_kernels.fix_update``), saving every posterior but the live one.
-These are the steps, in the same order and with the same kernels, of the Python loop
+These are the steps, in the same order, of the Python loop
 ``PositionFixFilter._refilter_python``; tests/estimation/test_fix_replay.py holds the two
-equal. Why: the Python loop costs 40-90 us of interpreter per stored period, 20-40
-periods per fix at 40-80 ms latency, against a 2 ms control period.
+equal to a tolerance of reordered float arithmetic. Why: the Python loop costs 40-90 us
+of interpreter per stored period, 20-40 periods per fix at 40-80 ms latency, against a
+2 ms control period.
+
+The same equations as the live filter's kernels, but not the same code for the three
+that dominate, because their small products go through BLAS calls whose overhead is
+most of their time: ``F P F^T`` (:func:`_fpft`, only the rows and columns where
+``F != I``: ``kernels.F_ROWS``), the 3-vector update (:func:`_update3`, loops) and the
+radius block's update (:func:`_aug_seq`, loops, the 3x3 inverse in closed form). The
+live path keeps its kernels (its results, and the committed traces, stay bit for bit).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-from firmware_py.estimation.fix_kernels import aug_imu_update, aug_predict, fix_update
+from firmware_py.estimation.fix_kernels import aug_predict, fix_update
 from firmware_py.estimation.kernels import (
+    F_COLS,
+    F_ROWS,
     N_ERR,
+    ST_ACCEL_ACCEPTED,
+    ST_ACCEL_GATED,
+    ST_ACCEL_SATURATED,
+    ST_GYRO_ACCEPTED,
     ST_GYRO_GATED,
-    imu_frame_kernel,
+    ST_GYRO_SATURATED,
+    ST_NONFINITE,
+    accel_model,
+    gyro_model,
+    inject,
     mag_model,
-    predict_kernel,
-    update3,
+    process_noise_kernel,
+    transition_kernel,
 )
-from firmware_py.estimation.reacquire import gyro_reacquire_kernel
 
 __all__ = ["replay_kernel", "SCALE_MIN", "SCALE_MAX"]
 
 #: Clamp of the radius scale ``s`` (a diverging scale must not invert the position).
 SCALE_MIN = 0.5
 SCALE_MAX = 2.0
+
+
+@njit(cache=True)
+def _fpft(F, P, A):
+    """``P <- F P F^T`` for the filter's ``F`` (identity but in ``F_ROWS``, whose
+    off-diagonal entries lie in the first ``F_COLS`` columns); ``A`` (17, 17) work."""
+    A[:, :] = P
+    for i in F_ROWS:
+        for j in range(F_COLS):
+            f = F[i, j]
+            if j != i and f != 0.0:
+                for k in range(N_ERR):
+                    A[i, k] += f * P[j, k]
+    P[:, :] = A
+    for k in F_ROWS:
+        for j in range(F_COLS):
+            f = F[k, j]
+            if j != k and f != 0.0:
+                for i in range(N_ERR):
+                    P[i, k] += A[i, j] * f
+
+
+@njit(cache=True)
+def _inv3(S, Si):
+    """Closed-form inverse of a 3x3 ``S`` into ``Si`` (as ``kernels.update3``)."""
+    a, b, c = S[0, 0], S[0, 1], S[0, 2]
+    d, e, f = S[1, 0], S[1, 1], S[1, 2]
+    g_, h, k = S[2, 0], S[2, 1], S[2, 2]
+    det = a * (e * k - f * h) - b * (d * k - f * g_) + c * (d * h - e * g_)
+    Si[0, 0] = (e * k - f * h) / det
+    Si[0, 1] = (c * h - b * k) / det
+    Si[0, 2] = (b * f - c * e) / det
+    Si[1, 0] = (f * g_ - d * k) / det
+    Si[1, 1] = (a * k - c * g_) / det
+    Si[1, 2] = (c * d - a * f) / det
+    Si[2, 0] = (d * h - e * g_) / det
+    Si[2, 1] = (b * g_ - a * h) / det
+    Si[2, 2] = (a * e - b * d) / det
+
+
+@njit(cache=True)
+def _gain(P, H, r_var, S, Si, PHt):
+    """``PHt = P H^T``, ``S = H P H^T + r I``, ``Si = S^-1`` (3-vector measurement)."""
+    for i in range(N_ERR):
+        for m in range(3):
+            acc = 0.0
+            for j in range(N_ERR):
+                acc += P[i, j] * H[m, j]
+            PHt[i, m] = acc
+    for m in range(3):
+        for q in range(3):
+            acc = 0.0
+            for j in range(N_ERR):
+                acc += H[m, j] * PHt[j, q]
+            S[m, q] = acc
+        S[m, m] += r_var
+    _inv3(S, Si)
+
+
+@njit(cache=True)
+def _update3(xn, P, y, H, r_var, gate, S, Si, PHt, K, dx):
+    """``kernels.update3`` (gated 3-vector update) in loops; work arrays ``Si`` (3, 3),
+    ``PHt``, ``K`` (17, 3), ``dx`` (17,). Returns the squared Mahalanobis distance."""
+    _gain(P, H, r_var, S, Si, PHt)
+    d2 = 0.0
+    for m in range(3):
+        for q in range(3):
+            d2 += y[m] * Si[m, q] * y[q]
+    if not (d2 <= gate):
+        return d2
+    for i in range(N_ERR):
+        for m in range(3):
+            K[i, m] = PHt[i, 0] * Si[0, m] + PHt[i, 1] * Si[1, m] + PHt[i, 2] * Si[2, m]
+        dx[i] = K[i, 0] * y[0] + K[i, 1] * y[1] + K[i, 2] * y[2]
+    for i in range(N_ERR):
+        for j in range(i, N_ERR):
+            a = P[i, j] - (K[i, 0] * PHt[j, 0] + K[i, 1] * PHt[j, 1] + K[i, 2] * PHt[j, 2])
+            b = P[j, i] - (K[j, 0] * PHt[i, 0] + K[j, 1] * PHt[i, 1] + K[j, 2] * PHt[i, 2])
+            m_ = 0.5 * (a + b)
+            P[i, j] = m_
+            P[j, i] = m_
+    inject(xn, dx)
+    return d2
+
+
+@njit(cache=True)
+def _aug_seq(xn, P, c, sig, H, y, r_var, S, Si, PHt, K, dx):
+    """``fix_kernels._aug_seq`` in loops: one accepted update of ``(dx, s)`` on the
+    copies ``xn``, ``P``; ``c`` in place. Returns ``(sigma_s^2, ds)``."""
+    _gain(P, H, r_var, S, Si, PHt)
+    Hc = np.empty(3)
+    for m in range(3):
+        acc = 0.0
+        for j in range(N_ERR):
+            acc += H[m, j] * c[j]
+        Hc[m] = acc
+    ds = 0.0
+    dsig = 0.0
+    for m in range(3):
+        ks = Si[m, 0] * Hc[0] + Si[m, 1] * Hc[1] + Si[m, 2] * Hc[2]
+        ds += ks * y[m]
+        dsig += ks * Hc[m]
+    for i in range(N_ERR):
+        for m in range(3):
+            K[i, m] = PHt[i, 0] * Si[0, m] + PHt[i, 1] * Si[1, m] + PHt[i, 2] * Si[2, m]
+        c[i] -= K[i, 0] * Hc[0] + K[i, 1] * Hc[1] + K[i, 2] * Hc[2]
+        dx[i] = K[i, 0] * y[0] + K[i, 1] * y[1] + K[i, 2] * y[2]
+    for i in range(N_ERR):
+        for j in range(N_ERR):
+            P[i, j] -= K[i, 0] * PHt[j, 0] + K[i, 1] * PHt[j, 1] + K[i, 2] * PHt[j, 2]
+    inject(xn, dx)
+    return sig - dsig, ds
+
+
+@njit(cache=True)
+def _imu_frame(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever, R, g, H, S, d2,
+               gb, ab, h3, y3, Si, PHt, K, dx):
+    """``kernels.imu_frame_kernel`` (validation, mount rotation, gyro then accel update;
+    ST_* bits) with :func:`_update3`; ``gb``, ``ab`` receive the body-frame readings."""
+    for i in range(3):
+        if not (math.isfinite(gs[i]) and math.isfinite(acs[i])):
+            return ST_NONFINITE
+    status = 0
+    use_g = True
+    use_a = True
+    for i in range(3):
+        if abs(gs[i]) >= sat_g:
+            use_g = False
+        if abs(acs[i]) >= sat_a:
+            use_a = False
+    for i in range(3):
+        gb[i] = mount[i, 0] * gs[0] + mount[i, 1] * gs[1] + mount[i, 2] * gs[2]
+        ab[i] = mount[i, 0] * acs[0] + mount[i, 1] * acs[1] + mount[i, 2] * acs[2]
+    d2[0] = np.nan
+    d2[1] = np.nan
+    if use_g:
+        gyro_model(xn, h3, H)
+        for i in range(3):
+            y3[i] = gb[i] - h3[i]
+        d2[0] = _update3(xn, P, y3, H, rg, gate, S, Si, PHt, K, dx)
+        status |= ST_GYRO_ACCEPTED if d2[0] <= gate else ST_GYRO_GATED
+    else:
+        status |= ST_GYRO_SATURATED
+    if use_a:
+        accel_model(xn, lever, R, g, h3, H)
+        for i in range(3):
+            y3[i] = ab[i] - h3[i]
+        d2[1] = _update3(xn, P, y3, H, ra, gate, S, Si, PHt, K, dx)
+        status |= ST_ACCEL_ACCEPTED if d2[1] <= gate else ST_ACCEL_GATED
+    else:
+        status |= ST_ACCEL_SATURATED
+    return status
+
+
+@njit(cache=True)
+def _aug_imu(xb, Pb, c, sig, gb, ab, status, rg, ra, lever, R, g, H, h3, y3, S, Si, PHt, K,
+             dx):
+    """``fix_kernels.aug_imu_update`` on the copies ``xb``, ``Pb`` of the state before
+    the frame (advanced in place) with :func:`_aug_seq`. Returns ``(sigma_s^2, ds)``."""
+    ds = 0.0
+    if status & ST_GYRO_ACCEPTED:
+        gyro_model(xb, h3, H)
+        for i in range(3):
+            y3[i] = gb[i] - h3[i]
+        sig, d = _aug_seq(xb, Pb, c, sig, H, y3, rg, S, Si, PHt, K, dx)
+        ds += d
+    if status & ST_ACCEL_ACCEPTED:
+        accel_model(xb, lever, R, g, h3, H)
+        for i in range(3):
+            y3[i] = ab[i] - h3[i]
+        sig, d = _aug_seq(xb, Pb, c, sig, H, y3, ra, S, Si, PHt, K, dx)
+        ds += d
+    return max(sig, 0.0), ds
 
 
 @njit(cache=True)
@@ -67,15 +259,24 @@ def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_n
     h3 = np.empty(3)
     y3 = np.empty(3)
     z = np.empty(2)
-    xb = xn
-    Pb = P
+    gb = np.empty(3)
+    ab = np.empty(3)
+    Si = np.empty((3, 3))
+    PHt = np.empty((N_ERR, 3))
+    K = np.empty((N_ERR, 3))
+    dx = np.empty(N_ERR)
+    A = np.empty((N_ERR, N_ERR))
+    xb = np.empty_like(xn)
+    Pb = np.empty_like(P)
     for k in range(j, n):
         slot = (head + k) % depth
         if k > j:
             p_before[0] = xn[16]
             p_before[1] = xn[17]
             dt = h_dt[slot]
-            predict_kernel(xn, P, dt, R, qj, qbg, qba, F)
+            Rm = transition_kernel(xn, dt, R, F)
+            _fpft(F, P, A)
+            process_noise_kernel(P, dt, R, qj, qbg, qba, Rm)
             if radius:
                 aug_predict(xn, p_before, P, F, c, s, sig)
                 sig += rw2 * dt
@@ -84,26 +285,32 @@ def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_n
                     gs[q] = h_imu[slot, i, q]
                     acs[q] = h_imu[slot, i, 3 + q]
                 if radius:
-                    xb = xn.copy()
-                    Pb = P.copy()
-                st = imu_frame_kernel(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever,
-                                      R, g, H, S, d2)
+                    xb[:] = xn
+                    Pb[:, :] = P
+                st = _imu_frame(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever, R, g,
+                                H, S, d2, gb, ab, h3, y3, Si, PHt, K, dx)
                 if h_imu[slot, i, 10] != 0.0 and st & ST_GYRO_GATED:
-                    gyro_reacquire_kernel(xn, P, np.dot(mount, gs), rg, gate, reacq_w, reacq_a,
-                                          H, S, d2)
+                    # ``reacquire.gyro_reacquire_kernel`` with the loop update
+                    for q in range(3):
+                        P[3 + q, 3 + q] += reacq_w
+                        P[6 + q, 6 + q] += reacq_a
+                    gyro_model(xn, h3, H)
+                    for q in range(3):
+                        y3[q] = gb[q] - h3[q]
+                    d2[0] = _update3(xn, P, y3, H, rg, gate, S, Si, PHt, K, dx)
                 if radius:
-                    sig, ds = aug_imu_update(xb, Pb, c, sig, np.dot(mount, gs),
-                                             np.dot(mount, acs), st, rg, ra, lever, R, g)
+                    sig, ds = _aug_imu(xb, Pb, c, sig, gb, ab, st, rg, ra, lever, R, g, H, h3,
+                                       y3, S, Si, PHt, K, dx)
                     s = min(max(s + ds, SCALE_MIN), SCALE_MAX)
                     R = R0 * s
                 if h_imu[slot, i, 9] != 0.0:
                     for q in range(3):
                         ms[q] = h_imu[slot, i, 6 + q]
                     mag_model(xn, field, h3, H)
-                    mb = np.dot(mount, ms)
                     for q in range(3):
-                        y3[q] = mb[q] - h3[q]
-                    update3(xn, P, y3, H, rm, gate, S)
+                        y3[q] = (mount[q, 0] * ms[0] + mount[q, 1] * ms[1] + mount[q, 2] * ms[2]
+                                 - h3[q])
+                    _update3(xn, P, y3, H, rm, gate, S, Si, PHt, K, dx)
         f0 = first_fix if k == j else 0
         for i in range(f0, h_nfix[slot]):
             z[0] = h_fix[slot, i, 0]

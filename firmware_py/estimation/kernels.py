@@ -61,6 +61,21 @@ def predict_kernel(xn, P, dt, R, qj, qbg, qba, F):
     ``qj`` angular jerk PSD [rad^2/s^5]; ``qbg``, ``qba`` bias random-walk PSDs
     [(rad/s)^2/s, (m/s^2)^2/s]; ``F`` (17, 17) work array, left holding the transition.
     """
+    Rm = transition_kernel(xn, dt, R, F)
+    P[:, :] = np.dot(np.dot(F, P), F.T)
+    process_noise_kernel(P, dt, R, qj, qbg, qba, Rm)
+
+
+#: Rows of ``F - I`` that are not zero (attitude, rate, position), and its columns
+#: (attitude, rate, angular acceleration): ``F P F^T`` touches only these.
+F_ROWS = (0, 1, 2, 3, 4, 5, 15, 16)
+F_COLS = 9
+
+
+@njit(cache=True)
+def transition_kernel(xn, dt, R, F):
+    """The nominal state's propagation by ``dt`` (in place) and the transition ``F``
+    (:func:`predict_kernel`'s first half); returns the attitude matrix before the step."""
     dt2 = dt * dt
     Rm = quat_to_matrix(xn[0:4])
     w_w = np.dot(Rm, xn[4:7])
@@ -96,8 +111,14 @@ def predict_kernel(xn, P, dt, R, qj, qbg, qba, F):
     F[15, 2] = R * dt * w_w[0]
     F[16, 1] = -R * dt * w_w[2]    # -(dtheta x w)_x = -(dth_y w_z - dth_z w_y)
     F[16, 2] = R * dt * w_w[1]
-    P[:, :] = np.dot(np.dot(F, P), F.T)
+    return Rm
 
+
+@njit(cache=True)
+def process_noise_kernel(P, dt, R, qj, qbg, qba, Rm):
+    """``P += Q(dt)`` and symmetrise (:func:`predict_kernel`'s last part; ``Rm`` the
+    attitude matrix before the step)."""
+    dt2 = dt * dt
     # Discrete noise of the jerk-driven triple integrator (theta, omega, alpha) per
     # body axis; theta is world-frame, hence the rotation R in its cross terms; the
     # position integrates R omega_b like theta does, scaled by R_s through S.

@@ -4,6 +4,7 @@ both, the same outcomes, the same state to a tolerance of reordered float arithm
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -39,6 +40,16 @@ def _assert_same(a: PositionFixFilter, b: PositionFixFilter) -> None:
     np.testing.assert_allclose(h.nom[used], g.nom[used], rtol=RTOL, atol=ATOL)
     np.testing.assert_allclose(h.P[used], g.P[used], rtol=RTOL, atol=ATOL)
     np.testing.assert_allclose(h.aug[used], g.aug[used], rtol=RTOL, atol=ATOL)
+
+
+def _same_status(a: PositionFixFilter, b: PositionFixFilter) -> None:
+    sa, sb = dataclasses.asdict(a.fix_status()), dataclasses.asdict(b.fix_status())
+    for key, va in sa.items():
+        if isinstance(va, float):
+            assert va == pytest.approx(sb[key], rel=RTOL, abs=ATOL), key
+        else:
+            assert va == pytest.approx(sb[key], rel=RTOL, abs=ATOL) if key.startswith(
+                "alignment") else va == sb[key], key
 
 
 def _drive(params: LocalizerParams, duration: float, seed: int, magnetometer: bool = False,
@@ -82,7 +93,7 @@ def _drive(params: LocalizerParams, duration: float, seed: int, magnetometer: bo
             outcomes.append(got[0])
             _assert_same(*filters)
     _assert_same(*filters)
-    assert filters[0].fix_status() == filters[1].fix_status()
+    _same_status(*filters)
     return filters, outcomes
 
 
@@ -184,4 +195,4 @@ def test_compiled_replay_equals_the_python_loop_across_a_gyro_reacquisition() ->
             assert got[0] == got[1]
             _assert_same(*filters)
     assert all(f.base.counts["gyro_reacquired"] >= 1 for f in filters)
-    assert filters[0].fix_status() == filters[1].fix_status()
+    _same_status(*filters)
