@@ -16,8 +16,9 @@ The same equations as the live filter's kernels, but not the same code for the t
 that dominate, because their small products go through BLAS calls whose overhead is
 most of their time: ``F P F^T`` (:func:`_fpft`, only the rows and columns where
 ``F != I``: ``kernels.F_ROWS``), the 3-vector update (:func:`_update3`, loops) and the
-radius block's update (:func:`_aug_seq`, loops, the 3x3 inverse in closed form). The
-live path keeps its kernels (its results, and the committed traces, stay bit for bit).
+radius block's update (in the same pass as the 17-state one, :func:`_block`, instead of
+recomputed on a copy). The live path keeps its kernels (its results, and the committed
+traces, stay bit for bit).
 """
 
 from __future__ import annotations
@@ -112,9 +113,29 @@ def _gain(P, H, r_var, S, Si, PHt):
 
 
 @njit(cache=True)
-def _update3(xn, P, y, H, r_var, gate, S, Si, PHt, K, dx):
-    """``kernels.update3`` (gated 3-vector update) in loops; work arrays ``Si`` (3, 3),
-    ``PHt``, ``K`` (17, 3), ``dx`` (17,). Returns the squared Mahalanobis distance."""
+def _block(c, blk, H, Si, K, y):
+    """The radius-scale block's share of an accepted 3-vector update (``H`` has no
+    column for ``s``): ``K_s = (H c)^T S^-1``, ``ds += K_s y``, ``sigma_s^2 -= K_s H c``
+    (``blk = [sigma_s^2, ds]``), ``c -= K H c``."""
+    Hc = np.empty(3)
+    for m in range(3):
+        acc = 0.0
+        for j in range(N_ERR):
+            acc += H[m, j] * c[j]
+        Hc[m] = acc
+    for m in range(3):
+        ks = Si[m, 0] * Hc[0] + Si[m, 1] * Hc[1] + Si[m, 2] * Hc[2]
+        blk[1] += ks * y[m]
+        blk[0] -= ks * Hc[m]
+    for i in range(N_ERR):
+        c[i] -= K[i, 0] * Hc[0] + K[i, 1] * Hc[1] + K[i, 2] * Hc[2]
+
+
+@njit(cache=True)
+def _update3(xn, P, y, H, r_var, gate, S, Si, PHt, K, dx, c, blk, radius):
+    """``kernels.update3`` (gated 3-vector update) in loops, with the radius block's
+    share (:func:`_block`) if ``radius``; work arrays ``Si`` (3, 3), ``PHt``, ``K``
+    (17, 3), ``dx`` (17,). Returns the squared Mahalanobis distance."""
     _gain(P, H, r_var, S, Si, PHt)
     d2 = 0.0
     for m in range(3):
@@ -126,6 +147,8 @@ def _update3(xn, P, y, H, r_var, gate, S, Si, PHt, K, dx):
         for m in range(3):
             K[i, m] = PHt[i, 0] * Si[0, m] + PHt[i, 1] * Si[1, m] + PHt[i, 2] * Si[2, m]
         dx[i] = K[i, 0] * y[0] + K[i, 1] * y[1] + K[i, 2] * y[2]
+    if radius:
+        _block(c, blk, H, Si, K, y)
     for i in range(N_ERR):
         for j in range(i, N_ERR):
             a = P[i, j] - (K[i, 0] * PHt[j, 0] + K[i, 1] * PHt[j, 1] + K[i, 2] * PHt[j, 2])
@@ -138,39 +161,13 @@ def _update3(xn, P, y, H, r_var, gate, S, Si, PHt, K, dx):
 
 
 @njit(cache=True)
-def _aug_seq(xn, P, c, sig, H, y, r_var, S, Si, PHt, K, dx):
-    """``fix_kernels._aug_seq`` in loops: one accepted update of ``(dx, s)`` on the
-    copies ``xn``, ``P``; ``c`` in place. Returns ``(sigma_s^2, ds)``."""
-    _gain(P, H, r_var, S, Si, PHt)
-    Hc = np.empty(3)
-    for m in range(3):
-        acc = 0.0
-        for j in range(N_ERR):
-            acc += H[m, j] * c[j]
-        Hc[m] = acc
-    ds = 0.0
-    dsig = 0.0
-    for m in range(3):
-        ks = Si[m, 0] * Hc[0] + Si[m, 1] * Hc[1] + Si[m, 2] * Hc[2]
-        ds += ks * y[m]
-        dsig += ks * Hc[m]
-    for i in range(N_ERR):
-        for m in range(3):
-            K[i, m] = PHt[i, 0] * Si[0, m] + PHt[i, 1] * Si[1, m] + PHt[i, 2] * Si[2, m]
-        c[i] -= K[i, 0] * Hc[0] + K[i, 1] * Hc[1] + K[i, 2] * Hc[2]
-        dx[i] = K[i, 0] * y[0] + K[i, 1] * y[1] + K[i, 2] * y[2]
-    for i in range(N_ERR):
-        for j in range(N_ERR):
-            P[i, j] -= K[i, 0] * PHt[j, 0] + K[i, 1] * PHt[j, 1] + K[i, 2] * PHt[j, 2]
-    inject(xn, dx)
-    return sig - dsig, ds
-
-
-@njit(cache=True)
 def _imu_frame(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever, R, g, H, S, d2,
-               gb, ab, h3, y3, Si, PHt, K, dx):
+               gb, ab, h3, y3, Si, PHt, K, dx, c, blk, radius):
     """``kernels.imu_frame_kernel`` (validation, mount rotation, gyro then accel update;
-    ST_* bits) with :func:`_update3`; ``gb``, ``ab`` receive the body-frame readings."""
+    ST_* bits) with :func:`_update3`; ``gb``, ``ab`` receive the body-frame readings.
+    With ``radius`` the block's share of each accepted half goes into ``c``, ``blk``:
+    the joint update of ``(dx, s)`` that ``fix_kernels.aug_imu_update`` recomputes on a
+    copy of the state before the frame in the live path, done here in the same pass."""
     for i in range(3):
         if not (math.isfinite(gs[i]) and math.isfinite(acs[i])):
             return ST_NONFINITE
@@ -191,7 +188,7 @@ def _imu_frame(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever, R, g, H
         gyro_model(xn, h3, H)
         for i in range(3):
             y3[i] = gb[i] - h3[i]
-        d2[0] = _update3(xn, P, y3, H, rg, gate, S, Si, PHt, K, dx)
+        d2[0] = _update3(xn, P, y3, H, rg, gate, S, Si, PHt, K, dx, c, blk, radius)
         status |= ST_GYRO_ACCEPTED if d2[0] <= gate else ST_GYRO_GATED
     else:
         status |= ST_GYRO_SATURATED
@@ -199,32 +196,11 @@ def _imu_frame(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever, R, g, H
         accel_model(xn, lever, R, g, h3, H)
         for i in range(3):
             y3[i] = ab[i] - h3[i]
-        d2[1] = _update3(xn, P, y3, H, ra, gate, S, Si, PHt, K, dx)
+        d2[1] = _update3(xn, P, y3, H, ra, gate, S, Si, PHt, K, dx, c, blk, radius)
         status |= ST_ACCEL_ACCEPTED if d2[1] <= gate else ST_ACCEL_GATED
     else:
         status |= ST_ACCEL_SATURATED
     return status
-
-
-@njit(cache=True)
-def _aug_imu(xb, Pb, c, sig, gb, ab, status, rg, ra, lever, R, g, H, h3, y3, S, Si, PHt, K,
-             dx):
-    """``fix_kernels.aug_imu_update`` on the copies ``xb``, ``Pb`` of the state before
-    the frame (advanced in place) with :func:`_aug_seq`. Returns ``(sigma_s^2, ds)``."""
-    ds = 0.0
-    if status & ST_GYRO_ACCEPTED:
-        gyro_model(xb, h3, H)
-        for i in range(3):
-            y3[i] = gb[i] - h3[i]
-        sig, d = _aug_seq(xb, Pb, c, sig, H, y3, rg, S, Si, PHt, K, dx)
-        ds += d
-    if status & ST_ACCEL_ACCEPTED:
-        accel_model(xb, lever, R, g, h3, H)
-        for i in range(3):
-            y3[i] = ab[i] - h3[i]
-        sig, d = _aug_seq(xb, Pb, c, sig, H, y3, ra, S, Si, PHt, K, dx)
-        ds += d
-    return max(sig, 0.0), ds
 
 
 @njit(cache=True)
@@ -266,8 +242,7 @@ def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_n
     K = np.empty((N_ERR, 3))
     dx = np.empty(N_ERR)
     A = np.empty((N_ERR, N_ERR))
-    xb = np.empty_like(xn)
-    Pb = np.empty_like(P)
+    blk = np.empty(2)
     for k in range(j, n):
         slot = (head + k) % depth
         if k > j:
@@ -284,11 +259,10 @@ def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_n
                 for q in range(3):
                     gs[q] = h_imu[slot, i, q]
                     acs[q] = h_imu[slot, i, 3 + q]
-                if radius:
-                    xb[:] = xn
-                    Pb[:, :] = P
+                blk[0] = sig
+                blk[1] = 0.0
                 st = _imu_frame(xn, P, gs, acs, mount, sat_g, sat_a, rg, ra, gate, lever, R, g,
-                                H, S, d2, gb, ab, h3, y3, Si, PHt, K, dx)
+                                H, S, d2, gb, ab, h3, y3, Si, PHt, K, dx, c, blk, radius)
                 if h_imu[slot, i, 10] != 0.0 and st & ST_GYRO_GATED:
                     # ``reacquire.gyro_reacquire_kernel`` with the loop update
                     for q in range(3):
@@ -297,11 +271,11 @@ def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_n
                     gyro_model(xn, h3, H)
                     for q in range(3):
                         y3[q] = gb[q] - h3[q]
-                    d2[0] = _update3(xn, P, y3, H, rg, gate, S, Si, PHt, K, dx)
+                    # the live block leaves a re-acquired gyro out (fix._imu_status)
+                    d2[0] = _update3(xn, P, y3, H, rg, gate, S, Si, PHt, K, dx, c, blk, False)
                 if radius:
-                    sig, ds = _aug_imu(xb, Pb, c, sig, gb, ab, st, rg, ra, lever, R, g, H, h3,
-                                       y3, S, Si, PHt, K, dx)
-                    s = min(max(s + ds, SCALE_MIN), SCALE_MAX)
+                    sig = max(blk[0], 0.0)
+                    s = min(max(s + blk[1], SCALE_MIN), SCALE_MAX)
                     R = R0 * s
                 if h_imu[slot, i, 9] != 0.0:
                     for q in range(3):
@@ -310,7 +284,7 @@ def replay_kernel(j, n, head, depth, h_dt, h_nom, h_P, h_aug, h_nimu, h_imu, h_n
                     for q in range(3):
                         y3[q] = (mount[q, 0] * ms[0] + mount[q, 1] * ms[1] + mount[q, 2] * ms[2]
                                  - h3[q])
-                    _update3(xn, P, y3, H, rm, gate, S, Si, PHt, K, dx)
+                    _update3(xn, P, y3, H, rm, gate, S, Si, PHt, K, dx, c, blk, False)
         f0 = first_fix if k == j else 0
         for i in range(f0, h_nfix[slot]):
             z[0] = h_fix[slot, i, 0]
