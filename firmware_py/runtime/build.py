@@ -72,5 +72,7 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
         scratch.predict_update_imu(dt, np.zeros(3), np.array([0.0, 0.0, 9.81]), 2.0 * dt)
     if isinstance(scratch, PositionFixFilter):     # the fix fusion's, replay included
         scratch.exercise_kernels()
+    if isinstance(scratch, (ShellEstimator, PositionFixFilter)):
+        scratch.reacquire_gyro(np.zeros(3))        # first called in a slip transient
     scratch.estimate()
     scratch.measured_state(np.zeros(12))
