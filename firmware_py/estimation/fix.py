@@ -8,7 +8,10 @@ per control period the posterior (nominal state, ``P``, the radius-scale block) 
 IMU frames fused in that period. A fix is gated and applied at the history entry of its
 capture time and the filter re-runs the later periods from there (re-filtering), so
 the fix acts on the state it measured and its correction reaches the present through
-the model, not as if the robot were still where it was captured.
+the model, not as if the robot were still where it was captured. The history is a ring
+of arrays (``fix_history.History``) and the re-run one compiled call
+(``fix_replay.replay_kernel``); at the fix's own period only the new fix is applied (the
+period's earlier fixes are already in its stored posterior).
 
 Measurement (contact point, controller frame, after alignment, below):
 ``z = p(t_k) + v(t_k) (t_c - t_k) + n``, ``n ~ N(0, sigma^2 I_2)``, ``t_k`` the last period
