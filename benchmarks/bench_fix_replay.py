@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_runtime import controller_frames
 from ekf_circle import PAPER_BALL, circle_truth, imu_data, start_quat
 
 import can_protocol as cp
@@ -39,7 +40,6 @@ from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.lockstep import LockstepServer
 from hil_bench.emulator.localizer import LocalizerModel, LocalizerSimConfig
 from hil_bench.emulator.sensors import quat_matrix
-from hil_bench.hil.run import run_hil
 from hil_bench.hil.setup import scenario_with
 
 SPEC = ImuSpec()
@@ -103,20 +103,8 @@ def replay_cost(duration: float, seed: int, latency: float, radius: bool) -> dic
 def localizer_frames(seconds: float) -> list:
     """The frames the controller received in a lock-step HIL run of ``hil_localizer``."""
     scenario = scenario_with({}, LOCALIZER_TOML.read_text())
-    res = run_hil(scenario, duration_s=seconds, noise=True, keep_frames=True)
-    bus = cp.BusConfig()
-    to_controller = {cp.Function.IMU_GYRO, cp.Function.IMU_ACCEL, cp.Function.ENCODER,
-                     cp.Function.MOTOR_STATUS, cp.Function.STEP, cp.Function.ARM_CMD,
-                     cp.Function.POSITION_FIX}
-    out = []
-    for m in res.frames:
-        split = cp.split_frame_id(bus, m.arbitration_id)
-        if split is None or split[0] not in to_controller:
-            continue
-        if split[0] == cp.Function.ARM_CMD and split[1] != bus.controller:
-            continue
-        out.append(m)
-    return scenario, out
+    return scenario, controller_frames(seconds, scenario,
+                                       frozenset({cp.Function.POSITION_FIX}))
 
 
 def control_cycle(seconds: float) -> list[dict]:

@@ -41,14 +41,16 @@ def _line(name: str, samples_us: np.ndarray | None = None, **extra: float) -> No
     print(json.dumps(row), flush=True)
 
 
-def controller_frames(seconds: float) -> list[can.Message]:
-    """The frames the controller received in a lock-step HIL run of the demo scenario, in
-    bus order (sensor, motor status, arm and step frames)."""
-    scenario = scenario_with({})
+def controller_frames(seconds: float, scenario=None,
+                      extra: frozenset = frozenset()) -> list[can.Message]:
+    """The frames the controller received in a lock-step HIL run of ``scenario`` (default
+    the demo's), in bus order (sensor, motor status, arm and step frames, and the
+    functions in ``extra``)."""
+    scenario = scenario if scenario is not None else scenario_with({})
     res = run_hil(scenario, duration_s=seconds, noise=True, keep_frames=True)
     bus = cp.BusConfig()
     to_controller = {cp.Function.IMU_GYRO, cp.Function.IMU_ACCEL, cp.Function.ENCODER,
-                     cp.Function.MOTOR_STATUS, cp.Function.STEP, cp.Function.ARM_CMD}
+                     cp.Function.MOTOR_STATUS, cp.Function.STEP, cp.Function.ARM_CMD, *extra}
     out = []
     for m in res.frames:
         split = cp.split_frame_id(bus, m.arbitration_id)
