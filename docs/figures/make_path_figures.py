@@ -9,7 +9,8 @@ Writes ``paths_figure8.png``, ``paths_waypoints.png``, ``paths_basis.png`` and
 with the true state (``hil_bench.sim``) on ``hil_bench/scenarios/{figure8,waypoints}.toml``,
 adaptive and non-adaptive, and the basis choices measured for each path. ``--quick``
 shortens the runs (smoke test only). The runs over the bus are ``hil-bench demo --config``.
-``--setpoint`` (``paths_setpoint.png``) and ``--target`` (``paths_target.png``) run the
+``--setpoint`` (``paths_setpoint.png``), ``--target`` (``paths_target.png``) and
+``--teleop-basis`` (numbers only) run the
 scripted operator only, merging their numbers into ``paths_metrics.json``.
 """
 
@@ -217,6 +218,50 @@ def setpoint_metrics(out: Path) -> None:
     path.write_text(json.dumps(metrics, indent=1) + "\n")
 
 
+#: a joystick session (s, vx, vy): segments of a few seconds in changing directions and
+#: speeds, two pauses where the setpoints stop (the timeout brakes to rest and holds)
+TELEOP_SESSION = ((0.0, 0.20, 0.00), (4.0, 0.25, 0.15), (8.5, 0.00, 0.30), (12.0, None, None),
+                  (16.0, -0.20, 0.10), (21.0, -0.10, -0.25), (26.5, 0.30, -0.05),
+                  (31.0, None, None), (36.0, 0.15, 0.15), (41.0, -0.25, 0.00),
+                  (46.0, None, None))
+TELEOP_BASES = [("constant (default)", {"kind": "chebyshev", "order": 0}),
+                ("fourier N=1, 20 s", {"kind": "fourier", "order": 1, "window_s": 20.0}),
+                ("fourier N=2, 20 s", {"kind": "fourier", "order": 2, "window_s": 20.0}),
+                ("chebyshev N=2, 60 s", {"kind": "chebyshev", "order": 2, "window_s": 60.0})]
+
+
+def teleop_basis_metrics(out: Path, duration_s: float = 60.0) -> None:
+    """The adaptive basis on a teleop session (:data:`TELEOP_SESSION`, teleop scenario's
+    plant, true state): tracking error while driving and while holding, per basis."""
+    from firmware_py.control.setpoint import HOLDING
+    from hil_bench.sim.operator import run_setpoints
+
+    def script(t: float) -> tuple[float, float] | None:
+        vx = vy = None
+        for start, a, b in TELEOP_SESSION:
+            if t >= start:
+                vx, vy = a, b
+        return None if vx is None else (vx, vy)
+
+    path = out / "paths_metrics.json"
+    metrics = json.loads(path.read_text()) if path.exists() else {}
+    sc = load_scenario(scenario_path("teleop"))
+    rows = {}
+    for lab, b in TELEOP_BASES:
+        run = run_setpoints(_with_basis(sc, **b), script, duration_s, timeout_s=0.3)
+        err = np.hypot(*(run.p - run.p_ref).T)
+        holding = np.array([state == HOLDING for state in run.states])
+        settled = run.t >= 2.0
+        rows[lab] = {
+            "rms_e_driving_m": round(float(np.sqrt(np.mean(err[settled & ~holding] ** 2))), 4),
+            "rms_e_holding_m": round(float(np.sqrt(np.mean(err[settled & holding] ** 2))), 4),
+            "max_e_m": round(float(err[settled].max()), 4),
+            "faults": run.faults, "max_abs_tau": round(float(np.abs(run.tau).max()), 3)}
+        print("teleop basis", lab, json.dumps(rows[lab]), flush=True)
+    metrics["teleop_basis"] = rows
+    path.write_text(json.dumps(metrics, indent=1) + "\n")
+
+
 def target_metrics(out: Path) -> None:
     """Scripted operator (hil_bench.sim.operator): drive at (0.25, 0.1) m/s, then at 2.5 s
     (still moving) one target point frame for (1.2, -0.6) m at 0.3 m/s: the reference brakes
@@ -295,6 +340,9 @@ def main() -> None:
                     help="only the scripted-operator runs, merged into paths_metrics.json")
     ap.add_argument("--target", action="store_true",
                     help="only the target-point run, merged into paths_metrics.json")
+    ap.add_argument("--teleop-basis", action="store_true",
+                    help="only the basis study on a teleop session, merged into "
+                         "paths_metrics.json")
     ap.add_argument("--hil", action="store_true",
                     help="only the runs over the bus (EKF-fed), merged into paths_metrics.json")
     args = ap.parse_args()
@@ -304,6 +352,9 @@ def main() -> None:
         return
     if args.target:
         target_metrics(args.out)
+        return
+    if args.teleop_basis:
+        teleop_basis_metrics(args.out)
         return
     if args.hil:
         hil_metrics(args.out / "paths_metrics.json", 12.0 if args.quick else None)
