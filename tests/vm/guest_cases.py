@@ -354,9 +354,10 @@ def _alarm(_signum, _frame):
 SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "realtime_processes")
 #: each sequential case's own wall-time cap (s), on top of the batch's budget: a case that
 #: hangs (a real-time emulator that is never released) must leave the others their time
-#: and the batch its results. Seen: ODrive 141-226 s quiet, 428 s at load 4.5; moteus 202 s.
-SEQUENTIAL_CAP_S = {"lockstep_odrive": 720.0, "lockstep_moteus": 720.0,
-                    "realtime_processes": 240.0}
+#: and the batch its results. Seen: ODrive 141-226 s quiet, 428 s at load 4.5; moteus 202 s;
+#: the real-time controller alone took 240 s to bind its socket at load 6-7.
+SEQUENTIAL_CAP_S = {"lockstep_odrive": 660.0, "lockstep_moteus": 660.0,
+                    "realtime_processes": 480.0}
 #: drive profile -> (scenario variable, interface): moteus speaks CAN FD on an FD-MTU vcan
 PAIRS = {"lockstep_odrive": ("VMCAN_ODRIVE_SCENARIO", "vcan2"),
          "lockstep_moteus": ("VMCAN_MOTEUS_SCENARIO", "vcan3")}
