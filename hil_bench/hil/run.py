@@ -21,6 +21,7 @@ import can
 import numpy as np
 
 import can_protocol as cp
+from can_protocol.timebase import WallClockRecording
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.lockstep import LockstepServer
 from firmware_py.runtime.loop import run_realtime, send_frames
@@ -283,11 +284,16 @@ def _realtime(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
     sys.setswitchinterval(2e-4)
     th = threading.Thread(target=controller, name="controller", daemon=True)
     th.start()
+    # what the emulator receives carries the bus's wall-clock stamps, what it sends its
+    # loop's seconds: restamped on the wall clock, so the frames kept and the trace are in
+    # one time base (as the emulator process records them, hil_bench.hil.emulate)
+    tapped = WallClockRecording(_Tap())
     try:
         run_emulator_realtime(emu, emu_bus, T + 5.0, tick_s=ctrl.dt, stop=stop_all,
-                              listener=_Tap(), on_tick=on_tick)
+                              listener=tapped, on_tick=on_tick)
     finally:
         stop_ctrl.set()
         th.join(timeout=2.0)
         sys.setswitchinterval(switch)
+        tapped.flush()
     return ctrl.ticks

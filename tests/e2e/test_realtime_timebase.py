@@ -94,3 +94,17 @@ def test_realtime_processes_record_both_directions_on_the_wall_clock(tmp_path) -
     assert ctl.delays_s.size > 50
     assert ctl.delays_s.min() > 0.0
     assert ctl.delays_s.max() < 1.0
+
+
+def test_in_process_realtime_run_keeps_both_directions_on_the_wall_clock() -> None:
+    """``run_hil(realtime=True)`` (``hil-bench demo --realtime``): the frames the emulator
+    sent (its loop's seconds) and received (the bus's wall clock) in one base, in order."""
+    from hil_bench.hil.run import run_hil
+
+    before = time.time()
+    res = run_hil(scenario_with({}), duration_s=0.3, realtime=True, keep_frames=True)
+    after = time.time()
+    stamps = [m.timestamp for m in res.frames]
+    assert {m.is_rx for m in res.frames} == {True, False}, "both directions kept"
+    assert before <= min(stamps) and max(stamps) <= after
+    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False)), "in time order"
