@@ -16,6 +16,15 @@ from firmware_py.runtime.operator import send_target, teleop_loop
 BUS = cp.BusConfig()
 
 
+
+def _flat(pairs: list[tuple[float, float]]) -> list[float]:
+    """(vx, vy) pairs as one flat list: pytest.approx compares flat sequences only."""
+    return [v for pair in pairs for v in pair]
+
+
+def _velocities(setpoints: list) -> list[float]:
+    return _flat([(g.vx, g.vy) for g in setpoints])
+
 def _drain(bus: can.BusABC) -> list:
     rx, got = cp.Receiver(BUS), []
     while (m := bus.recv(timeout=0.2)) is not None:
@@ -37,7 +46,7 @@ def test_the_setpoints_sent_are_the_ones_the_keys_ask_for_and_quitting_stops(
             (0.0, 0.0), (0.0, 0.0), (-0.1, 0.0), (-0.1, 0.0), (0.0, 0.0)]   # q: a stop
     assert n == len(got) == len(want)
     assert all(isinstance(g, cp.Setpoint) and g.mode == 0 for g in got)
-    assert [(g.vx, g.vy) for g in got] == pytest.approx(want, abs=5e-4)    # 1 mm/s steps
+    assert _velocities(got) == pytest.approx(_flat(want), abs=5e-4)    # 1 mm/s steps
     assert next(keys) == "KEY_UP"                                # nothing read after q
     assert shown[3] == "vx +0.20 m/s  vy +0.10 m/s  speed 0.22 m/s"
     assert shown[-1].startswith("stop:")
@@ -92,8 +101,8 @@ def test_firmware_py_teleop_reads_the_terminal_and_shows_the_speed(
                      "--channel", "teleop-cli"])
         got = _drain(rxbus)
     assert code == 0
-    assert [(g.vx, g.vy) for g in got] == pytest.approx(
-        [(0.1, 0.0), (0.1, 0.0), (0.1, 0.1), (0.0, 0.0)], abs=5e-4)
+    assert _velocities(got) == pytest.approx(
+        _flat([(0.1, 0.0), (0.1, 0.0), (0.1, 0.1), (0.0, 0.0)]), abs=5e-4)
     assert (0, "arrows: velocity, space: stop, q: quit") in screen.lines
     assert (1, "vx +0.10 m/s  vy +0.10 m/s  speed 0.14 m/s") in screen.lines
 
