@@ -42,7 +42,8 @@ def receive_until(bus: can.BusABC, deadline: float, now: Callable[[], float],
     deadline.
 
     Every frame goes to ``listener`` (a recorder) first, then to
-    ``handle(msg, now())``, in the order the bus delivers them.
+    ``handle(msg, now())``, in the order the bus delivers them, marked received
+    (``is_rx``).
     """
     late = 0
     while True:
@@ -57,6 +58,12 @@ def receive_until(bus: can.BusABC, deadline: float, now: Callable[[], float],
             if remaining == 0.0:
                 return late - 1     # the last try found the queue empty
             continue
+        # a frame read here was received by this node, whoever made it: python-can's
+        # socketcan marks every frame created on this host (MSG_DONTROUTE) not-rx, so a
+        # second process on the same computer (the emulator on vcan, a localizer or a
+        # console on the robot) would pass for our own frames, and a recorder would
+        # restamp and write them as sent
+        msg.is_rx = True
         if listener is not None:
             listener.on_message_received(msg)
         handle(msg, now())

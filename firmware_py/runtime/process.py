@@ -45,6 +45,7 @@ def drain_backlog(bus: can.BusABC, listener: can.Listener | None,
         if msg is None:
             break
         n += 1
+        msg.is_rx = True    # received, whichever host made it (can_protocol.rxwait)
         if listener is not None:
             listener.on_message_received(msg)
     return n

@@ -93,6 +93,29 @@ def test_the_listener_sees_every_frame_before_the_handler() -> None:
     assert order == ["rec", "core", "rec", "core"]
 
 
+def test_a_frame_from_another_process_on_this_host_is_recorded_as_received() -> None:
+    """python-can's socketcan gives ``is_rx=False`` to every frame made on this host
+    (the emulator on vcan, a console on the robot): read here, it was received."""
+    from can_protocol.timebase import WallClockRecording
+
+    written: list[can.Message] = []
+
+    class Sink(can.Listener):
+        def on_message_received(self, msg):
+            written.append(msg)
+
+    bus = QueueBus()
+    bus.t = 1.0
+    local = _frames(1)[0]
+    local.is_rx, local.timestamp = False, 1797586450.25     # the kernel's receive stamp
+    bus.queue.append(local)
+    recording = WallClockRecording(Sink(), clock=lambda: 1797586999.0)
+    receive_until(bus, 0.0, lambda: bus.t, lambda m, now: None, listener=recording)
+    recording.flush()
+    bus.shutdown()
+    assert [(m.is_rx, m.timestamp) for m in written] == [(True, 1797586450.25)]
+
+
 def test_a_bus_error_reaches_the_caller_after_the_frames_before_it() -> None:
     class FailingBus(QueueBus):
         def recv(self, timeout=None):
