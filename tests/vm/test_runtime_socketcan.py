@@ -160,6 +160,14 @@ def test_delayed_imu_frames_trip_the_stale_sensor_fault_and_rearm(vm_case) -> No
 # -- real time: one wall-clock time base in each process's recording -----------------------
 
 
+#: what the real-time pair did in the software-emulated guest (issue 11 part 6)
+REALTIME_UNDER_TCG = (
+    "real-time pair under TCG: with the late read the controller took the arm frame in one run "
+    "(its torque stamps within 2.0 ms median of candump's), in another it dropped back to "
+    "waiting_for_sensors between the emulator's slow sensor frames and missed the arm; a "
+    "controller reading its socket more than 1 s late writes frames out of stamp order")
+
+
 @pytest.fixture
 def realtime(vm_pair_case) -> dict:
     data = vm_pair_case("realtime_processes")
@@ -168,10 +176,7 @@ def realtime(vm_pair_case) -> dict:
     return data
 
 
-@pytest.mark.xfail(reason="real-time pair under TCG: the emulator arms a READY controller, "
-                          "but the controller reads its socket slower than the sensor frames "
-                          "arrive and never takes the arm frame (issue 11 part 6)",
-                   strict=False)
+@pytest.mark.xfail(reason=REALTIME_UNDER_TCG, strict=False)
 def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     from hil_bench.trace.readers import read_trace
     from hil_bench.trace.timing import command_timing
@@ -192,10 +197,7 @@ def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     assert ctl.delays_s.max() < 5 * 0.02, ctl.as_dict()
 
 
-@pytest.mark.xfail(reason="real-time pair under TCG: the emulator arms a READY controller, "
-                          "but the controller reads its socket slower than the sensor frames "
-                          "arrive and never takes the arm frame (issue 11 part 6)",
-                   strict=False)
+@pytest.mark.xfail(reason=REALTIME_UNDER_TCG, strict=False)
 def test_realtime_controller_stamps_its_commands_as_the_kernel_does(realtime) -> None:
     """The controller's own stamp of a torque frame against candump's (the kernel's echo
     of the same frame): the same base, apart by about the duration of ``send``."""
