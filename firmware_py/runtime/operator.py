@@ -84,18 +84,29 @@ def send_setpoints(bus: can.BusABC, vx: float, vy: float, duration_s: float,
     if not (math.isfinite(vx) and math.isfinite(vy)) or not duration_s >= 0:
         raise ValueError(f"setpoint ({vx!r}, {vy!r}) for {duration_s!r} s is not valid")
     cfg = config or cp.BusConfig()
+    n = max(1, int(round(duration_s * rate_hz)))
+    return _send_counted(bus, cfg, cp.Function.SETPOINT, "setpoint", n, rate_hz, sleep,
+                         state_file,
+                         lambda alive: cp.Setpoint(cfg.controller, alive, 0, vx, vy))
+
+
+def _send_counted(bus: can.BusABC, cfg: cp.BusConfig, function: cp.Function, key: str,
+                  n: int, rate_hz: float, sleep: Callable[[float], None],
+                  state_file: Path | None, frame: Callable[[int], object]) -> int:
+    """Send ``frame(alive)`` ``n`` times at ``rate_hz``, the alive counter carried on from
+    the last call of this kind (``state_file``, so that separate commands are not seen as
+    repeats by the controller's E2E check); returns ``n``."""
     state_file = state_file or default_state_file()
     counters = _counters(state_file)
-    fid = cp.frame_id(cfg, cp.Function.SETPOINT, cfg.controller)
-    n = max(1, int(round(duration_s * rate_hz)))
-    start = int(counters.get("setpoint", 0)) % 16     # the alive counter of the last call
+    fid = cp.frame_id(cfg, function, cfg.controller)
+    start = int(counters.get(key, 0)) % 16     # the alive counter of the last call
     for k in range(n):
-        data = cp.encode_payload(cp.Setpoint(cfg.controller, (start + k) % 16, 0, vx, vy))
+        data = cp.encode_payload(frame((start + k) % 16))
         bus.send(can.Message(arbitration_id=fid, is_extended_id=False, data=data,
                              dlc=len(data)))
         if k + 1 < n:
             sleep(1.0 / rate_hz)
-    counters["setpoint"] = (start + n) % 16
+    counters[key] = (start + n) % 16
     try:
         state_file.write_text(json.dumps(counters))
     except OSError:
@@ -117,22 +128,9 @@ def send_target(bus: can.BusABC, x: float, y: float, speed: float = 0.0,
         raise ValueError(f"target ({x!r}, {y!r}) m at {speed!r} m/s is not valid "
                          "(|x|, |y| <= 30 m, speed 0..0.75 m/s)")
     cfg = config or cp.BusConfig()
-    state_file = state_file or default_state_file()
-    counters = _counters(state_file)
-    fid = cp.frame_id(cfg, cp.Function.TARGET_POINT, cfg.controller)
-    start = int(counters.get("target_point", 0)) % 16
-    for k in range(repeats):
-        data = cp.encode_payload(cp.TargetPoint(cfg.controller, (start + k) % 16, speed, x, y))
-        bus.send(can.Message(arbitration_id=fid, is_extended_id=False, data=data,
-                             dlc=len(data)))
-        if k + 1 < repeats:
-            sleep(1.0 / rate_hz)
-    counters["target_point"] = (start + repeats) % 16
-    try:
-        state_file.write_text(json.dumps(counters))
-    except OSError:
-        pass
-    return repeats
+    return _send_counted(bus, cfg, cp.Function.TARGET_POINT, "target_point", repeats,
+                         rate_hz, sleep, state_file,
+                         lambda alive: cp.TargetPoint(cfg.controller, alive, speed, x, y))
 
 
 TELEOP_HELP = "arrows: velocity, space: stop, q: quit"
