@@ -60,16 +60,20 @@ def _load_conftest():
     return module
 
 
+def _host_cache_in(root: Path, conftest, monkeypatch) -> None:
+    """The batch's host-side caches (numba, matplotlib) under ``root``, not the user's."""
+    (root / "numba").mkdir(parents=True)
+    monkeypatch.setattr(conftest, "_numba_env", lambda: {
+        "NUMBA_CACHE_DIR": str(root / "numba"), "NUMBA_CPU_NAME": "generic",
+        "MPLCONFIGDIR": str(root / "mpl")})
+
+
 def test_a_batch_over_the_host_limit_keeps_the_finished_cases(tmp_path: Path,
                                                                monkeypatch) -> None:
     import hil_bench.vmcan as vmcan
 
     conftest = _load_conftest()
-    cache = tmp_path / "cache"
-    (cache / "numba").mkdir(parents=True)
-    monkeypatch.setattr(conftest, "_numba_env", lambda: {
-        "NUMBA_CACHE_DIR": str(cache / "numba"), "NUMBA_CPU_NAME": "generic",
-        "MPLCONFIGDIR": str(cache / "mpl")})
+    _host_cache_in(tmp_path / "cache", conftest, monkeypatch)
     run_dir = tmp_path / "run"
 
     def overran(argv, *, run_dir, env, **_kw):
@@ -97,10 +101,7 @@ def test_a_batch_with_no_results_is_unavailable(tmp_path: Path, monkeypatch) -> 
     import hil_bench.vmcan as vmcan
 
     conftest = _load_conftest()
-    (tmp_path / "numba").mkdir()
-    monkeypatch.setattr(conftest, "_numba_env", lambda: {
-        "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "NUMBA_CPU_NAME": "generic",
-        "MPLCONFIGDIR": str(tmp_path / "mpl")})
+    _host_cache_in(tmp_path, conftest, monkeypatch)
     monkeypatch.setenv("CI", "true")
 
     def no_guest(argv, **_kw):
