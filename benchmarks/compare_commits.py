@@ -13,7 +13,9 @@ Output, one JSON line each: per round and side the p50s; per case the pooled p50
 and mean of both sides, the CPU time per period or step (less sensitive to a loaded
 machine than wall time), and ``speedup_*`` = base / head (above 1: this checkout is
 faster); then ``frame_digests`` (benchmarks/frame_digest.py in both checkouts): whether
-every case's frames, logs and results are bit-identical.
+every case's frames, logs and run arrays are bit-identical, and, apart, the largest
+difference of the bench's reference samples where those differ (``reference_max_abs_diff``:
+reported, not a failure; see frame_digest.py).
 
 Usage: ``python benchmarks/compare_commits.py --base cc79697 [--rounds 5]
 [--worktree DIR] [--base-python PY] [--no-digests]``. Exit status 1 if a digest differs.
@@ -122,11 +124,34 @@ def _ratios(base: dict[str, float], head: dict[str, float]) -> dict[str, float]:
     return {"speedup_" + k.removesuffix("_us"): round(base[k] / head[k], 3) for k in base}
 
 
-def digests(python: str, root: Path, seconds: float) -> list[dict]:
-    out = subprocess.run([python, str(HERE / "frame_digest.py"), "--seconds", str(seconds)],
+def digests(python: str, root: Path, seconds: float, arrays: Path) -> list[dict]:
+    out = subprocess.run([python, str(HERE / "frame_digest.py"), "--seconds", str(seconds),
+                          "--arrays", str(arrays)],
                          check=True, capture_output=True, text=True, env=_env(root),
                          cwd=str(root)).stdout
     return [json.loads(line) for line in out.splitlines() if line.strip()]
+
+
+def digest_verdict(base_d: dict[str, dict], head_d: dict[str, dict], base_arrays: Path,
+                   head_arrays: Path) -> tuple[list[str], dict[str, float]]:
+    """The cases whose frames, logs or run arrays differ, and for those whose bench-side
+    reference samples differ, the largest difference [m, rad] (reported, not a failure:
+    the reference is what the bench samples of the law, not what the runtime puts out)."""
+    def output(row: dict | None) -> dict | None:
+        return None if row is None else {k: v for k, v in row.items()
+                                         if k != "reference_sha256"}
+
+    names = sorted(base_d.keys() | head_d.keys())
+    differ = [n for n in names if output(base_d.get(n)) != output(head_d.get(n))]
+    ref_diff: dict[str, float] = {}
+    for n in names:
+        b, h = base_d.get(n, {}), head_d.get(n, {})
+        if b.get("reference_sha256") == h.get("reference_sha256"):
+            continue
+        rb, rh = np.load(base_arrays / f"{n}_ref.npy"), np.load(head_arrays / f"{n}_ref.npy")
+        ref_diff[n] = (float(np.max(np.abs(rb - rh))) if rb.shape == rh.shape
+                       else float("inf"))
+    return differ, ref_diff
 
 
 def main() -> None:
@@ -201,12 +226,19 @@ def main() -> None:
                                             / h["bus_and_glue_us_per_step"], 3)}), flush=True)
     if args.no_digests:
         return
-    base_d = {r["name"]: r for r in digests(args.base_python, base_root, args.digest_seconds)}
-    head_d = {r["name"]: r for r in digests(sys.executable, ROOT, args.digest_seconds)}
-    differ = sorted(n for n in base_d.keys() | head_d.keys() if base_d.get(n) != head_d.get(n))
+    with tempfile.TemporaryDirectory() as tmp:
+        base_arrays, head_arrays = Path(tmp, "base"), Path(tmp, "head")
+        base_arrays.mkdir()
+        head_arrays.mkdir()
+        base_d = {r["name"]: r for r in digests(args.base_python, base_root,
+                                                args.digest_seconds, base_arrays)}
+        head_d = {r["name"]: r for r in digests(sys.executable, ROOT, args.digest_seconds,
+                                                head_arrays)}
+        differ, ref_diff = digest_verdict(base_d, head_d, base_arrays, head_arrays)
     print(json.dumps({"name": "frame_digests", **common, "cases": len(base_d),
                       "frames": sum(r["frames"] for r in head_d.values()),
-                      "identical": not differ, "differ": differ}), flush=True)
+                      "identical": not differ, "differ": differ,
+                      "reference_max_abs_diff": ref_diff}), flush=True)
     if differ:
         sys.exit(1)
 

@@ -2,10 +2,15 @@
 and of a scripted frame sequence, and the log records of both.
 
 Each line is ``{"name", "frames", "frames_sha256", "logs", "logs_sha256",
-"result_sha256"}``: ``frames_sha256`` covers every frame on the bus in order (id,
-extended flag, DLC, payload, timestamp as ``float.hex``), ``logs_sha256`` every record of
-the ``firmware_py`` and ``hil_bench`` loggers (name, level, message), ``result_sha256``
-the sampled arrays of a HIL run (plant state, estimate, torques).
+"result_sha256", "reference_sha256"}``: ``frames_sha256`` covers every frame on the bus in
+order (id, extended flag, DLC, payload, timestamp as ``float.hex``), ``logs_sha256`` every
+record of the ``firmware_py`` and ``hil_bench`` loggers (name, level, message),
+``result_sha256`` the sampled arrays of a HIL run (time, plant state, measured state,
+commanded and applied torques, states), ``reference_sha256`` the bench's samples of the
+law's reference (kept apart: the ball-robot law's circle reference has been evaluated in
+closed form since ``b13defe``, which moved its samples by about 1e-12 and no torque).
+``--arrays DIR`` also writes each case's reference samples to ``DIR/NAME_ref.npy``, so a
+difference there can be measured, not only seen.
 
 The cases: the demo scenario (noise on), one run per injected fault kind, a dead
 controller (the drives' watchdog), and a scripted sequence fed straight into a
@@ -27,6 +32,7 @@ import hashlib
 import json
 import logging
 import math
+from pathlib import Path
 
 import can
 import numpy as np
@@ -106,18 +112,23 @@ def _row(name: str, frames: list[can.Message], logs: list[str], result: str = ""
             "logs": len(logs), "logs_sha256": lines_digest(logs), "result_sha256": result}
 
 
-def hil_case(name: str, event: FaultEvent | None, kill_at: float | None, seconds: float
-             ) -> dict:
+def hil_case(name: str, event: FaultEvent | None, kill_at: float | None, seconds: float,
+             arrays: Path | None = None) -> dict:
     scenario = scenario_with({})
     faults = FaultsConfig(events=(event,), seed=3) if event is not None else None
     with _Capture() as logs:
         res = run_hil(scenario, duration_s=seconds, noise=True, seed=1, faults=faults,
                       keep_frames=True, kill_controller_at=kill_at)
     h = hashlib.sha256()
-    for a in (res.t, res.y, res.ref, res.meas, res.tau_cmd, res.tau_applied):
+    for a in (res.t, res.y, res.meas, res.tau_cmd, res.tau_applied):
         h.update(np.ascontiguousarray(a, dtype=float).tobytes())
     h.update(" ".join(res.states + [res.final_state, str(res.fault_reason)]).encode())
-    return _row(name, res.frames, logs.lines, h.hexdigest())
+    ref = np.ascontiguousarray(res.ref, dtype=float)
+    if arrays is not None:
+        np.save(arrays / f"{name}_ref.npy", ref)
+    row = _row(name, res.frames, logs.lines, h.hexdigest())
+    row["reference_sha256"] = hashlib.sha256(ref.tobytes()).hexdigest()
+    return row
 
 
 def scripted_case(periods: int = 400) -> dict:
@@ -183,10 +194,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="plant time per HIL case")
     parser.add_argument("--only", default=None, help="run only the case of this name")
+    parser.add_argument("--arrays", type=Path, default=None,
+                        help="write each HIL case's reference samples here (NAME_ref.npy)")
     args = parser.parse_args()
     for name, event, kill_at in HIL_CASES:
         if args.only in (None, name):
-            print(json.dumps(hil_case(name, event, kill_at, args.seconds)), flush=True)
+            print(json.dumps(hil_case(name, event, kill_at, args.seconds, args.arrays)),
+                  flush=True)
     if args.only in (None, "scripted"):
         print(json.dumps(scripted_case()), flush=True)
 

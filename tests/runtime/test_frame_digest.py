@@ -43,3 +43,36 @@ def test_digest_sees_payload_timestamp_and_log_changes(digest) -> None:
     assert digest.frames_digest(later) != ref
     assert digest.frames_digest(frames[::-1]) != ref
     assert digest.lines_digest(["a", "b"]) != digest.lines_digest(["a", "c"])
+
+
+@pytest.fixture(scope="module")
+def compare():
+    path = _PATH.parent / "compare_commits.py"
+    spec = importlib.util.spec_from_file_location("compare_commits", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_verdict_fails_on_output_and_measures_a_reference_difference(compare, tmp_path) -> None:
+    import numpy as np
+
+    base_dir, head_dir = tmp_path / "base", tmp_path / "head"
+    base_dir.mkdir()
+    head_dir.mkdir()
+    ref = np.linspace(0.0, 1.0, 10).reshape(5, 2)
+    np.save(base_dir / "demo_ref.npy", ref)
+    np.save(head_dir / "demo_ref.npy", ref + 2e-12)
+    row = {"name": "demo", "frames": 3, "frames_sha256": "a", "logs": 1, "logs_sha256": "b",
+           "result_sha256": "c", "reference_sha256": "r0"}
+    moved_ref = {**row, "reference_sha256": "r1"}
+    differ, ref_diff = compare.digest_verdict({"demo": row}, {"demo": moved_ref},
+                                              base_dir, head_dir)
+    assert differ == []                      # the runtime's output is the same
+    assert ref_diff["demo"] == pytest.approx(2e-12, rel=1e-3)
+    for key in ("frames_sha256", "logs_sha256", "result_sha256"):
+        differ, _ = compare.digest_verdict({"demo": row}, {"demo": {**row, key: "x"}},
+                                           base_dir, head_dir)
+        assert differ == ["demo"], key
+    differ, _ = compare.digest_verdict({"demo": row}, {}, base_dir, head_dir)
+    assert differ == ["demo"]                # a case missing on one side is a difference
