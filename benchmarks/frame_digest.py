@@ -8,7 +8,8 @@ record of the ``firmware_py`` and ``hil_bench`` loggers (name, level, message),
 ``result_sha256`` the sampled arrays of a HIL run (time, plant state, measured state,
 commanded and applied torques, states), ``reference_sha256`` the bench's samples of the
 law's reference (kept apart: the ball-robot law's circle reference has been evaluated in
-closed form since ``b13defe``, which moved its samples by about 1e-12 and no torque).
+closed form since ``b13defe``, which moved its samples by up to 3.6e-12 in the demo and
+no frame, log or torque).
 ``--arrays DIR`` also writes each case's reference samples to ``DIR/NAME_ref.npy``, so a
 difference there can be measured, not only seen.
 
