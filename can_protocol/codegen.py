@@ -35,6 +35,7 @@ import struct
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+import can
 import numpy as np
 
 from can_protocol.dbc import MessageLayout, SignalLayout
@@ -50,6 +51,8 @@ _TABLE_BITS = 16
 # The alive counter (low nibble) of every value of payload byte 1: a lookup is cheaper
 # than ``b1 & 15`` in CPython 3.11 (subscripts are specialised, bit operations not).
 _COUNTER_OF_BYTE1 = tuple(b & 0x0F for b in range(256))
+# The alive counter after ``c`` (0..15), wrapping 15 -> 0.
+_NEXT_COUNTER = tuple((c + 1) & 0x0F for c in range(16))
 
 
 class Codec(NamedTuple):
@@ -61,6 +64,8 @@ class Codec(NamedTuple):
     encode: Callable[..., bytes]
     decode_source: str
     encode_source: str
+    message: Callable[..., Any] = None  # type: ignore[assignment]
+    message_source: str = ""
 
 
 class _Item(NamedTuple):
@@ -334,6 +339,40 @@ def _encode_source(layout: MessageLayout) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _message_source(layout: MessageLayout) -> str:
+    """``message(counters, fid, node, timestamp, fd, *values) -> can.Message``: the
+    checked ``encode`` of the stream's next counter (``counters.get(fid, 0)``, advanced
+    mod 16 only once the payload is built) and the ``can.Message`` a sender builds, its
+    fields stored straight into the slots (what ``Message.__init__`` stores for a classic
+    or FD data frame with that DLC and payload, without its argument handling)."""
+    n = layout.dlc
+    args = ", ".join(f"p{i}" for i in range(len(layout.signals)))
+    body = _encode_source(layout).splitlines()
+    checked = body[2:body.index("    else:")]            # the try block of check=True
+    scatter = body[body.index("    else:") + 1 + len(layout.signals):-len(_HEAD) - 1]
+    crc = body[-1].removeprefix("    return _pack(").removesuffix(")")
+    lines = [f"def message(counters, fid, node, timestamp, fd, {args}):",
+             "    counter = counters.get(fid, 0)",
+             *(line[2:] for line in checked), *scatter, *_HEAD,
+             f"    data = _bytearray(_pack({crc}))",
+             "    m = _new_message(_Message)",
+             "    m.timestamp = timestamp",
+             "    m.arbitration_id = fid",
+             "    m.is_extended_id = False",
+             "    m.is_remote_frame = False",
+             "    m.is_error_frame = False",
+             "    m.channel = None",
+             "    m.is_fd = fd",
+             "    m.is_rx = True",
+             "    m.bitrate_switch = fd",
+             "    m.error_state_indicator = False",
+             "    m.data = data",
+             f"    m.dlc = {n}",
+             "    counters[fid] = _NEXT[counter]",
+             "    return m"]
+    return "\n".join(lines) + "\n"
+
+
 def _encode_error(name: str, value: Any) -> EncodeError:
     return EncodeError(f"{name}: {value!r} is NaN/Inf, outside the DBC range or not a "
                        "defined code")
@@ -407,12 +446,16 @@ def build_codec(layout: MessageLayout) -> Codec:
             namespace[f"_W{m - 1}"] = crc_word_table(m - 1)
         if item.hi - item.lo == 32:
             namespace[f"_W{m - 3}"] = crc_word_table(m - 3)
+    namespace.update(_Message=can.Message, _new_message=can.Message.__new__,
+                     _bytearray=bytearray, _NEXT=_NEXT_COUNTER)
     dec_src, enc_src = _decode_source(layout, tables), _encode_source(layout)
+    msg_src = _message_source(layout)
     exec(compile(dec_src, f"<can_protocol decode {function.name}>", "exec"), namespace)
     exec(compile(enc_src, f"<can_protocol encode {function.name}>", "exec"), namespace)
+    exec(compile(msg_src, f"<can_protocol message {function.name}>", "exec"), namespace)
     assert data_id(function, 0) == (int(function) & 0x0F) << 4  # crc_head_table's data ID
     return Codec(function, layout.dlc, namespace["decode"], namespace["encode"], dec_src,
-                 enc_src)
+                 enc_src, namespace["message"], msg_src)
 
 
 @functools.cache

@@ -42,7 +42,12 @@ _IMU_GYRO, _IMU_ACCEL, _IMU_MAG = Function.IMU_GYRO, Function.IMU_ACCEL, Functio
 _STEP, _STEP_DONE, _MOTOR_STATUS = Function.STEP, Function.STEP_DONE, Function.MOTOR_STATUS
 _CONTROLLER_STATUS, _CONTROLLER_TIMING = Function.CONTROLLER_STATUS, Function.CONTROLLER_TIMING
 _STAT_MAX = 8191
-_Message = can.Message
+# the generated message builders of the frames sent every period (codegen._message_source)
+_MAKE_TORQUE, _MAKE_ENCODER = CODECS[_TORQUE_CMD].message, CODECS[_ENCODER].message
+_MAKE_GYRO, _MAKE_ACCEL = CODECS[_IMU_GYRO].message, CODECS[_IMU_ACCEL].message
+_MAKE_STEP, _MAKE_STEP_DONE = CODECS[_STEP].message, CODECS[_STEP_DONE].message
+_MAKE_MOTOR_STATUS = CODECS[_MOTOR_STATUS].message
+_MAKE_CONTROLLER_STATUS = CODECS[_CONTROLLER_STATUS].message
 
 
 class Sender:
@@ -61,7 +66,20 @@ class Sender:
         self._ids = {(f, n): fid for f, n, fid in id_table(config)}
         self._counters: dict[int, int] = {}
         self._fd = config.fd
-        self._encode = {f: c.encode for f, c in CODECS.items()}
+        self._make = {f: c.message for f, c in CODECS.items()}
+        # per function: node -> identifier (the hot builders look the node up directly)
+        self._fids: dict[Function, dict[int, int]] = {f: {} for f in CODECS}
+        for (f, n), fid in self._ids.items():
+            self._fids[f][n] = fid
+        self._torque_ids, self._encoder_ids = self._fids[_TORQUE_CMD], self._fids[_ENCODER]
+        self._status_ids = self._fids[_MOTOR_STATUS]
+        # the streams of this node and of the IMU: one identifier each (None: not in the
+        # contract, the builder raises)
+        self._step_fid = self._ids.get((_STEP, own_node))
+        self._step_done_fid = self._ids.get((_STEP_DONE, own_node))
+        self._status_fid = self._ids.get((_CONTROLLER_STATUS, own_node))
+        self._gyro_fid = self._ids.get((_IMU_GYRO, config.imu))
+        self._accel_fid = self._ids.get((_IMU_ACCEL, config.imu))
 
     def _id(self, function: Function, node: int) -> int:
         fid = self._ids.get((function, node))
@@ -78,16 +96,8 @@ class Sender:
         fid = self._ids.get((function, node))
         if fid is None:
             fid = self._id(function, node)
-        counters = self._counters
-        counter = counters.get(fid, 0)
-        data = self._encode[function](node, counter, *values)
-        counters[fid] = (counter + 1) & 0x0F
-        fd = self._fd
-        # positional Message(timestamp, arbitration_id, is_extended_id, is_remote_frame,
-        # is_error_frame, channel, dlc, data, is_fd, is_rx, bitrate_switch): the keyword
-        # form cost a third of a frame's build time
-        return _Message(timestamp, fid, False, False, False, None, len(data), data, fd, True,
-                        fd)
+        # the generated builder: checked payload of the stream's counter, the message
+        return self._make[function](self._counters, fid, node, timestamp, self._fd, *values)
 
     def frame(self, frame: Frame, timestamp: float = 0.0) -> can.Message:
         """Any frame tuple as a message; its ``counter`` is replaced by the stream's."""
@@ -103,7 +113,10 @@ class Sender:
     def torque_cmd(self, node: int, torque_nm: float, mode: TorqueMode = TorqueMode.TORQUE,
                    timestamp: float = 0.0) -> can.Message:
         """Torque set point [N m] to motor controller ``node``."""
-        return self._build(_TORQUE_CMD, node, (mode, torque_nm), timestamp)
+        fid = self._torque_ids.get(node)
+        if fid is None:
+            fid = self._id(_TORQUE_CMD, node)
+        return _MAKE_TORQUE(self._counters, fid, node, timestamp, self._fd, mode, torque_nm)
 
     def arm_cmd(self, node: int, command: ArmCommand, timestamp: float = 0.0) -> can.Message:
         """Arm/disarm/clear/release command to ``node``."""
@@ -122,17 +135,29 @@ class Sender:
     def encoder(self, node: int, angle_rad: float, velocity_rad_s: float,
                 timestamp: float = 0.0) -> can.Message:
         """Joint angle [rad] and velocity [rad/s] of motor controller ``node``."""
-        return self._build(_ENCODER, node, (angle_rad, velocity_rad_s), timestamp)
+        fid = self._encoder_ids.get(node)
+        if fid is None:
+            fid = self._id(_ENCODER, node)
+        return _MAKE_ENCODER(self._counters, fid, node, timestamp, self._fd, angle_rad,
+                             velocity_rad_s)
 
     def imu_gyro(self, wx: float, wy: float, wz: float, status: int = 0,
                  timestamp: float = 0.0) -> can.Message:
         """Angular rate in the IMU frame [rad/s] from node ``config.imu``."""
-        return self._build(_IMU_GYRO, self.config.imu, (status, wx, wy, wz), timestamp)
+        fid = self._gyro_fid
+        if fid is None:
+            fid = self._id(_IMU_GYRO, self.config.imu)
+        return _MAKE_GYRO(self._counters, fid, self.config.imu, timestamp, self._fd, status,
+                          wx, wy, wz)
 
     def imu_accel(self, ax: float, ay: float, az: float, status: int = 0,
                   timestamp: float = 0.0) -> can.Message:
         """Specific force in the IMU frame [m/s^2] from node ``config.imu``."""
-        return self._build(_IMU_ACCEL, self.config.imu, (status, ax, ay, az), timestamp)
+        fid = self._accel_fid
+        if fid is None:
+            fid = self._id(_IMU_ACCEL, self.config.imu)
+        return _MAKE_ACCEL(self._counters, fid, self.config.imu, timestamp, self._fd, status,
+                           ax, ay, az)
 
     def imu_mag(self, mx: float, my: float, mz: float, status: int = 0,
                 timestamp: float = 0.0) -> can.Message:
@@ -142,30 +167,42 @@ class Sender:
     def step(self, step_index: int, virtual_time_us: int, timestamp: float = 0.0
              ) -> can.Message:
         """Lock-step frame k (index taken modulo 65536) at virtual time [us]."""
-        return self._build(_STEP, self.own_node,
-                           (step_index & 0xFFFF, virtual_time_us), timestamp)
+        fid = self._step_fid
+        if fid is None:
+            fid = self._id(_STEP, self.own_node)
+        return _MAKE_STEP(self._counters, fid, self.own_node, timestamp, self._fd,
+                          step_index & 0xFFFF, virtual_time_us)
 
     def step_done(self, step_index: int, status: StepStatus = StepStatus.OK,
                   timestamp: float = 0.0) -> can.Message:
         """Lock-step answer for step k (index taken modulo 65536)."""
-        return self._build(_STEP_DONE, self.own_node, (status, step_index & 0xFFFF),
-                           timestamp)
+        fid = self._step_done_fid
+        if fid is None:
+            fid = self._id(_STEP_DONE, self.own_node)
+        return _MAKE_STEP_DONE(self._counters, fid, self.own_node, timestamp, self._fd, status,
+                               step_index & 0xFFFF)
 
     def motor_status(self, node: int, state: MotorState, fault: MotorFault, torque_nm: float,
                      current_a: float, bus_voltage_v: float, timestamp: float = 0.0
                      ) -> can.Message:
         """Motor-controller heartbeat of ``node``: torque [N m], current [A], bus [V]."""
-        return self._build(_MOTOR_STATUS, node,
-                           (state, fault, torque_nm, current_a, bus_voltage_v), timestamp)
+        fid = self._status_ids.get(node)
+        if fid is None:
+            fid = self._id(_MOTOR_STATUS, node)
+        return _MAKE_MOTOR_STATUS(self._counters, fid, node, timestamp, self._fd, state, fault,
+                                  torque_nm, current_a, bus_voltage_v)
 
     def controller_status(self, state: ControllerState, fault_reason: FaultReason,
                           fault_detail: int = 0, overruns: int = 0, frames_rejected: int = 0,
                           timestamp: float = 0.0, degraded: bool = False) -> can.Message:
         """Controller heartbeat; the two counts are sent modulo 65536; ``degraded``: the
         position estimate runs without fixes."""
-        return self._build(_CONTROLLER_STATUS, self.own_node,
-                           (state, fault_reason, fault_detail, overruns & 0xFFFF,
-                            frames_rejected & 0xFFFF, int(degraded)), timestamp)
+        fid = self._status_fid
+        if fid is None:
+            fid = self._id(_CONTROLLER_STATUS, self.own_node)
+        return _MAKE_CONTROLLER_STATUS(self._counters, fid, self.own_node, timestamp, self._fd,
+                                       state, fault_reason, fault_detail, overruns & 0xFFFF,
+                                       frames_rejected & 0xFFFF, int(degraded))
 
     def position_fix(self, x_m: float, y_m: float, std_m: float, age_s: float,
                      heading_rad: float | None = None, timestamp: float = 0.0) -> can.Message:

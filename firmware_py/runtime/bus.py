@@ -29,6 +29,28 @@ __all__ = ["INTERFACES", "BusSpecError", "make_bus", "add_bus_arguments"]
 
 INTERFACES: tuple[str, ...] = ("virtual", "socketcan")
 _Message = can.Message
+_new_message = can.Message.__new__
+
+
+def _copy(msg: can.Message, timestamp: float, channel: Any, is_rx: bool) -> can.Message:
+    """What ``Message.__deepcopy__`` builds, with the stamp and channel of
+    ``VirtualBus.send``: the fields stored straight into the slots (the constructor's
+    argument handling was most of a frame's copy) and a fresh payload."""
+    m = _new_message(_Message)
+    m.timestamp = timestamp
+    m.arbitration_id = msg.arbitration_id
+    m.is_extended_id = msg.is_extended_id
+    m.is_remote_frame = remote = msg.is_remote_frame
+    m.is_error_frame = msg.is_error_frame
+    m.channel = channel
+    m.is_fd = msg.is_fd
+    m.is_rx = is_rx
+    m.bitrate_switch = msg.bitrate_switch
+    m.error_state_indicator = msg.error_state_indicator
+    # (the constructor gives a remote frame an empty payload)
+    m.data = bytearray() if remote else bytearray(msg.data)
+    m.dlc = msg.dlc
+    return m
 
 
 class BusSpecError(ValueError):
@@ -46,12 +68,7 @@ class _VirtualBus(VirtualBus):
         for bus_queue in self.channel:
             if bus_queue is own and not self.receive_own_messages:
                 continue
-            # what Message.__deepcopy__ builds, with the channel of VirtualBus.send
-            # (positional: Message's keyword handling was a third of a frame's cost)
-            msg_copy = _Message(
-                timestamp, msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame,
-                msg.is_error_frame, self.channel_id, msg.dlc, bytearray(msg.data), msg.is_fd,
-                bus_queue is not own, msg.bitrate_switch, msg.error_state_indicator)
+            msg_copy = _copy(msg, timestamp, self.channel_id, bus_queue is not own)
             if bus_queue.maxsize <= 0:
                 # an unbounded queue never blocks: Queue.put without its not_full wait
                 with bus_queue.mutex:
@@ -69,6 +86,30 @@ class _VirtualBus(VirtualBus):
                 all_sent = False
         if not all_sent:
             raise can.CanOperationError("Could not send message to one or more recipients")
+
+    def send_all(self, msgs: list[can.Message]) -> None:
+        """``send(msg)`` for each of ``msgs`` in order, each receiving queue taken once
+        for all of them (what the receivers get is the same; bounded queues and wall-clock
+        stamps take the frame-by-frame path)."""
+        self._check_if_open()
+        own = self.queue
+        if not self.preserve_timestamps or any(
+                q.maxsize > 0 for q in self.channel if q is not own):
+            for msg in msgs:
+                self.send(msg)
+            return
+        channel_id = self.channel_id
+        for bus_queue in self.channel:
+            if bus_queue is own and not self.receive_own_messages:
+                continue
+            rx = bus_queue is not own
+            copies = [_copy(msg, msg.timestamp, channel_id, rx) for msg in msgs]
+            with bus_queue.mutex:
+                bus_queue.queue.extend(copies)
+                bus_queue.unfinished_tasks += len(copies)
+                not_empty = bus_queue.not_empty
+                if not_empty._waiters:
+                    not_empty.notify(len(copies))
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
         if timeout != 0.0 or self._filters is not None or _LOG.isEnabledFor(

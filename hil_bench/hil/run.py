@@ -210,13 +210,32 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     return res
 
 
+def _sender(bus: can.BusABC) -> Callable[[list[can.Message]], None]:
+    """A call that sends a list of frames in order: the project's virtual bus's
+    ``send_all`` (each receiving queue taken once per list) or ``send`` frame by frame."""
+    send_all = getattr(bus, "send_all", None)
+    if send_all is not None:
+        return send_all
+
+    def send_each(msgs: list[can.Message]) -> None:
+        for msg in msgs:
+            bus.send(msg)
+
+    return send_each
+
+
 def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=None) -> int:
     server = LockstepServer(ctrl)
     bench = LockstepBench(emu)
     parts = sampler.parts
     clock = time.perf_counter
     drain_ctrl, drain_emu = _drainer(ctrl_bus), _drainer(emu_bus)
-    feed, receive, send = server.feed, bench.receive, emu_bus.send
+    send_emu, send_ctrl = _sender(emu_bus), _sender(ctrl_bus)
+    # bench.receive(msg) is emu.handle(msg, t_k) and the step-done check, which the loop
+    # does not need: it runs the step's frames to the end anyway
+    feed, take = server.feed, emu.handle
+    step_wall, add = sampler.step_wall.append, sampler.add
+    t_emu_sum = t_ctrl_sum = t_glue_sum = 0.0
     k = 0
     max_steps = int(round(T / emu.period_s)) + 1000      # pre-roll until armed is short
     while k < max_steps:
@@ -225,34 +244,50 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=N
         if operator is not None and emu.t_release is not None:
             frames = operator(emu.plant_time) + frames    # before the step's Step frame
         t1 = clock()
-        for frame in frames:
-            send(frame)
-            if tap is not None:
+        send_emu(frames)
+        if tap is not None:
+            for frame in frames:
                 tap(frame)
         alive = kill_at is None or emu.t_release is None or emu.plant_time < kill_at - 1e-12
-        t_ctrl = 0.0
-        for msg in drain_ctrl():
-            c0 = clock()
+        received = drain_ctrl()
+        c0 = clock()
+        t_send = 0.0
+        for msg in received:
             out = feed(msg)
-            t_ctrl += clock() - c0
             if out and alive:
-                send_frames(ctrl, ctrl_bus, out, server.t_k)
-        t_emu = t1 - t0
-        for msg in drain_emu():
-            if tap is not None:
+                s0 = clock()
+                try:
+                    send_ctrl(out)
+                except (can.CanError, OSError):
+                    # frame by frame, each failure reported to the core (it faults)
+                    send_frames(ctrl, ctrl_bus, out, server.t_k)
+                t_send += clock() - s0
+        c1 = clock()
+        received = drain_emu()
+        t_k = bench.t_k
+        e0 = clock()
+        if tap is None:
+            for msg in received:
+                take(msg, t_k)
+        else:
+            for msg in received:
                 tap(msg)
-            c0 = clock()
-            receive(msg)
-            t_emu += clock() - c0
-        wall = clock() - t0
-        sampler.step_wall.append(wall)
-        parts["emulator_s"] += t_emu
-        parts["controller_s"] += t_ctrl
-        parts["bus_and_glue_s"] += wall - t_emu - t_ctrl
-        sampler.add(ctrl, emu)
+                take(msg, t_k)
+        t2 = clock()
+        t_emu = (t1 - t0) + (t2 - e0)
+        t_ctrl = c1 - c0 - t_send
+        wall = t2 - t0
+        step_wall(wall)
+        t_emu_sum += t_emu
+        t_ctrl_sum += t_ctrl
+        t_glue_sum += wall - t_emu - t_ctrl
+        add(ctrl, emu)
         k += 1
         if emu.t_release is not None and emu.plant_time >= T - 1e-9:
             break
+    parts["emulator_s"] += t_emu_sum
+    parts["controller_s"] += t_ctrl_sum
+    parts["bus_and_glue_s"] += t_glue_sum
     return k
 
 

@@ -135,3 +135,62 @@ def test_bus_table_of_a_scenario_reaches_both_composites(tmp_path):
     path.write_text(scenarios[0].read_text() + "\n[bus]\nmotors = [8, 99]\n")
     with pytest.raises(ConfigError, match=r"bus\.motors\[1\]"):
         load_controller_config(path)
+
+
+def _message_fields(m) -> tuple:
+    return (m.timestamp, m.arbitration_id, m.is_extended_id, m.is_remote_frame,
+            m.is_error_frame, m.channel, m.dlc, m.data, type(m.data), m.is_fd, m.is_rx,
+            m.bitrate_switch, m.error_state_indicator)
+
+
+@pytest.mark.parametrize("fd", [False, True])
+def test_built_messages_are_those_of_the_message_constructor(fd):
+    """The generated builders store the fields a ``can.Message(...)`` of the encoded
+    payload has, and advance the stream's counter as ``encode`` numbers it."""
+    import can
+
+    cfg = cp.BusConfig(fd=fd)
+    rng = random.Random(11)
+    for own in (cfg.bench, cfg.controller):
+        tx = cp.Sender(cfg, own_node=own)
+        for _ in range(20):
+            for function, node, fid in cp.id_table(cfg):
+                values = random_values(rng, function)
+                counter = tx.next_counter(function, node)
+                msg = tx.frame(cp.FRAME_TYPES[function](node, 0, *values), timestamp=0.125)
+                data = cp.encode_payload(cp.FRAME_TYPES[function](node, counter, *values))
+                ref = can.Message(timestamp=0.125, arbitration_id=fid, is_extended_id=False,
+                                  data=data, is_fd=fd, bitrate_switch=fd)
+                assert _message_fields(msg) == _message_fields(ref)
+        # the typed helpers go through the same builders (their own fast paths)
+        built = [tx.torque_cmd(cfg.motors[0], 0.5, timestamp=2.0),
+                 tx.encoder(cfg.motors[1], 0.25, -1.0, timestamp=2.0),
+                 tx.imu_gyro(0.1, 0.2, 0.3, status=1, timestamp=2.0),
+                 tx.imu_accel(1.0, 2.0, 9.81, timestamp=2.0),
+                 tx.motor_status(cfg.motors[0], cp.MotorState.ARMED, cp.MotorFault.NONE,
+                                 1.5, 2.0, 24.0, timestamp=2.0)]
+        if own == cfg.bench:
+            built.append(tx.step(70000, 123456, timestamp=2.0))
+        else:
+            built += [tx.step_done(70000, timestamp=2.0),
+                      tx.controller_status(cp.ControllerState.RUNNING, cp.FaultReason.NONE,
+                                           overruns=70000, timestamp=2.0, degraded=True)]
+        rx = cp.Receiver(cfg)
+        for msg in built:
+            value = rx.decode(msg)
+            ref = can.Message(timestamp=2.0, arbitration_id=msg.arbitration_id,
+                              is_extended_id=False, data=cp.encode_payload(value),
+                              is_fd=fd, bitrate_switch=fd)
+            assert _message_fields(msg) == _message_fields(ref)
+
+
+def test_a_node_outside_the_contract_is_refused_by_every_typed_helper():
+    tx = cp.Sender(CFG, own_node=0x3E)       # a node without step / status streams
+    for call in (lambda: tx.torque_cmd(CFG.imu, 0.0), lambda: tx.encoder(CFG.imu, 0.0, 0.0),
+                 lambda: tx.motor_status(CFG.imu, cp.MotorState.ARMED, cp.MotorFault.NONE,
+                                         0.0, 0.0, 24.0),
+                 lambda: tx.step(0, 0), lambda: tx.step_done(0),
+                 lambda: tx.controller_status(cp.ControllerState.READY, cp.FaultReason.NONE)):
+        with pytest.raises(cp.EncodeError, match="not in the contract"):
+            call()
+    assert tx._counters == {}

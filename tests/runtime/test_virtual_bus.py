@@ -63,3 +63,56 @@ def test_a_blocked_receive_is_woken_by_a_send() -> None:
     finally:
         tx.shutdown()
         rx.shutdown()
+
+
+def _all_fields(m: can.Message) -> tuple:
+    return (m.timestamp, m.arbitration_id, m.is_extended_id, m.is_remote_frame,
+            m.is_error_frame, m.channel, m.dlc, bytes(m.data), type(m.data), m.is_fd,
+            m.is_rx, m.bitrate_switch, m.error_state_indicator)
+
+
+def test_send_all_delivers_what_send_does() -> None:
+    one_a = make_bus("virtual", "vb-all-one", preserve_timestamps=True)
+    one_b = make_bus("virtual", "vb-all-one", preserve_timestamps=True)
+    all_a = make_bus("virtual", "vb-all-all", preserve_timestamps=True)
+    all_b = make_bus("virtual", "vb-all-all", preserve_timestamps=True)
+    msgs = [can.Message(timestamp=0.5 * i, arbitration_id=0x20 + i, is_extended_id=i == 2,
+                        data=bytes(range(i)), is_fd=i == 3, bitrate_switch=i == 3)
+            for i in range(5)]
+    msgs.append(can.Message(arbitration_id=0x7, is_remote_frame=True, dlc=2))
+    try:
+        for m in msgs:
+            one_a.send(m)
+        all_a.send_all(msgs)
+        got_one, got_all = one_b.drain(), all_b.drain()
+        strip = [_all_fields(m)[:5] + _all_fields(m)[6:] for m in got_one]
+        assert [_all_fields(m)[:5] + _all_fields(m)[6:] for m in got_all] == strip
+        assert {m.channel for m in got_all} == {"vb-all-all"}
+        assert all(m.is_rx for m in got_all)
+        assert all(a is not b for a, b in zip(got_all, msgs, strict=True))
+        assert all(a.data is not b.data for a, b in zip(got_all, msgs, strict=True))
+        assert all_a.drain() == [] and one_a.drain() == []     # not its own frames
+    finally:
+        for b in (one_a, one_b, all_a, all_b):
+            b.shutdown()
+
+
+def test_copies_have_every_field_of_python_cans() -> None:
+    ours_a = make_bus("virtual", "vb-fields-ours", preserve_timestamps=True)
+    ours_b = make_bus("virtual", "vb-fields-ours", preserve_timestamps=True)
+    ref_a = can.Bus(interface="virtual", channel="vb-fields-ours", preserve_timestamps=True,
+                    ignore_config=True)
+    msgs = [can.Message(timestamp=1.5, arbitration_id=0x123, is_extended_id=False,
+                        data=b"\x01\x02", is_fd=True, bitrate_switch=True,
+                        error_state_indicator=True),
+            can.Message(arbitration_id=0x5, is_remote_frame=True, dlc=3),
+            can.Message(arbitration_id=0x1ABCDE, is_error_frame=True, data=b"\x09")]
+    try:
+        for m in msgs:
+            ours_a.send(m)
+            ref_a.send(m)          # python-can's own bus on the same channel: deepcopy
+        got = ours_b.drain()
+        assert [_all_fields(m) for m in got[0::2]] == [_all_fields(m) for m in got[1::2]]
+    finally:
+        for b in (ours_a, ours_b, ref_a):
+            b.shutdown()
