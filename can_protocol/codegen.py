@@ -66,6 +66,8 @@ class Codec(NamedTuple):
     encode_source: str
     message: Callable[..., Any] = None  # type: ignore[assignment]
     message_source: str = ""
+    stream_decoder: Callable[..., Callable[[Any, int], Any]] = None  # type: ignore[assignment]
+    stream_source: str = ""
 
 
 class _Item(NamedTuple):
@@ -258,34 +260,53 @@ def _byte_item(items: list[_Item], sig: SignalLayout) -> _Item | None:
     return None
 
 
-def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]]) -> str:
+def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
+                   stream: bool = False) -> str:
     """``tables[i]``: the index expression of signal i's value table, if it has one, and
-    whether the table rejects any raw pattern (holds None)."""
+    whether the table rejects any raw pattern (holds None).
+
+    ``stream=True``: the source of ``stream_decoder(node, st, acc)`` instead, which
+    returns the accepting decoder of one stream, ``decode(data, dlc) -> frame | None``:
+    the same checks and the alive counter (``acc[st[4]][counter]``, the receiver's
+    acceptance table and the stream's last counter, set when the frame is accepted); any
+    frame that fails a check gives None and changes nothing (the receiver's full path
+    then finds and counts the rejection)."""
     n = layout.dlc
     fmt, items = _items(layout)
     names = ", ".join(["c"] + [item.var for item in items])
-    lines = [
-        "def decode(node, data):",
-        "    try:",
-        f"        {names} = _unpack(data)",
-        "    except (_StructError, TypeError):",
-        f"        raise _DLC(node, f'{{data!r}} is not {n} bytes') from None",
-        *_HEAD,
-        f"    if {_crc_terms(n, items, {i.var: i.var for i in items})} != c:",
-        "        raise _CRC(node, 'crc mismatch')",
+    if stream:
+        pad = "    "
+        lines = ["def stream_decoder(node, st, acc):", *_HEAD,
+                 "    def decode(data, dlc):", f"        if dlc != {n}:",
+                 "            return None"]
+    else:
+        pad = ""
+        lines = ["def decode(node, data):"]
+
+    def fail(raise_: str) -> str:
+        return f"{pad}        return None" if stream else f"        raise {raise_}"
+
+    lines += [
+        f"{pad}    try:",
+        f"{pad}        {names} = _unpack(data)",
+        f"{pad}    except (_StructError, TypeError):",
+        fail(f"_DLC(node, f'{{data!r}} is not {n} bytes') from None"),
+        *([] if stream else _HEAD),
+        f"{pad}    if {_crc_terms(n, items, {i.var: i.var for i in items})} != c:",
+        fail("_CRC(node, 'crc mismatch')"),
     ]
-    out = ["node", "_CTR[b1]"]
+    out = ["node", "counter" if stream else "_CTR[b1]"]
     for i, sig in enumerate(layout.signals):
         raw = _gather(items, sig.start, sig.length)
         if i in tables and not tables[i][1]:  # every raw pattern is valid: no check
             out.append(f"_G{i}[{tables[i][0]}]")
         elif i in tables:
-            lines += [f"    p{i} = _G{i}[{tables[i][0]}]",
-                      f"    if p{i} is None:"]
+            lines += [f"{pad}    p{i} = _G{i}[{tables[i][0]}]",
+                      f"{pad}    if p{i} is None:"]
             shown = _signed_expr(sig, raw)
             if sig.choices is None:
                 shown = _phys_expr(sig, f"({shown})")
-            lines.append(f"        raise _BAD({sig.name!r}, {shown}, node)")
+            lines.append(fail(f"_BAD({sig.name!r}, {shown}, node)"))
             out.append(f"p{i}")
         elif sig.choices is None and _identity(sig) and not sig.signed \
                 and _range_is_vacuous(sig):
@@ -294,13 +315,20 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]]) -
             if sig.choices is not None:
                 raise ValueError(f"{sig.name}: value tables wider than {_TABLE_BITS} bits "
                                  "are not supported")
-            lines.append(f"    p{i} = {_phys_expr(sig, f'({_signed_expr(sig, raw)})')}")
+            lines.append(f"{pad}    p{i} = {_phys_expr(sig, f'({_signed_expr(sig, raw)})')}")
             if not _range_is_vacuous(sig):
-                lines += [f"    if not ({_bound(sig, sig.minimum)} <= p{i} <= "
+                lines += [f"{pad}    if not ({_bound(sig, sig.minimum)} <= p{i} <= "
                           f"{_bound(sig, sig.maximum)}):",
-                          f"        raise _BAD({sig.name!r}, p{i}, node)"]
+                          fail(f"_BAD({sig.name!r}, p{i}, node)")]
             out.append(f"p{i}")
-    lines.append(f"    return _new(_CLS, ({', '.join(out)}))")
+    if stream:
+        lines += ["        counter = _CTR[b1]",
+                  "        if not acc[st[4]][counter]:",
+                  "            return None",
+                  "        st[4] = counter"]
+    lines.append(f"{pad}    return _new(_CLS, ({', '.join(out)}))")
+    if stream:
+        lines.append("    return decode")
     return "\n".join(lines) + "\n"
 
 
@@ -449,13 +477,15 @@ def build_codec(layout: MessageLayout) -> Codec:
     namespace.update(_Message=can.Message, _new_message=can.Message.__new__,
                      _bytearray=bytearray, _NEXT=_NEXT_COUNTER)
     dec_src, enc_src = _decode_source(layout, tables), _encode_source(layout)
-    msg_src = _message_source(layout)
+    msg_src, stream_src = _message_source(layout), _decode_source(layout, tables, stream=True)
     exec(compile(dec_src, f"<can_protocol decode {function.name}>", "exec"), namespace)
     exec(compile(enc_src, f"<can_protocol encode {function.name}>", "exec"), namespace)
     exec(compile(msg_src, f"<can_protocol message {function.name}>", "exec"), namespace)
+    exec(compile(stream_src, f"<can_protocol stream {function.name}>", "exec"), namespace)
     assert data_id(function, 0) == (int(function) & 0x0F) << 4  # crc_head_table's data ID
     return Codec(function, layout.dlc, namespace["decode"], namespace["encode"], dec_src,
-                 enc_src, namespace["message"], msg_src)
+                 enc_src, namespace["message"], msg_src, namespace["stream_decoder"],
+                 stream_src)
 
 
 @functools.cache

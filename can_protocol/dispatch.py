@@ -7,7 +7,7 @@ handler of its nearest registered base class (as an ``isinstance`` chain would),
 dropped when there is none, and that answer is remembered.
 
 >>> seen = []
->>> route = Dispatcher({int: lambda value, now: seen.append((value, now))})
+>>> route = Dispatcher({int: lambda value, now: seen.append((value, now))}).route
 >>> route(3, 0.5); route(True, 1.0); route("ignored", 2.0)
 >>> seen
 [(3, 0.5), (True, 1.0)]
@@ -24,19 +24,27 @@ Handler = Callable[[Any, float], None]
 
 
 class Dispatcher:
-    """Call ``handlers[type(value)](value, now)`` for each decoded value."""
+    """Call ``handlers[type(value)](value, now)`` for each decoded value.
+
+    ``route`` is the call itself as a bound method: the hot paths hold that, which CPython
+    calls more cheaply than an instance with ``__call__``.
+    """
 
     __slots__ = ("_handlers",)
 
     def __init__(self, handlers: Mapping[type, Handler]) -> None:
         self._handlers: dict[type, Handler | None] = dict(handlers)
 
-    def __call__(self, value: Any, now: float) -> None:
-        kind = type(value)
-        handlers = self._handlers
-        take = handlers[kind] if kind in handlers else self._resolve(kind)
+    def route(self, value: Any, now: float) -> None:
+        """Hand ``value`` to its handler (none: dropped)."""
+        try:
+            take = self._handlers[type(value)]
+        except KeyError:
+            take = self._resolve(type(value))
         if take is not None:
             take(value, now)
+
+    __call__ = route
 
     def _resolve(self, kind: type) -> Handler | None:
         take = next((f for base, f in self._handlers.items()

@@ -33,6 +33,7 @@ _RANGE_REASONS = (RejectReason.OUT_OF_RANGE, RejectReason.NOT_FINITE)
 # frame yet).
 _FUNCTION, _NODE, _DECODE, _DLC, _LAST = range(5)
 _NONE = 16
+assert _LAST == 4  # the generated stream decoders (codegen) keep the counter in st[4]
 
 
 def _acceptance(max_delta: int) -> tuple[tuple[bool, ...], ...]:
@@ -53,7 +54,6 @@ class Receiver:
 
     def __init__(self, config: BusConfig, max_delta: int | None = None) -> None:
         self.config = config
-        self.max_delta = config.counter_max_delta if max_delta is None else max_delta
         self._streams: dict[int, list[Any]] = {
             fid: [function, node, CODECS[function].decode, CODECS[function].dlc, _NONE]
             for function, node, fid in id_table(config)
@@ -61,6 +61,7 @@ class Receiver:
         self._fd = config.fd
         self._rejections = dict.fromkeys(RejectReason, 0)
         self.accepted = 0
+        self.max_delta = config.counter_max_delta if max_delta is None else max_delta
 
     @property
     def max_delta(self) -> int:
@@ -72,7 +73,12 @@ class Receiver:
         if not 1 <= value <= 14:
             raise ValueError(f"max_delta must be in 1..14, got {value!r}")
         self._max_delta = value
-        self._accept = _acceptance(value)
+        self._accept = accept = _acceptance(value)
+        # per id the stream's accepting decoder (codegen's stream_decoder), on the
+        # stream's state list and this acceptance table
+        self._fast = {fid: CODECS[stream[_FUNCTION]].stream_decoder(stream[_NODE], stream,
+                                                                     accept)
+                      for fid, stream in self._streams.items()}
 
     @property
     def rejections(self) -> dict[RejectReason, int]:
@@ -116,6 +122,20 @@ class Receiver:
         Returns the frame's ``NamedTuple`` (see ``can_protocol.frames``); raises
         :class:`FrameRejected` (and nothing else) for any frame that fails a check.
         """
+        # a classic data frame of a known id that passes every check is taken by its
+        # stream's decoder in one call; anything else (None) takes the full path, which
+        # finds and counts the rejection
+        if not (msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
+                or (msg.is_fd and not self._fd)):
+            fast = self._fast.get(msg.arbitration_id)
+            if fast is not None:
+                value = fast(msg.data, msg.dlc)
+                if value is not None:
+                    self.accepted += 1
+                    return value
+        return self._decode(msg)
+
+    def _decode(self, msg: can.Message) -> Frame:
         fid = msg.arbitration_id
         if (msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
                 or (msg.is_fd and not self._fd)):

@@ -101,7 +101,7 @@ class FrameIntake:
             # the contract's motor frames are not the drives' language: not consumed
             del handlers[cp.Encoder], handlers[cp.MotorStatus]
         handlers.update(drives.contract_handlers())
-        self._dispatch = cp.Dispatcher(handlers)
+        self._dispatch = cp.Dispatcher(handlers).route
         self._decode = self.rx.decode
         # ids of the family's own framing, handed to it before the contract's receiver
         self._drive_ids = drives.raw_ids

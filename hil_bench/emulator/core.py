@@ -156,7 +156,7 @@ class EmulatorCore:
         self._dispatch = cp.Dispatcher({cp.TorqueCmd: self._take_torque, cp.ArmCmd: self._take_arm,
                       cp.EStop: self._take_estop,
                       cp.ControllerStatus: self._take_controller_status,
-                      cp.StepDone: self._take_step_done})
+                      cp.StepDone: self._take_step_done}).route
 
     # -- state for reports and tests ------------------------------------------------------
     @property

@@ -21,6 +21,11 @@ def test_exact_type_subclass_and_unknown_type() -> None:
     route("not a frame", 3.0)
     route("not a frame", 4.0)  # remembered as unhandled
     assert [(k, t) for k, _, t in seen] == [("gyro", 1.0), ("gyro", 2.0)]
+    fast = Dispatcher({ImuGyro: lambda v, now: seen.append(("fast", v, now))}).route
+    fast(Gyro2(*gyro), 5.0)
+    fast("not a frame", 6.0)
+    fast(gyro, 7.0)
+    assert [(k, t) for k, _, t in seen[2:]] == [("fast", 5.0), ("fast", 7.0)]
 
 
 def test_module_doctest() -> None:

@@ -160,3 +160,31 @@ def test_fuzz_hypothesis_resigned_payloads_and_counter_model(route, raw, first, 
         assert delta is None or 1 <= delta <= CFG.counter_max_delta
         last = counter
         _check_accepted(value, msg)
+
+
+def _outcome(decode, msg):
+    try:
+        return ("ok", decode(msg))
+    except cp.FrameRejected as exc:
+        return ("rejected", exc.reason, exc.arbitration_id, exc.detail, exc.function, exc.node)
+
+
+def test_stream_decoders_and_the_full_path_agree_on_mutants():
+    """``Receiver.decode`` takes a frame that passes every check through the stream's
+    generated decoder (counter included) and any other through the full path: frame by
+    frame the same values, the same rejections and the same counter state as the full
+    path alone, also with the counter tolerance changed on the way."""
+    rng = random.Random(99)
+    tx, history = cp.Sender(CFG, own_node=CFG.bench), []
+    fast, full = cp.Receiver(CFG), cp.Receiver(CFG)
+    for i in range(20_000):
+        if i == 10_000:
+            fast.max_delta = full.max_delta = 1
+        if i % 5000 == 2500:
+            fast.reset()
+            full.reset()
+        msg = _mutant(rng, tx, history)
+        assert _outcome(fast.decode, msg) == _outcome(full._decode, msg)
+    assert fast.rejections == full.rejections and fast.accepted == full.accepted
+    assert fast._streams == full._streams
+    assert fast.accepted > 2000 and sum(fast.rejections.values()) > 2000
