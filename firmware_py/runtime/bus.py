@@ -103,7 +103,24 @@ class _VirtualBus(VirtualBus):
             if bus_queue is own and not self.receive_own_messages:
                 continue
             rx = bus_queue is not own
-            copies = [_copy(msg, msg.timestamp, channel_id, rx) for msg in msgs]
+            copies = []
+            add = copies.append
+            for msg in msgs:
+                # _copy, inline (a call per frame saved)
+                m = _new_message(_Message)
+                m.timestamp = msg.timestamp
+                m.arbitration_id = msg.arbitration_id
+                m.is_extended_id = msg.is_extended_id
+                m.is_remote_frame = remote = msg.is_remote_frame
+                m.is_error_frame = msg.is_error_frame
+                m.channel = channel_id
+                m.is_fd = msg.is_fd
+                m.is_rx = rx
+                m.bitrate_switch = msg.bitrate_switch
+                m.error_state_indicator = msg.error_state_indicator
+                m.data = bytearray() if remote else bytearray(msg.data)
+                m.dlc = msg.dlc
+                add(m)
             with bus_queue.mutex:
                 bus_queue.queue.extend(copies)
                 bus_queue.unfinished_tasks += len(copies)
@@ -130,7 +147,9 @@ class _VirtualBus(VirtualBus):
         with q.mutex:
             items = list(q.queue)
             q.queue.clear()
-            if items:
+            # wakes a bounded queue's blocked senders; _waiters is read under the mutex,
+            # which a waiter holds while it registers (an unbounded queue has none)
+            if items and q.not_full._waiters:
                 q.not_full.notify(len(items))
         return items
 
@@ -145,7 +164,9 @@ class _VirtualBus(VirtualBus):
             if not q.queue:
                 return None, False
             msg = q.queue.popleft()
-            q.not_full.notify()                 # wakes a bounded queue's blocked sender
+            not_full = q.not_full
+            if not_full._waiters:               # a bounded queue's blocked sender
+                not_full.notify()
         return msg, False
 
 

@@ -58,6 +58,29 @@ class LockstepServer:
         return core.tick(t_k)
 
 
+    def feed_all(self, msgs: list[can.Message]) -> list[can.Message]:
+        """``feed`` each of ``msgs`` in order; the frames to send of every step frame
+        among them, in order (what sending each ``feed`` answer at once would send)."""
+        step_id = self._step_id
+        if step_id is None:
+            out: list[can.Message] = []
+            for msg in msgs:
+                frames = self.feed(msg)
+                if frames:
+                    out += frames
+            return out
+        pending = self._pending
+        out = []
+        for msg in msgs:
+            if msg.arbitration_id != step_id:
+                pending.append(msg)       # feed's queueing, without a call per frame
+                continue
+            frames = self.feed(msg)
+            if frames:
+                out += frames
+        return out
+
+
 def run_lockstep(core: Any, bus: can.BusABC, *, max_steps: int | None = None,
                  idle_timeout_s: float | None = 5.0,
                  listener: can.Listener | None = None,

@@ -233,7 +233,7 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=N
     send_emu, send_ctrl = _sender(emu_bus), _sender(ctrl_bus)
     # bench.receive(msg) is emu.handle(msg, t_k) and the step-done check, which the loop
     # does not need: it runs the step's frames to the end anyway
-    feed, take = server.feed, emu.handle
+    feed, take = server.feed_all, emu.handle
     step_wall, add = sampler.step_wall.append, sampler.add
     t_emu_sum = t_ctrl_sum = t_glue_sum = 0.0
     k = 0
@@ -251,18 +251,15 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=N
         alive = kill_at is None or emu.t_release is None or emu.plant_time < kill_at - 1e-12
         received = drain_ctrl()
         c0 = clock()
-        t_send = 0.0
-        for msg in received:
-            out = feed(msg)
-            if out and alive:
-                s0 = clock()
-                try:
-                    send_ctrl(out)
-                except (can.CanError, OSError):
-                    # frame by frame, each failure reported to the core (it faults)
-                    send_frames(ctrl, ctrl_bus, out, server.t_k)
-                t_send += clock() - s0
+        # one step frame per step (the last the bench sent): the controller's answer
+        out = feed(received)
         c1 = clock()
+        if out and alive:
+            try:
+                send_ctrl(out)
+            except (can.CanError, OSError):
+                # frame by frame, each failure reported to the core (it faults)
+                send_frames(ctrl, ctrl_bus, out, server.t_k)
         received = drain_emu()
         t_k = bench.t_k
         e0 = clock()
@@ -275,7 +272,7 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=N
                 take(msg, t_k)
         t2 = clock()
         t_emu = (t1 - t0) + (t2 - e0)
-        t_ctrl = c1 - c0 - t_send
+        t_ctrl = c1 - c0
         wall = t2 - t0
         step_wall(wall)
         t_emu_sum += t_emu

@@ -116,3 +116,31 @@ def test_copies_have_every_field_of_python_cans() -> None:
     finally:
         for b in (ours_a, ours_b, ref_a):
             b.shutdown()
+
+
+def test_a_sender_blocked_on_a_full_queue_is_woken_by_drain_and_by_a_poll() -> None:
+    tx = make_bus("virtual", "vb-full")
+    rx = make_bus("virtual", "vb-full", rx_queue_size=1)
+    sent = threading.Event()
+    try:
+        for take in (rx.drain, lambda: rx.recv(timeout=0.0)):
+            tx.send(can.Message(arbitration_id=0x1, is_extended_id=False))   # fills it
+            sent.clear()
+
+            def sender() -> None:
+                tx.send(can.Message(arbitration_id=0x2, is_extended_id=False), timeout=10.0)
+                sent.set()
+
+            th = threading.Thread(target=sender, daemon=True)
+            th.start()
+            time.sleep(0.2)                  # the sender now waits for room
+            assert not sent.is_set()
+            first = take()
+            assert sent.wait(5.0)            # woken by the take, not by its timeout
+            th.join(timeout=5.0)
+            got = rx.drain()
+            ids = [m.arbitration_id for m in (first if isinstance(first, list) else [first])]
+            assert ids + [m.arbitration_id for m in got] == [0x1, 0x2]
+    finally:
+        tx.shutdown()
+        rx.shutdown()
