@@ -338,16 +338,21 @@ def _encode_source(layout: MessageLayout) -> str:
     lines = [f"def encode(node, counter, {args}, check=True):", "    if check:", "      try:"]
     for i, sig in enumerate(layout.signals):
         if sig.choices is not None:
-            lines += [f"        if p{i} not in _V{i}:",
-                      f"            raise _ENC({sig.name!r}, p{i})"]
+            # the code's raw value by one lookup (an enum member, or any value equal to a
+            # defined code): cheaper than a membership test and int() of an IntEnum
+            lines += ["        try:",
+                      f"            r{i} = _R{i}[p{i}]",
+                      "        except KeyError:",
+                      f"            raise _ENC({sig.name!r}, p{i}) from None"]
         else:
             lines += [f"        if not ({_bound(sig, sig.minimum)} <= p{i} <= "
                       f"{_bound(sig, sig.maximum)}):",
                       f"            raise _ENC({sig.name!r}, p{i})"]
     for i, sig in enumerate(layout.signals):
-        if sig.choices is not None or _identity(sig):
-            lines.append(f"        r{i} = int(p{i})" if sig.choices is not None else
-                         f"        r{i} = round(p{i})")
+        if sig.choices is not None:
+            continue                                   # looked up with its check
+        if _identity(sig):
+            lines.append(f"        r{i} = round(p{i})")
         elif sig.offset != 0:
             lines.append(f"        r{i} = round((p{i} - {sig.offset!r}) / {sig.scale!r})")
         else:
@@ -453,7 +458,7 @@ def build_codec(layout: MessageLayout) -> Codec:
         if sig.choices is not None:
             members = {code: (enum_cls(code) if enum_cls is not None else code)
                        for code, _ in sig.choices}
-            namespace[f"_V{i}"] = frozenset(members)
+            namespace[f"_R{i}"] = {code: int(code) for code in members}
         needs_check = sig.choices is not None or not _range_is_vacuous(sig)
         byte = _byte_item(items, sig)
         if sig.length <= _TABLE_BITS and (needs_check or sig.signed or not _identity(sig)
