@@ -93,8 +93,11 @@ class _VirtualBus(VirtualBus):
         stamps take the frame-by-frame path)."""
         self._check_if_open()
         own = self.queue
-        if not self.preserve_timestamps or any(
-                q.maxsize > 0 for q in self.channel if q is not own):
+        bounded = False
+        for q in self.channel:
+            if q.maxsize > 0:
+                bounded = True
+        if bounded or not self.preserve_timestamps:
             for msg in msgs:
                 self.send(msg)
             return

@@ -99,11 +99,14 @@ class _Sampler:
             return
         # a reference that is a pure function of time is evaluated once at the end, in
         # result(); a live one (operator setpoints) changes as frames arrive: read it now
+        t = emu.plant_time
         ref = None
         if getattr(ctrl.law, "setpoints", None) is not None:
-            ref = np.asarray(ctrl.law.reference.at(max(emu.plant_time, 0.0)))[:5]
-        self.rows.append((emu.plant_time, emu.true_state, ref, ctrl.meas.copy(),
-                          ctrl.tau.copy(), emu.applied_torque, ctrl.state))
+            ref = np.asarray(ctrl.law.reference.at(max(t, 0.0)))[:5]
+        # the drives' torques as a list (emu.applied_torque's values; one array for all
+        # rows is built in result())
+        self.rows.append((t, emu.true_state, ref, ctrl.meas.copy(), ctrl.tau.copy(),
+                          [d.applied() for d in emu.drives], ctrl.state))
 
     def result(self, ctrl: ControllerCore, steps: int, wall: float, mode: str,
                frames: list[can.Message]) -> HilResult:

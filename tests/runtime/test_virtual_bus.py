@@ -144,3 +144,28 @@ def test_a_sender_blocked_on_a_full_queue_is_woken_by_drain_and_by_a_poll() -> N
     finally:
         tx.shutdown()
         rx.shutdown()
+
+
+def test_send_all_with_own_messages_and_on_a_bounded_queue() -> None:
+    msgs = [can.Message(timestamp=0.1 * i, arbitration_id=0x30 + i, is_extended_id=False,
+                        data=[i]) for i in range(3)]
+    for size in (0, 8):
+        one_a = make_bus("virtual", f"vb-own-one-{size}", preserve_timestamps=True,
+                         receive_own_messages=True, rx_queue_size=size)
+        one_b = make_bus("virtual", f"vb-own-one-{size}", preserve_timestamps=True)
+        all_a = make_bus("virtual", f"vb-own-all-{size}", preserve_timestamps=True,
+                         receive_own_messages=True, rx_queue_size=size)
+        all_b = make_bus("virtual", f"vb-own-all-{size}", preserve_timestamps=True)
+        try:
+            for m in msgs:
+                one_a.send(m)
+            all_a.send_all(msgs)
+            for x, y, rx in ((one_a, all_a, False), (one_b, all_b, True)):
+                got_x, got_y = x.drain(), y.drain()
+                assert len(got_x) == 3
+                assert [_all_fields(m)[:5] + _all_fields(m)[6:] for m in got_x] == \
+                    [_all_fields(m)[:5] + _all_fields(m)[6:] for m in got_y]
+                assert all(m.is_rx is rx for m in got_y)     # own copies: not received
+        finally:
+            for b in (one_a, one_b, all_a, all_b):
+                b.shutdown()
