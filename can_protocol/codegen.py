@@ -374,7 +374,7 @@ def _encode_source(layout: MessageLayout) -> str:
 
 def _message_source(layout: MessageLayout) -> str:
     """``message(counters, fid, node, timestamp, fd, *values) -> can.Message``: the
-    checked ``encode`` of the stream's next counter (``counters.get(fid, 0)``, advanced
+    checked ``encode`` of the stream's next counter (``counters[fid]``, advanced
     mod 16 only once the payload is built) and the ``can.Message`` a sender builds, its
     fields stored straight into the slots (what ``Message.__init__`` stores for a classic
     or FD data frame with that DLC and payload, without its argument handling)."""
@@ -385,7 +385,7 @@ def _message_source(layout: MessageLayout) -> str:
     scatter = body[body.index("    else:") + 1 + len(layout.signals):-len(_HEAD) - 1]
     crc = body[-1].removeprefix("    return _pack(").removesuffix(")")
     lines = [f"def message(counters, fid, node, timestamp, fd, {args}):",
-             "    counter = counters.get(fid, 0)",
+             "    counter = counters[fid]",
              *(line[2:] for line in checked), *scatter, *_HEAD,
              f"    data = _bytearray(_pack({crc}))",
              "    m = _new_message(_Message)",

@@ -127,12 +127,14 @@ class Receiver:
         # finds and counts the rejection
         if not (msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
                 or (msg.is_fd and not self._fd)):
-            fast = self._fast.get(msg.arbitration_id)
-            if fast is not None:
-                value = fast(msg.data, msg.dlc)
-                if value is not None:
-                    self.accepted += 1
-                    return value
+            try:
+                fast = self._fast[msg.arbitration_id]
+            except KeyError:
+                return self._decode(msg)
+            value = fast(msg.data, msg.dlc)
+            if value is not None:
+                self.accepted += 1
+                return value
         return self._decode(msg)
 
     def _decode(self, msg: can.Message) -> Frame:

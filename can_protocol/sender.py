@@ -64,7 +64,8 @@ class Sender:
         self.config = config
         self.own_node = own_node
         self._ids = {(f, n): fid for f, n, fid in id_table(config)}
-        self._counters: dict[int, int] = {}
+        # every stream's next alive counter, from 0
+        self._counters: dict[int, int] = dict.fromkeys(self._ids.values(), 0)
         self._fd = config.fd
         self._make = {f: c.message for f, c in CODECS.items()}
         # per function: node -> identifier (the hot builders look the node up directly)
@@ -89,7 +90,7 @@ class Sender:
 
     def next_counter(self, function: Function, node: int) -> int:
         """The alive counter the next frame of this stream will carry."""
-        return self._counters.get(self._id(function, node), 0)
+        return self._counters[self._id(function, node)]
 
     def _build(self, function: Function, node: int, values: tuple, timestamp: float
                ) -> can.Message:
@@ -113,8 +114,9 @@ class Sender:
     def torque_cmd(self, node: int, torque_nm: float, mode: TorqueMode = TorqueMode.TORQUE,
                    timestamp: float = 0.0) -> can.Message:
         """Torque set point [N m] to motor controller ``node``."""
-        fid = self._torque_ids.get(node)
-        if fid is None:
+        try:
+            fid = self._torque_ids[node]
+        except KeyError:
             fid = self._id(_TORQUE_CMD, node)
         return _MAKE_TORQUE(self._counters, fid, node, timestamp, self._fd, mode, torque_nm)
 
@@ -135,8 +137,9 @@ class Sender:
     def encoder(self, node: int, angle_rad: float, velocity_rad_s: float,
                 timestamp: float = 0.0) -> can.Message:
         """Joint angle [rad] and velocity [rad/s] of motor controller ``node``."""
-        fid = self._encoder_ids.get(node)
-        if fid is None:
+        try:
+            fid = self._encoder_ids[node]
+        except KeyError:
             fid = self._id(_ENCODER, node)
         return _MAKE_ENCODER(self._counters, fid, node, timestamp, self._fd, angle_rad,
                              velocity_rad_s)
@@ -186,8 +189,9 @@ class Sender:
                      current_a: float, bus_voltage_v: float, timestamp: float = 0.0
                      ) -> can.Message:
         """Motor-controller heartbeat of ``node``: torque [N m], current [A], bus [V]."""
-        fid = self._status_ids.get(node)
-        if fid is None:
+        try:
+            fid = self._status_ids[node]
+        except KeyError:
             fid = self._id(_MOTOR_STATUS, node)
         return _MAKE_MOTOR_STATUS(self._counters, fid, node, timestamp, self._fd, state, fault,
                                   torque_nm, current_a, bus_voltage_v)

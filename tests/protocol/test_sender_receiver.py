@@ -193,4 +193,4 @@ def test_a_node_outside_the_contract_is_refused_by_every_typed_helper():
                  lambda: tx.controller_status(cp.ControllerState.READY, cp.FaultReason.NONE)):
         with pytest.raises(cp.EncodeError, match="not in the contract"):
             call()
-    assert tx._counters == {}
+    assert set(tx._counters.values()) == {0}
