@@ -23,7 +23,13 @@ functions (no loops over signals, no dicts per call), compiled once at import:
   scattered into the same unsigned items, the CRC from them by the same table lookups,
   one ``struct`` pack.
 
-The generated source is kept on the codec (``Codec.decode_source``) for review.
+Two variants serve the hot paths: ``message(counters, fid, node, timestamp, fd, *values)``,
+the checked encode of the stream's next counter returning the ``can.Message`` itself, and
+``stream_decoder(node, st, acc)``, one stream's decoder with its alive-counter check that
+returns None (and changes nothing) for any frame the full path would reject.
+
+The generated source is kept on the codec (``Codec.decode_source``, ``encode_source``,
+``message_source``, ``stream_source``) for review.
 """
 
 from __future__ import annotations
