@@ -23,7 +23,13 @@ functions (no loops over signals, no dicts per call), compiled once at import:
   scattered into the same unsigned items, the CRC from them by the same table lookups,
   one ``struct`` pack.
 
-The generated source is kept on the codec (``Codec.decode_source``) for review.
+Two variants serve the hot paths: ``message(counters, fid, node, timestamp, fd, *values)``,
+the checked encode of the stream's next counter returning the ``can.Message`` itself, and
+``stream_decoder(node, st, acc)``, one stream's decoder with its alive-counter check that
+returns None (and changes nothing) for any frame the full path would reject.
+
+The generated source is kept on the codec (``Codec.decode_source``, ``encode_source``,
+``message_source``, ``stream_source``) for review.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ import struct
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+import can
 import numpy as np
 
 from can_protocol.dbc import MessageLayout, SignalLayout
@@ -50,6 +57,8 @@ _TABLE_BITS = 16
 # The alive counter (low nibble) of every value of payload byte 1: a lookup is cheaper
 # than ``b1 & 15`` in CPython 3.11 (subscripts are specialised, bit operations not).
 _COUNTER_OF_BYTE1 = tuple(b & 0x0F for b in range(256))
+# The alive counter after ``c`` (0..15), wrapping 15 -> 0.
+_NEXT_COUNTER = tuple((c + 1) & 0x0F for c in range(16))
 
 
 class Codec(NamedTuple):
@@ -61,6 +70,10 @@ class Codec(NamedTuple):
     encode: Callable[..., bytes]
     decode_source: str
     encode_source: str
+    message: Callable[..., Any] = None  # type: ignore[assignment]
+    message_source: str = ""
+    stream_decoder: Callable[..., Callable[[Any, int], Any]] = None  # type: ignore[assignment]
+    stream_source: str = ""
 
 
 class _Item(NamedTuple):
@@ -253,34 +266,53 @@ def _byte_item(items: list[_Item], sig: SignalLayout) -> _Item | None:
     return None
 
 
-def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]]) -> str:
+def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
+                   stream: bool = False) -> str:
     """``tables[i]``: the index expression of signal i's value table, if it has one, and
-    whether the table rejects any raw pattern (holds None)."""
+    whether the table rejects any raw pattern (holds None).
+
+    ``stream=True``: the source of ``stream_decoder(node, st, acc)`` instead, which
+    returns the accepting decoder of one stream, ``decode(data, dlc) -> frame | None``:
+    the same checks and the alive counter (``acc[st[4]][counter]``, the receiver's
+    acceptance table and the stream's last counter, set when the frame is accepted); any
+    frame that fails a check gives None and changes nothing (the receiver's full path
+    then finds and counts the rejection)."""
     n = layout.dlc
     fmt, items = _items(layout)
     names = ", ".join(["c"] + [item.var for item in items])
-    lines = [
-        "def decode(node, data):",
-        "    try:",
-        f"        {names} = _unpack(data)",
-        "    except (_StructError, TypeError):",
-        f"        raise _DLC(node, f'{{data!r}} is not {n} bytes') from None",
-        *_HEAD,
-        f"    if {_crc_terms(n, items, {i.var: i.var for i in items})} != c:",
-        "        raise _CRC(node, 'crc mismatch')",
+    if stream:
+        pad = "    "
+        lines = ["def stream_decoder(node, st, acc):", *_HEAD,
+                 "    def decode(data, dlc):", f"        if dlc != {n}:",
+                 "            return None"]
+    else:
+        pad = ""
+        lines = ["def decode(node, data):"]
+
+    def fail(raise_: str) -> str:
+        return f"{pad}        return None" if stream else f"        raise {raise_}"
+
+    lines += [
+        f"{pad}    try:",
+        f"{pad}        {names} = _unpack(data)",
+        f"{pad}    except (_StructError, TypeError):",
+        fail(f"_DLC(node, f'{{data!r}} is not {n} bytes') from None"),
+        *([] if stream else _HEAD),
+        f"{pad}    if {_crc_terms(n, items, {i.var: i.var for i in items})} != c:",
+        fail("_CRC(node, 'crc mismatch')"),
     ]
-    out = ["node", "_CTR[b1]"]
+    out = ["node", "counter" if stream else "_CTR[b1]"]
     for i, sig in enumerate(layout.signals):
         raw = _gather(items, sig.start, sig.length)
         if i in tables and not tables[i][1]:  # every raw pattern is valid: no check
             out.append(f"_G{i}[{tables[i][0]}]")
         elif i in tables:
-            lines += [f"    p{i} = _G{i}[{tables[i][0]}]",
-                      f"    if p{i} is None:"]
+            lines += [f"{pad}    p{i} = _G{i}[{tables[i][0]}]",
+                      f"{pad}    if p{i} is None:"]
             shown = _signed_expr(sig, raw)
             if sig.choices is None:
                 shown = _phys_expr(sig, f"({shown})")
-            lines.append(f"        raise _BAD({sig.name!r}, {shown}, node)")
+            lines.append(fail(f"_BAD({sig.name!r}, {shown}, node)"))
             out.append(f"p{i}")
         elif sig.choices is None and _identity(sig) and not sig.signed \
                 and _range_is_vacuous(sig):
@@ -289,13 +321,20 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]]) -
             if sig.choices is not None:
                 raise ValueError(f"{sig.name}: value tables wider than {_TABLE_BITS} bits "
                                  "are not supported")
-            lines.append(f"    p{i} = {_phys_expr(sig, f'({_signed_expr(sig, raw)})')}")
+            lines.append(f"{pad}    p{i} = {_phys_expr(sig, f'({_signed_expr(sig, raw)})')}")
             if not _range_is_vacuous(sig):
-                lines += [f"    if not ({_bound(sig, sig.minimum)} <= p{i} <= "
+                lines += [f"{pad}    if not ({_bound(sig, sig.minimum)} <= p{i} <= "
                           f"{_bound(sig, sig.maximum)}):",
-                          f"        raise _BAD({sig.name!r}, p{i}, node)"]
+                          fail(f"_BAD({sig.name!r}, p{i}, node)")]
             out.append(f"p{i}")
-    lines.append(f"    return _new(_CLS, ({', '.join(out)}))")
+    if stream:
+        lines += ["        counter = _CTR[b1]",
+                  "        if not acc[st[4]][counter]:",
+                  "            return None",
+                  "        st[4] = counter"]
+    lines.append(f"{pad}    return _new(_CLS, ({', '.join(out)}))")
+    if stream:
+        lines.append("    return decode")
     return "\n".join(lines) + "\n"
 
 
@@ -305,16 +344,21 @@ def _encode_source(layout: MessageLayout) -> str:
     lines = [f"def encode(node, counter, {args}, check=True):", "    if check:", "      try:"]
     for i, sig in enumerate(layout.signals):
         if sig.choices is not None:
-            lines += [f"        if p{i} not in _V{i}:",
-                      f"            raise _ENC({sig.name!r}, p{i})"]
+            # the code's raw value by one lookup (an enum member, or any value equal to a
+            # defined code): cheaper than a membership test and int() of an IntEnum
+            lines += ["        try:",
+                      f"            r{i} = _R{i}[p{i}]",
+                      "        except KeyError:",
+                      f"            raise _ENC({sig.name!r}, p{i}) from None"]
         else:
             lines += [f"        if not ({_bound(sig, sig.minimum)} <= p{i} <= "
                       f"{_bound(sig, sig.maximum)}):",
                       f"            raise _ENC({sig.name!r}, p{i})"]
     for i, sig in enumerate(layout.signals):
-        if sig.choices is not None or _identity(sig):
-            lines.append(f"        r{i} = int(p{i})" if sig.choices is not None else
-                         f"        r{i} = round(p{i})")
+        if sig.choices is not None:
+            continue                                   # looked up with its check
+        if _identity(sig):
+            lines.append(f"        r{i} = round(p{i})")
         elif sig.offset != 0:
             lines.append(f"        r{i} = round((p{i} - {sig.offset!r}) / {sig.scale!r})")
         else:
@@ -331,6 +375,40 @@ def _encode_source(layout: MessageLayout) -> str:
         lines.append(f"    {item.var} = {_scatter(item, fields)}")
     crc = _crc_terms(n, items, {i.var: i.var for i in items})
     lines += [*_HEAD, f"    return _pack({crc}, {', '.join(i.var for i in items)})"]
+    return "\n".join(lines) + "\n"
+
+
+def _message_source(layout: MessageLayout) -> str:
+    """``message(counters, fid, node, timestamp, fd, *values) -> can.Message``: the
+    checked ``encode`` of the stream's next counter (``counters[fid]``, advanced
+    mod 16 only once the payload is built) and the ``can.Message`` a sender builds, its
+    fields stored straight into the slots (what ``Message.__init__`` stores for a classic
+    or FD data frame with that DLC and payload, without its argument handling)."""
+    n = layout.dlc
+    args = ", ".join(f"p{i}" for i in range(len(layout.signals)))
+    body = _encode_source(layout).splitlines()
+    checked = body[2:body.index("    else:")]            # the try block of check=True
+    scatter = body[body.index("    else:") + 1 + len(layout.signals):-len(_HEAD) - 1]
+    crc = body[-1].removeprefix("    return _pack(").removesuffix(")")
+    lines = [f"def message(counters, fid, node, timestamp, fd, {args}):",
+             "    counter = counters[fid]",
+             *(line[2:] for line in checked), *scatter, *_HEAD,
+             f"    data = _bytearray(_pack({crc}))",
+             "    m = _new_message(_Message)",
+             "    m.timestamp = timestamp",
+             "    m.arbitration_id = fid",
+             "    m.is_extended_id = False",
+             "    m.is_remote_frame = False",
+             "    m.is_error_frame = False",
+             "    m.channel = None",
+             "    m.is_fd = fd",
+             "    m.is_rx = True",
+             "    m.bitrate_switch = fd",
+             "    m.error_state_indicator = False",
+             "    m.data = data",
+             f"    m.dlc = {n}",
+             "    counters[fid] = _NEXT[counter]",
+             "    return m"]
     return "\n".join(lines) + "\n"
 
 
@@ -386,7 +464,7 @@ def build_codec(layout: MessageLayout) -> Codec:
         if sig.choices is not None:
             members = {code: (enum_cls(code) if enum_cls is not None else code)
                        for code, _ in sig.choices}
-            namespace[f"_V{i}"] = frozenset(members)
+            namespace[f"_R{i}"] = {code: int(code) for code in members}
         needs_check = sig.choices is not None or not _range_is_vacuous(sig)
         byte = _byte_item(items, sig)
         if sig.length <= _TABLE_BITS and (needs_check or sig.signed or not _identity(sig)
@@ -407,12 +485,18 @@ def build_codec(layout: MessageLayout) -> Codec:
             namespace[f"_W{m - 1}"] = crc_word_table(m - 1)
         if item.hi - item.lo == 32:
             namespace[f"_W{m - 3}"] = crc_word_table(m - 3)
+    namespace.update(_Message=can.Message, _new_message=can.Message.__new__,
+                     _bytearray=bytearray, _NEXT=_NEXT_COUNTER)
     dec_src, enc_src = _decode_source(layout, tables), _encode_source(layout)
+    msg_src, stream_src = _message_source(layout), _decode_source(layout, tables, stream=True)
     exec(compile(dec_src, f"<can_protocol decode {function.name}>", "exec"), namespace)
     exec(compile(enc_src, f"<can_protocol encode {function.name}>", "exec"), namespace)
+    exec(compile(msg_src, f"<can_protocol message {function.name}>", "exec"), namespace)
+    exec(compile(stream_src, f"<can_protocol stream {function.name}>", "exec"), namespace)
     assert data_id(function, 0) == (int(function) & 0x0F) << 4  # crc_head_table's data ID
     return Codec(function, layout.dlc, namespace["decode"], namespace["encode"], dec_src,
-                 enc_src)
+                 enc_src, namespace["message"], msg_src, namespace["stream_decoder"],
+                 stream_src)
 
 
 @functools.cache
