@@ -37,6 +37,7 @@ from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
 from firmware_py.control import registry
+from firmware_py.control.ball_robot import BALL_ROBOT_DIAG, BallRobotLaw
 from firmware_py.control.interface import (
     FAULT_CHART,
     FAULT_NONFINITE,
@@ -51,6 +52,7 @@ from firmware_py.runtime.fixes import take_fixes
 from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
 from firmware_py.runtime.limits import TorqueLimiter
 from firmware_py.runtime.output import FrameOutput, reason_code
+from firmware_py.runtime.period import STAGE_LIMITED, STAGE_MEASURED, ball_robot_period
 from firmware_py.runtime.stats import LoopStats
 from firmware_py.runtime.supervisor import Supervisor
 
@@ -111,6 +113,9 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.tau = np.zeros(self.law.n_tau)
         self.meas = np.zeros(12)
         self.diag = np.zeros(len(self.law.diag_names))
+        self._n_diag = len(BALL_ROBOT_DIAG)
+        self._period_law: BallRobotLaw | None = None
+        self._period_args: tuple = ()
 
     # -- read-only views ----------------------------------------------------------------
     @property
@@ -238,8 +243,12 @@ class ControllerCore(FrameIntake, FrameOutput):
         # None: a fault was raised, the tick sends zero torque. The law's measured state
         # (x, omega, q, dq) comes straight from the estimator, without the full snapshot
         # of ``estimate()`` (covariance, biases, health record), which the law never reads.
+        law = self.law
+        est = self.estimator
+        if type(law) is BallRobotLaw and type(est) is ShellEstimator and self._setpoints is None:
+            return self._control_ball_robot(now, law, est)
         meas = self.meas
-        reason = self.estimator.measured_state(meas)
+        reason = est.measured_state(meas)
         if reason is not None:
             self._fault(reason)
             return None
@@ -252,18 +261,54 @@ class ControllerCore(FrameIntake, FrameOutput):
             gen.advance(now - self._t_run0)
             if gen.state != self._setpoint_logged:
                 self._log_setpoint_state(gen.state, now - self._t_run0)
-        tau_raw, z_new, diag = self.law.step(now - self._t_run0, meas, self.z)
+        tau_raw, z_new, diag = law.step(now - self._t_run0, meas, self.z)
         self.diag = diag
-        code = int(diag[0])
-        if code in (FAULT_SINGULAR_GAIN, FAULT_CHART):
-            self._fault(f"singularity:{fault_reason(code)}")
-            return None
-        # a plain sum adds in the order np.sum does below 8 elements, at a fraction of the cost
-        if code == FAULT_NONFINITE or not math.isfinite(sum(np.asarray(tau_raw).tolist())):
-            self._fault("law_nonfinite")
-            return None
-        if code != 0:
-            self._fault(f"law_fault:{fault_reason(code)}")
+        if self._law_fault(tau_raw, diag):
             return None
         self.z = z_new
         return self.limiter.apply(tau_raw, self.dt)
+
+    def _law_fault(self, tau_raw: np.ndarray, diag: np.ndarray) -> bool:
+        # the law's fault code (diag[0]) and a non-finite torque, in this order
+        code = int(diag[0])
+        if code in (FAULT_SINGULAR_GAIN, FAULT_CHART):
+            self._fault(f"singularity:{fault_reason(code)}")
+            return True
+        # a plain sum adds in the order np.sum does below 8 elements, at a fraction of the cost
+        if code == FAULT_NONFINITE or not math.isfinite(sum(np.asarray(tau_raw).tolist())):
+            self._fault("law_nonfinite")
+            return True
+        if code != 0:
+            self._fault(f"law_fault:{fault_reason(code)}")
+            return True
+        return False
+
+    def _control_ball_robot(self, now: float, law: BallRobotLaw,
+                            est: ShellEstimator) -> np.ndarray | None:
+        # the shell EKF and the ball_robot law without live setpoints: the steps of the
+        # general path above in one compiled call (runtime.period), the faults as there
+        reason = est.fault_reason
+        if reason is not None:
+            self._fault(reason)
+            return None
+        if law is not self._period_law:
+            # the law's constant data, gathered once per law object
+            self._period_law = law
+            self._period_args = (law.pv, law.gv, law.bkind, law.border, law.nb, law.bparam,
+                                 law.adaptive, law.dt, law.rkind, law.rp, law.rtab)
+        tau_raw = np.empty(2)
+        z_new = np.empty(law.n_state)
+        diag = np.empty(self._n_diag)
+        tau = np.empty(2)
+        lim = self.limiter
+        stage = ball_robot_period(est.ekf.nominal, est.q, est.dq, self.meas, now - self._t_run0,
+                                  self.z, *self._period_args, tau_raw, z_new, diag, lim.prev,
+                                  lim.slew * self.dt, lim.tau_max, tau)
+        if stage == STAGE_MEASURED:
+            self._fault("estimator_nonfinite")
+            return None
+        self.diag = diag
+        if stage != STAGE_LIMITED and self._law_fault(tau_raw, diag):
+            return None
+        self.z = z_new
+        return tau

@@ -5,8 +5,32 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-__all__ = ["TorqueLimiter"]
+__all__ = ["TorqueLimiter", "limit_kernel"]
+
+
+@njit(cache=True)
+def limit_kernel(tau: np.ndarray, prev: np.ndarray, step: float, lim: float,
+                 out: np.ndarray) -> None:
+    """``out_i = clamp(min(max(tau_i, prev_i - step), prev_i + step), -lim, lim)``, then
+    ``prev <- out`` (:class:`TorqueLimiter`); a non-finite sum of ``tau`` (in index
+    order) is taken as a zero request. Ties keep the requested value."""
+    s = 0.0
+    for i in range(tau.shape[0]):
+        s += tau[i]
+    zero = not math.isfinite(s)
+    nlim = -lim
+    for i in range(tau.shape[0]):
+        v = 0.0 if zero else tau[i]
+        p = prev[i]
+        lo, hi = p - step, p + step
+        v = lo if lo > v else v
+        v = hi if hi < v else v
+        v = nlim if nlim > v else v
+        out[i] = lim if lim < v else v
+    for i in range(tau.shape[0]):
+        prev[i] = out[i]
 
 
 class TorqueLimiter:
@@ -31,30 +55,19 @@ class TorqueLimiter:
         self.tau_max = float(tau_max)
         self.slew = float(slew)
         self._n = n
-        # the previous output as plain floats: for two joints several times cheaper than
-        # numpy calls
-        self._prev = [0.0] * n
+        #: the previous output (n,), updated in place by :func:`limit_kernel`; the core's
+        #: compiled period (``runtime.period``) limits into it too
+        self.prev = np.zeros(n)
 
     def reset(self) -> None:
         """Forget the previous output: the next step starts from zero torque."""
-        self._prev = [0.0] * self._n
+        self.prev[:] = 0.0
 
     def apply(self, tau: np.ndarray, dt: float) -> np.ndarray:
         """Return the limited torque, shape (n,), for the raw law torque ``tau`` [N m]."""
-        values = tau.tolist() if type(tau) is np.ndarray else [float(v) for v in tau]
-        if not math.isfinite(sum(values)):
-            values = [0.0] * len(values)
-        step = self.slew * dt
-        lim = self.tau_max
-        nlim = -lim
-        out = []
-        for v, p in zip(values, self._prev, strict=True):
-            # min(max(v, p - step), p + step), then clamp: the same choices as the
-            # builtins (ties keep v), as comparisons instead of four calls per joint
-            lo, hi = p - step, p + step
-            v = lo if lo > v else v
-            v = hi if hi < v else v
-            v = nlim if nlim > v else v
-            out.append(lim if lim < v else v)
-        self._prev = out
-        return np.array(out)
+        values = np.ascontiguousarray(tau, dtype=np.float64)
+        if values.shape != (self._n,):
+            raise ValueError(f"torque: expected shape ({self._n},), got {values.shape}")
+        out = np.empty(self._n)
+        limit_kernel(values, self.prev, self.slew * dt, self.tau_max, out)
+        return out

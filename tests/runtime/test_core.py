@@ -164,7 +164,9 @@ def test_law_faults_give_zero_torque_at_once(config, tau, code, reason) -> None:
 
 
 def test_nonfinite_estimate_faults(config) -> None:
+    # the general path (a law other than the ball robot's: measured_state, then the law)
     core, robot = running_core(config)
+    core.law = FakeLaw(core.law)
     real = core.estimator.measured_state
 
     def broken(out):
@@ -173,6 +175,24 @@ def test_nonfinite_estimate_faults(config) -> None:
         return reason
 
     core.estimator.measured_state = broken
+    out = step(core, robot, 2)
+    assert core.fault_reason == "estimator_nonfinite"
+    assert all(c.torque_nm == 0 for c in torques(out))
+
+
+def test_nonfinite_estimate_faults_in_the_compiled_period(config) -> None:
+    # the ball robot's compiled period (runtime.period): a non-finite pendulum rate in
+    # the estimator's state reaches the measured state and stops the law
+    core, robot = running_core(config)
+    est = core.estimator
+    real = est.update_encoders
+
+    def broken(q, dq, t):
+        accepted = real(q, dq, t)
+        est.dq[1] = np.inf
+        return accepted
+
+    est.update_encoders = broken
     out = step(core, robot, 2)
     assert core.fault_reason == "estimator_nonfinite"
     assert all(c.torque_nm == 0 for c in torques(out))
