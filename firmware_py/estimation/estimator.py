@@ -298,12 +298,18 @@ class ShellEstimator:
         coordinates, so they carry no information on the shell attitude: they are
         checked and passed through to the estimate.
         """
-        qa = np.asarray(q, dtype=float)
-        da = np.asarray(dq, dtype=float)
+        counts = self.counts
+        if (type(q) is np.ndarray and type(dq) is np.ndarray and q.dtype is _F64
+                and dq.dtype is _F64):
+            # the core's own float64 buffers: no conversion (the values are the same)
+            qa, da = q, dq
+        else:
+            qa = np.asarray(q, dtype=float)
+            da = np.asarray(dq, dtype=float)
         # scalar checks on the two elements: numpy's reductions cost microseconds on
         # arrays this small; the checks and their order are those of the array form
         if qa.shape != (2,) or da.shape != (2,) or not math.isfinite(t):
-            self.counts["rejected_encoders"] += 1
+            counts["rejected_encoders"] += 1
             return False
         q0, q1 = qa.tolist()
         d0, d1 = da.tolist()
@@ -311,11 +317,15 @@ class ShellEstimator:
         if (not (isfinite(q0) and isfinite(q1) and isfinite(d0) and isfinite(d1))
                 or max(abs(d0), abs(d1)) >= self.encoders.rate_range
                 or t <= self._last_enc_t):
-            self.counts["rejected_encoders"] += 1
+            counts["rejected_encoders"] += 1
             return False
         self._last_enc_t = t
-        self.q[:] = qa
-        self.dq[:] = da
+        # element stores of the same doubles: a slice copy costs more for two elements
+        sq, sdq = self.q, self.dq
+        sq[0] = q0
+        sq[1] = q1
+        sdq[0] = d0
+        sdq[1] = d1
         self._since_enc = 0.0
         return True
 
