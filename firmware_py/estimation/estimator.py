@@ -47,6 +47,8 @@ __all__ = ["ShellEstimator"]
 
 
 _F64 = np.dtype(np.float64)
+#: an IMU frame whose gyro and accelerometer readings were both fused, nothing else
+_ST_BOTH_ACCEPTED = ST_GYRO_ACCEPTED | ST_ACCEL_ACCEPTED
 
 
 def _vec3(v: np.ndarray | Sequence[float]) -> np.ndarray | None:
@@ -242,6 +244,15 @@ class ShellEstimator:
         # the gyro's re-acquisition, then the optional magnetometer
         counts = self.counts
         self.reacquired = False
+        if st == _ST_BOTH_ACCEPTED and mag is None:
+            # the usual frame, both measurements taken: the steps below that it reaches
+            self._last_imu_t = t
+            counts["imu_frames"] += 1
+            self._gyro_gated_run = 0
+            self._since_imu = 0.0
+            if self.cfg.gate_fault_count <= 0 and self.fault_reason is None:
+                self.fault_reason = "estimator_gating"
+            return True
         if st & ST_NONFINITE:
             counts["rejected_nonfinite"] += 1
             return False
