@@ -21,7 +21,9 @@ The core is one object over four files: this one holds the state machine and the
 period (supervise, estimate, control, encode); :mod:`firmware_py.runtime.intake` the
 frame validation, the per-type handlers and the operator's commands;
 :mod:`firmware_py.runtime.output` the status/timing and exit frames;
-:mod:`firmware_py.runtime.build` the estimator's construction and the kernels' warm-up.
+:mod:`firmware_py.runtime.build` the estimator's construction and the kernels' warm-up;
+:mod:`firmware_py.runtime.period` the compiled law side of a period (measured state, law,
+limits) for the shell EKF and the ``ball_robot`` law.
 """
 
 from __future__ import annotations
