@@ -43,9 +43,17 @@ def receive_until(bus: can.BusABC, deadline: float, now: Callable[[], float],
 
     Every frame goes to ``listener`` (a recorder) first, then to
     ``handle(msg, now())``, in the order the bus delivers them, marked received
-    (``is_rx``).
+    (``is_rx``). A listener with ``mark()`` and ``drained(mark)``
+    (:class:`can_protocol.timebase.WallClockRecording`) is told each time a ``recv``
+    found the queue empty, with the mark taken before that call: the watermark up to
+    which its buffered own frames can be written in order.
     """
     late = 0
+    mark = getattr(listener, "mark", None)
+    drained = getattr(listener, "drained", None)
+    if mark is None or drained is None:
+        mark = drained = None
+    m = 0.0
     while True:
         remaining = deadline - now()
         if remaining <= _EARLY_S:
@@ -53,8 +61,12 @@ def receive_until(bus: can.BusABC, deadline: float, now: Callable[[], float],
                 return late
             late += 1
             remaining = 0.0
+        if mark is not None:
+            m = mark()
         msg = bus.recv(timeout=remaining)
         if msg is None:
+            if drained is not None:
+                drained(m)
             if remaining == 0.0:
                 return late - 1     # the last try found the queue empty
             continue

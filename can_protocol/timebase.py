@@ -11,16 +11,28 @@ right after ``bus.send`` returned (what the kernel's echo of it carries, within 
 call's duration); a received frame keeps its receive stamp. candump records in the same
 base, so the trace lines up with candump and with the journal.
 
-Order. A frame that reached the socket while the process was computing (or while it
-was behind) is read after the process has sent its commands, though its stamp is
-earlier. So the process's own frames wait in a buffer and are merged by time with the
-received ones: a received frame first writes the buffered frames stamped before it
-(the socket is read in arrival order, so every frame stamped earlier has been read by
-then); :meth:`flush` writes the rest. On a live bus (the sensors stream every period)
-an own frame waits about one period; on a quiet bus at most ``hold_s`` (1 s), then it
-is written when the next own frame comes. Those waiting frames are what a ``SIGKILL``
-loses (none on the receive side). A received frame read more than ``hold_s`` late can
-still land behind a newer own frame.
+Order, by knowledge rather than by waiting. A frame that reached the socket while the
+process was computing (or while it was behind) is read after the process has sent its
+commands, though its stamp is earlier. So the process's own frames wait in a buffer
+and are written, merged by time, when it is known that no earlier received frame can
+still come:
+
+- a received frame writes the buffered frames stamped before it (the socket is read in
+  arrival order, so every frame stamped earlier has been read by then);
+- the real-time read (:func:`can_protocol.rxwait.receive_until`, both loops) tells the
+  recording each time it found the socket's queue empty: :meth:`mark` is taken before
+  the ``recv`` call, :meth:`drained` is called with it when the call returned nothing.
+  Every frame read later was stamped after that mark, less the few microseconds between
+  the kernel's stamp and the frame's arrival in the queue (``guard_s``, 2 ms, covers
+  that), so the own frames stamped up to the watermark ``mark - guard_s`` are written.
+
+A loop however late empties its queue sooner or later (``receive_until`` reads what is
+queued, bounded per tick); until then its own frames wait. Memory is bounded: past
+``max_hold_s`` of wall time or ``max_frames`` waiting frames the oldest are written
+anyway (counted in :attr:`forced`); a received frame that then arrives older than a
+frame already written is written as it comes (counted in :attr:`out_of_order`). Both
+counts are logged on :meth:`stop` by the owners (the controller's and the emulator's
+shells). Waiting frames are what a ``SIGKILL`` loses (none on the receive side).
 
 Lock-step runs keep their virtual time stamps (a deterministic trace); this is for the
 real-time shells only. Standard library and python-can only.
@@ -37,40 +49,81 @@ import can
 
 __all__ = ["WallClockRecording"]
 
+#: kernel stamp to socket queue, and python-can's virtual bus: stamp, then enqueue
+GUARD_S = 2e-3
+
 
 class WallClockRecording(can.Listener):
     """Forward frames to ``recorder`` with the process's own frames on the wall clock.
 
-    recorder : the trace writer (any :class:`can.Listener`); hold_s : the longest an own
-    frame waits for earlier received frames; clock : the wall clock (``time.time``).
-    Used from the loop's thread only.
+    recorder : the trace writer (any :class:`can.Listener`); max_hold_s / max_frames :
+    the memory bound past which own frames are written without waiting for the queue to
+    be drained (counted in ``forced``); guard_s : subtracted from a drained mark; clock :
+    the wall clock (``time.time``). Used from the loop's thread only.
     """
 
-    def __init__(self, recorder: can.Listener, *, hold_s: float = 1.0,
+    def __init__(self, recorder: can.Listener, *, max_hold_s: float = 10.0,
+                 max_frames: int = 20_000, guard_s: float = GUARD_S,
                  clock: Callable[[], float] = time.time) -> None:
         self.recorder = recorder
-        self.hold_s = hold_s
+        self.max_hold_s = max_hold_s
+        self.max_frames = max_frames
+        self.guard_s = guard_s
         self.clock = clock
         self._pending: deque[can.Message] = deque()
+        self._last = float("-inf")     # stamp of the last frame written
+        self.forced = 0                # own frames written past the memory bound
+        self.out_of_order = 0          # frames written older than the one before
+
+    def _write(self, msg: can.Message) -> None:
+        if msg.timestamp < self._last:
+            self.out_of_order += 1
+        else:
+            self._last = msg.timestamp
+        self.recorder.on_message_received(msg)
 
     def _write_until(self, t: float) -> None:
         while self._pending and self._pending[0].timestamp <= t:
-            self.recorder.on_message_received(self._pending.popleft())
+            self._write(self._pending.popleft())
 
     def on_message_received(self, msg: can.Message) -> None:
         """Record ``msg``: restamped and buffered when it is the process's own frame."""
         if msg.is_rx:
             self._write_until(msg.timestamp)
-            self.recorder.on_message_received(msg)
+            self._write(msg)
             return
         stamped = copy.copy(msg)   # the caller's frame keeps its loop time
         stamped.timestamp = self.clock()
-        self._write_until(stamped.timestamp - self.hold_s)
         self._pending.append(stamped)
+        pending = self._pending
+        while pending and (len(pending) > self.max_frames
+                           or stamped.timestamp - pending[0].timestamp > self.max_hold_s):
+            self.forced += 1
+            self._write(pending.popleft())
+
+    def mark(self) -> float:
+        """The wall-clock time before a ``recv`` call (for :meth:`drained`)."""
+        return self.clock()
+
+    def drained(self, mark: float) -> None:
+        """The socket's queue was found empty by a ``recv`` started at ``mark``: every
+        frame still to come is stamped after ``mark - guard_s``."""
+        self._write_until(mark - self.guard_s)
+
+    @property
+    def waiting(self) -> int:
+        """Own frames buffered now."""
+        return len(self._pending)
 
     def flush(self) -> None:
         """Write every buffered frame (before the recorder is closed)."""
         self._write_until(float("inf"))
+
+    def summary(self) -> str:
+        """One line for the log: how many frames broke the order and why."""
+        return (f"recording: {self.forced} own frames written past the bound "
+                f"({self.max_hold_s:g} s / {self.max_frames} frames), "
+                f"{self.out_of_order} written out of order")
 
     def stop(self) -> None:
         """Flush; the recorder itself is closed by its owner."""

@@ -103,4 +103,5 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
             send_frames(core, bus, core.shutdown_frames(now), now, sink)
             if isinstance(sink, WallClockRecording):
                 sink.flush()
+                log.info("controller: %s", sink.summary())
     return core

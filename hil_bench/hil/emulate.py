@@ -78,5 +78,6 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
             finally:
                 if sink is not None:
                     sink.flush()
+                    log.info("emulator: %s", sink.summary())
             log.info("emulator: real time done at plant time %.3f s", emu.plant_time)
     return emu

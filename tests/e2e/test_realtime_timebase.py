@@ -30,7 +30,7 @@ def test_own_frames_are_restamped_and_merged_in_time_order() -> None:
             written.append(msg)
 
     now = [100.0]
-    rec = WallClockRecording(Sink(), hold_s=1e-3, clock=lambda: now[0])
+    rec = WallClockRecording(Sink(), clock=lambda: now[0])
     own = can.Message(timestamp=0.002, arbitration_id=0x41, is_rx=False)
     rec.on_message_received(own)                       # sent at wall time 100.0
     assert own.timestamp == 0.002                      # the caller's frame is untouched
