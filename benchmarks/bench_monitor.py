@@ -11,12 +11,17 @@
 2. ``lockstep_same_frames``: the same lock-step run with and without the console attached
    (its own bus handle on the channel, a Notifier thread): frame digests (id, DLC,
    payload, stamp) equal, and the console saw every frame.
-3. ``realtime_with_without``: real-time runs (``--realtime-seconds``) with and without the
-   console: real-time frames are not bit-comparable between any two runs (the loop's
-   timing differs), so this compares the controller's torque-frame intervals (p50, p99,
-   max) and the frames per second the emulator received. The console's model runs in
-   the run's own process here (on the robot it is a process of its own), so this is the
-   harder case for the controller's thread.
+3. ``realtime_processes``: the real-time pair as a user runs it, three processes on one
+   bus (``hil-bench emulate --realtime``, ``firmware-py run --realtime --record``, and
+   ``firmware-py monitor`` in tmux, on python-can's ``udp_multicast``:
+   ``benchmarks/realtime_processes.py``), ``--runs`` runs with the console and as many
+   without, alternating, ``--realtime-seconds`` of controller loop each. Real-time frames
+   are not bit-comparable between two runs, so each JSON line gives the controller's own
+   frames from its trace: counts per function, torque-frame interval p50/p99/max, the
+   overruns and loop jitter its status frames carried, whether it ran and its state at
+   the end; with the console, the frames the console counted (its screen) and its CPU
+   share. ``--plant-hz`` lowers the emulator's plant rate (its real-time tick) as the
+   SocketCAN guest case does; a last line summarises both sides.
 
 ``--baseline DIR`` runs the CPU case side by side: the same recorded trace replayed by
 the console of this tree and by the console of the source tree ``DIR`` (another
@@ -24,7 +29,8 @@ checkout, put first on ``PYTHONPATH`` of its console), alternating, ``--repeat``
 each; one JSON line per console run with ``tree`` naming the side.
 
 Run: ``python benchmarks/bench_monitor.py [--seconds 10] [--trace-seconds 30]
-[--refresh 0.25] [--baseline DIR --repeat 2]``. The machine is shared; CPU and timing
+[--refresh 0.25] [--baseline DIR --repeat 2] [--only realtime --runs 3
+--realtime-seconds 10 --plant-hz 500]``. The machine is shared; CPU and timing
 figures are noisy, the frame comparison is exact.
 """
 
@@ -34,7 +40,6 @@ import argparse
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -43,46 +48,26 @@ import uuid
 from pathlib import Path
 
 import can
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from monitor_runs import digest, run  # noqa: E402
+from realtime_processes import (  # noqa: E402
+    cpu_s,
+    frames_on_screen,
+    have_tmux,
+    pair_run,
+    pane_process,
+    udp_multicast_available,
+)
 
-import can_protocol as cp  # noqa: E402
+from hil_bench.hil.setup import DEFAULT_SCENARIO_PATH  # noqa: E402
 
-_TICKS = os.sysconf("SC_CLK_TCK")
 _HERE = Path(__file__).resolve().parent
-
-
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / _TICKS      # utime, stime
-
-
-def _console_pid(session: str) -> int:
-    pid = int(subprocess.run(["tmux", "display", "-p", "-t", session, "#{pane_pid}"],
-                             capture_output=True, text=True, check=True).stdout)
-    for _ in range(50):                     # the pane's shell may exec or fork the console
-        if b"monitor" in Path(f"/proc/{pid}/cmdline").read_bytes():
-            return pid
-        kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
-        if kids:
-            pid = int(kids[0])
-        else:
-            time.sleep(0.1)
-    raise RuntimeError("console process not found")
-
-
-def _frames_on_screen(session: str) -> int | None:
-    screen = subprocess.run(["tmux", "capture-pane", "-p", "-t", session],
-                            capture_output=True, text=True).stdout
-    m = re.search(r"frames (\d+)", screen)
-    return int(m.group(1)) if m else None
 
 
 def monitor_cpu(seconds: float, trace_seconds: float, refresh_s: float = 0.25,
                 baseline: str | None = None, repeat: int = 1) -> list[dict]:
-    if shutil.which("tmux") is None:
+    if not have_tmux():
         return [{"name": "monitor_cpu", "error": "tmux is not installed"}]
     res, _ = run(trace_seconds, monitor=False)
     trees = [("this", None)] + ([("baseline", str(Path(baseline).resolve()))]
@@ -113,15 +98,15 @@ def _console_cpu(path: Path, frames: list[can.Message], seconds: float, refresh_
                     f"exec {env}{exe} monitor --trace {path} --refresh {refresh_s}"],
                    check=True)
     try:
-        pid = _console_pid(session)
+        pid = pane_process(session)
         for _ in range(600):                # started: frames counted on the screen
             time.sleep(0.1)
-            if (_frames_on_screen(session) or 0) > 0:
+            if (frames_on_screen(session) or 0) > 0:
                 break
         time.sleep(1.0)
-        c0, w0, f0 = _cpu_s(pid), time.monotonic(), _frames_on_screen(session)
+        c0, w0, f0 = cpu_s(pid), time.monotonic(), frames_on_screen(session)
         time.sleep(min(seconds, span - 3.0))
-        c1, w1, f1 = _cpu_s(pid), time.monotonic(), _frames_on_screen(session)
+        c1, w1, f1 = cpu_s(pid), time.monotonic(), frames_on_screen(session)
     finally:
         subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
     return {"name": "monitor_cpu", "bus_rate_hz": 500, "trace_frames_per_s": trace_rate,
@@ -139,24 +124,40 @@ def lockstep_same(seconds: float) -> dict:
             "console_saw_all": model.frames == len(watched.frames)}
 
 
-def _intervals(frames: list[can.Message]) -> dict:
-    fid = cp.frame_id(cp.BusConfig(), cp.Function.TORQUE_CMD, cp.BusConfig().motors[0])
-    t = np.array([m.timestamp for m in frames if m.arbitration_id == fid])
-    dt = np.diff(t) * 1e3
-    span = frames[-1].timestamp - frames[0].timestamp
-    return {"torque_interval_ms_p50": float(np.percentile(dt, 50)),
-            "torque_interval_ms_p99": float(np.percentile(dt, 99)),
-            "torque_interval_ms_max": float(dt.max()), "frames_per_s": len(frames) / span}
-
-
-def realtime_with_without(seconds: float) -> dict:
-    out = {"name": "realtime_with_without"}
-    for key, monitor in (("without", False), ("with", True)):
-        res, model = run(seconds, monitor=monitor, realtime=True)
-        out[key] = _intervals(res.frames) | {"final_state": res.final_state}
-        if model is not None:
-            out[key]["console_frames_per_s"] = model.frames / seconds
-    return out
+def realtime_processes(seconds: float, runs: int, plant_hz: float | None,
+                       refresh_s: float) -> list[dict]:
+    """Alternating runs of the three processes with and without the console."""
+    if not have_tmux():
+        return [{"name": "realtime_processes", "error": "tmux is not installed"}]
+    if not udp_multicast_available():
+        return [{"name": "realtime_processes", "error": "udp_multicast does not work here"}]
+    text = DEFAULT_SCENARIO_PATH.read_text()
+    if plant_hz is not None:
+        text, n = re.subn(r"(?m)^plant_hz = .*$", f"plant_hz = {plant_hz}", text)
+        assert n == 1, "the demo scenario has no plant_hz line"
+    rows: list[dict] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        config = Path(tmp) / "realtime.toml"
+        config.write_text(text)
+        for k in range(runs):
+            for monitor in (False, True) if k % 2 == 0 else (True, False):
+                row = {"name": "realtime_processes", "run": k, "plant_hz": plant_hz,
+                       "load_avg_1min": os.getloadavg()[0]}
+                row |= pair_run(config, seconds, monitor, Path(tmp), refresh_s=refresh_s)
+                print(json.dumps(row), flush=True)
+                rows.append(row)
+    keys = ("torque_interval_ms_p50", "torque_interval_ms_p99", "torque_interval_ms_max",
+            "overruns_per_s", "status_jitter_max_us_p50", "torque_frames_per_s")
+    summary: dict = {"name": "realtime_processes_summary", "runs_per_side": runs}
+    for side, monitor in (("without", False), ("with", True)):
+        mine = [r for r in rows if r["monitor"] is monitor]
+        summary[side] = {key: [r.get(key) for r in mine] for key in keys}
+        summary[side]["ran"] = [r.get("ran") for r in mine]
+        summary[side]["final_state"] = [r.get("final_state") for r in mine]
+        if monitor:
+            summary[side]["console_frames"] = [r.get("console_frames") for r in mine]
+            summary[side]["trace_frames"] = [r.get("trace_frames") for r in mine]
+    return [summary]
 
 
 def main() -> None:
@@ -164,7 +165,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="CPU sampling time [s]")
     ap.add_argument("--trace-seconds", type=float, default=30.0)
     ap.add_argument("--lockstep-seconds", type=float, default=2.0)
-    ap.add_argument("--realtime-seconds", type=float, default=3.0)
+    ap.add_argument("--realtime-seconds", type=float, default=10.0,
+                    help="controller loop time per real-time run [s]")
+    ap.add_argument("--runs", type=int, default=3, help="real-time runs per side")
+    ap.add_argument("--plant-hz", type=float, default=500.0,
+                    help="emulator plant rate in the real-time runs (0: the demo's)")
     ap.add_argument("--refresh", type=float, default=0.25, help="console screen update [s]")
     ap.add_argument("--only", choices=["cpu", "lockstep", "realtime"])
     ap.add_argument("--baseline", metavar="DIR",
@@ -174,7 +179,8 @@ def main() -> None:
     cases = {"cpu": lambda: monitor_cpu(args.seconds, args.trace_seconds, args.refresh,
                                         args.baseline, args.repeat),
              "lockstep": lambda: [lockstep_same(args.lockstep_seconds)],
-             "realtime": lambda: [realtime_with_without(args.realtime_seconds)]}
+             "realtime": lambda: realtime_processes(args.realtime_seconds, args.runs,
+                                                    args.plant_hz or None, args.refresh)}
     for name, case in cases.items():
         if args.only in (None, name):
             for row in case():

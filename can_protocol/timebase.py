@@ -22,9 +22,14 @@ still come:
 - the real-time read (:func:`can_protocol.rxwait.receive_until`, both loops) tells the
   recording each time it found the socket's queue empty: :meth:`mark` is taken before
   the ``recv`` call, :meth:`drained` is called with it when the call returned nothing.
-  Every frame read later was stamped after that mark, less the few microseconds between
-  the kernel's stamp and the frame's arrival in the queue (``guard_s``, 2 ms, covers
-  that), so the own frames stamped up to the watermark ``mark - guard_s`` are written.
+  Every frame read later was stamped after that mark, less the time between the
+  kernel's stamp and the frame's arrival in the socket's queue (the stamp is taken when
+  the network stack takes the frame; the softirq that queues it can run milliseconds
+  later on a loaded computer: up to 2.1 ms seen on this host's loopback under load),
+  so the own frames stamped up to the watermark ``mark - guard`` are written. The guard
+  is ``guard_s`` (20 ms) or twice the largest such lag seen so far, whichever is larger:
+  a received frame stamped before the last drained mark shows a lag of at least the
+  difference, and the recording learns it (:attr:`lag_s`).
 
 A loop however late empties its queue sooner or later (``receive_until`` reads what is
 queued, bounded per tick); until then its own frames wait. Memory is bounded: past
@@ -49,8 +54,9 @@ import can
 
 __all__ = ["WallClockRecording"]
 
-#: kernel stamp to socket queue, and python-can's virtual bus: stamp, then enqueue
-GUARD_S = 2e-3
+#: the least margin for the kernel's stamp-to-queue lag (python-can's virtual bus too:
+#: stamp, then enqueue, and a thread switch between them)
+GUARD_S = 20e-3
 
 
 class WallClockRecording(can.Listener):
@@ -58,7 +64,8 @@ class WallClockRecording(can.Listener):
 
     recorder : the trace writer (any :class:`can.Listener`); max_hold_s / max_frames :
     the memory bound past which own frames are written without waiting for the queue to
-    be drained (counted in ``forced``); guard_s : subtracted from a drained mark; clock :
+    be drained (counted in ``forced``); guard_s : the least margin subtracted from a
+    drained mark (the lag seen, doubled, when larger); clock :
     the wall clock (``time.time``). Used from the loop's thread only.
     """
 
@@ -72,6 +79,8 @@ class WallClockRecording(can.Listener):
         self.clock = clock
         self._pending: deque[can.Message] = deque()
         self._last = float("-inf")     # stamp of the last frame written
+        self._mark = float("-inf")     # the last drained mark
+        self.lag_s = 0.0               # largest stamp-to-queue lag seen
         self.forced = 0                # own frames written past the memory bound
         self.out_of_order = 0          # frames written older than the one before
 
@@ -89,6 +98,8 @@ class WallClockRecording(can.Listener):
     def on_message_received(self, msg: can.Message) -> None:
         """Record ``msg``: restamped and buffered when it is the process's own frame."""
         if msg.is_rx:
+            if msg.timestamp < self._mark and self._mark - msg.timestamp > self.lag_s:
+                self.lag_s = self._mark - msg.timestamp
             self._write_until(msg.timestamp)
             self._write(msg)
             return
@@ -107,8 +118,10 @@ class WallClockRecording(can.Listener):
 
     def drained(self, mark: float) -> None:
         """The socket's queue was found empty by a ``recv`` started at ``mark``: every
-        frame still to come is stamped after ``mark - guard_s``."""
-        self._write_until(mark - self.guard_s)
+        frame still to come is stamped after ``mark`` less the guard."""
+        self._mark = mark
+        guard = min(max(self.guard_s, 2.0 * self.lag_s), self.max_hold_s)
+        self._write_until(mark - guard)
 
     @property
     def waiting(self) -> int:
@@ -123,7 +136,8 @@ class WallClockRecording(can.Listener):
         """One line for the log: how many frames broke the order and why."""
         return (f"recording: {self.forced} own frames written past the bound "
                 f"({self.max_hold_s:g} s / {self.max_frames} frames), "
-                f"{self.out_of_order} written out of order")
+                f"{self.out_of_order} written out of order, stamp-to-queue lag up to "
+                f"{self.lag_s * 1e3:.1f} ms")
 
     def stop(self) -> None:
         """Flush; the recorder itself is closed by its owner."""

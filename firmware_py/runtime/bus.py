@@ -1,7 +1,9 @@
 """The bus factory of the project's command-line tools (the controller's and the bench's).
 
-Only ``virtual`` and ``socketcan``: one process on python-can's in-process virtual bus,
-or a kernel CAN interface (``vcan0`` in tests, ``can0`` on the robot).
+``virtual`` and ``socketcan``: one process on python-can's in-process virtual bus,
+or a kernel CAN interface (``vcan0`` in tests, ``can0`` on the robot); and
+``udp_multicast``, several processes on a computer without vcan
+(:mod:`firmware_py.runtime.udpbus`, channel ``GROUP[:PORT]``).
 ``ignore_config=True`` always, so ``~/can.conf`` and ``CAN_*`` environment variables
 never change a run behind its back. ``hil_bench.buses`` re-exports it for the bench.
 
@@ -27,7 +29,7 @@ from can.interfaces.virtual import VirtualBus
 
 __all__ = ["INTERFACES", "BusSpecError", "make_bus", "add_bus_arguments"]
 
-INTERFACES: tuple[str, ...] = ("virtual", "socketcan")
+INTERFACES: tuple[str, ...] = ("virtual", "socketcan", "udp_multicast")
 _Message = can.Message
 
 
@@ -115,7 +117,7 @@ def make_bus(interface: str, channel: str, *, receive_own_messages: bool = False
 
     Parameters
     ----------
-    interface : ``"virtual"`` or ``"socketcan"``.
+    interface : ``"virtual"``, ``"socketcan"`` or ``"udp_multicast"``.
     channel : virtual channel name or kernel interface (``"vcan0"``, ``"can0"``).
     receive_own_messages : deliver this bus's own sends back to it.
     can_filters : python-can filter dicts (``can_id``, ``can_mask``); on socketcan they
@@ -133,6 +135,10 @@ def make_bus(interface: str, channel: str, *, receive_own_messages: bool = False
         return _VirtualBus(channel, receive_own_messages=receive_own_messages,
                            can_filters=can_filters, **kwargs)
     kwargs.pop("preserve_timestamps", None)
+    if interface == "udp_multicast":
+        from firmware_py.runtime.udpbus import OwnlessUdpMulticastBus
+        return OwnlessUdpMulticastBus(channel, fd=fd, can_filters=can_filters,
+                                      receive_own_messages=receive_own_messages, **kwargs)
     if fd:
         kwargs["fd"] = True
     return can.Bus(interface=interface, channel=channel, ignore_config=True,

@@ -166,12 +166,12 @@ def test_receive_until_marks_before_the_recv_that_found_the_queue_empty() -> Non
 
 def test_on_a_quiet_bus_the_own_frames_are_written_at_the_next_wait() -> None:
     """No received frame to merge with: the empty queue alone releases them, so nothing
-    waits past the next tick's wait (the 2 ms guard, one 500 Hz period; the former
+    waits past the next tick's wait (with a 2 ms guard, one 500 Hz period; the former
     fixed hold kept them 1 s)."""
     bus = WallBus([])
     bus.w = 500.0
     sink = Sink()
-    rec = WallClockRecording(sink, clock=lambda: bus.w)
+    rec = WallClockRecording(sink, guard_s=2e-3, clock=lambda: bus.w)
     for k in range(1, 50):
         rec.on_message_received(can.Message(arbitration_id=0x41, is_rx=False))
         bus.w += 1e-4
@@ -179,3 +179,21 @@ def test_on_a_quiet_bus_the_own_frames_are_written_at_the_next_wait() -> None:
         assert rec.waiting <= 1
     rec.flush()
     assert len(sink.written) == 49 and rec.forced == 0
+
+
+def test_a_frame_queued_late_after_its_stamp_widens_the_guard() -> None:
+    """A frame stamped 5 ms before a drained mark, read after it: it reached the queue at
+    least 5 ms after its stamp, so the next own frames wait for twice that."""
+    sink = Sink()
+    now = [200.0]
+    rec = WallClockRecording(sink, guard_s=1e-3, clock=lambda: now[0])
+    rec.drained(200.010)
+    rec.on_message_received(can.Message(timestamp=200.005, arbitration_id=0x10))
+    assert rec.lag_s == pytest.approx(0.005)
+    now[0] = 200.011
+    rec.on_message_received(can.Message(arbitration_id=0x41, is_rx=False))
+    rec.drained(200.020)              # 200.011 > 200.020 - 2 x 5 ms: still waits
+    assert rec.waiting == 1
+    rec.drained(200.0215)
+    assert rec.waiting == 0 and rec.out_of_order == 0
+    assert "lag up to 5.0 ms" in rec.summary()

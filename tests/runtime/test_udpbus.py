@@ -1,0 +1,62 @@
+"""``udp_multicast`` through the project's bus factory: processes on one computer on one
+bus, each without its own frames looped back."""
+
+from __future__ import annotations
+
+import random
+
+import can
+import pytest
+
+from firmware_py.runtime.bus import INTERFACES, make_bus
+from firmware_py.runtime.udpbus import split_channel
+
+
+def _channel() -> str:
+    return f"239.74.163.2:{random.randint(44000, 44999)}"
+
+
+def _open_pair(channel: str):
+    try:
+        return make_bus("udp_multicast", channel), make_bus("udp_multicast", channel)
+    except (can.CanError, OSError) as exc:
+        pytest.skip(f"udp_multicast unavailable here: {exc}")
+
+
+def test_the_channel_names_group_and_port() -> None:
+    assert "udp_multicast" in INTERFACES
+    assert split_channel("239.74.163.2:43200") == ("239.74.163.2", 43200)
+    assert split_channel("239.74.163.2") == ("239.74.163.2", 43113)
+    assert split_channel("[ff15:7079:7468:6f6e:6465:6d6f:6d63:6173]:43201") == (
+        "ff15:7079:7468:6f6e:6465:6d6f:6d63:6173", 43201)
+    assert split_channel("ff15:7079:7468:6f6e:6465:6d6f:6d63:6173")[1] == 43113
+
+
+def test_a_bus_hears_the_other_and_not_itself() -> None:
+    a, b = _open_pair(_channel())
+    try:
+        if b.recv(timeout=0.0) is not None:
+            pytest.skip("another sender on this port")
+        sent = [can.Message(arbitration_id=0x40 + i, data=bytes([i, i]), is_extended_id=False)
+                for i in range(5)]
+        for m in sent:
+            a.send(m)
+        got = [b.recv(timeout=1.0) for _ in sent]
+        if any(m is None for m in got):
+            pytest.skip("udp_multicast does not deliver on this host")
+        assert [(m.arbitration_id, bytes(m.data)) for m in got] == [
+            (m.arbitration_id, bytes(m.data)) for m in sent]
+        assert all(m.is_rx for m in got)
+        assert a.recv(timeout=0.2) is None          # its own copies were dropped
+        assert not a._sent                          # and forgotten
+        b.send(can.Message(arbitration_id=0x55, data=b"\x07", is_extended_id=False))
+        back = a.recv(timeout=1.0)
+        assert back is not None and back.arbitration_id == 0x55
+    finally:
+        a.shutdown()
+        b.shutdown()
+
+
+def test_receive_own_messages_is_refused_clearly() -> None:
+    with pytest.raises(can.CanInterfaceNotImplementedError):
+        make_bus("udp_multicast", _channel(), receive_own_messages=True)
