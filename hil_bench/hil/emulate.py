@@ -18,6 +18,7 @@ from hil_bench.emulator.config import FaultEvent, FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
 from hil_bench.emulator.factory import make_emulator
 from hil_bench.emulator.lockstep import run_emulator_lockstep, run_emulator_realtime
+from hil_bench.hil.arming import ArmOperator
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
 
@@ -46,8 +47,10 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
     use_lockstep = timing == "lockstep" if lockstep is None else lockstep
     base = scenario.faults or FaultsConfig()
     faults = FaultsConfig(events=base.events + tuple(extra_faults), seed=base.seed)
+    # real time: the operator repeats the arm until the controller runs (hil_bench.hil.
+    # arming); lock-step keeps the emulator's single arm, its traces deterministic
     emu = make_emulator(scenario, y0=initial_state(scenario), noise=noise, seed=seed,
-                       faults=faults, auto_arm=auto_arm)
+                       faults=faults, auto_arm=auto_arm and use_lockstep)
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
     with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):
         if use_lockstep:
@@ -57,7 +60,20 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
             log.info("emulator: lock-step done at plant time %.3f s, %d steps unanswered",
                      emu.plant_time, unanswered)
         else:
+            operator = (ArmOperator(emu.tx, emu.bus.controller, deadline_s=startup_timeout_s)
+                        if auto_arm else None)
+
             def until(e: EmulatorCore, now: float) -> None:
+                if operator is not None:
+                    for frame in operator.frames(e.controller_state, now):
+                        try:
+                            bus.send(frame)
+                        except (can.CanError, OSError) as exc:
+                            log.warning("emulator: arm command not sent: %s", exc)
+                            continue
+                        if sink is not None:
+                            frame.is_rx = False
+                            sink.on_message_received(frame)
                 if e.t_release is not None:
                     if e.plant_time >= T:
                         stop.set()
