@@ -191,6 +191,13 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
     if m:
         row["recording_forced"], row["recording_out_of_order"] = int(m[1]), int(m[2])
         row["recording_lag_ms"] = float(m[3])
+    row["controller_faults"] = re.findall(r"fault: (\w+) \(state (\w+)\)", text)
+    said = (workdir / f"emu-{tag}.txt").read_text()
+    m = re.search(r"operator: (controller RUNNING|controller not armed \((\w+))"
+                  r".*?after (\d+) arm", said)
+    if m:
+        row["arm_outcome"] = "running" if m[1] == "controller RUNNING" else m[2]
+        row["arm_commands"] = int(m[3])
     row |= controller_figures(trace)
     row["trace_frames"] = row["received"] + sum(row["sent_per_function"].values())
     return row

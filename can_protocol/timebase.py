@@ -25,7 +25,8 @@ still come:
   Every frame read later was stamped after that mark, less the time between the
   kernel's stamp and the frame's arrival in the socket's queue (the stamp is taken when
   the network stack takes the frame; the softirq that queues it can run milliseconds
-  later on a loaded computer: up to 2.1 ms seen on this host's loopback under load),
+  later on a loaded computer: 1.3-16.2 ms seen on this host's loopback under load,
+  ``benchmarks/bench_monitor.py --only realtime``),
   so the own frames stamped up to the watermark ``mark - guard`` are written. The guard
   is ``guard_s`` (20 ms) or twice the largest such lag seen so far, whichever is larger:
   a received frame stamped before the last drained mark shows a lag of at least the
