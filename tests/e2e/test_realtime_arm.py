@@ -12,7 +12,6 @@ import logging
 import threading
 import time
 
-import can
 import pytest
 
 import can_protocol as cp
