@@ -152,7 +152,7 @@ def realtime_processes(seconds: float, runs: int, plant_hz: float | None,
     for side, monitor in (("without", False), ("with", True)):
         mine = [r for r in rows if r["monitor"] is monitor]
         summary[side] = {key: [r.get(key) for r in mine] for key in keys}
-        summary[side]["ran"] = [r.get("ran") for r in mine]
+        summary[side]["armed"] = [r.get("armed") for r in mine]
         summary[side]["final_state"] = [r.get("final_state") for r in mine]
         if monitor:
             summary[side]["console_frames"] = [r.get("console_frames") for r in mine]

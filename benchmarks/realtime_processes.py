@@ -199,6 +199,10 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
         row["arm_outcome"] = "running" if m[1] == "controller RUNNING" else m[2]
         row["arm_commands"] = int(m[3])
     row |= controller_figures(trace)
+    # the status frames come at 10 Hz: a controller that ran for less than a period
+    # before it faulted is seen running in its log only
+    row["armed"] = bool(row.get("ran")) or any(st == "running"
+                                               for _, st in row["controller_faults"])
     row["trace_frames"] = row["received"] + sum(row["sent_per_function"].values())
     return row
 
