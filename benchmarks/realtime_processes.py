@@ -43,10 +43,18 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / _TICKS
 
 
-def pane_process(session: str, name: str = "monitor") -> int:
+def tmux(*args: str, server: str | None = None, check: bool = False) -> str:
+    """Run a tmux command (on the private server ``server`` if given: another user's
+    server may impose its own window size); its stdout."""
+    cmd = ["tmux"] + (["-L", server] if server else []) + list(args)
+    # a terminal type tmux knows (under pytest TERM may be unset or "dumb")
+    env = {**os.environ, "TERM": "xterm-256color"}
+    return subprocess.run(cmd, capture_output=True, text=True, check=check, env=env).stdout
+
+
+def pane_process(session: str, name: str = "monitor", server: str | None = None) -> int:
     """The pid of the program of a tmux session's pane (the shell may exec or fork it)."""
-    pid = int(subprocess.run(["tmux", "display", "-p", "-t", session, "#{pane_pid}"],
-                             capture_output=True, text=True, check=True).stdout)
+    pid = int(tmux("display", "-p", "-t", session, "#{pane_pid}", server=server, check=True))
     for _ in range(50):
         if name.encode() in Path(f"/proc/{pid}/cmdline").read_bytes():
             return pid
@@ -58,10 +66,9 @@ def pane_process(session: str, name: str = "monitor") -> int:
     raise RuntimeError(f"{name} process not found in {session}")
 
 
-def frames_on_screen(session: str) -> int | None:
+def frames_on_screen(session: str, server: str | None = None) -> int | None:
     """The console's "frames N" as its screen shows it (``tmux capture-pane``)."""
-    screen = subprocess.run(["tmux", "capture-pane", "-p", "-t", session],
-                            capture_output=True, text=True).stdout
+    screen = tmux("capture-pane", "-p", "-t", session, server=server)
     m = re.search(r"frames (\d+)", screen)
     return int(m.group(1)) if m else None
 
@@ -155,11 +162,13 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
     session = f"rtmon-{tag}"
     row: dict = {"monitor": monitor, "channel": channel, "seconds": seconds}
     console_pid = None
+    socket = ""
     if monitor:
-        subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", "160", "-y", "60",
-                        f"exec {_BIN / 'firmware-py'} monitor {' '.join(bus)} "
-                        f"--refresh {refresh_s}"], check=True)
-        console_pid = pane_process(session)
+        tmux("new-session", "-d", "-s", session, "-x", "160", "-y", "60",
+             f"exec {_BIN / 'firmware-py'} monitor {' '.join(bus)} --refresh {refresh_s}",
+             server=session, check=True)
+        console_pid = pane_process(session, server=session)
+        socket = tmux("display", "-p", "#{socket_path}", server=session).strip()
     emu_log = open(workdir / f"emu-{tag}.txt", "w")  # noqa: SIM115 - closed below
     ctl_log = workdir / f"ctl-{tag}.txt"
     emu = subprocess.Popen([str(_BIN / "hil-bench"), "-v", "emulate", "--config",
@@ -178,13 +187,18 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
         w1 = time.monotonic()
         row["controller_rc"] = ctl.returncode
         if console_pid:
-            row["console_frames"] = frames_on_screen(session)
+            row["console_frames"] = frames_on_screen(session, server=session)
+            if row["console_frames"] is None:       # what the terminal showed instead
+                row["console_screen"] = tmux("capture-pane", "-p", "-t", session,
+                                             server=session).strip()[:800]
             row["console_cpu_share"] = (cpu_s(console_pid) - c0) / (w1 - w0)
     finally:
         _stop(emu)
         emu_log.close()
         if monitor:
-            subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
+            tmux("kill-server", server=session)
+            if socket:
+                Path(socket).unlink(missing_ok=True)
     text = ctl_log.read_text()
     m = re.search(r"recording: (\d+) own frames written past the bound.*?, (\d+) written out "
                   r"of order, stamp-to-queue lag up to ([\d.]+) ms", text)
