@@ -8,7 +8,8 @@ back as received (it refuses ``receive_own_messages=True`` but cannot keep them 
 A CAN controller never receives its own frames; a recorder would write them twice. This
 bus remembers the datagrams it sent (the last ``MEMORY``) and drops the first received
 copy of each. Receive stamps are the kernel's (``SO_TIMESTAMPNS``, the wall clock, as on
-SocketCAN). The channel is ``GROUP`` or ``GROUP:PORT`` (IPv6: ``[GROUP]:PORT``): on
+SocketCAN); filters are applied in Python, each poll reading on past the frames they
+drop. The channel is ``GROUP`` or ``GROUP:PORT`` (IPv6: ``[GROUP]:PORT``): on
 Linux a socket bound to a port receives every group joined on it, so two buses apart
 need two ports, not only two groups.
 """
@@ -79,9 +80,9 @@ class OwnlessUdpMulticastBus(UdpMulticastBus):
                 return None, False
             data, _, stamp = result
             if data in self._sent:
-                self._forget(data)          # our own, looped back by the host
-                if end is not None and left == 0.0:
-                    return None, False
+                # our own, looped back by the host; read on (a poll too: returning None
+                # here would tell a real-time reader the queue is empty while it is not)
+                self._forget(data)
                 continue
             try:
                 msg = unpack_message(data, replace={"timestamp": stamp}, check=True)
@@ -89,4 +90,8 @@ class OwnlessUdpMulticastBus(UdpMulticastBus):
                 raise can.CanOperationError("could not unpack a received frame") from exc
             if self.protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
                 continue
-            return msg, False
+            # the filters here, not in BusABC.recv: a poll there gives up at the first
+            # frame filtered out, though more may be queued behind it
+            if not self._matches_filters(msg):
+                continue
+            return msg, True

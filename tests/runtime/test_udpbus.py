@@ -4,6 +4,7 @@ bus, each without its own frames looped back."""
 from __future__ import annotations
 
 import random
+import time
 
 import can
 import pytest
@@ -60,3 +61,29 @@ def test_a_bus_hears_the_other_and_not_itself() -> None:
 def test_receive_own_messages_is_refused_clearly() -> None:
     with pytest.raises(can.CanInterfaceNotImplementedError):
         make_bus("udp_multicast", _channel(), receive_own_messages=True)
+
+
+def test_a_poll_reads_past_its_own_copies_and_filtered_frames() -> None:
+    """``recv(timeout=0)`` returns None only when nothing is queued: a real-time reader
+    takes None for an empty queue (can_protocol.rxwait), so neither a looped-back copy
+    of our own frame nor a frame the filters drop may end a poll early."""
+    channel = _channel()
+    try:
+        a = make_bus("udp_multicast", channel, can_filters=[{"can_id": 0x55, "can_mask": 0x7FF}])
+        b = make_bus("udp_multicast", channel)
+    except (can.CanError, OSError) as exc:
+        pytest.skip(f"udp_multicast unavailable here: {exc}")
+    try:
+        a.send(can.Message(arbitration_id=0x41, data=b"\x01", is_extended_id=False))
+        b.send(can.Message(arbitration_id=0x66, data=b"\x02", is_extended_id=False))
+        b.send(can.Message(arbitration_id=0x55, data=b"\x03", is_extended_id=False))
+        first = b.recv(timeout=1.0)
+        if first is None:
+            pytest.skip("udp_multicast does not deliver on this host")
+        time.sleep(0.2)                  # all three queued at a
+        got = a.recv(timeout=0.0)
+        assert got is not None and got.arbitration_id == 0x55
+        assert a.recv(timeout=0.0) is None
+    finally:
+        a.shutdown()
+        b.shutdown()
