@@ -24,13 +24,12 @@ still come:
   the ``recv`` call, :meth:`drained` is called with it when the call returned nothing.
   Every frame read later was stamped after that mark, less the time between the
   kernel's stamp and the frame's arrival in the socket's queue (the stamp is taken when
-  the network stack takes the frame; the softirq that queues it can run milliseconds
-  later on a loaded computer: 1.3-16.2 ms seen on this host's loopback under load,
-  ``benchmarks/bench_monitor.py --only realtime``),
-  so the own frames stamped up to the watermark ``mark - guard`` are written. The guard
-  is ``guard_s`` (20 ms) or twice the largest such lag seen so far, whichever is larger:
-  a received frame stamped before the last drained mark shows a lag of at least the
-  difference, and the recording learns it (:attr:`lag_s`).
+  the network stack takes the frame, the softirq queues it), so the own frames stamped
+  up to the watermark ``mark - guard`` are written. The guard is ``guard_s`` (20 ms) or
+  twice the largest lag seen so far, whichever is larger: a received frame stamped
+  before the last drained mark shows a lag of at least the difference, and the
+  recording learns it (:attr:`lag_s`). It also covers a bus whose ``recv`` returns
+  nothing while frames are queued (a reader that cannot tell "empty" from "skipped").
 
 A loop however late empties its queue sooner or later (``receive_until`` reads what is
 queued, bounded per tick); until then its own frames wait. Memory is bounded: past
