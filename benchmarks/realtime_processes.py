@@ -207,7 +207,7 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
         row["recording_lag_ms"] = float(m[3])
     row["controller_faults"] = re.findall(r"fault: (\w+) \(state (\w+)\)", text)
     said = (workdir / f"emu-{tag}.txt").read_text()
-    m = re.search(r"operator: (controller RUNNING|controller not armed \((\w+))"
+    m = re.search(r"operator: (controller RUNNING|controller not seen RUNNING \((\w+))"
                   r".*?after (\d+) arm", said)
     if m:
         row["arm_outcome"] = "running" if m[1] == "controller RUNNING" else m[2]

@@ -6,9 +6,10 @@ drops back to ``waiting_for_sensors``, and an arm is taken only in READY): in on
 run the controller stayed READY for the whole run. An operator watches the status and
 presses arm again. :class:`ArmOperator` does that for the emulator process's real-time
 mode (``hil-bench emulate --realtime``): it sends ARM while the controller's last status
-is READY, at most every ``repeat_s``, until a status shows RUNNING (armed), FAULT (the
-controller refused for a reason; no more arms), or ``deadline_s`` has passed; then it
-logs the outcome. Lock-step runs keep the emulator's single arm (their traces are
+is READY, at most every ``repeat_s``, until a status shows RUNNING (armed), FAULT (no
+more arms: refused for a reason, or armed and faulted between two 10 Hz status frames,
+which the controller's log tells apart), or ``deadline_s`` has passed; then it logs the
+outcome. Lock-step runs keep the emulator's single arm (their traces are
 deterministic and replayed bit-exact). Pure logic: the caller sends the frames.
 """
 
@@ -66,6 +67,6 @@ class ArmOperator:
             log.info("operator: controller RUNNING at t=%.3f s after %d arm command(s)",
                      now, self.sent)
         else:
-            log.error("operator: controller not armed (%s, state %s) at t=%.3f s after %d "
-                      "arm command(s)", outcome, said, now, self.sent)
+            log.error("operator: controller not seen RUNNING (%s, state %s) at t=%.3f s "
+                      "after %d arm command(s)", outcome, said, now, self.sent)
         return []

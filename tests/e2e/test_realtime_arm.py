@@ -47,7 +47,7 @@ def test_arm_stops_at_a_fault_or_the_deadline(caplog) -> None:
     op.frames(S.READY, 0.0)
     with caplog.at_level(logging.ERROR):
         assert op.frames(S.FAULT, 0.1) == []
-    assert op.outcome == "fault" and "not armed (fault, state FAULT)" in caplog.text
+    assert op.outcome == "fault" and "not seen RUNNING (fault, state FAULT)" in caplog.text
     op = _operator(repeat_s=0.2, deadline_s=1.1)
     frames = [f for k in range(8) for f in op.frames(S.READY, 0.25 * k)]
     assert op.outcome == "deadline" and len(frames) == op.sent == 5   # 0.0 .. 1.0 s
