@@ -1,15 +1,18 @@
 """``firmware-py monitor``: arguments and the start of the console.
 
     firmware-py monitor [--interface socketcan] [--channel can0] [--config F]
-                        [--refresh S] [--bitrate B] [--data-bitrate B]
-    firmware-py monitor --trace FILE [--speed X] [--config F]
+                        [--refresh S] [--bitrate B] [--data-bitrate B] [--nice N]
+    firmware-py monitor --trace FILE [--speed X] [--config F] [--nice N]
 
-Textual is imported only when the console starts.
+Textual is imported only when the console starts. The console lowers its own CPU
+priority first (``--nice``, default 10), before any of its threads exists, so that on a
+busy computer the controller's loop gets the CPU before the operator's screen does.
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from typing import Any
 
@@ -17,8 +20,15 @@ import can
 
 import can_protocol as cp
 from firmware_py.runtime.bus import add_bus_arguments, make_bus
+from firmware_py.runtime.hardening import lower_priority
 
-__all__ = ["add_monitor_parser", "build_model"]
+__all__ = ["DEFAULT_NICE", "add_monitor_parser", "build_model"]
+
+#: the console's niceness unless told otherwise: below a controller at nice 0 (and far
+#: below one under SCHED_FIFO), still above batch jobs at 19
+DEFAULT_NICE = 10
+
+log = logging.getLogger(__name__)
 
 
 def add_monitor_parser(sub: Any) -> None:
@@ -37,6 +47,9 @@ def add_monitor_parser(sub: Any) -> None:
                      help="nominal bit rate for the bus load [bit/s] (default 1e6)")
     mon.add_argument("--data-bitrate", type=float, default=5e6,
                      help="CAN FD data-phase bit rate for the bus load [bit/s] (default 5e6)")
+    mon.add_argument("--nice", type=int, default=DEFAULT_NICE, metavar="N",
+                     help=f"run the console at niceness N, 0..19, so that it yields the CPU "
+                          f"to the controller (default {DEFAULT_NICE}; 0 keeps the priority)")
     mon.set_defaults(func=_do_monitor)
 
 
@@ -63,6 +76,12 @@ def _do_monitor(args: argparse.Namespace) -> int:
     if not args.refresh > 0 or not args.speed > 0:
         print("firmware-py monitor: error: --refresh and --speed must be > 0", file=sys.stderr)
         return 2
+    if not 0 <= args.nice <= 19:
+        print(f"firmware-py monitor: error: --nice must be in [0, 19], got {args.nice}",
+              file=sys.stderr)
+        return 2
+    nice = lower_priority(args.nice)      # before the Notifier's and Textual's threads
+    log.info("console at nice %d", nice)
     try:
         model = build_model(args.config, args.bitrate, args.data_bitrate)
     except ValueError as exc:
@@ -72,7 +91,7 @@ def _do_monitor(args: argparse.Namespace) -> int:
     if args.trace:
         feeder = TraceFeeder(args.trace, listener, args.speed).start()
         try:
-            MonitorApp(listener, None, args.refresh, f"trace {args.trace}").run()
+            MonitorApp(listener, None, args.refresh, f"trace {args.trace} · nice {nice}").run()
         finally:
             feeder.stop()
         return 0
@@ -80,7 +99,8 @@ def _do_monitor(args: argparse.Namespace) -> int:
     notifier = can.Notifier(bus, [listener], timeout=0.1)
     try:
         port = CommandPort(bus, listener, model.bus)
-        MonitorApp(listener, port, args.refresh, f"{args.interface} {args.channel}").run()
+        MonitorApp(listener, port, args.refresh,
+                   f"{args.interface} {args.channel} · nice {nice}").run()
     finally:
         notifier.stop()
         bus.shutdown()

@@ -1,4 +1,5 @@
-"""Optional real-time hardening: SCHED_FIFO, mlockall, CPU affinity.
+"""Optional real-time hardening: SCHED_FIFO, mlockall, CPU affinity; and the other side
+of it, a lower CPU priority (a nice value) for a process that must yield to the loop.
 
 Each step is tried on its own; one that is not permitted (no CAP_SYS_NICE, no
 RLIMIT_MEMLOCK, a CPU that does not exist) is logged as a warning and the process
@@ -12,7 +13,7 @@ import ctypes.util
 import logging
 import os
 
-__all__ = ["harden"]
+__all__ = ["harden", "lower_priority"]
 
 log = logging.getLogger(__name__)
 
@@ -51,3 +52,34 @@ def harden(sched_fifo_priority: int = 0, mlockall: bool = False,
             log.warning("SCHED_FIFO %d not applied (%s); running under the default scheduler",
                         sched_fifo_priority, exc)
     return applied
+
+
+def _threads() -> list[int]:
+    """This process's thread ids (Linux: /proc/self/task), or [0] for the caller alone."""
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
+def lower_priority(nice: int) -> int:
+    """Run the calling process at niceness ``nice`` (0..19) or lower priority; the niceness now.
+
+    Linux keeps a nice value per thread (``setpriority(PRIO_PROCESS, tid)``) and a new
+    thread inherits its creator's, so every thread the process has already (numpy's
+    OpenBLAS pool) is reniced, and the ones it starts later inherit the value. It never
+    raises a priority: a process already nicer than ``nice`` (started under
+    ``nice -n 15``) stays as it is, and 0 changes nothing. Lowering one's own priority is
+    always permitted; should it fail anyway, a warning says so and the process runs on.
+    """
+    if not 0 <= nice <= 19:
+        raise ValueError(f"nice must be in [0, 19], got {nice!r}")
+    for tid in _threads():
+        try:
+            if nice > os.getpriority(os.PRIO_PROCESS, tid):
+                os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except ProcessLookupError:
+            continue                        # a thread that ended meanwhile
+        except OSError as exc:
+            log.warning("nice %d not applied to thread %d (%s)", nice, tid, exc)
+    return os.getpriority(os.PRIO_PROCESS, 0)

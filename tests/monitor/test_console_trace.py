@@ -98,7 +98,10 @@ def test_the_real_screen_in_tmux(tmp_path) -> None:
 def test_cli_refuses_bad_arguments(tmp_path, capsys) -> None:
     from firmware_py.cli import main
 
-    assert main(["monitor", "--trace", str(tmp_path / "nope.log")]) == 2
+    # --nice 0: this test runs in pytest's own process, whose priority stays as it is
+    assert main(["monitor", "--trace", str(tmp_path / "nope.log"), "--nice", "0"]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert main(["monitor", "--trace", str(tmp_path / "x.log"), "--refresh", "0"]) == 2
     assert "must be > 0" in capsys.readouterr().err
+    assert main(["monitor", "--trace", str(tmp_path / "x.log"), "--nice", "20"]) == 2
+    assert "--nice must be in [0, 19], got 20" in capsys.readouterr().err
