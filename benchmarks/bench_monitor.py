@@ -21,7 +21,11 @@
    overruns and loop jitter its status frames carried, whether it ran and its state at
    the end; with the console, the frames the console counted (its screen) and its CPU
    share. ``--plant-hz`` lowers the emulator's plant rate (its real-time tick) as the
-   SocketCAN guest case does; a last line summarises both sides.
+   SocketCAN guest case does. ``--fifo P`` (default 80, the deployment's) adds as many
+   runs again, with and without the console, with the controller under SCHED_FIFO
+   priority P (``[runtime] sched_fifo_priority`` in the scenario the bench writes); the
+   four sides take turns, each round in another order. The console runs at its default
+   ``--nice`` (10; ``console_nice`` says what it was). A last line summarises each side.
 
 ``--baseline DIR`` runs the CPU case side by side: the same recorded trace replayed by
 the console of this tree and by the console of the source tree ``DIR`` (another
@@ -30,7 +34,7 @@ each; one JSON line per console run with ``tree`` naming the side.
 
 Run: ``python benchmarks/bench_monitor.py [--seconds 10] [--trace-seconds 30]
 [--refresh 0.25] [--baseline DIR --repeat 2] [--only realtime --runs 3
---realtime-seconds 10 --plant-hz 500]``. The machine is shared; CPU and timing
+--realtime-seconds 10 --plant-hz 500 --fifo 80]``. The machine is shared; CPU and timing
 figures are noisy, the frame comparison is exact.
 """
 
@@ -124,9 +128,18 @@ def lockstep_same(seconds: float) -> dict:
             "console_saw_all": model.frames == len(watched.frames)}
 
 
+def _with_fifo(text: str, priority: int) -> str:
+    """The scenario with ``[runtime] sched_fifo_priority`` set (the deployment's)."""
+    text, n = re.subn(r"(?m)^\[runtime\]$", f"[runtime]\nsched_fifo_priority = {priority}",
+                      text)
+    assert n == 1, "the demo scenario has no [runtime] table"
+    return text
+
+
 def realtime_processes(seconds: float, runs: int, plant_hz: float | None,
-                       refresh_s: float) -> list[dict]:
-    """Alternating runs of the three processes with and without the console."""
+                       refresh_s: float, fifo: int = 0) -> list[dict]:
+    """Alternating runs of the three processes with and without the console; with
+    ``fifo`` > 0 as many again with the controller under SCHED_FIFO at that priority."""
     if not have_tmux():
         return [{"name": "realtime_processes", "error": "tmux is not installed"}]
     if not udp_multicast_available():
@@ -135,28 +148,35 @@ def realtime_processes(seconds: float, runs: int, plant_hz: float | None,
     if plant_hz is not None:
         text, n = re.subn(r"(?m)^plant_hz = .*$", f"plant_hz = {plant_hz}", text)
         assert n == 1, "the demo scenario has no plant_hz line"
+    schedules = {"default": text} | ({f"fifo{fifo}": _with_fifo(text, fifo)} if fifo else {})
+    sides = [(sched, monitor) for sched in schedules for monitor in (False, True)]
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
-        config = Path(tmp) / "realtime.toml"
-        config.write_text(text)
+        configs = {}
+        for sched, body in schedules.items():
+            configs[sched] = Path(tmp) / f"realtime-{sched}.toml"
+            configs[sched].write_text(body)
         for k in range(runs):
-            for monitor in (False, True) if k % 2 == 0 else (True, False):
+            # each round in another order, so that no side always follows the same one
+            for sched, monitor in sides[k % len(sides):] + sides[:k % len(sides)]:
                 row = {"name": "realtime_processes", "run": k, "plant_hz": plant_hz,
-                       "load_avg_1min": os.getloadavg()[0]}
-                row |= pair_run(config, seconds, monitor, Path(tmp), refresh_s=refresh_s)
+                       "schedule": sched, "load_avg_1min": os.getloadavg()[0]}
+                row |= pair_run(configs[sched], seconds, monitor, Path(tmp),
+                                refresh_s=refresh_s)
                 print(json.dumps(row), flush=True)
                 rows.append(row)
     keys = ("torque_interval_ms_p50", "torque_interval_ms_p99", "torque_interval_ms_max",
-            "overruns_per_s", "status_jitter_max_us_p50", "torque_frames_per_s")
+            "overruns_per_s", "status_jitter_max_us_p50", "torque_frames_per_s",
+            "armed", "final_state", "final_fault", "controller_hardening")
     summary: dict = {"name": "realtime_processes_summary", "runs_per_side": runs}
-    for side, monitor in (("without", False), ("with", True)):
-        mine = [r for r in rows if r["monitor"] is monitor]
-        summary[side] = {key: [r.get(key) for r in mine] for key in keys}
-        summary[side]["armed"] = [r.get("armed") for r in mine]
-        summary[side]["final_state"] = [r.get("final_state") for r in mine]
+    for sched, monitor in sides:
+        mine = [r for r in rows if r["monitor"] is monitor and r["schedule"] == sched]
+        side = summary[f"{sched}_{'with' if monitor else 'without'}"] = {
+            key: [r.get(key) for r in mine] for key in keys}
         if monitor:
-            summary[side]["console_frames"] = [r.get("console_frames") for r in mine]
-            summary[side]["trace_frames"] = [r.get("trace_frames") for r in mine]
+            for key in ("console_frames", "trace_frames", "console_cpu_share",
+                        "console_nice"):
+                side[key] = [r.get(key) for r in mine]
     return [summary]
 
 
@@ -171,6 +191,10 @@ def main() -> None:
     ap.add_argument("--plant-hz", type=float, default=500.0,
                     help="emulator plant rate in the real-time runs (0: the demo's)")
     ap.add_argument("--refresh", type=float, default=0.25, help="console screen update [s]")
+    ap.add_argument("--fifo", type=int, default=80, metavar="P",
+                    help="real-time case: as many runs again with the controller under "
+                         "SCHED_FIFO priority P ([runtime] sched_fifo_priority; default 80, "
+                         "the deployment's; 0: none)")
     ap.add_argument("--only", choices=["cpu", "lockstep", "realtime"])
     ap.add_argument("--baseline", metavar="DIR",
                     help="source tree of a second console to run side by side (CPU case)")
@@ -180,7 +204,8 @@ def main() -> None:
                                         args.baseline, args.repeat),
              "lockstep": lambda: [lockstep_same(args.lockstep_seconds)],
              "realtime": lambda: realtime_processes(args.realtime_seconds, args.runs,
-                                                    args.plant_hz or None, args.refresh)}
+                                                    args.plant_hz or None, args.refresh,
+                                                    args.fifo)}
     for name, case in cases.items():
         if args.only in (None, name):
             for row in case():

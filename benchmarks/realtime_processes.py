@@ -43,6 +43,11 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / _TICKS
 
 
+def nice_of(pid: int) -> int:
+    """A process's nice value (its main thread's, /proc/PID/stat)."""
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[16])
+
+
 def tmux(*args: str, server: str | None = None, check: bool = False) -> str:
     """Run a tmux command (on the private server ``server`` if given: another user's
     server may impose its own window size); its stdout."""
@@ -192,6 +197,7 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
                 row["console_screen"] = tmux("capture-pane", "-p", "-t", session,
                                              server=session).strip()[:800]
             row["console_cpu_share"] = (cpu_s(console_pid) - c0) / (w1 - w0)
+            row["console_nice"] = nice_of(console_pid)
     finally:
         _stop(emu)
         emu_log.close()
@@ -205,6 +211,8 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
     if m:
         row["recording_forced"], row["recording_out_of_order"] = int(m[1]), int(m[2])
         row["recording_lag_ms"] = float(m[3])
+    m = re.search(r"\(hardening: ([^)]*)\)", text)
+    row["controller_hardening"] = m[1] if m else None
     row["controller_faults"] = re.findall(r"fault: (\w+) \(state (\w+)\)", text)
     said = (workdir / f"emu-{tag}.txt").read_text()
     m = re.search(r"operator: (controller RUNNING|controller not seen RUNNING \((\w+))"
