@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -69,3 +70,15 @@ def test_lower_priority_refuses_a_value_outside_0_19() -> None:
         lower_priority(-1)
     with pytest.raises(ValueError, match="got 20"):
         lower_priority(20)
+
+
+def test_the_benchmarks_fifo_scenario_loads_with_the_deployments_priority(tmp_path) -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from bench_monitor import _with_fifo
+
+    from firmware_py.config.controller import load_controller_config
+    from hil_bench.hil.setup import DEFAULT_SCENARIO_PATH
+
+    path = tmp_path / "fifo.toml"
+    path.write_text(_with_fifo(DEFAULT_SCENARIO_PATH.read_text(), 80))
+    assert load_controller_config(path).runtime.sched_fifo_priority == 80

@@ -41,6 +41,7 @@ def test_the_console_process_decodes_the_realtime_pair_and_the_controller_goes_o
     print(row)
     assert row["controller_rc"] == 0
     assert row["console_frames"] is not None and row["console_frames"] > 1000
+    assert row["console_nice"] == 10                  # the console's default --nice
     assert row["sent_per_function"]["TORQUE_CMD"] > 0
     assert row["torque_frames_per_s"] > 50.0
     assert row["sent_per_function"]["CONTROLLER_STATUS"] >= 30       # 10 Hz over 4 s
