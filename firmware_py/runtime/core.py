@@ -92,7 +92,9 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.limiter = TorqueLimiter(self.rt.torque_limit_nm, self.rt.slew_limit_nm_per_s,
                                      self.law.n_tau)
         x0 = np.asarray(self.law.reference.at(0.0), dtype=float)[:5]
-        self.estimator = make_estimator(config, self.rt, self.dt, contact_to_quat(x0), x0[:2])
+        self._estimator_start = (contact_to_quat(x0), x0[:2].copy())
+        self.estimator = make_estimator(config, self.rt, self.dt, *self._estimator_start)
+        self._has_run = False
         if self.rt.estimator == "passthrough":
             log.warning("estimator: pass-through (gyro integrated, no filtering)")
         warm_up(self.law, config, self.rt, self.dt, x0)
@@ -178,8 +180,12 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.ticks += 1
         sup = self.sup
         self._supervise(now)
+        if not self._has_run and sup.state == "ready" \
+                and getattr(self.estimator, "fault_reason", None):
+            self._restart_estimator()
         self._estimate(dt, now)
         if sup.state == "armed":
+            self._has_run = True
             self.z = self.law.reset()
             if self._setpoints is not None:
                 self._setpoints.reset()
@@ -210,6 +216,17 @@ class ControllerCore(FrameIntake, FrameOutput):
             frames.append(self.tx.step_done(pending[0], status=status, timestamp=now))
             self._pending_step = None
         return frames
+
+    def _restart_estimator(self) -> None:
+        # The loop ticks (and the estimator predicts) from its start, before the first
+        # sensor frame: a robot whose IMU comes up after the controller latches
+        # estimator_covariance while it waits. Before the first run the estimator holds
+        # nothing the law has used, so it starts again from the configured start once the
+        # sensors are fresh. After a run it is not restarted (the robot is no longer at
+        # the start): an arm is refused while its fault is latched.
+        log.warning("estimator restarted: %s latched while waiting for the first sensor "
+                    "frames", self.estimator.fault_reason)
+        self.estimator.reset(*self._estimator_start)
 
     def _supervise(self, now: float) -> None:
         sup = self.sup

@@ -223,7 +223,12 @@ class FrameIntake:
 
     def _command(self, command: cp.ArmCommand, now: float) -> None:
         if command == cp.ArmCommand.ARM:
-            if self.drives.may_arm(now) and self.sup.arm(now):
+            latched = getattr(self.estimator, "fault_reason", None)
+            if latched and self.sup.state != "estop":
+                # arming would fault on the first running tick: say so now instead
+                log.warning("arm refused: estimator fault %s latched (restart the "
+                            "controller to re-initialise the estimator)", latched)
+            elif self.drives.may_arm(now) and self.sup.arm(now):
                 self._to_motors(cp.ArmCommand.ARM, now)
         elif command == cp.ArmCommand.DISARM:
             self.sup.disarm()

@@ -76,6 +76,11 @@ class PassThroughEstimator:
         self._t_imu: float | None = None
         self._fault: str | None = None
 
+    @property
+    def fault_reason(self) -> str | None:
+        """The latched fault, as the EKF's ``fault_reason`` (None: healthy)."""
+        return self._fault
+
     def predict(self, dt: float) -> None:
         """Advance the filter clock (the integration itself happens on gyro samples)."""
         self.t += dt

@@ -273,3 +273,41 @@ def test_realtime_loop_survives_a_failing_receive(config) -> None:
     bus.shutdown()
     assert stats.ticks >= 1 and core.bus_errors >= 1
     assert core.state == "fault" and core.fault_reason == "bus_error:bus_error"
+
+
+def test_estimator_fault_latched_while_waiting_for_the_first_sensors_is_cleared(
+        config, caplog) -> None:
+    # the loop ticks from its start; a robot whose IMU comes up 0.3 s after the controller
+    # latched estimator_covariance while waiting, and its first arm faulted on the first
+    # running tick (seen in every real-time run of three processes)
+    core, robot = ControllerCore(config), Robot()
+    for k in range(150):
+        core.tick(k * T)
+    assert core.state == "waiting_for_sensors"
+    assert core.estimator.fault_reason == "estimator_covariance"
+    step(core, robot, 150)
+    assert core.state == "ready" and core.estimator.fault_reason is None
+    assert "estimator restarted: estimator_covariance" in caplog.text
+    step(core, robot, 151, extra=[robot.arm(151 * T)])
+    for k in range(152, 200):
+        step(core, robot, k)
+    assert core.state == "running", core.fault_reason
+
+
+def test_arm_refused_while_the_estimator_holds_a_fault_after_a_run(config, caplog) -> None:
+    core, robot = running_core(config)
+    for k in range(2, 150):                           # the IMU lost while running
+        step(core, robot, k, streams=("enc",))
+    assert core.state == "fault"
+    assert core.estimator.fault_reason == "estimator_covariance"
+    step(core, robot, 150, extra=[robot.arm(150 * T, cp.ArmCommand.CLEAR_FAULT)])
+    for k in range(151, 160):
+        step(core, robot, k)
+    assert core.state == "ready"                      # not restarted: the robot has moved
+    assert core.estimator.fault_reason == "estimator_covariance"
+    out = step(core, robot, 160, extra=[robot.arm(160 * T)])
+    assert core.state == "ready"
+    assert "arm refused: estimator fault estimator_covariance latched" in caplog.text
+    arm_ids = {cp.frame_id(BUS, cp.Function.ARM_CMD, n) for n in BUS.motors}
+    assert not arm_ids & {m.arbitration_id for m in out}   # the drives are not armed
+    assert all(c.torque_nm == 0 for c in torques(out))
