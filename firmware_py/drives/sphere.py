@@ -13,6 +13,7 @@ themselves.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from typing import Any
@@ -30,6 +31,8 @@ __all__ = ["SphereDrives"]
 # enum members of every tick, looked up once (``cp.TorqueMode.TORQUE`` is a descriptor
 # call in Python 3.11)
 _TORQUE, _IDLE = cp.TorqueMode.TORQUE, cp.TorqueMode.IDLE
+
+log = logging.getLogger(__name__)
 
 
 class SphereDrives(DriveFamily):
@@ -49,6 +52,18 @@ class SphereDrives(DriveFamily):
 
     def contract_handlers(self) -> dict[type, Callable[[Any, float], None]]:
         return {}   # Encoder and MotorStatus keep their handlers in the core's intake
+
+    def may_arm(self, now: float) -> bool:
+        # an arm before every drive's heartbeat is heard would fault on the next tick
+        # (motor_fault:<node>:heartbeat): refuse it and say which drive is silent
+        timeout = self.heartbeat_timeout
+        if timeout > 0:
+            silent = [n for n, seen in self.seen.items() if now - seen > timeout]
+            if silent:
+                log.warning("arm refused: no MotorStatus from drive %s in the last %.3g s",
+                            ", ".join(map(str, silent)), timeout)
+                return False
+        return True
 
     def command(self, command: cp.ArmCommand, now: float) -> list[can.Message]:
         arm_cmd = self.tx.arm_cmd

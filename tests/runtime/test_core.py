@@ -311,3 +311,18 @@ def test_arm_refused_while_the_estimator_holds_a_fault_after_a_run(config, caplo
     arm_ids = {cp.frame_id(BUS, cp.Function.ARM_CMD, n) for n in BUS.motors}
     assert not arm_ids & {m.arbitration_id for m in out}   # the drives are not armed
     assert all(c.torque_nm == 0 for c in torques(out))
+
+
+def test_arm_refused_until_every_drive_heartbeat_is_heard(config, caplog) -> None:
+    # an arm before the drives' first MotorStatus faulted motor_fault:<node>:heartbeat on
+    # the next tick (the real-time operator arms a few ms after ready)
+    core, robot = ControllerCore(config), Robot()
+    step(core, robot, 0, status=False)
+    assert core.state == "ready"
+    out = step(core, robot, 1, extra=[robot.arm(T)], status=False)
+    assert core.state == "ready", core.fault_reason
+    assert "arm refused: no MotorStatus from drive" in caplog.text
+    arm_ids = {cp.frame_id(BUS, cp.Function.ARM_CMD, n) for n in BUS.motors}
+    assert not arm_ids & {m.arbitration_id for m in out}
+    step(core, robot, 2, extra=[robot.arm(2 * T)])      # heard now: armed and running
+    assert core.state == "running"
