@@ -30,6 +30,7 @@ from firmware_py.config.typed import ConfigError
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
 from hil_bench.emulator.faults import FaultInjector
 from hil_bench.emulator.fine_steps import fine_steps
+from hil_bench.emulator.frame_values import encoder_values, imu_values
 from hil_bench.emulator.initial import initial_plant_state
 from hil_bench.emulator.localizer import LocalizerModel
 from hil_bench.emulator.motors import MotorDrive
@@ -48,6 +49,9 @@ _TORQUE = cp.TorqueMode.TORQUE   # looked up once: per command, an enum access i
 _EPS = 1e-9
 _TORQUE_CONSTANT = 0.1     # N m / A, for the reported q-axis current
 _BUS_VOLTAGE = 24.0        # V
+# the frames' ranges the readings are clipped to: gyro [rad/s], accel [m/s^2], encoder
+# angle [rad] and rate [rad/s]
+_LIMITS = np.array([15.99, 156.8, 12.5, 60.0])
 
 
 def receive_filters(bus: cp.BusConfig) -> list[dict[str, int]]:
@@ -144,8 +148,7 @@ class EmulatorCore:
                    scratch.ext, scratch.dist)
         # the sensor models' output buffers (the frames take plain floats from them)
         self._imu_reading = np.empty(9)
-        self._enc_q = np.empty(2)
-        self._enc_dq = np.empty(2)
+        self._enc_values = np.empty(4)
         self._zero3 = np.zeros(3)
         self.controller_state: cp.ControllerState | None = None
         self.controller_fault: cp.FaultReason | None = None
@@ -377,34 +380,71 @@ class EmulatorCore:
             out.append(sent)
 
     def _imu_frames(self, t: float, out: list[can.Message]) -> None:
+        plant = self.plant
+        if plant.slips:
+            self._imu_frames_slipping(t, out)
+            return
+        imu = self.imu
+        reading = self._imu_reading
+        noise = imu.noise
+        # plant acceleration, sensor model and the frames' clip in one compiled call
+        saturated = imu_values(plant.y, plant.t, self._tau, plant.pv, plant.ext, plant.dist,
+                               self.t_release is not None, imu._geom, imu._par,
+                               imu._z.take() if noise else imu._no_draws, noise, imu._has_mag,
+                               imu._bias, _LIMITS, reading)
+        self._imu_out(t, out, reading.tolist(), 1 if saturated else 0)
+
+    def _imu_frames_slipping(self, t: float, out: list[can.Message]) -> None:
         y = self.plant.y
         alpha = self.plant.accel(self._tau)[0:3] if self.t_release is not None else self._zero3
         # a slipping shell's centre does not accelerate as alpha x r (hil_bench.plant.slip)
-        ca = (self.plant.centre_accel(self._tau)
-              if self.plant.slips and self.t_release is not None else None)
+        ca = self.plant.centre_accel(self._tau) if self.t_release is not None else None
         reading = self._imu_reading
         saturated = self.imu.measure_into(y[2:6], y[6:9], alpha, reading, ca)
-        status = 1 if saturated else 0
         # clipped to the frames' ranges; saturation is flagged in the status bits
         r = reading.tolist()
+        g, a = _LIMITS[0], _LIMITS[1]
+        r[0:6] = [_clip(r[0], g), _clip(r[1], g), _clip(r[2], g),
+                  _clip(r[3], a), _clip(r[4], a), _clip(r[5], a)]
+        self._imu_out(t, out, r, 1 if saturated else 0)
+
+    def _imu_out(self, t: float, out: list[can.Message], r: list[float], status: int) -> None:
+        # r: gyro and accel already clipped to the frames' ranges, mag
         tx = self.tx
-        emit = self._emit
-        emit(out, "imu", tx.imu_gyro(_clip(r[0], 15.99), _clip(r[1], 15.99), _clip(r[2], 15.99),
-                                     status=status, timestamp=t), t)
-        emit(out, "imu", tx.imu_accel(_clip(r[3], 156.8), _clip(r[4], 156.8),
-                                      _clip(r[5], 156.8), status=status, timestamp=t), t)
-        if self.has_mag and (self._n_imu - 1) % 10 == 0:
-            emit(out, "imu", tx.imu_mag(r[6], r[7], r[8], timestamp=t), t)
+        gyro = tx.imu_gyro(r[0], r[1], r[2], status=status, timestamp=t)
+        accel = tx.imu_accel(r[3], r[4], r[5], status=status, timestamp=t)
+        mag = (tx.imu_mag(r[6], r[7], r[8], timestamp=t)
+               if self.has_mag and (self._n_imu - 1) % 10 == 0 else None)
+        if self.faults.events:
+            emit = self._emit
+            emit(out, "imu", gyro, t)
+            emit(out, "imu", accel, t)
+            if mag is not None:
+                emit(out, "imu", mag, t)
+        else:
+            out.append(gyro)
+            out.append(accel)
+            if mag is not None:
+                out.append(mag)
 
     def _encoder_frames(self, t: float, out: list[can.Message]) -> None:
-        y = self.plant.y
-        q, dq = self._enc_q, self._enc_dq
-        self.enc.measure_into(y[9:11], y[11:13], q, dq)
+        enc = self.enc
+        spec = enc.spec
+        noisy = enc.noise and spec.rate_noise_std > 0.0
+        values = self._enc_values
+        encoder_values(self.plant.y, enc._z.take() if noisy else enc._no_draws, noisy,
+                       spec.angle_lsb, spec.rate_noise_std, spec.rate_range, _LIMITS, values)
+        a0, a1, r0, r1 = values.tolist()
         encoder = self.tx.encoder
-        emit = self._emit
-        for node, angle, rate in zip(self.nodes, q.tolist(), dq.tolist(), strict=True):
-            emit(out, "encoder", encoder(node, _clip(angle, 12.5), _clip(rate, 60.0),
-                                         timestamp=t), t)
+        n0, n1 = self.nodes
+        m0 = encoder(n0, a0, r0, timestamp=t)
+        m1 = encoder(n1, a1, r1, timestamp=t)
+        if self.faults.events:
+            self._emit(out, "encoder", m0, t)
+            self._emit(out, "encoder", m1, t)
+        else:
+            out.append(m0)
+            out.append(m1)
 
     def _fix_frames(self, t: float, out: list[can.Message]) -> None:
         for fix in self.localizer.step(t, self.plant.y[0:2]):

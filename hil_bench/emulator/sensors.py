@@ -33,6 +33,7 @@ __all__ = [
     "ImuSample",
     "ImuModel",
     "EncoderModel",
+    "NormalBlocks",
     "quat_matrix",
     "specific_force_world",
     "ideal_imu",
@@ -80,6 +81,41 @@ def ideal_imu(
     return C.T @ omega, C.T @ f, C.T @ np.asarray(spec.mag_field, dtype=float)
 
 
+class NormalBlocks:
+    """Standard normal draws of a seeded generator, ``n`` per sample, taken from it
+    ``block`` samples at a time.
+
+    NumPy's ``Generator.standard_normal(k)`` fills its output one draw after the other
+    from the generator's stream, so sample ``i`` of a block holds exactly the draws
+    ``standard_normal(n)`` would have returned on the ``i``-th call: the readings are
+    the same bits, one generator call per block instead of one per sample (the
+    generator itself runs ahead by up to a block).
+    """
+
+    def __init__(self, rng: np.random.Generator, n: int, block: int = 256) -> None:
+        self.rng = rng
+        self.n = n
+        self.block = block
+        self.buf = np.empty(0)
+        self.pos = 0
+
+    def take(self) -> np.ndarray:
+        """The next sample's ``n`` draws (a view of the block)."""
+        pos = self.pos
+        if pos >= self.buf.shape[0]:
+            self.buf = self.rng.standard_normal(self.n * self.block)
+            pos = 0
+        self.pos = pos + self.n
+        return self.buf[pos:pos + self.n]
+
+    def ensure(self) -> None:
+        """Refill when the block is used up, so ``buf[pos:pos + n]`` are the next draws
+        (for a compiled caller that takes them itself and moves ``pos`` on)."""
+        if self.pos >= self.buf.shape[0]:
+            self.buf = self.rng.standard_normal(self.n * self.block)
+            self.pos = 0
+
+
 @dataclass(frozen=True)
 class ImuSample:
     """One IMU output sample, sensor frame. ``mag`` is None without a magnetometer."""
@@ -104,21 +140,29 @@ class ImuModel:
         self.g = float(g)
         self.noise = noise
         self._rng = np.random.default_rng(seed)
-        self._mount = quat_matrix(np.asarray(spec.mount_quat, dtype=float))
-        self._lever = np.asarray(spec.lever_arm, dtype=float)
-        self._mag_w = np.asarray(spec.mag_field, dtype=float)
+        # mount rotation (3, 3), lever arm (3,) and field (3,) side by side in one array,
+        # for a compiled caller (hil_bench.emulator.frame_values): one argument
+        self._geom = np.empty(15)
+        self._geom[0:9] = quat_matrix(np.asarray(spec.mount_quat, dtype=float)).ravel()
+        self._geom[9:12] = np.asarray(spec.lever_arm, dtype=float)
+        self._geom[12:15] = np.asarray(spec.mag_field, dtype=float)
+        self._mount = self._geom[0:9].reshape(3, 3)
+        self._lever = self._geom[9:12]
+        self._mag_w = self._geom[12:15]
         self._sg = spec.gyro_noise_density * math.sqrt(spec.rate_hz)
         self._sa = spec.accel_noise_density * math.sqrt(spec.rate_hz)
         self._wg = spec.gyro_bias_random_walk * math.sqrt(spec.dt)
         self._wa = spec.accel_bias_random_walk * math.sqrt(spec.dt)
+        # the biases, walked in place by the kernel: gyro_bias and accel_bias are views
+        self._bias = np.zeros(6)
+        self.gyro_bias = self._bias[0:3]
+        self.accel_bias = self._bias[3:6]
         if noise:
-            self.gyro_bias = self._rng.normal(0.0, spec.gyro_bias_initial, 3)
-            self.accel_bias = self._rng.normal(0.0, spec.accel_bias_initial, 3)
-        else:
-            self.gyro_bias = np.zeros(3)
-            self.accel_bias = np.zeros(3)
+            self.gyro_bias[:] = self._rng.normal(0.0, spec.gyro_bias_initial, 3)
+            self.accel_bias[:] = self._rng.normal(0.0, spec.accel_bias_initial, 3)
         self._has_mag = bool(spec.magnetometer)
         self._n_draws = 15 if self._has_mag else 12
+        self._z = NormalBlocks(self._rng, self._n_draws)
         self._no_draws = np.zeros(15)
         self._zero3 = np.zeros(3)
         self._par = np.array([self.R, self.g, self._wg, self._wa, self._sg, self._sa,
@@ -138,10 +182,7 @@ class ImuModel:
         """:meth:`measure` into ``out`` (9,) <- gyro, accel, mag (the same draws and
         values); returns the saturation flag. The emulator's per-sample path: no sample
         object is built."""
-        if self.noise:
-            z = self._rng.standard_normal(self._n_draws)
-        else:
-            z = self._no_draws
+        z = self._z.take() if self.noise else self._no_draws
         if centre_accel is None:
             ca, use_ca = self._zero3, False
         else:
@@ -237,6 +278,7 @@ class EncoderModel:
         self.spec = spec
         self.noise = noise
         self._rng = np.random.default_rng(seed)
+        self._z = NormalBlocks(self._rng, 2)
         self._no_draws = np.zeros(2)
 
     def measure(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -251,7 +293,7 @@ class EncoderModel:
         """:meth:`measure` into ``q_out``, ``dq_out`` (2,) (the same draws and values)."""
         spec = self.spec
         noisy = self.noise and spec.rate_noise_std > 0.0
-        z = self._rng.standard_normal(2) if noisy else self._no_draws
+        z = self._z.take() if noisy else self._no_draws
         _encoder_kernel(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), z, noisy,
                         spec.angle_lsb, spec.rate_noise_std, spec.rate_range, q_out, dq_out)
 
