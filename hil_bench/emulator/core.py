@@ -136,16 +136,14 @@ class EmulatorCore:
         self._n_status = 0
         self._tau = np.zeros(len(self.drives))
         # the drives' state for the compiled fine steps (hil_bench.emulator.fine_steps)
-        self._fs_torque = np.zeros(len(self.drives))
-        self._fs_target = np.zeros(len(self.drives))
-        self._fs_active = np.zeros(len(self.drives), dtype=np.bool_)
+        # rows: torque, command, in closed loop (1.0)
+        self._fs_drv = np.zeros((3, len(self.drives)))
+        self._fs_par = np.array([self.h, self.motors_cfg.torque_limit_nm, self.motors_cfg.lag_s])
         self._fs_drives: list | None = None      # the drive list _fs_native was decided for
         self._fs_native = False
         # compiled now for the same reason as the plant's kernels
-        fine_steps(scratch.y, 0.0, 1e-4, self.h, True, 0.0, 0.0, self._fs_torque,
-                   self._fs_target, self._fs_active, self.motors_cfg.torque_limit_nm,
-                   self.motors_cfg.lag_s, np.zeros(len(self.drives)), scratch.pv,
-                   scratch.ext, scratch.dist)
+        fine_steps(scratch.y, 0.0, 1e-4, True, 0.0, 0.0, self._fs_drv, self._fs_par,
+                   np.zeros(len(self.drives)), scratch.pv, scratch.ext, scratch.dist)
         # the sensor models' output buffers (the frames take plain floats from them)
         self._imu_reading = np.empty(9)
         self._enc_values = np.empty(4)
@@ -191,7 +189,7 @@ class EmulatorCore:
 
     def _take_torque(self, value: cp.TorqueCmd, now: float) -> None:
         drive = self._drive_of.get(value.node)
-        if drive is not None and not self.faults.silent(now):
+        if drive is not None and not (self.faults.events and self.faults.silent(now)):
             drive.command(value.torque_nm if value.mode == _TORQUE else 0.0, now)
             self.commands += 1
 
@@ -240,12 +238,24 @@ class EmulatorCore:
     def advance(self, now: float) -> list[can.Message]:
         """Integrate to ``now`` [s]; return the sensor/status frames due by then, in order."""
         out: list[can.Message] = []
+        imu_period, enc_period = self.imu_period, self.enc_period
+        status_period = self.motors_cfg.status_period_s
+        localizer = self.localizer
+        inf = math.inf
         while True:
-            t_imu = self._n_imu * self.imu_period
-            t_enc = self._n_enc * self.enc_period
-            t_st = self._n_status * self.motors_cfg.status_period_s
-            t_loc = self.localizer.next_event() if self.localizer is not None else math.inf
-            t_next = min(t_imu, t_enc, t_st, t_loc)
+            t_imu = self._n_imu * imu_period
+            t_enc = self._n_enc * enc_period
+            t_st = self._n_status * status_period
+            t_loc = localizer.next_event() if localizer is not None else inf
+            # min(t_imu, t_enc, t_st, t_loc) without the call, as min() compares: a NaN
+            # time (0 * inf, a stream that never sends) is passed over
+            t_next = t_imu
+            if t_enc < t_next:
+                t_next = t_enc
+            if t_st < t_next:
+                t_next = t_st
+            if t_loc < t_next:
+                t_next = t_loc
             if t_next > now + _EPS:
                 break
             self._integrate(t_next)
@@ -260,8 +270,14 @@ class EmulatorCore:
                 self._status_frames(t_next, out)
             if t_loc <= t_next + _EPS:
                 self._fix_frames(t_next, out)
-        self._integrate(now)
-        out.extend(self.faults.due(now))
+        t = self.t
+        if t < now - _EPS:
+            self._integrate(now)
+        elif t < now:
+            self.t = now          # what _integrate does with a span shorter than _EPS
+        faults = self.faults
+        if faults.events:
+            out.extend(faults.due(now))
         return out
 
     def _integrate(self, t_end: float) -> None:
@@ -329,31 +345,28 @@ class EmulatorCore:
                         if not effective > t_end + 1e-12:
                             return False
                         break
-        torque, target, active = self._fs_torque, self._fs_target, self._fs_active
+        drv = self._fs_drv
         for j, d in enumerate(drives):
             if d.state != "closed_loop":
-                active[j] = False
+                drv[2, j] = 0.0
                 continue
             # commands already due are taken by the first fine step, as MotorDrive.step does
             queue = d._queue
             while queue and queue[0][0] <= t:
                 d._target = queue.popleft()[1]
-            active[j] = True
-            torque[j] = d.torque
-            target[j] = d._target
+            drv[:, j] = (d.torque, d._target, 1.0)
         plant = self.plant
         t_release = self.t_release
         released = t_release is not None
-        y, plant_t, t = fine_steps(plant.y, t, t_end, self.h, released,
-                                   t_release if released else 0.0, plant.t, torque, target,
-                                   active, cfg.torque_limit_nm, cfg.lag_s, self._tau,
-                                   plant.pv, plant.ext, plant.dist)
+        plant_t, t = fine_steps(plant.y, t, t_end, released, t_release if released else 0.0,
+                                plant.t, drv, self._fs_par, self._tau, plant.pv, plant.ext,
+                                plant.dist)
         if released:
-            plant.y = y
             plant.t = plant_t
-        for j, d in enumerate(self.drives):
-            if active[j]:
-                d.torque = torque.item(j)
+        torque = drv[0].tolist()
+        for j, d in enumerate(drives):
+            if d.state == "closed_loop":
+                d.torque = torque[j]
         self.t = max(t, t_end)
         return True
 

@@ -31,42 +31,47 @@ _EPS = 1e-9
 
 
 @njit(cache=True, error_model="numpy")
-def fine_steps(y, t, t_end, h, released, t_release, plant_t, torque, target, active,
-               lim, lag, tau, pv, ext, dist):
+def fine_steps(y, t, t_end, released, t_release, plant_t, drv, par, tau, pv, ext, dist):
     """Step drives and plant from ``t`` to ``t_end`` [s] (emulator time) on the grid
     ``k h``; no watchdog deadline and no delayed command may fall inside the span.
 
-    ``torque`` (n,) the drives' torques (updated in place), ``target`` (n,) their
-    commands, ``active`` (n,) whether each is in closed loop (else it gives zero torque
-    and keeps its state), ``lim``/``lag`` the clamp [N m] and time constant [s]; ``tau``
-    (n,) is left holding the torques of the last fine step. ``released``: the plant
-    moves, its time being emulator time minus ``t_release``; ``plant_t`` its time now.
-    Returns ``(y, plant_t, t)``: the plant state (a new array when it moved), the plant
-    time and the emulator time reached.
+    ``drv`` (3, n): row 0 the drives' torques (updated in place), row 1 their commands,
+    row 2 whether each is in closed loop (1.0; else it gives zero torque and keeps its
+    state); ``par`` = ``(h, lim, lag)``: the fine step [s], the clamp [N m] and time
+    constant [s]; ``tau`` (n,) is left holding the torques of the last fine step.
+    ``released``: the plant moves, its time being emulator time minus ``t_release``;
+    ``plant_t`` its time now. ``y`` (13,), the plant state, is updated in place.
+    Returns ``(plant_t, t)``: the plant time and the emulator time reached.
     """
-    n_drives = torque.shape[0]
+    h, lim, lag = par[0], par[1], par[2]
+    n_drives = drv.shape[1]
     t_stop = t_end - _EPS
+    moved = False
+    x = y
     while t < t_stop:
         k = math.floor(t / h + _EPS) + 1
         t_grid = k * h
         t1 = t_grid if t_grid < t_end else t_end
         dt = t1 - t
         for j in range(n_drives):
-            if not active[j]:
+            if drv[2, j] == 0.0:
                 tau[j] = 0.0
                 continue
-            tgt = min(max(target[j], -lim), lim)
+            tgt = min(max(drv[1, j], -lim), lim)
             if lag > 0.0:
-                torque[j] += (1.0 - math.exp(-dt / lag)) * (tgt - torque[j])
+                drv[0, j] += (1.0 - math.exp(-dt / lag)) * (tgt - drv[0, j])
             else:
-                torque[j] = tgt
-            tau[j] = torque[j]
+                drv[0, j] = tgt
+            tau[j] = drv[0, j]
         if released:
             t_p = t1 - t_release
             span = t_p - plant_t
             if span > 0.0:
                 n = max(1, math.ceil(span / dt - 1e-9))
-                y = ball_plant_rk4(y, plant_t, tau, span / n, n, pv, ext, dist)
+                x = ball_plant_rk4(x, plant_t, tau, span / n, n, pv, ext, dist)
+                moved = True
                 plant_t = t_p
         t = t1
-    return y, plant_t, t
+    if moved:
+        y[:] = x
+    return plant_t, t
