@@ -147,6 +147,13 @@ class EmulatorCore:
         # the sensor models' output buffers (the frames take plain floats from them)
         self._imu_reading = np.empty(9)
         self._enc_values = np.empty(4)
+        # the sample kernels compiled now too, on scratch buffers without a draw
+        imu, enc = self.imu, self.enc
+        imu_values(scratch.y, 0.0, np.zeros(2), scratch.pv, scratch.ext, scratch.dist, True,
+                   imu._geom, imu._par, imu._no_draws, False, imu._has_mag, np.zeros(6),
+                   _LIMITS, np.empty(9))
+        encoder_values(scratch.y, enc._no_draws, False, enc.spec.angle_lsb,
+                       enc.spec.rate_noise_std, enc.spec.rate_range, _LIMITS, np.empty(4))
         self._zero3 = np.zeros(3)
         self.controller_state: cp.ControllerState | None = None
         self.controller_fault: cp.FaultReason | None = None
