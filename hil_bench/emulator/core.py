@@ -138,6 +138,7 @@ class EmulatorCore:
         # the drives' state for the compiled fine steps (hil_bench.emulator.fine_steps)
         # rows: torque, command, in closed loop (1.0)
         self._fs_drv = np.zeros((3, len(self.drives)))
+        self._fs_rows = tuple(self._fs_drv)          # the three rows as 1-d views
         self._fs_par = np.array([self.h, self.motors_cfg.torque_limit_nm, self.motors_cfg.lag_s])
         self._fs_drives: list | None = None      # the drive list _fs_native was decided for
         self._fs_native = False
@@ -353,15 +354,19 @@ class EmulatorCore:
                             return False
                         break
         drv = self._fs_drv
+        torque, target, armed = self._fs_rows
         for j, d in enumerate(drives):
             if d.state != "closed_loop":
-                drv[2, j] = 0.0
+                armed[j] = 0.0
                 continue
             # commands already due are taken by the first fine step, as MotorDrive.step does
             queue = d._queue
             while queue and queue[0][0] <= t:
                 d._target = queue.popleft()[1]
-            drv[:, j] = (d.torque, d._target, 1.0)
+            # element by element: a tuple into a column goes through an array conversion
+            torque[j] = d.torque
+            target[j] = d._target
+            armed[j] = 1.0
         plant = self.plant
         t_release = self.t_release
         released = t_release is not None
@@ -370,10 +375,10 @@ class EmulatorCore:
                                 plant.dist)
         if released:
             plant.t = plant_t
-        torque = drv[0].tolist()
+        reached = torque.tolist()
         for j, d in enumerate(drives):
             if d.state == "closed_loop":
-                d.torque = torque[j]
+                d.torque = reached[j]
         self.t = max(t, t_end)
         return True
 
