@@ -5,7 +5,8 @@ and the plant on the grid ``k h``: per fine step ``[t, t1]`` each armed drive mo
 torque toward its (clamped) target by the exact first-order step of
 :meth:`hil_bench.emulator.motors.MotorDrive.step`,
 ``tau += (1 - exp(-dt/lag)) (target - tau)`` (``tau = target`` without lag), and the plant
-takes :func:`hil_bench.plant.ball.ball_plant_rk4` over the step with that torque held, as
+takes :func:`hil_bench.plant.ball.ball_plant_rk4`'s steps (:func:`~hil_bench.plant.ball.rk4_into`,
+the state updated in place) over the step with that torque held, as
 :meth:`hil_bench.plant.ball.BallPlant.advance` does. Why compiled: per fine step the two
 drive calls, the plant wrapper and a kernel dispatch cost more in Python than the RK4
 step itself.
@@ -21,9 +22,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
-from hil_bench.plant.ball import ball_plant_rk4
+from hil_bench.plant.ball import rk4_into
 
 __all__ = ["fine_steps"]
 
@@ -46,8 +48,9 @@ def fine_steps(y, t, t_end, released, t_release, plant_t, drv, par, tau, pv, ext
     h, lim, lag = par[0], par[1], par[2]
     n_drives = drv.shape[1]
     t_stop = t_end - _EPS
-    moved = False
-    x = y
+    # the RK4 scratch, once per span rather than once per fine step
+    M = np.empty((5, 6))
+    W = np.empty((8, 13))
     while t < t_stop:
         k = math.floor(t / h + _EPS) + 1
         t_grid = k * h
@@ -68,10 +71,7 @@ def fine_steps(y, t, t_end, released, t_release, plant_t, drv, par, tau, pv, ext
             span = t_p - plant_t
             if span > 0.0:
                 n = max(1, math.ceil(span / dt - 1e-9))
-                x = ball_plant_rk4(x, plant_t, tau, span / n, n, pv, ext, dist)
-                moved = True
+                rk4_into(y, plant_t, tau[0], tau[1], span / n, n, pv, ext, dist, M, W)
                 plant_t = t_p
         t = t1
-    if moved:
-        y[:] = x
     return plant_t, t

@@ -48,6 +48,7 @@ __all__ = [
     "ball_plant_accel",
     "ball_plant_deriv",
     "ball_plant_rk4",
+    "rk4_into",
     "ball_plant_energy",
     "energy_with_slip",
     "ball_plant_power",
@@ -252,18 +253,26 @@ def ball_plant_rk4(y, t, tau, dt, n_steps, pv, ext, dist):
     Zero-order hold on tau (2,); the disturbance follows time. The quaternion is
     renormalised after each step. Returns the new state (13,); y is not modified.
     """
-    M = np.empty((5, 6))
-    geo = np.empty(13)
-    dacc = np.empty(3)
-    acc = np.empty(6)
-    n = 13
     x = y.copy()
-    tmp = np.empty(n)
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tau1, tau2 = tau[0], tau[1]
+    rk4_into(x, t, tau[0], tau[1], dt, n_steps, pv, ext, dist, np.empty((5, 6)),
+             np.empty((8, 13)))
+    return x
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_into(x, t, tau1, tau2, dt, n_steps, pv, ext, dist, M, W):
+    """:func:`ball_plant_rk4` on ``x`` (13,) in place, with its scratch passed in: ``M``
+    (5, 6) and ``W`` (8, 13) (rows: geometry, d_acc, accelerations, the stage point,
+    k1..k4), so that a caller stepping many times allocates them once."""
+    geo = W[0]
+    dacc = W[1, 0:3]
+    acc = W[2, 0:6]
+    tmp = W[3]
+    k1 = W[4]
+    k2 = W[5]
+    k3 = W[6]
+    k4 = W[7]
+    n = 13
     for step in range(n_steps):
         ts = t + step * dt
         _deriv_into(x, ts, tau1, tau2, pv, ext, dist, M, geo, dacc, acc, k1)
@@ -281,7 +290,6 @@ def ball_plant_rk4(y, t, tau, dt, n_steps, pv, ext, dist):
         qn = math.sqrt(x[2] ** 2 + x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
         for i in range(2, 6):
             x[i] /= qn
-    return x
 
 
 @njit(cache=True, error_model="numpy")
