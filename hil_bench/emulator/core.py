@@ -30,6 +30,7 @@ from firmware_py.config.typed import ConfigError
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
 from hil_bench.emulator.faults import FaultInjector
 from hil_bench.emulator.fine_steps import fine_steps
+from hil_bench.emulator.frame_values import encoder_values, imu_values
 from hil_bench.emulator.initial import initial_plant_state
 from hil_bench.emulator.localizer import LocalizerModel
 from hil_bench.emulator.motors import MotorDrive
@@ -48,6 +49,9 @@ _TORQUE = cp.TorqueMode.TORQUE   # looked up once: per command, an enum access i
 _EPS = 1e-9
 _TORQUE_CONSTANT = 0.1     # N m / A, for the reported q-axis current
 _BUS_VOLTAGE = 24.0        # V
+# the frames' ranges the readings are clipped to: gyro [rad/s], accel [m/s^2], encoder
+# angle [rad] and rate [rad/s]
+_LIMITS = np.array([15.99, 156.8, 12.5, 60.0])
 
 
 def receive_filters(bus: cp.BusConfig) -> list[dict[str, int]]:
@@ -132,20 +136,25 @@ class EmulatorCore:
         self._n_status = 0
         self._tau = np.zeros(len(self.drives))
         # the drives' state for the compiled fine steps (hil_bench.emulator.fine_steps)
-        self._fs_torque = np.zeros(len(self.drives))
-        self._fs_target = np.zeros(len(self.drives))
-        self._fs_active = np.zeros(len(self.drives), dtype=np.bool_)
+        # rows: torque, command, in closed loop (1.0)
+        self._fs_drv = np.zeros((3, len(self.drives)))
+        self._fs_rows = tuple(self._fs_drv)          # the three rows as 1-d views
+        self._fs_par = np.array([self.h, self.motors_cfg.torque_limit_nm, self.motors_cfg.lag_s])
         self._fs_drives: list | None = None      # the drive list _fs_native was decided for
         self._fs_native = False
         # compiled now for the same reason as the plant's kernels
-        fine_steps(scratch.y, 0.0, 1e-4, self.h, True, 0.0, 0.0, self._fs_torque,
-                   self._fs_target, self._fs_active, self.motors_cfg.torque_limit_nm,
-                   self.motors_cfg.lag_s, np.zeros(len(self.drives)), scratch.pv,
-                   scratch.ext, scratch.dist)
+        fine_steps(scratch.y, 0.0, 1e-4, True, 0.0, 0.0, self._fs_drv, self._fs_par,
+                   np.zeros(len(self.drives)), scratch.pv, scratch.ext, scratch.dist)
         # the sensor models' output buffers (the frames take plain floats from them)
         self._imu_reading = np.empty(9)
-        self._enc_q = np.empty(2)
-        self._enc_dq = np.empty(2)
+        self._enc_values = np.empty(4)
+        # the sample kernels compiled now too, on scratch buffers without a draw
+        imu, enc = self.imu, self.enc
+        imu_values(scratch.y, 0.0, np.zeros(2), scratch.pv, scratch.ext, scratch.dist, True,
+                   imu._geom, imu._par, imu._no_draws, False, imu._has_mag, np.zeros(6),
+                   _LIMITS, np.empty(9))
+        encoder_values(scratch.y, enc._no_draws, False, enc.spec.angle_lsb,
+                       enc.spec.rate_noise_std, enc.spec.rate_range, _LIMITS, np.empty(4))
         self._zero3 = np.zeros(3)
         self.controller_state: cp.ControllerState | None = None
         self.controller_fault: cp.FaultReason | None = None
@@ -188,7 +197,7 @@ class EmulatorCore:
 
     def _take_torque(self, value: cp.TorqueCmd, now: float) -> None:
         drive = self._drive_of.get(value.node)
-        if drive is not None and not self.faults.silent(now):
+        if drive is not None and not (self.faults.events and self.faults.silent(now)):
             drive.command(value.torque_nm if value.mode == _TORQUE else 0.0, now)
             self.commands += 1
 
@@ -237,12 +246,24 @@ class EmulatorCore:
     def advance(self, now: float) -> list[can.Message]:
         """Integrate to ``now`` [s]; return the sensor/status frames due by then, in order."""
         out: list[can.Message] = []
+        imu_period, enc_period = self.imu_period, self.enc_period
+        status_period = self.motors_cfg.status_period_s
+        localizer = self.localizer
+        inf = math.inf
         while True:
-            t_imu = self._n_imu * self.imu_period
-            t_enc = self._n_enc * self.enc_period
-            t_st = self._n_status * self.motors_cfg.status_period_s
-            t_loc = self.localizer.next_event() if self.localizer is not None else math.inf
-            t_next = min(t_imu, t_enc, t_st, t_loc)
+            t_imu = self._n_imu * imu_period
+            t_enc = self._n_enc * enc_period
+            t_st = self._n_status * status_period
+            t_loc = localizer.next_event() if localizer is not None else inf
+            # min(t_imu, t_enc, t_st, t_loc) without the call, as min() compares: a NaN
+            # time (0 * inf, a stream that never sends) is passed over
+            t_next = t_imu
+            if t_enc < t_next:
+                t_next = t_enc
+            if t_st < t_next:
+                t_next = t_st
+            if t_loc < t_next:
+                t_next = t_loc
             if t_next > now + _EPS:
                 break
             self._integrate(t_next)
@@ -257,8 +278,14 @@ class EmulatorCore:
                 self._status_frames(t_next, out)
             if t_loc <= t_next + _EPS:
                 self._fix_frames(t_next, out)
-        self._integrate(now)
-        out.extend(self.faults.due(now))
+        t = self.t
+        if t < now - _EPS:
+            self._integrate(now)
+        elif t < now:
+            self.t = now          # what _integrate does with a span shorter than _EPS
+        faults = self.faults
+        if faults.events:
+            out.extend(faults.due(now))
         return out
 
     def _integrate(self, t_end: float) -> None:
@@ -326,31 +353,32 @@ class EmulatorCore:
                         if not effective > t_end + 1e-12:
                             return False
                         break
-        torque, target, active = self._fs_torque, self._fs_target, self._fs_active
+        drv = self._fs_drv
+        torque, target, armed = self._fs_rows
         for j, d in enumerate(drives):
             if d.state != "closed_loop":
-                active[j] = False
+                armed[j] = 0.0
                 continue
             # commands already due are taken by the first fine step, as MotorDrive.step does
             queue = d._queue
             while queue and queue[0][0] <= t:
                 d._target = queue.popleft()[1]
-            active[j] = True
+            # element by element: a tuple into a column goes through an array conversion
             torque[j] = d.torque
             target[j] = d._target
+            armed[j] = 1.0
         plant = self.plant
         t_release = self.t_release
         released = t_release is not None
-        y, plant_t, t = fine_steps(plant.y, t, t_end, self.h, released,
-                                   t_release if released else 0.0, plant.t, torque, target,
-                                   active, cfg.torque_limit_nm, cfg.lag_s, self._tau,
-                                   plant.pv, plant.ext, plant.dist)
+        plant_t, t = fine_steps(plant.y, t, t_end, released, t_release if released else 0.0,
+                                plant.t, drv, self._fs_par, self._tau, plant.pv, plant.ext,
+                                plant.dist)
         if released:
-            plant.y = y
             plant.t = plant_t
-        for j, d in enumerate(self.drives):
-            if active[j]:
-                d.torque = torque.item(j)
+        reached = torque.tolist()
+        for j, d in enumerate(drives):
+            if d.state == "closed_loop":
+                d.torque = reached[j]
         self.t = max(t, t_end)
         return True
 
@@ -377,34 +405,71 @@ class EmulatorCore:
             out.append(sent)
 
     def _imu_frames(self, t: float, out: list[can.Message]) -> None:
+        plant = self.plant
+        if plant.slips:
+            self._imu_frames_slipping(t, out)
+            return
+        imu = self.imu
+        reading = self._imu_reading
+        noise = imu.noise
+        # plant acceleration, sensor model and the frames' clip in one compiled call
+        saturated = imu_values(plant.y, plant.t, self._tau, plant.pv, plant.ext, plant.dist,
+                               self.t_release is not None, imu._geom, imu._par,
+                               imu._z.take() if noise else imu._no_draws, noise, imu._has_mag,
+                               imu._bias, _LIMITS, reading)
+        self._imu_out(t, out, reading.tolist(), 1 if saturated else 0)
+
+    def _imu_frames_slipping(self, t: float, out: list[can.Message]) -> None:
         y = self.plant.y
         alpha = self.plant.accel(self._tau)[0:3] if self.t_release is not None else self._zero3
         # a slipping shell's centre does not accelerate as alpha x r (hil_bench.plant.slip)
-        ca = (self.plant.centre_accel(self._tau)
-              if self.plant.slips and self.t_release is not None else None)
+        ca = self.plant.centre_accel(self._tau) if self.t_release is not None else None
         reading = self._imu_reading
         saturated = self.imu.measure_into(y[2:6], y[6:9], alpha, reading, ca)
-        status = 1 if saturated else 0
         # clipped to the frames' ranges; saturation is flagged in the status bits
         r = reading.tolist()
+        g, a = _LIMITS[0], _LIMITS[1]
+        r[0:6] = [_clip(r[0], g), _clip(r[1], g), _clip(r[2], g),
+                  _clip(r[3], a), _clip(r[4], a), _clip(r[5], a)]
+        self._imu_out(t, out, r, 1 if saturated else 0)
+
+    def _imu_out(self, t: float, out: list[can.Message], r: list[float], status: int) -> None:
+        # r: gyro and accel already clipped to the frames' ranges, mag
         tx = self.tx
-        emit = self._emit
-        emit(out, "imu", tx.imu_gyro(_clip(r[0], 15.99), _clip(r[1], 15.99), _clip(r[2], 15.99),
-                                     status=status, timestamp=t), t)
-        emit(out, "imu", tx.imu_accel(_clip(r[3], 156.8), _clip(r[4], 156.8),
-                                      _clip(r[5], 156.8), status=status, timestamp=t), t)
-        if self.has_mag and (self._n_imu - 1) % 10 == 0:
-            emit(out, "imu", tx.imu_mag(r[6], r[7], r[8], timestamp=t), t)
+        gyro = tx.imu_gyro(r[0], r[1], r[2], status=status, timestamp=t)
+        accel = tx.imu_accel(r[3], r[4], r[5], status=status, timestamp=t)
+        mag = (tx.imu_mag(r[6], r[7], r[8], timestamp=t)
+               if self.has_mag and (self._n_imu - 1) % 10 == 0 else None)
+        if self.faults.events:
+            emit = self._emit
+            emit(out, "imu", gyro, t)
+            emit(out, "imu", accel, t)
+            if mag is not None:
+                emit(out, "imu", mag, t)
+        else:
+            out.append(gyro)
+            out.append(accel)
+            if mag is not None:
+                out.append(mag)
 
     def _encoder_frames(self, t: float, out: list[can.Message]) -> None:
-        y = self.plant.y
-        q, dq = self._enc_q, self._enc_dq
-        self.enc.measure_into(y[9:11], y[11:13], q, dq)
+        enc = self.enc
+        spec = enc.spec
+        noisy = enc.noise and spec.rate_noise_std > 0.0
+        values = self._enc_values
+        encoder_values(self.plant.y, enc._z.take() if noisy else enc._no_draws, noisy,
+                       spec.angle_lsb, spec.rate_noise_std, spec.rate_range, _LIMITS, values)
+        a0, a1, r0, r1 = values.tolist()
         encoder = self.tx.encoder
-        emit = self._emit
-        for node, angle, rate in zip(self.nodes, q.tolist(), dq.tolist(), strict=True):
-            emit(out, "encoder", encoder(node, _clip(angle, 12.5), _clip(rate, 60.0),
-                                         timestamp=t), t)
+        n0, n1 = self.nodes
+        m0 = encoder(n0, a0, r0, timestamp=t)
+        m1 = encoder(n1, a1, r1, timestamp=t)
+        if self.faults.events:
+            self._emit(out, "encoder", m0, t)
+            self._emit(out, "encoder", m1, t)
+        else:
+            out.append(m0)
+            out.append(m1)
 
     def _fix_frames(self, t: float, out: list[can.Message]) -> None:
         for fix in self.localizer.step(t, self.plant.y[0:2]):
