@@ -137,9 +137,10 @@ def _with_fifo(text: str, priority: int) -> str:
 
 
 def realtime_processes(seconds: float, runs: int, plant_hz: float | None,
-                       refresh_s: float, fifo: int = 0) -> list[dict]:
+                       refresh_s: float, fifo: int = 0, emulator_fifo: int = 0) -> list[dict]:
     """Alternating runs of the three processes with and without the console; with
-    ``fifo`` > 0 as many again with the controller under SCHED_FIFO at that priority."""
+    ``fifo`` > 0 as many again with the controller under SCHED_FIFO at that priority,
+    and with ``emulator_fifo`` > 0 the emulator too in those runs (``chrt -f``)."""
     if not have_tmux():
         return [{"name": "realtime_processes", "error": "tmux is not installed"}]
     if not udp_multicast_available():
@@ -161,13 +162,17 @@ def realtime_processes(seconds: float, runs: int, plant_hz: float | None,
             for sched, monitor in sides[k % len(sides):] + sides[:k % len(sides)]:
                 row = {"name": "realtime_processes", "run": k, "plant_hz": plant_hz,
                        "schedule": sched, "load_avg_1min": os.getloadavg()[0]}
+                prefix = (("chrt", "-f", str(emulator_fifo))
+                          if emulator_fifo and sched != "default" else ())
+                row["emulator_fifo"] = emulator_fifo if prefix else 0
                 row |= pair_run(configs[sched], seconds, monitor, Path(tmp),
-                                refresh_s=refresh_s)
+                                refresh_s=refresh_s, emulator_prefix=prefix)
                 print(json.dumps(row), flush=True)
                 rows.append(row)
     keys = ("torque_interval_ms_p50", "torque_interval_ms_p99", "torque_interval_ms_max",
             "overruns_per_s", "status_jitter_max_us_p50", "torque_frames_per_s",
-            "armed", "final_state", "final_fault", "controller_hardening")
+            "armed", "final_state", "final_fault", "fault_after_last_rx_s", "controller_faults",
+            "controller_hardening")
     summary: dict = {"name": "realtime_processes_summary", "runs_per_side": runs}
     for sched, monitor in sides:
         mine = [r for r in rows if r["monitor"] is monitor and r["schedule"] == sched]
@@ -195,6 +200,9 @@ def main() -> None:
                     help="real-time case: as many runs again with the controller under "
                          "SCHED_FIFO priority P ([runtime] sched_fifo_priority; default 80, "
                          "the deployment's; 0: none)")
+    ap.add_argument("--emulator-fifo", type=int, default=0, metavar="P",
+                    help="real-time case: the emulator under SCHED_FIFO priority P (chrt -f) "
+                         "in the --fifo runs (it stands for the robot's own sensors)")
     ap.add_argument("--only", choices=["cpu", "lockstep", "realtime"])
     ap.add_argument("--baseline", metavar="DIR",
                     help="source tree of a second console to run side by side (CPU case)")
@@ -205,7 +213,7 @@ def main() -> None:
              "lockstep": lambda: [lockstep_same(args.lockstep_seconds)],
              "realtime": lambda: realtime_processes(args.realtime_seconds, args.runs,
                                                     args.plant_hz or None, args.refresh,
-                                                    args.fifo)}
+                                                    args.fifo, args.emulator_fifo)}
     for name, case in cases.items():
         if args.only in (None, name):
             for row in case():

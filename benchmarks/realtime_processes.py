@@ -99,10 +99,12 @@ def controller_figures(trace: Path) -> dict:
     statuses: list[tuple[float, object]] = []
     timings: list[object] = []
     received = 0
+    last_rx = None
     torque_id = cp.frame_id(cfg, cp.Function.TORQUE_CMD, cfg.motors[0])
     for m in can.LogReader(str(trace)):
         if m.is_rx:
             received += 1
+            last_rx = m.timestamp
             continue
         split = split_frame_id(cfg, m.arbitration_id)
         if split is None:
@@ -133,6 +135,11 @@ def controller_figures(trace: Path) -> dict:
         out |= {"final_state": states[-1], "final_fault": statuses[-1][1].fault_reason.name,
                 "ran": "RUNNING" in states,
                 "running_at_end": states[-1] == "RUNNING",
+                # a fault first reported after the last frame the controller received is
+                # the end of the run (the emulator stopped first), not a fault while driven
+                "fault_after_last_rx_s": next(
+                    (round(t - last_rx, 3) for t, s in statuses
+                     if s.state.name == "FAULT" and last_rx is not None), None),
                 "overruns": overruns,
                 "overruns_per_s": overruns / span if span > 0 else None}
     if timings:
@@ -157,8 +164,10 @@ def _stop(proc: subprocess.Popen, wait_s: float = 20.0) -> None:
 
 
 def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
-             refresh_s: float = 0.25) -> dict:
-    """One run of the three (two) processes; the controller runs ``seconds`` of loop."""
+             refresh_s: float = 0.25, emulator_prefix: tuple[str, ...] = ()) -> dict:
+    """One run of the three (two) processes; the controller runs ``seconds`` of loop.
+    ``emulator_prefix``: a command the emulator runs under (e.g. ``chrt -f 70``: it stands
+    for the robot's sensors, which on a robot do not share the computer's CPU)."""
     port = random.randint(43200, 43999)
     channel = f"{GROUP}:{port}"
     bus = ["--interface", "udp_multicast", "--channel", channel]
@@ -176,7 +185,8 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
         socket = tmux("display", "-p", "#{socket_path}", server=session).strip()
     emu_log = open(workdir / f"emu-{tag}.txt", "w")  # noqa: SIM115 - closed below
     ctl_log = workdir / f"ctl-{tag}.txt"
-    emu = subprocess.Popen([str(_BIN / "hil-bench"), "-v", "emulate", "--config",
+    emu = subprocess.Popen([*emulator_prefix, str(_BIN / "hil-bench"), "-v", "emulate",
+                            "--config",
                             str(config), "--realtime", *bus, "--duration",
                             str(seconds + 60.0), "--startup-timeout", str(seconds + 60.0)],
                            stdout=emu_log, stderr=subprocess.STDOUT)
@@ -213,7 +223,7 @@ def pair_run(config: Path, seconds: float, monitor: bool, workdir: Path, *,
         row["recording_lag_ms"] = float(m[3])
     m = re.search(r"\(hardening: ([^)]*)\)", text)
     row["controller_hardening"] = m[1] if m else None
-    row["controller_faults"] = re.findall(r"fault: (\w+) \(state (\w+)\)", text)
+    row["controller_faults"] = re.findall(r"fault: (\S+) \(state (\w+)\)", text)
     said = (workdir / f"emu-{tag}.txt").read_text()
     m = re.search(r"operator: (controller RUNNING|controller not seen RUNNING \((\w+))"
                   r".*?after (\d+) arm", said)
