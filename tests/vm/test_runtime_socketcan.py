@@ -162,10 +162,10 @@ def test_delayed_imu_frames_trip_the_stale_sensor_fault_and_rearm(vm_case) -> No
 
 #: what the real-time pair did in the software-emulated guest (issue 11 part 6)
 REALTIME_UNDER_TCG = (
-    "real-time pair under TCG: with the late read the controller took the arm frame in one run "
-    "(its torque stamps within 2.0 ms median of candump's), in another it dropped back to "
-    "waiting_for_sensors between the emulator's slow sensor frames and missed the arm; a "
-    "controller reading its socket more than 1 s late writes frames out of stamp order")
+    "real-time pair under TCG (software-emulated guest, 50 Hz): the guest's speed decides "
+    "whether the controller arms before the emulator's start-up deadline (in one earlier run "
+    "it missed its single arm; the operator now repeats it) and whether the loop keeps time; "
+    "the recording's order no longer depends on it (drained watermark)")
 
 
 @pytest.fixture
