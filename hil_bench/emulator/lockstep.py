@@ -50,7 +50,10 @@ class LockstepBench:
         return self.emu.step_done == (self.k & 0xFFFF)
 
 
-def _send(bus: can.BusABC, frames: list[can.Message], listener: can.Listener | None) -> None:
+def send_frames(bus: can.BusABC, frames: list[can.Message],
+                listener: can.Listener | None) -> None:
+    """Send ``frames`` in order; one that fails is logged and skipped (the rest still go
+    out); each sent one is recorded to ``listener`` as this process's own."""
     for frame in frames:
         try:
             bus.send(frame)
@@ -90,7 +93,7 @@ def run_emulator_lockstep(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
             break
         if emu.t_release is not None and emu.plant_time >= duration_s - 1e-9:
             break
-        _send(bus, bench.begin(k), listener)
+        send_frames(bus, bench.begin(k), listener)
         deadline = time.monotonic() + timeout_s
         done = False
         while not done:
@@ -138,7 +141,7 @@ def run_emulator_realtime(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
         # an emulator that never keeps up still hears the controller (can_protocol.rxwait)
         receive_until(bus, deadline, since, emu.handle, listener=listener)
         now = clock() - origin
-        _send(bus, emu.advance(now) + emu.operator_frames(now), listener)
+        send_frames(bus, emu.advance(now) + emu.operator_frames(now), listener)
         if on_tick is not None:
             on_tick(emu, now)
         k = max(k + 1, int(now / tick_s) + 1)

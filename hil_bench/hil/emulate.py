@@ -17,7 +17,7 @@ from can_protocol.timebase import WallClockRecording
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
 from hil_bench.emulator.factory import make_emulator
-from hil_bench.emulator.lockstep import run_emulator_lockstep, run_emulator_realtime
+from hil_bench.emulator.lockstep import run_emulator_lockstep, run_emulator_realtime, send_frames
 from hil_bench.hil.arming import ArmOperator
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
@@ -65,15 +65,7 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
 
             def until(e: EmulatorCore, now: float) -> None:
                 if operator is not None:
-                    for frame in operator.frames(e.controller_state, now):
-                        try:
-                            bus.send(frame)
-                        except (can.CanError, OSError) as exc:
-                            log.warning("emulator: arm command not sent: %s", exc)
-                            continue
-                        if sink is not None:
-                            frame.is_rx = False
-                            sink.on_message_received(frame)
+                    send_frames(bus, operator.frames(e.controller_state, now), sink)
                 if e.t_release is not None:
                     if e.plant_time >= T:
                         stop.set()
