@@ -95,11 +95,7 @@ class _VirtualBus(VirtualBus):
         stamps take the frame-by-frame path)."""
         self._check_if_open()
         own = self.queue
-        bounded = False
-        for q in self.channel:
-            if q.maxsize > 0:
-                bounded = True
-        if bounded or not self.preserve_timestamps:
+        if not self.preserve_timestamps or any(q.maxsize > 0 for q in self.channel):
             for msg in msgs:
                 self.send(msg)
             return
@@ -108,24 +104,7 @@ class _VirtualBus(VirtualBus):
             if bus_queue is own and not self.receive_own_messages:
                 continue
             rx = bus_queue is not own
-            copies = []
-            add = copies.append
-            for msg in msgs:
-                # _copy, inline (a call per frame saved)
-                m = _new_message(_Message)
-                m.timestamp = msg.timestamp
-                m.arbitration_id = msg.arbitration_id
-                m.is_extended_id = msg.is_extended_id
-                m.is_remote_frame = remote = msg.is_remote_frame
-                m.is_error_frame = msg.is_error_frame
-                m.channel = channel_id
-                m.is_fd = msg.is_fd
-                m.is_rx = rx
-                m.bitrate_switch = msg.bitrate_switch
-                m.error_state_indicator = msg.error_state_indicator
-                m.data = bytearray() if remote else bytearray(msg.data)
-                m.dlc = msg.dlc
-                add(m)
+            copies = [_copy(msg, msg.timestamp, channel_id, rx) for msg in msgs]
             with bus_queue.mutex:
                 bus_queue.queue.extend(copies)
                 bus_queue.unfinished_tasks += len(copies)
