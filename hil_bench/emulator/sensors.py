@@ -108,13 +108,6 @@ class NormalBlocks:
         self.pos = pos + self.n
         return self.buf[pos:pos + self.n]
 
-    def ensure(self) -> None:
-        """Refill when the block is used up, so ``buf[pos:pos + n]`` are the next draws
-        (for a compiled caller that takes them itself and moves ``pos`` on)."""
-        if self.pos >= self.buf.shape[0]:
-            self.buf = self.rng.standard_normal(self.n * self.block)
-            self.pos = 0
-
 
 @dataclass(frozen=True)
 class ImuSample:
