@@ -76,11 +76,11 @@ def _do_monitor(args: argparse.Namespace) -> int:
     if not args.refresh > 0 or not args.speed > 0:
         print("firmware-py monitor: error: --refresh and --speed must be > 0", file=sys.stderr)
         return 2
-    if not 0 <= args.nice <= 19:
-        print(f"firmware-py monitor: error: --nice must be in [0, 19], got {args.nice}",
-              file=sys.stderr)
+    try:
+        nice = lower_priority(args.nice)      # before the Notifier's and Textual's threads
+    except ValueError as exc:                 # its range check: 0..19
+        print(f"firmware-py monitor: error: --{exc}", file=sys.stderr)
         return 2
-    nice = lower_priority(args.nice)      # before the Notifier's and Textual's threads
     log.info("console at nice %d", nice)
     try:
         model = build_model(args.config, args.bitrate, args.data_bitrate)
