@@ -57,7 +57,6 @@ class LockstepServer:
         self.steps += 1
         return core.tick(t_k)
 
-
     def feed_all(self, msgs: list[can.Message]) -> list[can.Message]:
         """``feed`` each of ``msgs`` in order; the frames to send of every step frame
         among them, in order (what sending each ``feed`` answer at once would send)."""

@@ -261,7 +261,10 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=N
             try:
                 send_ctrl(out)
             except (can.CanError, OSError):
-                # frame by frame, each failure reported to the core (it faults)
+                # frame by frame, each failure reported to the core (it faults). Nothing
+                # was delivered: this run's buses are unbounded and keep the frames'
+                # stamps, so send_all either queues the whole list or fails before any
+                # (a closed bus)
                 send_frames(ctrl, ctrl_bus, out, server.t_k)
         received = drain_emu()
         t_k = bench.t_k
