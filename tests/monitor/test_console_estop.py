@@ -90,8 +90,10 @@ async def _press_estop(tmp_path) -> dict:
     out: dict = {"pilot": [], "thread": []}
     try:
         async with app.run_test(size=(160, 60)) as pilot:
+            # 25 s of paced bus time: on a loaded machine the presses and the wait for the
+            # last confirming status frame outlasted 15 s, and the run had ended before it
             run = asyncio.create_task(asyncio.to_thread(
-                run_hil, default_scenario(), duration_s=15.0, noise=True, channel=chan,
+                run_hil, default_scenario(), duration_s=25.0, noise=True, channel=chan,
                 operator=_paced([])))
             for _ in range(400):                  # until the robot runs, the plots filled
                 await pilot.pause(0.05)
