@@ -176,8 +176,7 @@ def realtime(vm_pair_case) -> dict:
     return data
 
 
-@pytest.mark.xfail(reason=REALTIME_UNDER_TCG, strict=False)
-def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
+def _realtime_timings(realtime: dict) -> tuple:
     from hil_bench.trace.readers import read_trace
     from hil_bench.trace.timing import command_timing
 
@@ -185,16 +184,34 @@ def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     emu = command_timing(read_trace(realtime["emulator_log"]), BUS)
     print(f"\nSocketCAN real time, controller trace: {ctl.as_dict()}\n"
           f"emulator trace: {emu.as_dict()}")
+    return ctl, emu
+
+
+def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
+    """Each process's recording: both directions, stamps that never go back, all on the
+    guest's wall clock. The order does not depend on the guest's speed (the recording
+    writes its own frames by the drained watermark), so this is no xfail."""
+    ctl, emu = _realtime_timings(realtime)
     for name, t in (("controller", ctl), ("emulator", emu)):
         assert t.sent > 20 and t.received > 20, (name, t.as_dict())      # both directions
         assert t.backwards == 0, (name, t.as_dict())                     # monotone
         # the guest's wall clock, read around the run
         assert realtime["wall_start"] <= t.first <= t.last <= realtime["wall_end"], name
-    # each torque command after the sensor frame before it: positive, and within 5
-    # periods of the 50 Hz loop (the phases of the two loops are independent)
+    # a torque command is stamped after the sensor frame it follows
     assert ctl.delays_s.size > 20
     assert ctl.delays_s.min() > 0.0
-    assert ctl.delays_s.max() < 5 * 0.02, ctl.as_dict()
+
+
+@pytest.mark.xfail(reason=REALTIME_UNDER_TCG, strict=False)
+def test_realtime_controller_answers_new_sensor_frames_within_five_periods(realtime) -> None:
+    """The controller's reactions (each torque command with a sensor frame received since
+    the command before it, from that frame): within 5 periods of the 50 Hz loop (the
+    phases of the two loops are independent). Commands sent while no sensor frame comes
+    (before the emulator streams, after it stops) are no reactions."""
+    ctl, _ = _realtime_timings(realtime)
+    assert ctl.reactions_s.size > 20, ctl.as_dict()
+    assert ctl.reactions_s.min() > 0.0
+    assert ctl.reactions_s.max() < 5 * 0.02, ctl.as_dict()
 
 
 @pytest.mark.xfail(reason=REALTIME_UNDER_TCG, strict=False)
