@@ -25,8 +25,9 @@ functions (no loops over signals, no dicts per call), compiled once at import:
 
 Two variants serve the hot paths: ``message(counters, fid, node, timestamp, fd, *values)``,
 the checked encode of the stream's next counter returning the ``can.Message`` itself, and
-``stream_decoder(node, st, acc)``, one stream's decoder with its alive-counter check that
-returns None (and changes nothing) for any frame the full path would reject.
+``stream_decoder(node, st, acc, fd)``, one stream's decoder of a whole ``can.Message``
+(frame format, DLC, checks, alive counter) that returns None (and changes nothing) for any
+frame the full path would reject.
 
 The generated source is kept on the codec (``Codec.decode_source``, ``encode_source``,
 ``message_source``, ``stream_source``) for review.
@@ -72,7 +73,7 @@ class Codec(NamedTuple):
     encode_source: str
     message: Callable[..., Any] = None  # type: ignore[assignment]
     message_source: str = ""
-    stream_decoder: Callable[..., Callable[[Any, int], Any]] = None  # type: ignore[assignment]
+    stream_decoder: Callable[..., Callable[[Any], Any]] = None  # type: ignore[assignment]
     stream_source: str = ""
 
 
@@ -271,20 +272,25 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
     """``tables[i]``: the index expression of signal i's value table, if it has one, and
     whether the table rejects any raw pattern (holds None).
 
-    ``stream=True``: the source of ``stream_decoder(node, st, acc)`` instead, which
-    returns the accepting decoder of one stream, ``decode(data, dlc) -> frame | None``:
+    ``stream=True``: the source of ``stream_decoder(node, st, acc, fd)`` instead, which
+    returns the accepting decoder of one stream, ``decode(msg) -> frame | None``: a
+    classic data frame (not extended, remote or error; FD only if ``fd``) of the DLC,
     the same checks and the alive counter (``acc[st[4]][counter]``, the receiver's
-    acceptance table and the stream's last counter, set when the frame is accepted); any
-    frame that fails a check gives None and changes nothing (the receiver's full path
-    then finds and counts the rejection)."""
+    acceptance table and the stream's last counter, set when the frame is accepted, and
+    ``st[5]`` the stream's count of accepted frames); any frame that fails a check gives
+    None and changes nothing (the receiver's full path then finds and counts the
+    rejection)."""
     n = layout.dlc
     fmt, items = _items(layout)
     names = ", ".join(["c"] + [item.var for item in items])
     if stream:
         pad = "    "
-        lines = ["def stream_decoder(node, st, acc):", *_HEAD,
-                 "    def decode(data, dlc):", f"        if dlc != {n}:",
-                 "            return None"]
+        lines = ["def stream_decoder(node, st, acc, fd):", *_HEAD,
+                 "    def decode(msg):",
+                 f"        if (msg.dlc != {n} or msg.is_extended_id or msg.is_remote_frame",
+                 "                or msg.is_error_frame or (msg.is_fd and not fd)):",
+                 "            return None",
+                 "        data = msg.data"]
     else:
         pad = ""
         lines = ["def decode(node, data):"]
@@ -331,7 +337,8 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
         lines += ["        counter = _CTR[b1]",
                   "        if not acc[st[4]][counter]:",
                   "            return None",
-                  "        st[4] = counter"]
+                  "        st[4] = counter",
+                  "        st[5] += 1"]
     lines.append(f"{pad}    return _new(_CLS, ({', '.join(out)}))")
     if stream:
         lines.append("    return decode")

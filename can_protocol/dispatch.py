@@ -46,6 +46,13 @@ class Dispatcher:
 
     __call__ = route
 
+    def handler_for(self, kind: type) -> Handler | None:
+        """The handler :meth:`route` calls for a value of type ``kind`` (None: dropped)."""
+        try:
+            return self._handlers[kind]
+        except KeyError:
+            return self._resolve(kind)
+
     def _resolve(self, kind: type) -> Handler | None:
         take = next((f for base, f in self._handlers.items()
                      if f is not None and issubclass(kind, base)), None)

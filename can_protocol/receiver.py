@@ -16,31 +16,37 @@ Encoder(node=2, counter=0, angle_rad=0.5, velocity_rad_s=-1.0)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import can
 
 from can_protocol.codecs import CODECS
+from can_protocol.dispatch import Handler
 from can_protocol.errors import FrameRejected, RejectReason
-from can_protocol.frames import Frame
+from can_protocol.frames import FRAME_TYPES, Frame
 from can_protocol.ids import BusConfig, id_table
 
-__all__ = ["Receiver"]
+__all__ = ["Receiver", "Route"]
+
+#: A route of :meth:`Receiver.routes`: the stream's accepting decoder, the handler.
+Route = tuple[Callable[[can.Message], Any], Handler | None]
 
 _RANGE_REASONS = (RejectReason.OUT_OF_RANGE, RejectReason.NOT_FINITE)
 # Stream state (a list, so the hot path uses specialised list subscripts): function,
 # node, the generated decoder, the DBC's DLC, the last accepted counter (_NONE: no
-# frame yet).
-_FUNCTION, _NODE, _DECODE, _DLC, _LAST = range(5)
+# frame yet), the count of accepted frames.
+_FUNCTION, _NODE, _DECODE, _DLC, _LAST, _COUNT = range(6)
 _NONE = 16
-assert _LAST == 4  # the generated stream decoders (codegen) keep the counter in st[4]
+# the generated stream decoders (codegen) keep the counter in st[4], the count in st[5]
+assert (_LAST, _COUNT) == (4, 5)
 
 
-def _acceptance(max_delta: int) -> tuple[tuple[bool, ...], ...]:
+def _acceptance(max_delta: int) -> list[tuple[bool, ...]]:
     """``table[last][counter]``: whether a counter step ``(counter - last) mod 16`` is
     accepted (1..max_delta); row ``_NONE`` (no frame yet) accepts every counter."""
     rows = [tuple(0 < (c - last) & 0x0F <= max_delta for c in range(16)) for last in range(16)]
-    return (*rows, (True,) * 16)
+    return [*rows, (True,) * 16]
 
 
 class Receiver:
@@ -55,13 +61,20 @@ class Receiver:
     def __init__(self, config: BusConfig, max_delta: int | None = None) -> None:
         self.config = config
         self._streams: dict[int, list[Any]] = {
-            fid: [function, node, CODECS[function].decode, CODECS[function].dlc, _NONE]
+            fid: [function, node, CODECS[function].decode, CODECS[function].dlc, _NONE, 0]
             for function, node, fid in id_table(config)
         }
         self._fd = config.fd
         self._rejections = dict.fromkeys(RejectReason, 0)
-        self.accepted = 0
+        # the acceptance table, changed in place by the max_delta setter: the stream
+        # decoders below (and every caller holding one) read the same list
+        self._accept: list[tuple[bool, ...]] = []
         self.max_delta = config.counter_max_delta if max_delta is None else max_delta
+        # per id the stream's accepting decoder (codegen's stream_decoder), on the
+        # stream's state list and the acceptance table
+        self._fast = {fid: CODECS[stream[_FUNCTION]].stream_decoder(stream[_NODE], stream,
+                                                                     self._accept, self._fd)
+                      for fid, stream in self._streams.items()}
 
     @property
     def max_delta(self) -> int:
@@ -73,12 +86,25 @@ class Receiver:
         if not 1 <= value <= 14:
             raise ValueError(f"max_delta must be in 1..14, got {value!r}")
         self._max_delta = value
-        self._accept = accept = _acceptance(value)
-        # per id the stream's accepting decoder (codegen's stream_decoder), on the
-        # stream's state list and this acceptance table
-        self._fast = {fid: CODECS[stream[_FUNCTION]].stream_decoder(stream[_NODE], stream,
-                                                                     accept)
-                      for fid, stream in self._streams.items()}
+        self._accept[:] = _acceptance(value)
+
+    @property
+    def accepted(self) -> int:
+        """Frames accepted since construction, over all streams."""
+        return sum(stream[_COUNT] for stream in self._streams.values())
+
+    def routes(self, handler_for: Callable[[type], Handler | None]) -> dict[int, Route]:
+        """Per id of the contract: its stream's accepting decoder and the handler of its
+        frame type (``handler_for``, e.g. :meth:`Dispatcher.handler_for`; None: dropped).
+
+        ``decoder(msg)`` is :meth:`decode`'s first step: the frame's value when it is a
+        classic data frame that passes every check, counter included (the stream's state
+        updated, the frame counted as accepted), else None with nothing changed, and the
+        frame then belongs to :meth:`decode`, which finds and counts the rejection. For a
+        receive path that looks the frame's id up once for both (no type dispatch).
+        """
+        return {fid: (self._fast[fid], handler_for(FRAME_TYPES[stream[_FUNCTION]]))
+                for fid, stream in self._streams.items()}
 
     @property
     def rejections(self) -> dict[RejectReason, int]:
@@ -125,15 +151,10 @@ class Receiver:
         # a classic data frame of a known id that passes every check is taken by its
         # stream's decoder in one call; anything else (None) takes the full path, which
         # finds and counts the rejection
-        if not (msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
-                or (msg.is_fd and not self._fd)):
-            try:
-                fast = self._fast[msg.arbitration_id]
-            except KeyError:
-                return self._decode(msg)
-            value = fast(msg.data, msg.dlc)
+        fast = self._fast.get(msg.arbitration_id)
+        if fast is not None:
+            value = fast(msg)
             if value is not None:
-                self.accepted += 1
                 return value
         return self._decode(msg)
 
@@ -167,5 +188,5 @@ class Receiver:
         if not self._accept[stream[_LAST]][counter]:
             self._counter(fid, stream, counter)  # raises the repeat / jump
         stream[_LAST] = counter
-        self.accepted += 1
+        stream[_COUNT] += 1
         return value

@@ -14,6 +14,7 @@ Deterministic: the same calls give bit-identical frames.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 
 import can
 
@@ -119,6 +120,20 @@ class Sender:
         except KeyError:
             fid = self._id(_TORQUE_CMD, node)
         return _MAKE_TORQUE(self._counters, fid, node, timestamp, self._fd, mode, torque_nm)
+
+    def torque_cmds(self, nodes: Sequence[int], torques_nm: Iterable[float],
+                    mode: TorqueMode = TorqueMode.TORQUE, timestamp: float = 0.0
+                    ) -> list[can.Message]:
+        """:meth:`torque_cmd` of each node with its torque [N m], in order (one call for a
+        period's commands); ``nodes`` and ``torques_nm`` of the same length."""
+        ids, counters, fd = self._torque_ids, self._counters, self._fd
+        out = []
+        for node, torque_nm in zip(nodes, torques_nm, strict=True):
+            fid = ids.get(node)
+            if fid is None:
+                fid = self._id(_TORQUE_CMD, node)
+            out.append(_MAKE_TORQUE(counters, fid, node, timestamp, fd, mode, torque_nm))
+        return out
 
     def arm_cmd(self, node: int, command: ArmCommand, timestamp: float = 0.0) -> can.Message:
         """Arm/disarm/clear/release command to ``node``."""

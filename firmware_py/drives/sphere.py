@@ -81,11 +81,7 @@ class SphereDrives(DriveFamily):
         return []
 
     def torque_frames(self, tau: list[float], running: bool, now: float) -> list[can.Message]:
-        mode = _TORQUE if running else _IDLE
-        torque_cmd = self.tx.torque_cmd
-        # positional: a keyword call costs more, once per drive and period
-        return [torque_cmd(node, value, mode, now)
-                for node, value in zip(self.motors, tau, strict=True)]
+        return self.tx.torque_cmds(self.motors, tau, _TORQUE if running else _IDLE, now)
 
     def shutdown_frames(self, now: float) -> list[can.Message]:
         frames = [self.tx.torque_cmd(n, 0.0, mode=cp.TorqueMode.IDLE, timestamp=now)

@@ -120,6 +120,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         self._n_diag = len(BALL_ROBOT_DIAG)
         self._period_law: BallRobotLaw | None = None
         self._period_args: tuple = ()
+        self._tau_raw = np.empty(2)
 
     # -- read-only views ----------------------------------------------------------------
     @property
@@ -315,7 +316,7 @@ class ControllerCore(FrameIntake, FrameOutput):
             self._period_law = law
             self._period_args = (law.pv, law.gv, law.bkind, law.border, law.nb, law.bparam,
                                  law.adaptive, law.dt, law.rkind, law.rp, law.rtab)
-        tau_raw = np.empty(2)
+        tau_raw = self._tau_raw                # scratch: read only by the fault check below
         z_new = np.empty(law.n_state)
         diag = np.empty(self._n_diag)
         tau = np.empty(2)

@@ -23,6 +23,7 @@ import can
 import numpy as np
 
 import can_protocol as cp
+from can_protocol.codecs import CODECS
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.drives import family_class
 from firmware_py.runtime.supervisor import Supervisor
@@ -31,6 +32,9 @@ __all__ = ["STREAMS", "STREAM_FUNCTION", "FrameIntake", "receive_filters"]
 
 # the core's logger: a rejected frame is logged under the name it always had
 log = logging.getLogger("firmware_py.runtime.core")
+
+# the stateless Step decoder (step_of), without the public wrapper's extra call
+_decode_step = CODECS[cp.Function.STEP].decode
 
 # a drive's states that fault the controller, looked up once (an enum member access is a
 # descriptor call in Python 3.11, and every heartbeat tests them)
@@ -83,6 +87,7 @@ class FrameIntake:
 
     def _init_intake(self) -> None:
         self._step_id = cp.frame_id(self.bus, cp.Function.STEP, self.bus.bench)
+        self._bench = self.bus.bench
         # the latest IMU sample (None until one arrived) and its preallocated buffers
         self._gyro: np.ndarray | None = None
         self._accel: np.ndarray | None = None
@@ -101,8 +106,13 @@ class FrameIntake:
             # the contract's motor frames are not the drives' language: not consumed
             del handlers[cp.Encoder], handlers[cp.MotorStatus]
         handlers.update(drives.contract_handlers())
-        self._dispatch = cp.Dispatcher(handlers).route
+        dispatcher = cp.Dispatcher(handlers)
+        self._dispatch = dispatcher.route
         self._decode = self.rx.decode
+        # per id of the contract: its stream's accepting decoder and the handler of its
+        # frame type (None: decoded, counted, dropped). A frame it accepts skips the
+        # receiver's look-up and the type dispatch; any other takes the full path
+        self._routes = self.rx.routes(dispatcher.handler_for)
         # ids of the family's own framing, handed to it before the contract's receiver
         self._drive_ids = drives.raw_ids
         self._drive_ext = drives.raw_extended
@@ -133,17 +143,50 @@ class FrameIntake:
         if msg.arbitration_id != self._step_id or msg.is_extended_id:
             return None
         try:
-            step = cp.decode_step(self.bus.bench, bytes(msg.data))
+            step = _decode_step(self._bench, msg.data)
         except cp.FrameRejected:
             return None
         return step.step_index, step.virtual_time_us * 1e-6
 
     def handle(self, msg: can.Message, now: float) -> None:
         """Validate and take one received frame (``now`` = receive time [s])."""
+        fid = msg.arbitration_id
         # (an 11-bit id and a 29-bit id with the same number are different frames)
-        if msg.arbitration_id in self._drive_ids and msg.is_extended_id == self._drive_ext:
+        if fid in self._drive_ids and msg.is_extended_id == self._drive_ext:
             self.drives.handle_raw(msg, now)
             return
+        route = self._routes.get(fid)
+        if route is not None:
+            value = route[0](msg)
+            if value is not None:
+                take = route[1]
+                if take is not None:
+                    take(value, now)
+                return
+        self._handle_checked(msg, now)
+
+    def handle_all(self, msgs: list[can.Message], now: float) -> None:
+        """:meth:`handle` each of ``msgs`` in order, all at ``now`` (a lock-step period's
+        frames): the same steps, with the tables looked up once for the list."""
+        drive_ids, drive_ext = self._drive_ids, self._drive_ext
+        get, slow = self._routes.get, self._handle_checked
+        for msg in msgs:
+            fid = msg.arbitration_id
+            if fid in drive_ids and msg.is_extended_id == drive_ext:
+                self.drives.handle_raw(msg, now)
+                continue
+            route = get(fid)
+            if route is not None:
+                value = route[0](msg)
+                if value is not None:
+                    take = route[1]
+                    if take is not None:
+                        take(value, now)
+                    continue
+            slow(msg, now)
+
+    def _handle_checked(self, msg: can.Message, now: float) -> None:
+        # the receiver's full path: the value, or the rejection found and counted
         try:
             value = self._decode(msg)
         except cp.FrameRejected as exc:

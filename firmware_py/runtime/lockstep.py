@@ -36,6 +36,8 @@ class LockstepServer:
         # a frame with another id is no step frame: it is queued without the core's
         # step_of call (most frames of a period)
         self._step_id = getattr(core, "step_frame_id", None)
+        # a core that takes a period's frames in one call (FrameIntake.handle_all)
+        self._handle_all = getattr(core, "handle_all", None)
 
     def feed(self, msg: can.Message) -> list[can.Message] | None:
         """Take one received frame; on a step frame return the frames to send."""
@@ -49,11 +51,15 @@ class LockstepServer:
             self._pending.append(msg)
             return None
         t_k = self.t_k = step[1]
-        handle = core.handle
-        for m in self._pending:
-            handle(m, t_k)
-        self._pending.clear()
-        handle(msg, t_k)
+        pending = self._pending
+        pending.append(msg)           # the step frame last, after the step's frames
+        if self._handle_all is not None:
+            self._handle_all(pending, t_k)
+        else:
+            handle = core.handle
+            for m in pending:
+                handle(m, t_k)
+        pending.clear()
         self.steps += 1
         return core.tick(t_k)
 

@@ -162,10 +162,14 @@ class EmulatorCore:
         self._arm_sent = False
         self.commands = 0
         self.rejected = 0
-        self._dispatch = cp.Dispatcher({cp.TorqueCmd: self._take_torque, cp.ArmCmd: self._take_arm,
-                      cp.EStop: self._take_estop,
-                      cp.ControllerStatus: self._take_controller_status,
-                      cp.StepDone: self._take_step_done}).route
+        dispatcher = cp.Dispatcher({cp.TorqueCmd: self._take_torque, cp.ArmCmd: self._take_arm,
+                                    cp.EStop: self._take_estop,
+                                    cp.ControllerStatus: self._take_controller_status,
+                                    cp.StepDone: self._take_step_done})
+        self._dispatch = dispatcher.route
+        # per id: the stream's accepting decoder and the handler (Receiver.routes): an
+        # accepted frame skips the receiver's look-up and the type dispatch
+        self._routes = self.rx.routes(dispatcher.handler_for)
 
     # -- state for reports and tests ------------------------------------------------------
     @property
@@ -186,6 +190,14 @@ class EmulatorCore:
     # -- inputs ---------------------------------------------------------------------------
     def handle(self, msg: can.Message, now: float) -> None:
         """Take one frame from the bus at ``now`` [s]."""
+        route = self._routes.get(msg.arbitration_id)
+        if route is not None:
+            value = route[0](msg)
+            if value is not None:
+                take = route[1]
+                if take is not None:
+                    take(value, now)
+                return
         try:
             value = self._decode(msg)
         except cp.FrameRejected as exc:
