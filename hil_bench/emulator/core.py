@@ -148,6 +148,11 @@ class EmulatorCore:
         # the sensor models' output buffers (the frames take plain floats from them)
         self._imu_reading = np.empty(9)
         self._enc_values = np.empty(4)
+        # the encoder model's constants of every sample (the spec's angle step is a
+        # property computed on each read)
+        spec = self.enc.spec
+        self._enc_args = (self.enc.noise and spec.rate_noise_std > 0.0, spec.angle_lsb,
+                          spec.rate_noise_std, spec.rate_range)
         # the sample kernels compiled now too, on scratch buffers without a draw
         imu, enc = self.imu, self.enc
         imu_values(scratch.y, 0.0, np.zeros(2), scratch.pv, scratch.ext, scratch.dist, True,
@@ -448,8 +453,8 @@ class EmulatorCore:
     def _imu_out(self, t: float, out: list[can.Message], r: list[float], status: int) -> None:
         # r: gyro and accel already clipped to the frames' ranges, mag
         tx = self.tx
-        gyro = tx.imu_gyro(r[0], r[1], r[2], status=status, timestamp=t)
-        accel = tx.imu_accel(r[3], r[4], r[5], status=status, timestamp=t)
+        gyro = tx.imu_gyro(r[0], r[1], r[2], status, t)
+        accel = tx.imu_accel(r[3], r[4], r[5], status, t)
         mag = (tx.imu_mag(r[6], r[7], r[8], timestamp=t)
                if self.has_mag and (self._n_imu - 1) % 10 == 0 else None)
         if self.faults.events:
@@ -466,16 +471,15 @@ class EmulatorCore:
 
     def _encoder_frames(self, t: float, out: list[can.Message]) -> None:
         enc = self.enc
-        spec = enc.spec
-        noisy = enc.noise and spec.rate_noise_std > 0.0
+        noisy, lsb, rate_std, rate_range = self._enc_args
         values = self._enc_values
         encoder_values(self.plant.y, enc._z.take() if noisy else enc._no_draws, noisy,
-                       spec.angle_lsb, spec.rate_noise_std, spec.rate_range, _LIMITS, values)
+                       lsb, rate_std, rate_range, _LIMITS, values)
         a0, a1, r0, r1 = values.tolist()
         encoder = self.tx.encoder
         n0, n1 = self.nodes
-        m0 = encoder(n0, a0, r0, timestamp=t)
-        m1 = encoder(n1, a1, r1, timestamp=t)
+        m0 = encoder(n0, a0, r0, t)
+        m1 = encoder(n1, a1, r1, t)
         if self.faults.events:
             self._emit(out, "encoder", m0, t)
             self._emit(out, "encoder", m1, t)
