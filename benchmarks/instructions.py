@@ -134,11 +134,13 @@ def _step_id() -> int:
 
 
 def worker_main(case: str, count: int, frames_path: Path | None) -> None:
-    """Run ``case`` for ``count`` periods (steps) and print what ran as one JSON line.
+    """Run ``case`` for ``count`` periods (steps) between two lines on stdin and print
+    what ran as one JSON line; then wait for a last line and leave without finalizing.
 
-    Everything that can be done before is done before the line ``{"ready": pid}``; then
-    the worker waits for a line on stdin (the driver switches callgrind's instrumentation
-    on meanwhile) and runs."""
+    Before the line ``{"ready": pid}`` the worker imports everything and runs the case
+    once briefly (numba loads a cached kernel at its first call): the driver switches
+    callgrind's instrumentation on while the worker waits for a line on stdin, and off
+    while it waits for the next one, after the result line."""
     where = _check_root()
     import bench_runtime as br
 
@@ -149,26 +151,29 @@ def worker_main(case: str, count: int, frames_path: Path | None) -> None:
         with open(frames_path, "rb") as fh:
             frames = pickle.load(fh)
         step_id = _step_id()
-        cut, periods = len(frames), 0
-        for i, m in enumerate(frames):
-            periods += m.arbitration_id == step_id
-            if periods == count:
-                cut = i + 1
-                break
-        if periods < count:
-            raise SystemExit(f"the frames hold {periods} periods, {count} asked for")
-        frames = frames[:cut]
+        cuts = [i + 1 for i, m in enumerate(frames) if m.arbitration_id == step_id]
+        if len(cuts) < count:
+            raise SystemExit(f"the frames hold {len(cuts)} periods, {count} asked for")
+        br.control_cycle_run(frames[:cuts[min(count, 50) - 1]])
+        frames = frames[:cuts[count - 1]]
+    else:
+        scenario = scenario_with({})
+        rate = scenario.runtime.rate_hz
+        run_hil(scenario, duration_s=min(count, 50) / rate, noise=True)
     print(json.dumps({"ready": os.getpid()}), flush=True)
     sys.stdin.readline()
     if case == "control_cycle":
         br.control_cycle_run(frames)
-        done = {"periods": periods, "frames": cut,
+        done = {"periods": count, "frames": len(frames),
                 "frame_type": type(frames[0]).__module__ + "." + type(frames[0]).__name__}
     else:
         scenario = scenario_with({})
-        res = run_hil(scenario, duration_s=count / scenario.runtime.rate_hz, noise=True)
+        res = run_hil(scenario, duration_s=count / rate, noise=True)
         done = {"steps": int(len(res.step_wall_s)), "simulated_s": float(res.t[-1])}
     print(json.dumps({"case": case, "count": count, "root": str(where), **done}), flush=True)
+    sys.stdin.readline()
+    # no interpreter finalization: it would be counted if the driver could not switch off
+    os._exit(0)
 
 
 # --- the driver ---------------------------------------------------------------------------
@@ -211,19 +216,30 @@ def run_worker(root: Path, env: dict[str, str], cmd: list[str],
             ready = proc.stdout.readline()
             if not ready.startswith('{"ready"'):
                 raise fail(f"the worker did not get ready ({ready.strip()!r})")
-            if switch_on is not None:
-                pid = str(json.loads(ready)["ready"])
-                sw = subprocess.run([switch_on, "--instr=on", pid], capture_output=True,
+            pid = str(json.loads(ready)["ready"])
+
+            def switch(state: str) -> None:
+                if switch_on is None:
+                    return
+                sw = subprocess.run([switch_on, f"--instr={state}", pid], capture_output=True,
                                     text=True, timeout=120)
                 if sw.returncode != 0 or "OK" not in sw.stdout:
-                    raise fail("callgrind_control could not switch the instrumentation on "
-                               f"({sw.stdout.strip()} {sw.stderr.strip()}; without ptrace "
-                               "try --instrument-all)")
-            out, _ = proc.communicate("go\n")
+                    raise fail(f"callgrind_control could not switch the instrumentation "
+                               f"{state} ({sw.stdout.strip()} {sw.stderr.strip()}; "
+                               "without ptrace try --instrument-all)")
+
+            switch("on")
+            proc.stdin.write("go\n")
+            proc.stdin.flush()
+            line = proc.stdout.readline()
+            if not line.startswith('{"case"'):
+                raise fail(f"the worker failed ({line.strip()!r})")
+            switch("off")
+            proc.communicate("exit\n")
             if proc.returncode != 0:
                 raise fail(f"the worker failed ({proc.returncode})")
         wall = time.perf_counter() - t0
-        row = json.loads([ln for ln in out.splitlines() if ln.startswith("{")][-1])
+        row = json.loads(line)
         instr = None if valgrind is None else callgrind_totals(out_file.read_text())["Ir"]
     if Path(row["root"]).resolve() != root.resolve():
         raise SystemExit(f"the worker imported the project from {row['root']}, not {root}")
@@ -242,6 +258,8 @@ def main() -> None:
                         help="N: control periods of the shorter replay (the longer: 2N)")
     parser.add_argument("--steps", type=int, default=1000,
                         help="N: lock-step steps of plant time of the shorter run (longer: 2N)")
+    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES),
+                        help="which cases to count (default both)")
     parser.add_argument("--instrument-all", action="store_true",
                         help="instrument from the start (slow; needs no callgrind_control)")
     parser.add_argument("--worker", choices=CASES, help=argparse.SUPPRESS)
@@ -300,12 +318,12 @@ def main() -> None:
         # warm both sides' kernel caches for the pinned CPU, natively (and check that both
         # read the frames file)
         for side, root in roots.items():
-            for case in CASES:
+            for case in args.cases:
                 row, _, wall = run_worker(root, envs[side], _worker_cmd(case, 50, frames_path))
                 print(json.dumps({"name": "warm_up", "side": side, "case": case,
                                   "seconds": round(wall, 1), **row}), flush=True)
-        results: dict[str, dict[str, float]] = {c: {} for c in CASES}
-        for case in CASES:
+        results: dict[str, dict[str, float]] = {c: {} for c in args.cases}
+        for case in args.cases:
             n = counts[case]
             for side, root in roots.items():
                 runs = {}
