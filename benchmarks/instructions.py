@@ -13,18 +13,30 @@ a duration:
 
 How: each measured process runs under ``valgrind --tool=callgrind --cache-sim=no`` and
 the total ``Ir`` (instructions executed) is read from the callgrind output file. Start-up
-(interpreter, imports, numba's cache loading, the core's construction, reading the frames)
-costs tens of millions of instructions and must not be counted. Callgrind can switch
-collection on at a function (``--toggle-collect``), but from CPython no Python-level marker
-is reliably visible to it (the eval loop inlines calls; a C function to toggle on would
-have to be found and called through ctypes). Instead each case runs twice in separate
-processes, once for ``N`` periods (or steps) and once for ``2N``, everything else alike
-(the same frames file, options of the same length); the difference of the two totals is
-the cost of periods ``N+1 .. 2N`` alone, divided by the difference of the counts the
-workers report (for the lock-step the pre-roll until the robot is armed adds steps; the
-same in both runs). One of the two runs is made twice (``repeat_*``) to show how well a
-count repeats (the same binary, inputs and environment give the same count;
-``PYTHONHASHSEED=0`` pins what would otherwise vary from run to run).
+(interpreter, imports, numba's cache loading, reading the frames) costs billions of
+instructions and must not be counted. ``--toggle-collect`` would need a function callgrind
+sees at the boundary, and CPython offers none that marks "the measured part starts here".
+So two things together:
+
+1. the worker starts with instrumentation off (``--instr-atstart=no``: start-up also runs
+   about 5x faster than instrumented), imports everything, runs the case once briefly (numba
+   loads a cached kernel at its first call), prints ``{"ready": pid}`` and waits for a line
+   on stdin; the driver switches instrumentation on (``callgrind_control --instr=on pid``,
+   through valgrind's gdbserver, which needs ptrace), sends the line, reads the result
+   line, switches it off and lets the worker leave by ``os._exit`` (no finalization);
+2. what is still inside that window besides the periods (the fresh core's construction,
+   ``run_hil``'s set-up, the result line) is taken out by a difference: each case runs in
+   two processes, one for ``N`` periods (or steps) and one for ``2N``, all else alike (the
+   same frames file, options of the same length), and ``(I(2N) - I(N)) / (count(2N) -
+   count(N))`` is the cost of one of the periods ``N+1 .. 2N`` (for the lock-step the
+   counts are the steps the run reports, the pre-roll until armed included in both).
+
+The ``2N`` run is made twice (``*_repeat``) to show how well a count repeats: the same
+binary, inputs and environment give the same count up to what varies from process to
+process (``PYTHONHASHSEED=0`` pins string hashing; ``run_hil`` still names its bus channel
+by a random uuid), which was about 1e-4 of the per-period figure in the runs of
+docs/runtime.md. ``--instrument-all`` instruments from the start (slower; no ptrace
+needed), the difference alone then taking start-up out.
 
 The base commit is checked out in a git worktree (``compare_commits.ensure_worktree``) and
 run by this interpreter with that worktree first on ``PYTHONPATH``
@@ -185,6 +197,14 @@ def valgrind_cpu(valgrind: str) -> tuple[str, str]:
     return out[0], out[1]
 
 
+def _ptrace_scope() -> str:
+    try:
+        return "kernel.yama.ptrace_scope = " + Path(
+            "/proc/sys/kernel/yama/ptrace_scope").read_text().strip()
+    except OSError:
+        return "no Yama ptrace restriction"
+
+
 def _worker_cmd(case: str, count: int, frames: Path) -> list[str]:
     # the same options in every run, the count printed to a fixed width: the argument
     # strings' length is part of the process's start-up
@@ -221,12 +241,17 @@ def run_worker(root: Path, env: dict[str, str], cmd: list[str],
             def switch(state: str) -> None:
                 if switch_on is None:
                     return
-                sw = subprocess.run([switch_on, f"--instr={state}", pid], capture_output=True,
-                                    text=True, timeout=120)
-                if sw.returncode != 0 or "OK" not in sw.stdout:
+                try:
+                    sw = subprocess.run([switch_on, f"--instr={state}", pid],
+                                        capture_output=True, text=True, timeout=120)
+                    said = f"{sw.stdout.strip()} {sw.stderr.strip()}"
+                    ok = sw.returncode == 0 and "OK" in sw.stdout
+                except subprocess.TimeoutExpired:
+                    said, ok = "no answer in 120 s", False
+                if not ok:
                     raise fail(f"callgrind_control could not switch the instrumentation "
-                               f"{state} ({sw.stdout.strip()} {sw.stderr.strip()}; "
-                               "without ptrace try --instrument-all)")
+                               f"{state} ({said}; it reaches a waiting process by ptrace: "
+                               f"{_ptrace_scope()}; else try --instrument-all)")
 
             switch("on")
             proc.stdin.write("go\n")
