@@ -34,7 +34,7 @@ So two things together:
 The ``2N`` run is made twice (``*_repeat``) to show how well a count repeats: the same
 binary, inputs and environment give the same count up to what varies from process to
 process (``PYTHONHASHSEED=0`` pins string hashing; ``run_hil`` still names its bus channel
-by a random uuid), which was about 1e-4 of the per-period figure in the runs of
+by a random uuid), which was 1e-5 to 1.6e-4 of the per-period figure in the run of
 docs/runtime.md. ``--instrument-all`` instruments from the start (slower; no ptrace
 needed), the difference alone then taking start-up out.
 
@@ -60,8 +60,10 @@ wall-clock and CPU-time ratios on a noisy machine, not a replacement for them.
 
 Output, one JSON line each: per case and side the two counts and their difference per
 period/step, the repeat, then per case ``ratio`` = base / head instructions per period or
-step (above 1: this checkout executes fewer). Under callgrind the script takes a few
-minutes (about 50x native for the counted part, plus each run's start-up).
+step (above 1: this checkout executes fewer). It is slow: 12 valgrind runs (2 sides x
+2 cases x 3), each 40-160 s here for N = 1000 (start-up, uninstrumented, about 35 s of it;
+the counted part about 50x native), plus the native warm-ups: 18 minutes in all on this
+2-core machine, the base's first warm-up compiling its kernels for valgrind's CPU.
 
 Usage: ``python benchmarks/instructions.py --base cc79697 [--worktree DIR] [--periods N]
 [--steps N]``. Exit status 2 if valgrind is missing.
