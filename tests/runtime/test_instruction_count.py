@@ -1,14 +1,11 @@
 """The instruction-count comparison of two commits (benchmarks/instructions.py): it reads
-callgrind's totals right, its difference of two runs is the cost per period, and, under
-valgrind, this checkout against itself counts the same per period and per step."""
+callgrind's totals right, and its difference of two runs is the cost per period. (A run of
+the script itself under valgrind takes 10 min even on 100 periods: it is a benchmark, run
+by hand, not part of the suite.)"""
 
 from __future__ import annotations
 
 import importlib.util
-import json
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -83,29 +80,3 @@ def test_the_difference_of_two_runs_is_the_cost_per_period(instructions) -> None
         instructions.per_unit(start + 2000 * per, 2000, start + 1000 * per, 1000)
     with pytest.raises(ValueError):
         instructions.per_unit(start + 2000 * per, 1000, start + 1000 * per, 2000)
-
-
-@pytest.mark.slow
-def test_this_checkout_against_itself_counts_the_same(tmp_path) -> None:
-    if shutil.which("valgrind") is None or shutil.which("callgrind_control") is None:
-        pytest.skip("valgrind (callgrind, callgrind_control) is not installed")
-    worktree = tmp_path / "base"
-    try:
-        out = subprocess.run(
-            [sys.executable, str(_PATH), "--base", "HEAD", "--worktree", str(worktree),
-             "--periods", "100", "--steps", "100"],
-            capture_output=True, text=True, timeout=3000, cwd=str(_ROOT))
-    finally:
-        subprocess.run(["git", "-C", str(_ROOT), "worktree", "remove", "--force",
-                        str(worktree)], capture_output=True)
-    assert out.returncode == 0, out.stderr[-3000:]
-    rows = {r["name"] + r.get("side", ""): r
-            for r in map(json.loads, out.stdout.splitlines())}
-    for case in ("control_cycle", "lockstep_500hz"):
-        for side in ("base", "head"):
-            row = rows[case + side]
-            assert row["count_2n"] > row["count_n"] >= 100
-            # an instructions count repeats (to well under 1 % per period)
-            assert row["repeat_rel_diff_per_unit"] < 0.01, row
-            assert row["instructions_per_unit"] > 10_000, row
-        assert rows[case + "_ratio"]["ratio"] == pytest.approx(1.0, abs=0.03)
