@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import copy
 import logging
 import os
 import re
@@ -46,6 +47,7 @@ from types import FrameType
 from typing import Any
 
 import can
+from can.util import channel2int
 
 __all__ = ["Recorder", "RecordingError", "open_recorder", "parse_size", "size_argument",
            "SUPPORTED_SUFFIXES", "MIN_ROTATION_BYTES"]
@@ -56,12 +58,27 @@ log = logging.getLogger(__name__)
 SUPPORTED_SUFFIXES: tuple[str, ...] = (".log", ".asc", ".blf", ".csv")
 _TEXT_SUFFIXES = (".log", ".asc", ".csv")
 _HANDLED_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+# BLF stores a frame's channel as a 16-bit number, 1-based, which python-can's writer takes
+# from the channel name's trailing digits ("vcan3" -> 4, "hil-af612796" -> 612797)
+_BLF_CHANNEL_MAX = 0xFFFF - 1
 
 #: Smallest rotation size the command lines accept: below it a part would hold only a
 #: few dozen frames and a run would leave thousands of files.
 MIN_ROTATION_BYTES = 1024
 _SIZE_RE = re.compile(r"\s*(\d+)\s*(?:([kmgt])(ib|b)?|b)?\s*", re.IGNORECASE)
 _SIZE_POWER = {"": 0, "k": 1, "m": 2, "g": 3, "t": 4}
+
+
+def _blf_channel(msg: can.Message) -> can.Message:
+    """``msg``, or for a channel whose number does not fit BLF's 16-bit field (a name that
+    ends in many digits, such as a generated virtual channel's) a copy on the writer's
+    default channel, which python-can's writer would otherwise fail on."""
+    number = channel2int(msg.channel)
+    if number is None or 0 <= number <= _BLF_CHANNEL_MAX:
+        return msg
+    out = copy.copy(msg)
+    out.channel = None
+    return out
 
 
 class RecordingError(ValueError):
@@ -93,6 +110,7 @@ class Recorder(can.Listener):
         else:
             self._writer = can.Logger(str(path))
         self._text = self.suffix in _TEXT_SUFFIXES
+        self._blf = self.suffix == ".blf"
 
     @property
     def closed(self) -> bool:
@@ -114,6 +132,8 @@ class Recorder(can.Listener):
             if self._closed:
                 self.dropped += 1
                 return
+            if self._blf:
+                msg = _blf_channel(msg)
             try:
                 self._writer.on_message_received(msg)
                 if self._text:

@@ -47,6 +47,25 @@ def test_every_format_round_trips_through_python_can_and_our_reader(tmp_path: Pa
         assert ours.t[-1] == pytest.approx(sent[-1].timestamp, abs=1e-5)
 
 
+def test_blf_takes_a_channel_whose_number_does_not_fit_its_field(tmp_path: Path) -> None:
+    """BLF keeps a channel as a 16-bit number read from the name's trailing digits: a
+    generated virtual channel such as "hil-af612796" (612796) goes to the writer's default
+    channel instead of failing the recording; the frame itself is not changed."""
+    path = tmp_path / "run.blf"
+    names = ["hil-af612796", "vcan3", "hil-65534", "hil-65535", None, 7]
+    sent = [can.Message(timestamp=1.0 + i, arbitration_id=0x0C2, is_extended_id=False,
+                        data=[i], channel=name, is_fd=bool(i % 2))
+            for i, name in enumerate(names)]
+    with open_recorder(path) as rec:
+        for msg in sent:
+            rec.on_message_received(msg)
+    assert [m.channel for m in sent] == names
+    back = list(can.BLFReader(str(path)))
+    assert [bytes(m.data) for m in back] == [bytes([i]) for i in range(len(names))]
+    # python-can's reader gives the stored number - 1; the default channel is stored as 1
+    assert [m.channel for m in back] == [0, 3, 65534, 0, 0, 7]
+
+
 def test_missing_suffix_means_candump_log_and_unknown_suffix_is_refused(tmp_path: Path) -> None:
     with open_recorder(tmp_path / "run") as rec:
         rec.on_message_received(_frames(1)[0])
