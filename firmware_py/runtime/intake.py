@@ -16,7 +16,7 @@ has no extra indirection).
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import can
@@ -150,24 +150,14 @@ class FrameIntake:
 
     def handle(self, msg: can.Message, now: float) -> None:
         """Validate and take one received frame (``now`` = receive time [s])."""
-        fid = msg.arbitration_id
-        # (an 11-bit id and a 29-bit id with the same number are different frames)
-        if fid in self._drive_ids and msg.is_extended_id == self._drive_ext:
-            self.drives.handle_raw(msg, now)
-            return
-        route = self._routes.get(fid)
-        if route is not None:
-            value = route[0](msg)
-            if value is not None:
-                take = route[1]
-                if take is not None:
-                    take(value, now)
-                return
-        self._handle_checked(msg, now)
+        self.handle_all((msg,), now)
 
-    def handle_all(self, msgs: list[can.Message], now: float) -> None:
+    def handle_all(self, msgs: Iterable[can.Message], now: float) -> None:
         """:meth:`handle` each of ``msgs`` in order, all at ``now`` (a lock-step period's
-        frames): the same steps, with the tables looked up once for the list."""
+        frames), the tables looked up once for them. A frame of the drive family's own
+        framing goes to the family; a frame its stream's decoder accepts
+        (``Receiver.routes``) to its handler; any other through the receiver's general
+        path, which finds and counts the rejection."""
         drive_ids, drive_ext = self._drive_ids, self._drive_ext
         get, slow = self._routes.get, self._handle_checked
         for msg in msgs:
