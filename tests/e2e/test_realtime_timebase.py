@@ -92,7 +92,7 @@ def test_realtime_processes_record_both_directions_on_the_wall_clock(tmp_path) -
     # so the latency bound is checked on SocketCAN with two processes (tests/vm); here
     # only that the order is right
     assert ctl.delays_s.size > 50
-    assert ctl.delays_s.min() > 0.0
+    assert ctl.delays_s.min() >= 0.0      # (microsecond stamps: 0 is one microsecond)
     assert ctl.delays_s.max() < 1.0
 
 

@@ -197,9 +197,10 @@ def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
         assert t.backwards == 0, (name, t.as_dict())                     # monotone
         # the guest's wall clock, read around the run
         assert realtime["wall_start"] <= t.first <= t.last <= realtime["wall_end"], name
-    # a torque command is stamped after the sensor frame it follows
+    # a torque command is not stamped before the sensor frame it follows (a log's stamps
+    # have microseconds: a command sent within the same microsecond shows a delay of 0)
     assert ctl.delays_s.size > 20
-    assert ctl.delays_s.min() > 0.0
+    assert ctl.delays_s.min() >= 0.0
 
 
 @pytest.mark.xfail(reason=REALTIME_UNDER_TCG, strict=False)
@@ -210,7 +211,7 @@ def test_realtime_controller_answers_new_sensor_frames_within_five_periods(realt
     (before the emulator streams, after it stops) are no reactions."""
     ctl, _ = _realtime_timings(realtime)
     assert ctl.reactions_s.size > 20, ctl.as_dict()
-    assert ctl.reactions_s.min() > 0.0
+    assert ctl.reactions_s.min() >= 0.0
     assert ctl.reactions_s.max() < 5 * 0.02, ctl.as_dict()
 
 
