@@ -4,21 +4,13 @@ changed timestamp or a changed log record changes them."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import can
 import pytest
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "frame_digest.py"
-
 
 @pytest.fixture(scope="module")
-def digest():
-    spec = importlib.util.spec_from_file_location("frame_digest", _PATH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def digest(load_benchmark):
+    return load_benchmark("frame_digest")
 
 
 def test_scripted_sequence_is_reproducible_and_walks_the_state_machine(digest) -> None:
@@ -46,12 +38,8 @@ def test_digest_sees_payload_timestamp_and_log_changes(digest) -> None:
 
 
 @pytest.fixture(scope="module")
-def compare():
-    path = _PATH.parent / "compare_commits.py"
-    spec = importlib.util.spec_from_file_location("compare_commits", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def compare(load_benchmark):
+    return load_benchmark("compare_commits")
 
 
 def test_verdict_fails_on_output_and_measures_a_reference_difference(compare, tmp_path) -> None:

@@ -5,13 +5,7 @@ by hand, not part of the suite.)"""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-_ROOT = Path(__file__).resolve().parents[2]
-_PATH = _ROOT / "benchmarks" / "instructions.py"
 
 # the head and tail of a callgrind output file (valgrind 3.19, --cache-sim=no, two event
 # kinds so that the column order is exercised)
@@ -42,11 +36,8 @@ totals: 130644015 17
 
 
 @pytest.fixture(scope="module")
-def instructions():
-    spec = importlib.util.spec_from_file_location("instructions", _PATH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def instructions(load_benchmark):
+    return load_benchmark("instructions")
 
 
 def test_totals_are_read_by_event_name(instructions) -> None:
