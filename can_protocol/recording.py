@@ -49,6 +49,8 @@ from typing import Any
 import can
 from can.util import channel2int
 
+from can_protocol.outputs import OutputPathError, check_output_file
+
 __all__ = ["Recorder", "RecordingError", "open_recorder", "parse_size", "size_argument",
            "SUPPORTED_SUFFIXES", "MIN_ROTATION_BYTES"]
 
@@ -290,7 +292,7 @@ def open_recorder(path: str | os.PathLike[str], max_bytes: int | None = None) ->
     ----------
     path : str or path-like
         ``.log`` (candump -L, the default when there is no suffix), ``.asc``,
-        ``.blf`` or ``.csv``.  Parent folders are created.
+        ``.blf`` or ``.csv``.  Its folder must exist (:mod:`can_protocol.outputs`).
     max_bytes : int, optional
         Rotate to a new file when the current one reaches this size (bytes).
 
@@ -302,7 +304,7 @@ def open_recorder(path: str | os.PathLike[str], max_bytes: int | None = None) ->
     Raises
     ------
     RecordingError
-        Unknown suffix or a non-positive ``max_bytes``.
+        Unknown suffix, a non-positive ``max_bytes``, or no such folder.
 
     Examples
     --------
@@ -325,7 +327,10 @@ def open_recorder(path: str | os.PathLike[str], max_bytes: int | None = None) ->
         )
     if max_bytes is not None and max_bytes <= 0:
         raise RecordingError(f"max_bytes must be positive, got {max_bytes}")
-    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        check_output_file(target)
+    except OutputPathError as exc:
+        raise RecordingError(str(exc)) from None
     recorder = Recorder(target, max_bytes)
     _GUARD.track(recorder)
     return recorder

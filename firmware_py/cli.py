@@ -25,18 +25,19 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from can_protocol import BusConfig
-from can_protocol.recording import RecordingError, size_argument
 from firmware_py import kernel_cache
-from firmware_py.config.typed import ConfigError
-from firmware_py.monitor.cli import add_monitor_parser
-from firmware_py.runtime.bus import BusSpecError, add_bus_arguments, make_bus
-from firmware_py.runtime.operator import COMMANDS, send_command
+from firmware_py.cli_args import finite, non_negative, positive, positive_int
 
 __all__ = ["main"]
 
 
 def _build_parser() -> argparse.ArgumentParser:
+    from can_protocol.outputs import output_file_argument
+    from can_protocol.recording import size_argument
+    from firmware_py.monitor.cli import add_monitor_parser
+    from firmware_py.runtime.bus import add_bus_arguments
+    from firmware_py.runtime.operator import COMMANDS
+
     parser = argparse.ArgumentParser(prog="firmware-py",
                                      description="Controller process of the sphere robot.")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
@@ -50,18 +51,20 @@ def _build_parser() -> argparse.ArgumentParser:
                       default=None, help="virtual time from the bench's step frames")
     mode.add_argument("--realtime", dest="lockstep", action="store_const", const=False,
                       help="fixed-rate loop on the wall clock")
-    run.add_argument("--record", metavar="FILE", help="record the bus (.log/.asc/.blf/.csv)")
+    run.add_argument("--record", metavar="FILE", type=output_file_argument,
+                     help="record the bus (.log/.asc/.blf/.csv; the folder must exist)")
     run.add_argument("--record-max-bytes", type=size_argument, metavar="N",
                      help="rotate the recording at N bytes (e.g. 50000000, 10M, 1G; K/M/G are "
                           "powers of 1024, KB/MB/GB of 1000); full parts are renamed "
                           "<stem>_<time>_#<n><suffix>")
-    run.add_argument("--duration", type=float, metavar="S", help="real time: stop after S s")
-    run.add_argument("--max-steps", type=int, metavar="N", help="lock-step: stop after N steps")
+    run.add_argument("--duration", type=positive, metavar="S", help="real time: stop after S s")
+    run.add_argument("--max-steps", type=positive_int, metavar="N",
+                     help="lock-step: stop after N steps")
     run.add_argument("--kernel-filters", action="store_true",
                      help="receive only the controller's frames (kernel filters on socketcan)")
-    run.add_argument("--idle-timeout", type=float, default=10.0, metavar="S",
+    run.add_argument("--idle-timeout", type=positive, default=10.0, metavar="S",
                      help="lock-step: stop after S s without a frame (default 10)")
-    run.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+    run.add_argument("--startup-timeout", type=positive, default=60.0, metavar="S",
                      help="lock-step: wait at least S s for the bench's first frame "
                           "(default 60)")
     _add_cache_argument(run)
@@ -71,23 +74,23 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="arm, disarm, clear (a fault), release (an E-stop), estop, drive "
                           "(velocity setpoints for --for S, then the robot brakes to rest; "
                           "or --to X Y: go to the point and hold it)")
-    cmd.add_argument("--vx", type=float, default=0.0, help="drive: velocity along x [m/s]")
-    cmd.add_argument("--vy", type=float, default=0.0, help="drive: velocity along y [m/s]")
-    cmd.add_argument("--for", dest="for_s", type=float, default=1.0, metavar="S",
+    cmd.add_argument("--vx", type=finite, default=0.0, help="drive: velocity along x [m/s]")
+    cmd.add_argument("--vy", type=finite, default=0.0, help="drive: velocity along y [m/s]")
+    cmd.add_argument("--for", dest="for_s", type=non_negative, default=1.0, metavar="S",
                      help="drive: send setpoints for S s (default 1)")
-    cmd.add_argument("--to", nargs=2, type=float, metavar=("X", "Y"),
+    cmd.add_argument("--to", nargs=2, type=finite, metavar=("X", "Y"),
                      help="drive: target point [m]: the robot plans a path there within its "
                           "limits and holds it at rest (no timeout; a velocity cancels it)")
-    cmd.add_argument("--speed", type=float, default=0.0, metavar="V",
+    cmd.add_argument("--speed", type=non_negative, default=0.0, metavar="V",
                      help="drive --to: cruise speed [m/s], 0..0.75 in 0.05 steps (default 0: "
                           "the controller's speed limit)")
     add_bus_arguments(cmd)
     cmd.set_defaults(func=_do_command)
     add_monitor_parser(sub)
     tel = sub.add_parser("teleop", help="drive the robot with the arrow keys (setpoints)")
-    tel.add_argument("--step", type=float, default=0.05, metavar="V",
+    tel.add_argument("--step", type=positive, default=0.05, metavar="V",
                      help="velocity change per key press [m/s] (default 0.05)")
-    tel.add_argument("--max-speed", type=float, default=0.5, metavar="V",
+    tel.add_argument("--max-speed", type=positive, default=0.5, metavar="V",
                      help="speed limit of the keys [m/s] (default 0.5)")
     add_bus_arguments(tel)
     tel.set_defaults(func=_do_teleop)
@@ -95,13 +98,13 @@ def _build_parser() -> argparse.ArgumentParser:
                          help="rolling-radius scale from a recorded roll between two marks")
     cal.add_argument("--config", required=True, help="scenario / controller TOML file")
     cal.add_argument("--trace", required=True, help="recorded roll (.log/.asc/.blf/.csv)")
-    cal.add_argument("--distance", type=float, required=True, metavar="M",
+    cal.add_argument("--distance", type=positive, required=True, metavar="M",
                      help="tape-measured distance between the start and end marks [m]")
-    cal.add_argument("--distance-std", type=float, default=0.002, metavar="M",
+    cal.add_argument("--distance-std", type=positive, default=0.002, metavar="M",
                      help="standard deviation of that measurement [m] (default 0.002)")
-    cal.add_argument("--start", type=float, metavar="S",
+    cal.add_argument("--start", type=non_negative, metavar="S",
                      help="roll starts S s after the trace's first frame (at rest)")
-    cal.add_argument("--end", type=float, metavar="S", help="roll ends S s after it")
+    cal.add_argument("--end", type=non_negative, metavar="S", help="roll ends S s after it")
     cal.set_defaults(func=_do_calibrate)
     pre = sub.add_parser("precompile", help="compile the controller's kernels into the cache "
                          "(run at install)")
@@ -126,7 +129,9 @@ def _do_run(args: argparse.Namespace) -> int:
     if args.record_max_bytes is not None and args.record is None:
         print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
         return 2
+    from can_protocol import BusConfig
     from firmware_py.config.controller import load_controller_config
+    from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.core import receive_filters
     from firmware_py.runtime.process import run_controller
 
@@ -150,8 +155,11 @@ def _do_run(args: argparse.Namespace) -> int:
 
 
 def _do_command(args: argparse.Namespace) -> int:
+    from firmware_py.runtime.bus import make_bus
+    from firmware_py.runtime.operator import send_command
+
     if args.what == "drive":
-        from firmware_py.runtime.operator import send_setpoints, send_target
+        from firmware_py.runtime.operator import DriveInterrupted, send_setpoints, send_target
 
         try:
             with make_bus(args.interface, args.channel) as bus:
@@ -159,6 +167,9 @@ def _do_command(args: argparse.Namespace) -> int:
                     n = send_target(bus, args.to[0], args.to[1], args.speed)
                 else:
                     n = send_setpoints(bus, args.vx, args.vy, args.for_s)
+        except DriveInterrupted as exc:
+            print(f"firmware-py: interrupted: {exc}", file=sys.stderr)
+            return 130
         except ValueError as exc:
             print(f"firmware-py command drive: error: {exc}", file=sys.stderr)
             return 2
@@ -176,9 +187,20 @@ def _do_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def _terminal() -> bool:
+    """Whether the keys and the screen are a terminal (curses needs both)."""
+    return sys.stdin.isatty() and sys.stdout.isatty()
+
+
 def _do_teleop(args: argparse.Namespace) -> int:
+    if not _terminal():
+        print("firmware-py teleop: error: the arrow keys need a terminal (stdin and stdout "
+              "are not one); run it in a terminal, or send setpoints with "
+              "'firmware-py command drive'", file=sys.stderr)
+        return 2
     import curses
 
+    from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.operator import TELEOP_HELP, teleop_loop
 
     def loop(screen) -> None:
@@ -200,7 +222,12 @@ def _do_teleop(args: argparse.Namespace) -> int:
         with make_bus(args.interface, args.channel) as bus:
             teleop_loop(bus, read_key, show, args.step, args.max_speed)
 
-    curses.wrapper(loop)
+    try:
+        curses.wrapper(loop)
+    except curses.error as exc:        # e.g. TERM names no terminal curses knows
+        print(f"firmware-py teleop: error: the terminal cannot be driven by curses: {exc}",
+              file=sys.stderr)
+        return 2
     return 0
 
 
@@ -251,7 +278,21 @@ def _configure_cache(args: argparse.Namespace) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``firmware-py``; returns the process exit status."""
+    """Entry point of ``firmware-py``; returns the process exit status (130 after
+    Ctrl-C before the loop runs or during a command: the loop itself stops cleanly on
+    SIGINT, :mod:`can_protocol.shell`)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("firmware-py: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    from can_protocol.recording import RecordingError
+    from firmware_py.config.typed import ConfigError
+    from firmware_py.runtime.bus import BusSpecError
+
     args = _build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")

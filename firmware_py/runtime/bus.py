@@ -19,6 +19,7 @@ logging these skip python-can's per-frame bookkeeping; frames are unchanged.
 
 from __future__ import annotations
 
+import errno
 import queue
 import time
 from typing import Any
@@ -27,7 +28,8 @@ import can
 from can.bus import LOG as _LOG
 from can.interfaces.virtual import VirtualBus
 
-__all__ = ["INTERFACES", "BusSpecError", "make_bus", "add_bus_arguments"]
+__all__ = ["INTERFACES", "BusSpecError", "BusUnavailable", "make_bus", "add_bus_arguments",
+           "socketcan_hint"]
 
 INTERFACES: tuple[str, ...] = ("virtual", "socketcan", "udp_multicast")
 _Message = can.Message
@@ -57,6 +59,27 @@ def _copy(msg: can.Message, timestamp: float, channel: Any, is_rx: bool) -> can.
 
 class BusSpecError(ValueError):
     """An unknown interface or a missing channel."""
+
+
+class BusUnavailable(OSError):
+    """The interface cannot be opened here; the message says why and what to do."""
+
+
+def socketcan_hint(exc: OSError, channel: str) -> str:
+    """One line for an ``OSError`` of opening SocketCAN channel ``channel``: what is
+    missing (the kernel's CAN support, the interface) and how to get it."""
+    vcan = (f"'sudo ip link add dev {channel} type vcan && sudo ip link set up {channel}'")
+    if exc.errno in (errno.EAFNOSUPPORT, errno.EPROTONOSUPPORT):
+        return (f"socketcan channel {channel!r}: this kernel has no SocketCAN ({exc.strerror}); "
+                f"load it with 'sudo modprobe can_raw vcan' and create the channel with "
+                f"{vcan}, or run the command inside the bench's VM: 'hil-bench vm run -- ...'")
+    if exc.errno == errno.ENODEV:
+        return (f"socketcan channel {channel!r}: no such CAN interface (see 'ip link'); "
+                f"a virtual one: {vcan}")
+    if exc.errno == errno.ENETDOWN:
+        return f"socketcan channel {channel!r}: the interface is down ('sudo ip link set up " \
+               f"{channel}')"
+    return f"socketcan channel {channel!r}: {exc}"
 
 
 class _VirtualBus(VirtualBus):
@@ -185,8 +208,16 @@ def make_bus(interface: str, channel: str, *, receive_own_messages: bool = False
                                       receive_own_messages=receive_own_messages, **kwargs)
     if fd:
         kwargs["fd"] = True
-    return can.Bus(interface=interface, channel=channel, ignore_config=True,
-                   receive_own_messages=receive_own_messages, can_filters=can_filters, **kwargs)
+    try:
+        return can.Bus(interface=interface, channel=channel, ignore_config=True,
+                       receive_own_messages=receive_own_messages, can_filters=can_filters,
+                       **kwargs)
+    except OSError as exc:
+        if interface != "socketcan":
+            raise
+        err = BusUnavailable(socketcan_hint(exc, channel))
+        err.errno = exc.errno
+        raise err from None
 
 
 def add_bus_arguments(parser: Any, default_interface: str = "socketcan",

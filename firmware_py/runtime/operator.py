@@ -6,14 +6,13 @@ Each command is one E2E-protected frame. Its alive counter must follow the previ
 command's (the receiver rejects a repeated counter and a jump), so the counter of each
 stream is kept in a small state file between invocations; without it the first command
 after a reboot of the tool may be rejected once as a counter jump (the receiver then
-re-synchronises and the next one is accepted).
+re-synchronises and the next one is accepted); where it lives and how it is kept
+safe: :mod:`firmware_py.runtime.counters`.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -21,9 +20,11 @@ from pathlib import Path
 import can
 
 import can_protocol as cp
+from firmware_py.runtime.counters import default_state_file, read_counters, write_counters
 
-__all__ = ["COMMANDS", "send_command", "default_state_file", "send_setpoints", "teleop_key",
-           "SETPOINT_RATE_HZ", "send_target", "teleop_loop", "TELEOP_HELP"]
+__all__ = ["COMMANDS", "send_command", "default_state_file", "DriveInterrupted",
+           "send_setpoints", "teleop_key", "SETPOINT_RATE_HZ", "send_target", "teleop_loop",
+           "TELEOP_HELP"]
 
 SETPOINT_RATE_HZ = 20.0  # the DBC's allowance for Setpoint; the controller's timeout is longer
 
@@ -33,24 +34,28 @@ COMMANDS: dict[str, cp.ArmCommand | None] = {
 }
 
 
-def default_state_file() -> Path:
-    base = os.environ.get("XDG_RUNTIME_DIR") or os.environ.get("TMPDIR") or "/tmp"
-    return Path(base) / "firmware-py-operator.json"
+class DriveInterrupted(KeyboardInterrupt):
+    """Ctrl-C while setpoints or a target went out; the message says what was sent."""
+
+
+def _counter(counters: dict, key: str) -> int:
+    try:
+        return int(counters.get(key, 0)) % 16
+    except (TypeError, ValueError):
+        return 0
 
 
 def send_command(bus: can.BusABC, command: str, config: cp.BusConfig | None = None,
                  state_file: Path | None = None) -> can.Message:
-    """Send ``command`` (a key of :data:`COMMANDS`) as the bench/operator node; return it."""
+    """Send ``command`` (a key of :data:`COMMANDS`) as the bench/operator node; return it.
+
+    ``state_file``: the counter file (None: :func:`default_state_file`)."""
     if command not in COMMANDS:
         raise ValueError(f"command {command!r} is not one of {list(COMMANDS)}")
     cfg = config or cp.BusConfig()
-    state_file = state_file or default_state_file()
-    try:
-        counters = json.loads(state_file.read_text())
-    except (OSError, ValueError):
-        counters = {}
+    path, counters = read_counters(state_file)
     key = "estop" if command == "estop" else "arm_cmd"
-    counter = int(counters.get(key, 0)) % 16
+    counter = _counter(counters, key)
     if command == "estop":
         frame = cp.EStop(cfg.bench, counter, cp.FaultReason.OPERATOR)
         fid = cp.frame_id(cfg, cp.Function.ESTOP, cfg.bench)
@@ -61,18 +66,8 @@ def send_command(bus: can.BusABC, command: str, config: cp.BusConfig | None = No
     msg = can.Message(arbitration_id=fid, is_extended_id=False, data=data, dlc=len(data))
     bus.send(msg)
     counters[key] = (counter + 1) % 16
-    try:
-        state_file.write_text(json.dumps(counters))
-    except OSError:
-        pass
+    write_counters(path, counters)
     return msg
-
-
-def _counters(state_file: Path) -> dict:
-    try:
-        return json.loads(state_file.read_text())
-    except (OSError, ValueError):
-        return {}
 
 
 def send_setpoints(bus: can.BusABC, vx: float, vy: float, duration_s: float,
@@ -87,30 +82,48 @@ def send_setpoints(bus: can.BusABC, vx: float, vy: float, duration_s: float,
     n = max(1, int(round(duration_s * rate_hz)))
     return _send_counted(bus, cfg, cp.Function.SETPOINT, "setpoint", n, rate_hz, sleep,
                          state_file,
-                         lambda alive: cp.Setpoint(cfg.controller, alive, 0, vx, vy))
+                         lambda alive: cp.Setpoint(cfg.controller, alive, 0, vx, vy),
+                         stop=lambda alive: cp.Setpoint(cfg.controller, alive, 0, 0.0, 0.0))
 
 
 def _send_counted(bus: can.BusABC, cfg: cp.BusConfig, function: cp.Function, key: str,
                   n: int, rate_hz: float, sleep: Callable[[float], None],
-                  state_file: Path | None, frame: Callable[[int], object]) -> int:
+                  state_file: Path | None, frame: Callable[[int], object],
+                  stop: Callable[[int], object] | None = None) -> int:
     """Send ``frame(alive)`` ``n`` times at ``rate_hz``, the alive counter carried on from
-    the last call of this kind (``state_file``, so that separate commands are not seen as
-    repeats by the controller's E2E check); returns ``n``."""
-    state_file = state_file or default_state_file()
-    counters = _counters(state_file)
+    the last call of this kind (the counter file, so that separate commands are not seen
+    as repeats by the controller's E2E check); returns ``n``.
+
+    Ctrl-C (KeyboardInterrupt) in between sends ``stop(alive)`` (a zero setpoint: the
+    robot brakes at once rather than after the controller's setpoint timeout), saves the
+    counter of what went out and raises :class:`DriveInterrupted` saying so."""
+    path, counters = read_counters(state_file)
     fid = cp.frame_id(cfg, function, cfg.controller)
-    start = int(counters.get(key, 0)) % 16     # the alive counter of the last call
-    for k in range(n):
-        data = cp.encode_payload(frame((start + k) % 16))
+    start = _counter(counters, key)            # the alive counter of the last call
+    sent = 0
+
+    def send(payload: object) -> None:
+        nonlocal sent
+        data = cp.encode_payload(payload)
         bus.send(can.Message(arbitration_id=fid, is_extended_id=False, data=data,
                              dlc=len(data)))
-        if k + 1 < n:
-            sleep(1.0 / rate_hz)
-    counters[key] = (start + n) % 16
+        sent += 1
+
     try:
-        state_file.write_text(json.dumps(counters))
-    except OSError:
-        pass
+        for k in range(n):
+            send(frame((start + k) % 16))
+            if k + 1 < n:
+                sleep(1.0 / rate_hz)
+    except KeyboardInterrupt:
+        done = sent
+        if stop is not None:
+            send(stop((start + sent) % 16))
+        raise DriveInterrupted(f"sent {done} of {n} {key} frames"
+                               + (", then a zero setpoint (the robot brakes to rest)"
+                                  if stop is not None else "")) from None
+    finally:
+        counters[key] = (start + sent) % 16
+        write_counters(path, counters)
     return n
 
 

@@ -95,6 +95,7 @@ def test_firmware_py_teleop_reads_the_terminal_and_shows_the_speed(
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
     screen = FakeScreen(["KEY_UP", "", "KEY_LEFT", "q"])
     monkeypatch.setattr(curses, "wrapper", lambda fn: fn(screen))
+    monkeypatch.setattr("firmware_py.cli._terminal", lambda: True)
     monkeypatch.setattr("time.sleep", lambda s: None)
     with can.Bus(interface="virtual", channel="teleop-cli", ignore_config=True) as rxbus:
         code = main(["teleop", "--step", "0.1", "--interface", "virtual",
