@@ -48,9 +48,11 @@ __all__ = [
     "encode_step",
     "encode_step_done",
     "encode_torque_cmd",
+    "signal_range",
 ]
 
-CODECS: dict[Function, Codec] = {f: build_codec(layout) for f, layout in layouts().items()}
+_LAYOUTS = layouts()
+CODECS: dict[Function, Codec] = {f: build_codec(layout) for f, layout in _LAYOUTS.items()}
 
 _DECODE: dict[Function, Callable[[int, Any], Any]] = {f: c.decode for f, c in CODECS.items()}
 _FUNCTION_OF: dict[type, Function] = {cls: f for f, cls in FRAME_TYPES.items()}
@@ -67,6 +69,19 @@ _dec_step = CODECS[Function.STEP].decode
 _enc_step = CODECS[Function.STEP].encode
 _dec_step_done = CODECS[Function.STEP_DONE].decode
 _enc_step_done = CODECS[Function.STEP_DONE].encode
+
+
+def signal_range(function: Function, signal: str) -> tuple[float, float]:
+    """The DBC's ``[minimum, maximum]`` of ``signal`` in the frames of ``function``
+    (what the codecs encode; a value outside raises :class:`EncodeError`).
+
+    >>> signal_range(Function.TORQUE_CMD, "Torque")
+    (-30, 30)
+    """
+    for sig in _LAYOUTS[function].signals:
+        if sig.name == signal:
+            return sig.minimum, sig.maximum
+    raise KeyError(f"{function.name} has no signal {signal!r}")
 
 
 def encode_torque_cmd(node: int, torque_nm: float, counter: int,

@@ -21,7 +21,7 @@ from firmware_py.config.controller import (
     ReferenceConfig,
     ScenarioInfo,
     build_composite,
-    check_reference,
+    check_loaded,
     params_class,
 )
 from firmware_py.config.drives import DrivesConfig
@@ -156,7 +156,7 @@ SCENARIO_SPECIAL = {**SPECIAL, "plant": _build_plant, "initial": _build_initial}
 def scenario_from_mapping(raw: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
     """:class:`Scenario` from an already parsed mapping (tables as in the TOML file);
     ``base_dir`` is where a relative ``[reference] file`` is read from."""
-    return check_reference(build_composite(Scenario, raw, SCENARIO_SPECIAL), base_dir)
+    return check_loaded(build_composite(Scenario, raw, SCENARIO_SPECIAL), base_dir)
 
 
 def load_scenario(path: str | Path) -> Scenario:

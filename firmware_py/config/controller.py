@@ -13,7 +13,7 @@ import dataclasses
 import math
 import types
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
@@ -21,6 +21,7 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 from can_protocol.ids import BusConfig
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.localizer import LocalizerParams
+from firmware_py.config.overrides import override_mapping
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
@@ -33,6 +34,7 @@ __all__ = [
     "ScenarioInfo", "ReferenceConfig", "LimitsConfig", "AdaptationConfig", "LawConfig",
     "ControllerConfig", "load_controller_config", "controller_config_from_mapping",
     "build_composite", "BENCH_ONLY_TABLES", "params_class", "check_reference",
+    "check_loaded", "check_drives",
 ]
 
 # Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
@@ -237,7 +239,27 @@ def controller_config_from_mapping(raw: Mapping[str, Any], base_dir: Path | None
                                                        dataclasses.fields(ControllerConfig)})
     ignore = tuple(t for t in from_scenario if t in BENCH_ONLY_TABLES)
     cfg = build_composite(ControllerConfig, raw, SPECIAL, ignore)
+    return check_loaded(cfg, base_dir)
+
+
+def check_loaded(cfg: Any, base_dir: Path | None = None) -> Any:
+    """The checks of a built composite that look across its tables, at load:
+    :func:`check_drives`, then :func:`check_reference` (returns its ``cfg``)."""
+    check_drives(cfg)
     return check_reference(cfg, base_dir)
+
+
+def check_drives(cfg: Any) -> None:
+    """The drive family of ``[drives] kind`` exists and can run the table (two joints
+    for ODrive and moteus, free CAN ids): a :class:`ConfigError` at load, not when the
+    controller starts."""
+    drives = getattr(cfg, "drives", None)
+    if drives is None:
+        return
+    # the families are plugins, imported only when a file names one (firmware_py.drives)
+    from firmware_py.drives import family_class
+
+    family_class(drives.kind).check_config(drives, cfg)
 
 
 def check_reference(cfg: Any, base_dir: Path | None = None) -> Any:
@@ -259,13 +281,21 @@ def check_reference(cfg: Any, base_dir: Path | None = None) -> Any:
     return cfg
 
 
-def load_controller_config(path: str | Path) -> ControllerConfig:
-    """Read a scenario TOML file and build the controller's view of it.
+def load_controller_config(path: str | Path, overrides: Iterable[str] = ()
+                           ) -> ControllerConfig:
+    """Read a scenario TOML file and build the controller's view of it, with the
+    ``KEY=VALUE`` ``overrides`` set first (:mod:`firmware_py.config.overrides`: they pass
+    the same checks as the file).
 
-    Errors (:class:`ConfigError`) name the file and the bad ``table.key`` with its value.
+    Errors (:class:`ConfigError`) name the file (and the overrides) and the bad
+    ``table.key`` with its value.
     """
-    raw = load_toml(path)
+    overrides = list(overrides)
+    where = f"{path} (with --set {' '.join(overrides)})" if overrides else str(path)
     try:
+        raw = override_mapping(load_toml(path), overrides)
         return controller_config_from_mapping(raw, Path(path).parent)
     except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+        if str(exc).startswith(f"{path}: "):     # load_toml's errors name the file already
+            raise
+        raise ConfigError(f"{where}: {exc}") from None

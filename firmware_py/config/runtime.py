@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from can_protocol.codecs import signal_range
+from can_protocol.ids import Function
 from firmware_py.config.typed import require
 
 __all__ = ["RuntimeConfig"]
@@ -22,7 +24,8 @@ class RuntimeConfig:
     no accepted frame for more than this many periods is stale; e2e_reject_limit /
     e2e_window_periods : more rejections than the limit within the window is a fault;
     overrun_limit : overruns in a row that fault; torque_limit_nm [N m] and
-    slew_limit_nm_per_s [N m/s] : the final clamp applied after the law;
+    slew_limit_nm_per_s [N m/s] : the final clamp applied after the law (no larger than
+    the DBC's TorqueCmd ``Torque`` range, so that every clamped torque can be sent);
     status_period_s : controller status period [s]; motor_heartbeat_timeout_s : motor
     status silence that faults, 0 disables; sched_fifo_priority (0 = off), mlockall,
     cpu_affinity : optional real-time hardening; estimator : ``"ekf"`` (the shell EKF) or
@@ -57,6 +60,11 @@ class RuntimeConfig:
                 f"must be >= 1, got {self.overrun_limit!r}")
         require(self.torque_limit_nm > 0.0, "torque_limit_nm",
                 f"must be > 0, got {self.torque_limit_nm!r}")
+        low, high = signal_range(Function.TORQUE_CMD, "Torque")
+        carried = min(-low, high)
+        require(self.torque_limit_nm <= carried, "torque_limit_nm",
+                f"{self.torque_limit_nm!r} N m is more than the bus carries: the DBC's "
+                f"TorqueCmd Torque signal spans {low:g}..{high:g} N m")
         require(self.slew_limit_nm_per_s > 0.0, "slew_limit_nm_per_s",
                 f"must be > 0, got {self.slew_limit_nm_per_s!r}")
         require(self.status_period_s > 0.0, "status_period_s",

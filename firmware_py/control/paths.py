@@ -55,9 +55,14 @@ def read_path_csv(path: str | Path, where: str = "reference.file"
     Raises :class:`ConfigError` naming the file and line of anything malformed."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{where}: cannot read {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{where}: {path}: not a text (UTF-8) CSV file: byte "
+                          f"0x{exc.object[exc.start]:02X} at offset {exc.start}") from None
+    if "\0" in text:
+        raise ConfigError(f"{where}: {path}: not a text CSV file (it holds NUL bytes)")
     lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
              if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:

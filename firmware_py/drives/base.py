@@ -19,8 +19,18 @@ import can
 
 import can_protocol as cp
 from firmware_py.config.drives import DrivesConfig
+from firmware_py.config.typed import ConfigError
 
-__all__ = ["DriveFamily"]
+__all__ = ["DriveFamily", "check_two_joints"]
+
+
+def check_two_joints(drives: DrivesConfig) -> None:
+    """ConfigError unless ``[[drives.joints]]`` gives the ball robot's two joints."""
+    if len(drives.joints) != 2:
+        raise ConfigError(f"drives.joints: the ball robot has two joints, got "
+                          f"{len(drives.joints)} [[drives.joints]] tables (kind = "
+                          f"{drives.kind!r} needs one per joint, docs/drives.md)")
+
 
 
 class DriveFamily(ABC):
@@ -44,6 +54,13 @@ class DriveFamily(ABC):
         self.drives = drives
         self.config = config
         self.host = host
+
+    @classmethod
+    def check_config(cls, drives: DrivesConfig, config: Any) -> None:
+        """Raise :class:`~firmware_py.config.typed.ConfigError` naming ``drives.<key>`` if
+        the family cannot run ``drives`` in ``config``; called when the file is loaded
+        (:func:`firmware_py.config.controller.check_drives`) and by the constructor."""
+        return None
 
     def contract_handlers(self) -> dict[type, Callable[[Any, float], None]]:
         """Handlers for frame types of the sphere contract this family consumes."""

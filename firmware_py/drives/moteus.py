@@ -37,8 +37,7 @@ import can_protocol as cp
 import can_protocol.moteus as mo
 from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.config.runtime import RuntimeConfig
-from firmware_py.config.typed import ConfigError
-from firmware_py.drives.base import DriveFamily
+from firmware_py.drives.base import DriveFamily, check_two_joints
 
 __all__ = ["MoteusDrives"]
 
@@ -72,11 +71,13 @@ class MoteusDrives(DriveFamily):
     raw_extended = True
     fd = True
 
+    @classmethod
+    def check_config(cls, drives: DrivesConfig, config: Any) -> None:
+        check_two_joints(drives)
+
     def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
         super().__init__(drives, config, host)
-        if len(drives.joints) != 2:
-            raise ConfigError(f"drives.joints: the ball robot has two joints, "
-                              f"got {len(drives.joints)} [[drives.joints]] tables")
+        self.check_config(drives, config)
         rt = getattr(config, "runtime", None) or RuntimeConfig()
         hid = drives.host_id
         self.servos = [

@@ -37,7 +37,7 @@ import can_protocol.odrive as od
 from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
-from firmware_py.drives.base import DriveFamily
+from firmware_py.drives.base import DriveFamily, check_two_joints
 
 __all__ = ["ODriveDrives", "check_id_overlap"]
 
@@ -88,13 +88,14 @@ class ODriveDrives(DriveFamily):
     #: fresh once the start checks have passed: until then the controller is not ready
     streams = ("drives_started",)
 
+    @classmethod
+    def check_config(cls, drives: DrivesConfig, config: Any) -> None:
+        check_two_joints(drives)
+        check_id_overlap(drives, getattr(config, "bus", None) or cp.BusConfig())
+
     def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
         super().__init__(drives, config, host)
-        if len(drives.joints) != 2:
-            raise ConfigError(f"drives.joints: the ball robot has two joints, "
-                              f"got {len(drives.joints)} [[drives.joints]] tables")
-        bus = getattr(config, "bus", None) or cp.BusConfig()
-        check_id_overlap(drives, bus)
+        self.check_config(drives, config)
         rt = getattr(config, "runtime", None) or RuntimeConfig()
         self.fw = drives.firmware
         self.codecs = od.CODECS[self.fw]

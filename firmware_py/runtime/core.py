@@ -12,6 +12,8 @@ encode:
 3. the law (``[law] kind`` from the registry) gives the torque of eq. (41) or of the
    robot variant, held over the period (zero-order hold);
 4. the final torque clamp and slew limit are applied whatever the law did;
+   an exception in steps 3-5 is a fault (``law_error:<exception>``, zero torque), never
+   the end of the control loop;
 5. torque commands (zero and mode IDLE unless ``running``), status frames and, in
    lock-step, the step-done frame are encoded.
 
@@ -194,7 +196,12 @@ class ControllerCore(FrameIntake, FrameOutput):
             self.limiter.reset()
             self._t_run0 = now
             sup.start_running()
-        tau = self._control(now) if sup.state == "running" else None
+        tau = None
+        if sup.state == "running":
+            try:
+                tau = self._control(now)
+            except Exception as exc:  # noqa: BLE001 - no error of the law may end the loop
+                self._period_error("the law", exc)
         running = sup.state == "running"
         if tau is None or not running:
             tau = np.zeros(self.law.n_tau)
@@ -203,7 +210,14 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.tau = tau
         frames = self._events
         self._events = []
-        frames.extend(self.drives.torque_frames(tau.tolist(), running, now))
+        try:
+            frames.extend(self.drives.torque_frames(tau.tolist(), running, now))
+        except Exception as exc:  # noqa: BLE001 - a torque the drive frames cannot carry
+            self._period_error("the torque frames", exc)
+            running = False
+            self.tau = tau = np.zeros(self.law.n_tau)
+            self.limiter.reset()
+            frames.extend(self.drives.torque_frames(tau.tolist(), False, now))
         # the test of :meth:`_status`, here so that a tick without status frames builds no list
         state = sup.state
         if self._setpoints is not None:
@@ -217,6 +231,13 @@ class ControllerCore(FrameIntake, FrameOutput):
             frames.append(self.tx.step_done(pending[0], status=status, timestamp=now))
             self._pending_step = None
         return frames
+
+    def _period_error(self, where: str, exc: Exception) -> None:
+        # an exception in the law or the encoding of its torques (a bug, or a value the
+        # bus cannot carry) is a fault like a non-finite torque: zero torque from this
+        # period on, the reason in the status frame and the log
+        log.error("fault: %s raised %s: %s", where, type(exc).__name__, exc)
+        self._fault(f"law_error:{type(exc).__name__}")
 
     def _restart_estimator(self) -> None:
         # The loop ticks (and the estimator predicts) from its start, before the first

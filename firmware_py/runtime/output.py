@@ -36,6 +36,7 @@ _REASON_PREFIX = {
     "law_nonfinite": cp.FaultReason.LAW_NONFINITE, "singularity": cp.FaultReason.SINGULARITY,
     "bus_error": cp.FaultReason.BUS_ERROR, "overrun": cp.FaultReason.OVERRUN,
     "motor_fault": cp.FaultReason.MOTOR_FAULT, "law_fault": cp.FaultReason.OTHER,
+    "law_error": cp.FaultReason.OTHER,
     # the drive families' own faults (firmware_py.drives): detail = the drive's node
     "drive_fault": cp.FaultReason.MOTOR_FAULT, "drive_state": cp.FaultReason.MOTOR_FAULT,
     "drive_stale": cp.FaultReason.MOTOR_FAULT, "drive_conflict": cp.FaultReason.MOTOR_FAULT,

@@ -101,6 +101,10 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
         finally:
             now = core.law_time
             send_frames(core, bus, core.shutdown_frames(now), now, sink)
+            malformed = getattr(bus, "malformed", 0)     # udp_multicast: stray datagrams
+            if malformed:
+                log.warning("controller: %d datagrams on %s were no CAN frame (dropped)",
+                            malformed, bus.channel_info)
             if isinstance(sink, WallClockRecording):
                 sink.flush()
                 log.info("controller: %s", sink.summary())

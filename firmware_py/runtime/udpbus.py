@@ -9,13 +9,18 @@ A CAN controller never receives its own frames; a recorder would write them twic
 bus remembers the datagrams it sent (the last ``MEMORY``) and drops the first received
 copy of each. Receive stamps are the kernel's (``SO_TIMESTAMPNS``, the wall clock, as on
 SocketCAN); filters are applied in Python, each poll reading on past the frames they
-drop. The channel is ``GROUP`` or ``GROUP:PORT`` (IPv6: ``[GROUP]:PORT``): on
+drop. A datagram that is no frame (anything else sent to the group's port: it is open
+to every program on the computer) is counted (:attr:`OwnlessUdpMulticastBus.malformed`),
+logged once and dropped, as SocketCAN never hands over a malformed frame; python-can's
+own bus raises ``CanOperationError`` there, which a controller takes for a lost bus.
+The channel is ``GROUP`` or ``GROUP:PORT`` (IPv6: ``[GROUP]:PORT``): on
 Linux a socket bound to a port receives every group joined on it, so two buses apart
 need two ports, not only two groups.
 """
 
 from __future__ import annotations
 
+import logging
 import re
 import time
 from collections import Counter, deque
@@ -26,6 +31,8 @@ from can.interfaces.udp_multicast import UdpMulticastBus
 from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 
 __all__ = ["OwnlessUdpMulticastBus", "split_channel"]
+
+log = logging.getLogger(__name__)
 
 #: datagrams remembered for their loopback copy (it arrives within microseconds)
 MEMORY = 1024
@@ -49,6 +56,8 @@ class OwnlessUdpMulticastBus(UdpMulticastBus):
         self.channel_info = f"udp_multicast {group}:{port}"
         self._sent: Counter[bytes] = Counter()
         self._order: deque[bytes] = deque()
+        #: datagrams received that were no frame (dropped)
+        self.malformed = 0
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self.protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
@@ -86,8 +95,13 @@ class OwnlessUdpMulticastBus(UdpMulticastBus):
                 continue
             try:
                 msg = unpack_message(data, replace={"timestamp": stamp}, check=True)
-            except Exception as exc:  # noqa: BLE001 - python-can's own wrapping
-                raise can.CanOperationError("could not unpack a received frame") from exc
+            except Exception as exc:  # noqa: BLE001 - msgpack's and Message's own errors
+                self.malformed += 1
+                if self.malformed == 1:
+                    log.warning("%s: dropped a datagram that is no CAN frame (%d bytes: "
+                                "%s); further ones are only counted", self.channel_info,
+                                len(data), exc)
+                continue
             if self.protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
                 continue
             # the filters here, not in BusABC.recv: a poll there gives up at the first

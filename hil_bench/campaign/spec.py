@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from firmware_py.config.typed import ConfigError, build, load_toml, require
-from hil_bench.emulator.config import FAULT_KINDS
+from hil_bench.emulator.config import FAULT_KINDS, FaultEvent
 
 __all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "InputSpec",
            "CampaignSpec", "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "NO_FAULT"]
@@ -95,6 +95,12 @@ class FaultWindow:
     duration_s: float | None = 1.0
     fraction: float = 0.5
     delay_s: float = 0.02
+
+    def __post_init__(self) -> None:
+        # the checks of the event every draw's fault becomes (faults_for), at load rather
+        # than in the first run that injects one
+        FaultEvent(kind=FAULT_KINDS[0], target=self.target, start_s=self.start_s,
+                   duration_s=self.duration_s, fraction=self.fraction, delay_s=self.delay_s)
 
 
 @dataclass(frozen=True)

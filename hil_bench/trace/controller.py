@@ -1,9 +1,10 @@
 """Build the controller core that a replay feeds, from a scenario file plus overrides.
 
-``--set law.gains.k=20`` style overrides change one field of the frozen
-configuration (``dataclasses.replace`` along the dotted path; the value is read as
-a TOML value), so a recorded run can be replayed against a changed gain to see
-where and how the commands would have differed.
+``--set law.gains.k=20`` style overrides change one key of the scenario file before its
+configuration is built (:mod:`firmware_py.config.overrides`: the value is read as a TOML
+value and checked like the file's), so a recorded run can be replayed against a changed
+gain to see where and how the commands would have differed. :func:`apply_override`
+changes one field of an already built frozen configuration.
 """
 
 from __future__ import annotations
@@ -11,10 +12,10 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import os
-import tomllib
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from firmware_py.config.overrides import parse_override
 from hil_bench.trace.replay import CoreLike
 
 __all__ = ["apply_override", "apply_overrides", "load_core_factory", "CoreUnavailable"]
@@ -51,21 +52,12 @@ def apply_override(config: Any, path: str, value: Any) -> Any:
     return dataclasses.replace(config, **{head: new})
 
 
-def _parse(assignment: str) -> tuple[str, Any]:
-    key, sep, text = assignment.partition("=")
-    if not sep or not key.strip():
-        raise ValueError(f"override {assignment!r} is not KEY=VALUE")
-    try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text.strip()  # a bare word is a string, e.g. kind=hoop_backstepping
-    return key.strip(), value
-
-
 def apply_overrides(config: Any, assignments: Iterable[str]) -> Any:
-    """Apply ``KEY=VALUE`` overrides in order (see :func:`apply_override`)."""
+    """Apply ``KEY=VALUE`` overrides in order (see :func:`apply_override`) to a built
+    configuration; a scenario file's overrides go through its checks instead
+    (:func:`load_core_factory`)."""
     for assignment in assignments:
-        config = apply_override(config, *_parse(assignment))
+        config = apply_override(config, *parse_override(assignment))
     return config
 
 
@@ -85,6 +77,8 @@ def load_core_factory(config_path: str | os.PathLike[str],
         core_module = importlib.import_module("firmware_py.runtime.core")
     except ImportError as exc:
         raise CoreUnavailable(f"the controller core cannot be imported: {exc}") from exc
-    config = apply_overrides(loader.load_controller_config(config_path), overrides)
+    # the overrides are set in the file's tables and checked with them (a bad value is a
+    # ConfigError naming the key, as in the file)
+    config = loader.load_controller_config(config_path, list(overrides))
     core_class = core_module.ControllerCore
     return lambda: core_class(config)

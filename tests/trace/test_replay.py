@@ -9,6 +9,7 @@ from pathlib import Path
 import can
 import pytest
 
+from firmware_py.config.typed import ConfigError
 from hil_bench.trace.controller import apply_override, load_core_factory
 from hil_bench.trace.decode import load_dbc
 from hil_bench.trace.frames import Trace
@@ -77,7 +78,8 @@ def test_changed_gain_names_the_first_differing_frame(lockstep_trace: tuple[Path
 
 def test_unknown_override_is_a_clear_error(lockstep_trace: tuple[Path, Path]) -> None:
     _, scenario = lockstep_trace
-    with pytest.raises(KeyError, match="no field 'kx'"):
+    with pytest.raises(ConfigError, match=r"with --set law.gains.kx=1\): law.gains.kx: "
+                                          r"unknown key"):
         load_core_factory(scenario, ["law.gains.kx=1"])
 
 
