@@ -73,3 +73,23 @@ def test_without_keeps_the_draws(tiny):
     assert any(faults_for(tiny, draw(tiny, d), 0) is not None for d in range(6))
     with pytest.raises(ConfigError, match="no such input"):
         tiny.without("nope")
+
+
+@pytest.mark.parametrize("faults,where,reason", [
+    ("start_s = -5", "faults.start_s", "must be >= 0, got -5.0"),
+    ("duration_s = -1", "faults.duration_s", "must be > 0, got -1.0"),
+    ("duration_s = 0", "faults.duration_s", "must be > 0, got 0.0"),
+    ("fraction = 7", "faults.fraction", "must be in [0, 1], got 7.0"),
+    ("delay_s = -0.5", "faults.delay_s", "must be >= 0, got -0.5"),
+    ('target = "gps"', "faults.target", "'gps' is not one of"),
+])
+def test_a_fault_window_outside_the_events_ranges_is_refused_at_load(tmp_path, faults, where,
+                                                                     reason):
+    """The checks of the injected event (hil_bench.emulator.config.FaultEvent) at load, not
+    in the first run that injects one."""
+    p = tmp_path / "bad.toml"
+    p.write_text(f"{TINY}\n[faults]\n{faults}\n")
+    with pytest.raises(ConfigError) as exc:
+        load_spec(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: {where}: ") and reason in msg, msg
