@@ -326,3 +326,40 @@ def test_arm_refused_until_every_drive_heartbeat_is_heard(config, caplog) -> Non
     assert not arm_ids & {m.arbitration_id for m in out}
     step(core, robot, 2, extra=[robot.arm(2 * T)])      # heard now: armed and running
     assert core.state == "running"
+
+
+class RaisingLaw(FakeLaw):
+    """A law whose step raises (a bug in a law, a value its kernels reject)."""
+
+    def step(self, t, meas, z):
+        raise RuntimeError("kernel says no")
+
+
+def test_an_exception_in_the_law_is_a_fault_with_zero_torque(config, caplog) -> None:
+    core, robot = running_core(config)
+    core.law = RaisingLaw(core.law)
+    with caplog.at_level("ERROR", logger="firmware_py.runtime.core"):
+        out = step(core, robot, 2)
+    assert core.state == "fault" and core.fault_reason == "law_error:RuntimeError"
+    assert torques(out) and all(c.torque_nm == 0 and c.mode == cp.TorqueMode.IDLE
+                                for c in torques(out))
+    assert "the law raised RuntimeError: kernel says no" in caplog.text
+    status_id = cp.frame_id(BUS, cp.Function.CONTROLLER_STATUS, BUS.controller)
+    status = [cp.decode_payload(cp.Function.CONTROLLER_STATUS, BUS.controller, bytes(m.data))
+              for m in out if m.arbitration_id == status_id]
+    assert status and status[-1].fault_reason == cp.FaultReason.OTHER
+    assert all(c.torque_nm == 0 for c in torques(step(core, robot, 3)))   # latched
+
+
+def test_a_torque_the_frames_cannot_carry_is_a_fault_not_an_exception(config, caplog) -> None:
+    """A torque outside the DBC's Torque range (a clamp above it: load refuses one in a
+    file, here it is forced on the core) makes the encoder raise inside the period: the
+    tick ends in a fault and sends zero torque in the same period."""
+    core, robot = running_core(config)
+    core.law = FakeLaw(core.law, tau=[1000.0, 0.0])
+    core.limiter.tau_max = core.limiter.slew = 1e9
+    with caplog.at_level("ERROR", logger="firmware_py.runtime.core"):
+        out = step(core, robot, 2)
+    assert core.state == "fault" and core.fault_reason == "law_error:EncodeError"
+    assert "the torque frames raised EncodeError" in caplog.text
+    assert torques(out) and all(c.torque_nm == 0 for c in torques(out))

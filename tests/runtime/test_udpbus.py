@@ -87,3 +87,32 @@ def test_a_poll_reads_past_its_own_copies_and_filtered_frames() -> None:
     finally:
         a.shutdown()
         b.shutdown()
+
+
+def test_a_stray_datagram_is_counted_and_dropped_not_a_bus_error(caplog) -> None:
+    """Anything sent to the group's port that is no frame (a port scan, another program's
+    datagram) is dropped like a malformed frame on SocketCAN: the frames behind it come
+    through and the bus stays up (python-can's own bus raises CanOperationError, which a
+    controller takes for a lost bus: bus_error)."""
+    import socket
+
+    channel = _channel()
+    a, b = _open_pair(channel)
+    group, port = split_channel(channel)
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    raw.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+    try:
+        for junk in (b"hello", b"\x93\x01\x02\x03", b"\xc1"):
+            raw.sendto(junk, (group, port))
+        a.send(can.Message(arbitration_id=0x42, data=b"\x05", is_extended_id=False))
+        with caplog.at_level("WARNING", logger="firmware_py.runtime.udpbus"):
+            got = b.recv(timeout=1.0)
+        if got is None and b.malformed == 0:
+            pytest.skip("udp_multicast does not deliver on this host")
+        assert got is not None and got.arbitration_id == 0x42
+        assert b.malformed == 3
+        assert caplog.text.count("dropped a datagram that is no CAN frame") == 1
+    finally:
+        raw.close()
+        a.shutdown()
+        b.shutdown()
