@@ -52,6 +52,7 @@ from can.util import channel2int
 from can_protocol.outputs import OutputPathError, check_output_file
 
 __all__ = ["Recorder", "RecordingError", "open_recorder", "parse_size", "size_argument",
+           "recording_target", "recording_argument",
            "SUPPORTED_SUFFIXES", "MIN_ROTATION_BYTES"]
 
 log = logging.getLogger(__name__)
@@ -285,6 +286,35 @@ def size_argument(text: str) -> int:
     return value
 
 
+def recording_target(path: str | os.PathLike[str]) -> Path:
+    """The file a recording to ``path`` writes (``.log`` when there is no suffix), checked:
+    a supported suffix and an existing folder (:mod:`can_protocol.outputs`); else
+    :class:`RecordingError`. Nothing is created."""
+    target = Path(path)
+    if not target.suffix:
+        target = target.with_suffix(".log")
+    suffix = target.suffix.lower()
+    if suffix not in SUPPORTED_SUFFIXES:
+        raise RecordingError(
+            f"cannot record to {str(target)!r}: unknown suffix {suffix!r} "
+            f"(supported: {', '.join(SUPPORTED_SUFFIXES)})"
+        )
+    try:
+        return check_output_file(target)
+    except OutputPathError as exc:
+        raise RecordingError(str(exc)) from None
+
+
+def recording_argument(text: str) -> str:
+    """``argparse`` type of ``--record FILE``: :func:`recording_target`, so that a bad
+    suffix or a missing folder is refused before anything starts."""
+    try:
+        recording_target(text)
+    except RecordingError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def open_recorder(path: str | os.PathLike[str], max_bytes: int | None = None) -> Recorder:
     """Open a trace file for all bus traffic; the format follows the suffix.
 
@@ -316,21 +346,9 @@ def open_recorder(path: str | os.PathLike[str], max_bytes: int | None = None) ->
     >>> (folder / "run.log").read_text()
     '(1.000000) vcan0 010#01 R\\n'
     """
-    target = Path(path)
-    if not target.suffix:
-        target = target.with_suffix(".log")
-    suffix = target.suffix.lower()
-    if suffix not in SUPPORTED_SUFFIXES:
-        raise RecordingError(
-            f"cannot record to {target.name!r}: unknown suffix {suffix!r} "
-            f"(supported: {', '.join(SUPPORTED_SUFFIXES)})"
-        )
+    target = recording_target(path)
     if max_bytes is not None and max_bytes <= 0:
         raise RecordingError(f"max_bytes must be positive, got {max_bytes}")
-    try:
-        check_output_file(target)
-    except OutputPathError as exc:
-        raise RecordingError(str(exc)) from None
     recorder = Recorder(target, max_bytes)
     _GUARD.track(recorder)
     return recorder

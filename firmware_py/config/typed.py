@@ -46,13 +46,21 @@ class ConfigError(ValueError):
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file, turning parse errors into :class:`ConfigError` naming the file."""
+    """Read a TOML file, turning a missing, unreadable, binary or malformed file into a
+    :class:`ConfigError` naming the file."""
     path = Path(path)
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such config file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a config file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the config file: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:   # tomllib decodes the whole file first
+        raise ConfigError(f"{path}: not a TOML file (not UTF-8 text: byte "
+                          f"0x{exc.object[exc.start]:02X} at offset {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
 
