@@ -185,6 +185,8 @@ def request(node: int, cmd: int, *, rtr: bool = True, timestamp: float = 0.0) ->
 def render_odrive_dbc(nodes: list[int] | tuple[int, ...], firmware: str = "0.6") -> str:
     """The project's ODrive DBC of ``firmware`` for the drives ``nodes`` (messages
     ``Axis<node>_<name>`` at ``node << 5 | cmd``), e.g. for ``cantools decode`` of a trace."""
+    if len(set(nodes)) != len(nodes):
+        raise ValueError(f"ODrive node ids must differ, got {list(nodes)}")
     db = cantools.database.load_file(str(DBC_PATHS[firmware]))
     out = cantools.database.can.Database(version=db.version)
     for node in nodes:

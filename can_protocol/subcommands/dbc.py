@@ -8,6 +8,7 @@ from pathlib import Path
 
 from can_protocol.dbc import render_dbc
 from can_protocol.odrive import render_odrive_dbc
+from can_protocol.outputs import output_file_argument
 from can_protocol.subcommands.bus_args import add_bus_arguments, bus_config
 
 
@@ -18,7 +19,7 @@ def _do_dbc(args: argparse.Namespace) -> int:
         else:
             text = render_dbc(bus_config(args))
     except ValueError as exc:
-        print(f"can-protocol dbc: {exc}", file=sys.stderr)
+        print(f"can-protocol dbc: error: {exc}", file=sys.stderr)
         return 2
     if args.output is None:
         sys.stdout.write(text)
@@ -35,5 +36,6 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="instead: the ODrive CANSimple DBC for these drive node ids")
     parser.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
                         help="ODrive firmware line (with --odrive)")
-    parser.add_argument("-o", "--output", default=None, help="file to write (default stdout)")
+    parser.add_argument("-o", "--output", default=None, type=output_file_argument,
+                        help="file to write (default stdout; its folder must exist)")
     parser.set_defaults(func=_do_dbc)

@@ -14,7 +14,7 @@ def _do_ids(args: argparse.Namespace) -> int:
     try:
         config = bus_config(args)
     except ValueError as exc:
-        print(f"can-protocol ids: {exc}", file=sys.stderr)
+        print(f"can-protocol ids: error: {exc}", file=sys.stderr)
         return 2
     for function, node, fid in sorted(id_table(config), key=lambda row: row[2]):
         print(json.dumps({"id": f"0x{fid:03X}", "function": function.name, "node": node,
