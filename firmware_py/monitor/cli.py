@@ -68,6 +68,18 @@ def build_model(config_path: str | None, bitrate: float = 1e6,
                     data_bitrate=data_bitrate)
 
 
+def _terminal() -> bool:
+    """Whether the keys and the screen are a terminal (Textual draws on stderr)."""
+    return sys.stdin.isatty() and sys.__stderr__.isatty()
+
+
+def _no_terminal() -> int:
+    print("firmware-py monitor: error: the console needs a terminal (stdin and stderr are "
+          "not one); run it in a terminal, or record the bus with 'firmware-py run --record' "
+          "and read it with 'hil-bench trace summary'", file=sys.stderr)
+    return 2
+
+
 def _do_monitor(args: argparse.Namespace) -> int:
     from firmware_py.monitor.app import MonitorApp
     from firmware_py.monitor.commands import CommandPort
@@ -91,10 +103,14 @@ def _do_monitor(args: argparse.Namespace) -> int:
     if args.trace:
         feeder = TraceFeeder(args.trace, listener, args.speed).start()
         try:
+            if not _terminal():
+                return _no_terminal()
             MonitorApp(listener, None, args.refresh, f"trace {args.trace} · nice {nice}").run()
         finally:
             feeder.stop()
         return 0
+    if not _terminal():
+        return _no_terminal()
     bus = make_bus(args.interface, args.channel, fd=model.adapter.fd)
     notifier = can.Notifier(bus, [listener], timeout=0.1)
     try:

@@ -77,7 +77,7 @@ CASES: list[Case] = [
     fw("command", "drive", "--to", "100", "0", *V, why="target beyond the frame's range"),
     fw("command", "drive", "--to", "1", "1", "--speed", "2", *V, why="cruise speed > 0.75"),
     fw("command", "drive", "--to", "1", "1", "--speed", "-1", *V, why="negative speed"),
-    # monitor (without a terminal only what fails before the screen starts)
+    # monitor
     fw("monitor", "--trace", "missing.log", "--nice", "0", why="missing trace"),
     fw("monitor", "--trace", "ok.log", "--refresh", "0", "--nice", "0", why="zero refresh"),
     fw("monitor", "--trace", "ok.log", "--refresh", "nan", "--nice", "0", why="refresh nan"),
@@ -86,6 +86,8 @@ CASES: list[Case] = [
     fw("monitor", "--config", "random.toml", "--trace", "ok.log", "--nice", "0",
        why="random bytes as config"),
     fw("monitor", "--config", "missing.toml", *V, "--nice", "0", why="missing config"),
+    fw("monitor", *V, why="no terminal"),
+    fw("monitor", "--trace", "ok.log", why="no terminal for a trace"),
     # teleop
     fw("teleop", *V, why="no terminal"),
     fw("teleop", "--step", "0", *V, why="zero step"),

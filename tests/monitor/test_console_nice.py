@@ -27,6 +27,8 @@ _PROBE = textwrap.dedent("""
                           "threads": [os.getpriority(os.PRIO_PROCESS, t) for t in tids]}))
 
     app.MonitorApp.run = run
+    from firmware_py.monitor import cli as monitor_cli
+    monitor_cli._terminal = lambda: True         # the probe runs without a terminal
     from firmware_py.cli import main
     sys.exit(main(sys.argv[1:]))
 """)
