@@ -69,7 +69,7 @@ def test_ids_subcommand(capsys):
 def test_bad_node_id_is_a_clear_error(command, capsys):
     assert main([command, "--controller", "999"]) == 2
     err = capsys.readouterr().err
-    assert f"can-protocol {command}: controller" in err and "999" in err
+    assert f"can-protocol {command}: error: controller" in err and "999" in err
 
 
 def test_doctests_of_the_package():
