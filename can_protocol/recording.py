@@ -52,7 +52,7 @@ from can.util import channel2int
 from can_protocol.outputs import OutputPathError, check_output_file
 
 __all__ = ["Recorder", "RecordingError", "open_recorder", "parse_size", "size_argument",
-           "recording_target", "recording_argument",
+           "recording_target",
            "SUPPORTED_SUFFIXES", "MIN_ROTATION_BYTES"]
 
 log = logging.getLogger(__name__)
@@ -303,16 +303,6 @@ def recording_target(path: str | os.PathLike[str]) -> Path:
         return check_output_file(target)
     except OutputPathError as exc:
         raise RecordingError(str(exc)) from None
-
-
-def recording_argument(text: str) -> str:
-    """``argparse`` type of ``--record FILE``: :func:`recording_target`, so that a bad
-    suffix or a missing folder is refused before anything starts."""
-    try:
-        recording_target(text)
-    except RecordingError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
 
 
 def open_recorder(path: str | os.PathLike[str], max_bytes: int | None = None) -> Recorder:

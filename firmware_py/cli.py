@@ -32,7 +32,8 @@ __all__ = ["main"]
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    from can_protocol.recording import recording_argument, size_argument
+    from can_protocol.outputs import output_file_argument
+    from can_protocol.recording import size_argument
     from firmware_py.monitor.cli import add_monitor_parser
     from firmware_py.runtime.bus import add_bus_arguments
     from firmware_py.runtime.operator import COMMANDS
@@ -50,7 +51,7 @@ def _build_parser() -> argparse.ArgumentParser:
                       default=None, help="virtual time from the bench's step frames")
     mode.add_argument("--realtime", dest="lockstep", action="store_const", const=False,
                       help="fixed-rate loop on the wall clock")
-    run.add_argument("--record", metavar="FILE", type=recording_argument,
+    run.add_argument("--record", metavar="FILE", type=output_file_argument,
                      help="record the bus (.log/.asc/.blf/.csv; the folder must exist)")
     run.add_argument("--record-max-bytes", type=size_argument, metavar="N",
                      help="rotate the recording at N bytes (e.g. 50000000, 10M, 1G; K/M/G are "
@@ -292,10 +293,7 @@ def _main(argv: Sequence[str] | None) -> int:
     from firmware_py.config.typed import ConfigError
     from firmware_py.runtime.bus import BusSpecError
 
-    try:
-        args = _build_parser().parse_args(argv)
-    except SystemExit as exc:        # a usage error (argparse printed it) or --help
-        return exc.code if isinstance(exc.code, int) else 2
+    args = _build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:

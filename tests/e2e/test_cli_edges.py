@@ -68,9 +68,11 @@ def test_ctrl_c_while_the_controller_starts_exits_cleanly(tmp_path: Path, after_
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert "Traceback" not in out + err, err
-    # 130 when start-up was cut short; 0 when the loop had started (it stops on SIGINT)
-    assert proc.returncode in (0, 130), err
-    if proc.returncode == 130:
+    # start-up cut short: 130, or the interpreter's own end by SIGINT (which the shell
+    # shows as 130 too: Python re-raises it when the interrupt passed through C code it
+    # ran with PyRun, e.g. during an import); the loop had started: 0 (it stops on SIGINT)
+    assert proc.returncode in (0, 130, -signal.SIGINT), err
+    if proc.returncode != 0:
         assert err.strip().splitlines()[-1] == "firmware-py: interrupted"
 
 
