@@ -26,7 +26,12 @@ class RuntimeConfig:
     status_period_s : controller status period [s]; motor_heartbeat_timeout_s : motor
     status silence that faults, 0 disables; sched_fifo_priority (0 = off), mlockall,
     cpu_affinity : optional real-time hardening; estimator : ``"ekf"`` (the shell EKF) or
-    ``"passthrough"`` (gyro integrated, no filtering; for noise-free comparisons).
+    ``"passthrough"`` (gyro integrated, no filtering; for noise-free comparisons);
+    collector : ``"frozen"`` (the start-up heap frozen, automatic passes off, young passes
+    in the period's slack, full ones only without torque:
+    :mod:`can_protocol.collector`) or ``"python"`` (CPython's automatic collector
+    as it is, for comparison); gc_young_limit : generation-0 count above which the
+    ``"frozen"`` policy runs a young pass.
     """
 
     rate_hz: float = 500.0
@@ -43,6 +48,8 @@ class RuntimeConfig:
     mlockall: bool = False
     cpu_affinity: tuple[int, ...] = ()
     estimator: Literal["ekf", "passthrough"] = "ekf"
+    collector: Literal["frozen", "python"] = "frozen"
+    gc_young_limit: int = 2000
 
     def __post_init__(self) -> None:
         require(0.0 < self.rate_hz <= 10_000.0, "rate_hz",
@@ -66,6 +73,8 @@ class RuntimeConfig:
         require(0 <= self.sched_fifo_priority <= 99, "sched_fifo_priority",
                 f"must be in [0, 99], got {self.sched_fifo_priority!r}")
         require(all(c >= 0 for c in self.cpu_affinity), "cpu_affinity", "CPU ids must be >= 0")
+        require(self.gc_young_limit >= 1, "gc_young_limit",
+                f"must be >= 1, got {self.gc_young_limit!r}")
 
     @property
     def period_s(self) -> float:

@@ -36,6 +36,7 @@ from textual.css.query import NoMatches
 from textual.message import Message
 from textual.widgets import Footer
 
+from can_protocol.collector import freeze_heap
 from firmware_py.monitor import render
 from firmware_py.monitor.commands import CommandPort
 from firmware_py.monitor.listener import ModelListener
@@ -127,6 +128,9 @@ class MonitorApp(App):
         self._hook_estop()
         self.update_panels()
         self.set_interval(self.refresh_s, self.update_panels)
+        # once the screen is built: later collector passes walk only what came after
+        # (can_protocol.collector), not the interpreter's, Textual's and the codecs'
+        self.call_after_refresh(freeze_heap)
 
     def on_unmount(self) -> None:
         sys.setswitchinterval(self._switch_interval)

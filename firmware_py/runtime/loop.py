@@ -9,7 +9,14 @@ core and sends what the tick returns. A tick that ends after the next deadline i
 overrun; deadlines already missed are skipped (counted), never bunched up.
 Period jitter (|actual period - T|) and compute time go into
 :class:`firmware_py.runtime.stats.LoopStatsWindow`; their p50/p99/max reach the status
-frame through ``core.report_loop`` and the log every ``log_period_s``.
+frame through ``core.report_loop`` and the log every ``log_period_s``. A tick that starts
+more than two periods after the one before is a pause the loop could not avoid (a page
+fault, a neighbour, a stall of the interpreter): it is logged at once with its length
+and counted (``LoopStats.pauses``, ``pause_max_us``).
+
+With a :class:`can_protocol.collector.RealtimeCollector` the garbage collector's
+passes run in the period's slack, after the frames are sent, and only young ones while
+torque is applied; their count and longest pause reach the statistics too.
 """
 
 from __future__ import annotations
@@ -24,8 +31,10 @@ from typing import Any
 
 import can
 
+from can_protocol.collector import RealtimeCollector
 from can_protocol.rxwait import receive_until
 from firmware_py.runtime.stats import LoopStats, LoopStatsWindow
+from firmware_py.runtime.supervisor import TORQUE_STATES
 
 __all__ = ["run_realtime", "send_frames", "bus_error_kind"]
 
@@ -67,13 +76,18 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
                  clock: Callable[[], float] = time.monotonic,
                  listener: can.Listener | None = None,
                  log_period_s: float = 5.0,
-                 window: int = 2000) -> LoopStats:
+                 window: int = 2000,
+                 collector: RealtimeCollector | None = None) -> LoopStats:
     """Run ``core`` at ``1 / period_s`` on ``bus`` until ``duration_s`` or ``stop``.
 
     Returns the statistics of the last window (also logged every ``log_period_s``).
     Times passed to the core are seconds of ``clock`` since the loop started.
+    ``collector`` (already frozen by the caller) runs its due pass in each period's slack.
     """
     stats = LoopStatsWindow(window)
+    stats.collector = collector
+    pause_s = 2.0 * period_s
+    last_pause_log = -math.inf
     origin = clock()
 
     def since() -> float:
@@ -105,6 +119,15 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
         send_frames(core, bus, frames, start, listener)
         end = clock() - origin
         jitter = 0.0 if prev_start is None else (start - prev_start) - period_s
+        if prev_start is not None and start - prev_start > pause_s:
+            longest = stats.pause(start - prev_start)
+            # every new longest one, else at most one line a second (a slow guest pauses
+            # all the time)
+            if longest or start - last_pause_log >= 1.0:
+                last_pause_log = start
+                log.warning("loop: paused %.1f ms before t = %.3f s (period %.1f ms, "
+                            "%d pauses so far, state %s)", 1e3 * (start - prev_start), start,
+                            1e3 * period_s, stats.pauses, core.state)
         prev_start = start
         stats.add(jitter, end - start)
         k += 1
@@ -117,16 +140,20 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
             k += skip
             deadline = k * period_s
         core.report_overrun(overran)
+        if collector is not None:
+            collector.after_tick(core.state in TORQUE_STATES)
         if stats.ticks % report_every == 0:
             summary = stats.summary()
             core.report_loop(summary)
         if end >= next_log:
             next_log += log_period_s
             log.info("loop: jitter p50/p99/max %.0f/%.0f/%.0f us, compute p50/p99/max "
-                     "%.0f/%.0f/%.0f us, overruns %d, state %s", summary.jitter_p50_us,
+                     "%.0f/%.0f/%.0f us, overruns %d, pauses %d (max %.1f ms), collector "
+                     "passes while running %d (max %.0f us), state %s", summary.jitter_p50_us,
                      summary.jitter_p99_us, summary.jitter_max_us, summary.compute_p50_us,
                      summary.compute_p99_us, summary.compute_max_us, summary.overruns,
-                     core.state)
+                     summary.pauses, summary.pause_max_us / 1e3, summary.gc_running_passes,
+                     summary.gc_running_pause_max_us, core.state)
     summary = stats.summary()
     core.report_loop(summary)
     return summary

@@ -17,6 +17,7 @@ import os
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import TextIO
 
@@ -28,9 +29,16 @@ __all__ = ["precompile", "shipped_configs"]
 
 
 def shipped_configs() -> list[Path]:
-    """The scenario files installed with the package (every law the project ships)."""
+    """The scenario files installed with the package that the controller process runs
+    (``[scenario] system = "ball"``: every law of the robot the project ships; the hoop's
+    scenarios are simulated offline only)."""
     root = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"
-    return sorted(root.glob("*.toml"))
+    out = []
+    for path in sorted(root.glob("*.toml")):
+        with path.open("rb") as f:
+            if tomllib.load(f).get("scenario", {}).get("system") == "ball":
+                out.append(path)
+    return out
 
 
 def _build_all(configs: list[Path]) -> tuple[KernelCensus, list[float]]:

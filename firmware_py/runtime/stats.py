@@ -15,7 +15,11 @@ class LoopStats:
 
     jitter_* : |actual period - nominal period|; compute_* : time from the start of
     a tick to the last frame sent; overruns : total ticks that ended after the next
-    deadline; missed : total deadlines skipped; ticks : total ticks.
+    deadline; missed : total deadlines skipped; ticks : total ticks; pauses /
+    pause_max_us : total ticks that started more than two periods after the one before,
+    and the longest such interval; gc_passes : the garbage collector's passes per
+    generation, gc_running_passes / gc_running_pause_max_us : those that ran while torque
+    was applied and the longest of them (all zero without a collector policy).
     """
 
     jitter_p50_us: float = 0.0
@@ -27,6 +31,11 @@ class LoopStats:
     overruns: int = 0
     missed: int = 0
     ticks: int = 0
+    pauses: int = 0
+    pause_max_us: float = 0.0
+    gc_passes: tuple[int, int, int] = (0, 0, 0)
+    gc_running_passes: int = 0
+    gc_running_pause_max_us: float = 0.0
 
 
 class LoopStatsWindow:
@@ -38,6 +47,28 @@ class LoopStatsWindow:
         self._n = 0
         self.overruns = 0
         self.missed = 0
+        self.pauses = 0
+        self.pause_max_s = 0.0
+        #: a :class:`can_protocol.collector.RealtimeCollector` whose passes are
+        #: reported with the loop's figures, or None
+        self.collector = None
+
+    def pause(self, interval_s: float) -> bool:
+        """Count a pause of ``interval_s`` between two ticks; True if the longest yet."""
+        self.pauses += 1
+        if interval_s > self.pause_max_s:
+            self.pause_max_s = interval_s
+            return True
+        return False
+
+    def _totals(self) -> dict:
+        out = dict(overruns=self.overruns, missed=self.missed, pauses=self.pauses,
+                   pause_max_us=self.pause_max_s * 1e6)
+        if self.collector is not None:
+            gcs = self.collector.stats()
+            out.update(gc_passes=gcs.passes, gc_running_passes=gcs.running_passes,
+                       gc_running_pause_max_us=gcs.running_pause_max_us)
+        return out
 
     def add(self, jitter_s: float, compute_s: float) -> None:
         """Record one period: |period error| and compute time [s]."""
@@ -54,7 +85,7 @@ class LoopStatsWindow:
         """Percentiles over the window (zeros before the first period)."""
         n = min(self._n, self._jitter.size)
         if n == 0:
-            return LoopStats(overruns=self.overruns, missed=self.missed)
+            return LoopStats(**self._totals())
         j = self._jitter[:n] * 1e6
         c = self._compute[:n] * 1e6
         jp = np.percentile(j, [50, 99])
@@ -63,5 +94,5 @@ class LoopStatsWindow:
             jitter_p50_us=float(jp[0]), jitter_p99_us=float(jp[1]), jitter_max_us=float(j.max()),
             compute_p50_us=float(cp[0]), compute_p99_us=float(cp[1]),
             compute_max_us=float(c.max()),
-            overruns=self.overruns, missed=self.missed, ticks=self._n,
+            ticks=self._n, **self._totals(),
         )

@@ -17,6 +17,7 @@ from collections.abc import Callable
 
 import can
 
+from can_protocol.collector import RealtimeCollector
 from can_protocol.rxwait import receive_until
 from hil_bench.emulator.core import EmulatorCore
 
@@ -122,9 +123,14 @@ def run_emulator_realtime(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
                           tick_s: float = 5e-4, stop: threading.Event | None = None,
                           listener: can.Listener | None = None,
                           clock: Callable[[], float] = time.monotonic,
-                          on_tick: Callable[[EmulatorCore, float], None] | None = None) -> None:
+                          on_tick: Callable[[EmulatorCore, float], None] | None = None,
+                          collector: RealtimeCollector | None = None) -> None:
     """Run the emulator on the wall clock: frames in as they come, plant advanced and
-    frames out every ``tick_s`` on absolute deadlines."""
+    frames out every ``tick_s`` on absolute deadlines.
+
+    ``collector`` (frozen by the caller) runs its due pass after each tick's frames are
+    sent; once the robot is released (its plant driven) only young passes.
+    """
     origin = clock()
 
     def since() -> float:
@@ -144,4 +150,6 @@ def run_emulator_realtime(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
         send_frames(bus, emu.advance(now) + emu.operator_frames(now), listener)
         if on_tick is not None:
             on_tick(emu, now)
+        if collector is not None:
+            collector.after_tick(emu.t_release is not None)
         k = max(k + 1, int(now / tick_s) + 1)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import can
 
+from can_protocol.collector import collector_for
 from can_protocol.shell import process_shell
 from can_protocol.timebase import WallClockRecording
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
@@ -78,12 +79,26 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
 
             # both directions on the wall clock, as candump and the controller record
             sink = None if recorder is None else WallClockRecording(recorder)
+            rt = scenario.runtime
+            collector = collector_for(rt.collector, rt.gc_young_limit) if rt else \
+                collector_for("frozen")
+            if collector is not None:
+                log.info("emulator: collector frozen (%d objects), automatic passes off",
+                         collector.freeze())
             try:
                 # one tick per plant step, at most 2 kHz: a 500 Hz plant ticks 4 times less
                 # often than the 2 kHz default, what a slow computer can keep up with
                 run_emulator_realtime(emu, bus, duration_s=1e9, tick_s=max(emu.h, 5e-4),
-                                      stop=stop, listener=sink, on_tick=until)
+                                      stop=stop, listener=sink, on_tick=until,
+                                      collector=collector)
             finally:
+                if collector is not None:
+                    collector.release()
+                    gcs = collector.stats()
+                    log.info("emulator: collector passes %s, longest %.0f us, while the "
+                             "robot ran %d (longest %.0f us)",
+                             "/".join(map(str, gcs.passes)), max(gcs.pause_max_us),
+                             gcs.running_passes, gcs.running_pause_max_us)
                 if sink is not None:
                     sink.flush()
                     log.info("emulator: %s", sink.summary())

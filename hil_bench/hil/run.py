@@ -21,6 +21,7 @@ import can
 import numpy as np
 
 import can_protocol as cp
+from can_protocol.collector import collector_for
 from can_protocol.timebase import WallClockRecording
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.lockstep import LockstepServer
@@ -304,8 +305,13 @@ def _realtime(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
             with lock:
                 tap(msg)
 
+    # one interpreter for both: the controller's loop runs the process's collector in its
+    # slack (can_protocol.collector); the emulator thread's allocations count there too
+    rt = ctrl.config.runtime
+    collector = collector_for(rt.collector, rt.gc_young_limit) if rt else collector_for("frozen")
+
     def controller() -> None:
-        run_realtime(ctrl, ctrl_bus, ctrl.dt, stop=stop_ctrl)
+        run_realtime(ctrl, ctrl_bus, ctrl.dt, stop=stop_ctrl, collector=collector)
 
     def on_tick(e: EmulatorCore, now: float) -> None:
         with lock:
@@ -326,6 +332,8 @@ def _realtime(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
     # loop's seconds: restamped on the wall clock, so the frames kept and the trace are in
     # one time base (as the emulator process records them, hil_bench.hil.emulate)
     tapped = WallClockRecording(_Tap())
+    if collector is not None:
+        collector.freeze()
     try:
         run_emulator_realtime(emu, emu_bus, T + 5.0, tick_s=ctrl.dt, stop=stop_all,
                               listener=tapped, on_tick=on_tick)
@@ -333,5 +341,7 @@ def _realtime(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
         stop_ctrl.set()
         th.join(timeout=2.0)
         sys.setswitchinterval(switch)
+        if collector is not None:
+            collector.release()
         tapped.flush()
     return ctrl.ticks

@@ -156,3 +156,15 @@ def test_precompile_fills_the_cache_a_fresh_process_loads(tmp_path: Path) -> Non
     assert result["fresh_process"]["loaded"] > 0
     assert Path(result["cache"]).parent == tmp_path
     assert any(Path(result["cache"]).rglob("*.nbi"))
+
+
+def test_precompile_without_config_takes_only_what_the_controller_runs() -> None:
+    # the default of `firmware-py precompile`: every shipped robot scenario, no hoop one
+    from firmware_py.config.controller import load_controller_config
+    from firmware_py.runtime.precompile import shipped_configs
+    configs = shipped_configs()
+    names = {p.name for p in configs}
+    assert "hil_demo.toml" in names and "hil_demo_odrive.toml" in names
+    assert not {"hoop.toml", "hoop_robot.toml", "hoop_sampled.toml"} & names
+    for path in configs:
+        assert load_controller_config(path).scenario.system == "ball", path

@@ -96,6 +96,56 @@ def test_an_overrun_skips_the_missed_deadlines() -> None:
     assert stats.jitter_max_us == pytest.approx(4000.0, rel=1e-6)
 
 
+def test_a_pause_is_counted_logged_and_measured(caplog) -> None:
+    # tick 10 stalls the loop for 40 ms (a page fault, a collector pass, a neighbour)
+    with caplog.at_level("WARNING", logger="firmware_py.runtime.loop"):
+        core, stats = _run(lambda k: 0.040 if k == 10 else 0.0005)
+    assert stats.pauses == 1
+    assert stats.pause_max_us == pytest.approx(42000.0, rel=1e-6)   # 40 ms + the grid's 2
+    lines = [r.getMessage() for r in caplog.records if "paused" in r.getMessage()]
+    assert len(lines) == 1 and "paused 42.0 ms" in lines[0]
+    assert core.loop.pauses == 1                                     # what the core reports
+
+
+def test_no_pause_without_a_stall() -> None:
+    _, stats = _run(lambda k: 0.0019)                  # 95 % of the period, never late
+    assert stats.pauses == 0 and stats.pause_max_us == 0.0
+
+
+class CountingCollector:
+    """Records what the loop tells the collector policy."""
+
+    def __init__(self) -> None:
+        self.calls: list[bool] = []
+
+    def after_tick(self, torque_on: bool) -> int:
+        self.calls.append(torque_on)
+        return -1
+
+    def stats(self):
+        from can_protocol.collector import CollectorStats
+        return CollectorStats(passes=(len(self.calls), 0, 0))
+
+
+def test_the_collector_runs_after_every_tick_with_the_torque_state() -> None:
+    clock = FakeClock()
+    core = StubCore(clock, lambda k: 0.0005)
+    states = iter(["ready"] * 20 + ["running"] * 1000)
+
+    def tick(now, _tick=core.tick):
+        core.state = next(states)
+        return _tick(now)
+
+    core.tick = tick
+    collector = CountingCollector()
+    bus = SleepBus(clock)
+    stats = run_realtime(core, bus, 0.002, duration_s=0.2, clock=clock, collector=collector)
+    bus.shutdown()
+    assert len(collector.calls) == len(core.ticks) == 101
+    assert collector.calls[:20] == [False] * 20 and all(collector.calls[20:])
+    assert stats.gc_passes == (101, 0, 0)           # the policy's figures reach the stats
+
+
 # -- a controller that never keeps up ------------------------------------------------------
 
 BUS = cp.BusConfig()
