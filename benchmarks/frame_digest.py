@@ -14,9 +14,11 @@ no frame, log or torque).
 difference there can be measured, not only seen.
 
 The cases: the demo scenario (noise on), one run per injected fault kind, a dead
-controller (the drives' watchdog), and a scripted sequence fed straight into a
+controller (the drives' watchdog), a scripted sequence fed straight into a
 controller core (arming, CRC and counter faults, unknown and extended ids, E-stop,
-release, re-arm). Two checkouts that print the same lines put out the same bits:
+release, re-arm), and ``scenario:NAME``, a lock-step run of every shipped scenario the
+controller process runs (``[scenario] system = "ball"``, each drive family's among them)
+for ``--seconds`` of plant time, its frames and logs. Two checkouts that print the same lines put out the same bits:
 ``benchmarks/compare_commits.py`` runs this script in both and compares. The digests
 depend on the machine's floating point (the plant's integration), so they are compared
 between commits on one machine, never against numbers stored in the repository.
@@ -191,6 +193,30 @@ def scripted_case(periods: int = 400) -> dict:
     return row
 
 
+SCENARIOS = Path(__file__).resolve().parents[1] / "hil_bench" / "scenarios"
+
+
+def robot_scenarios() -> list[Path]:
+    """The shipped scenario files of the robot (those the controller process runs)."""
+    import tomllib
+    out = []
+    for path in sorted(SCENARIOS.glob("*.toml")):
+        with path.open("rb") as f:
+            if tomllib.load(f).get("scenario", {}).get("system") == "ball":
+                out.append(path)
+    return out
+
+
+def scenario_case(path: Path, seconds: float) -> dict:
+    """A lock-step run of a shipped scenario file: its frames and logs."""
+    from hil_bench.scenario import load_scenario
+    scenario = load_scenario(path)
+    with _Capture() as logs:
+        res = run_hil(scenario, duration_s=min(seconds, scenario.scenario.duration_s),
+                      noise=True, seed=1, keep_frames=True)
+    return _row(f"scenario:{path.stem}", res.frames, logs.lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="plant time per HIL case")
@@ -204,6 +230,9 @@ def main() -> None:
                   flush=True)
     if args.only in (None, "scripted"):
         print(json.dumps(scripted_case()), flush=True)
+    for path in robot_scenarios():
+        if args.only in (None, f"scenario:{path.stem}"):
+            print(json.dumps(scenario_case(path, args.seconds)), flush=True)
 
 
 if __name__ == "__main__":
