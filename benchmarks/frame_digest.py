@@ -18,8 +18,9 @@ controller (the drives' watchdog), a scripted sequence fed straight into a
 controller core (arming, CRC and counter faults, unknown and extended ids, E-stop,
 release, re-arm), and ``scenario:NAME``, a lock-step run of every shipped scenario the
 controller process runs (``[scenario] system = "ball"``, each drive family's among them)
-for ``--seconds`` of plant time, its frames and logs. Two checkouts that print the same lines put out the same bits:
-``benchmarks/compare_commits.py`` runs this script in both and compares. The digests
+for ``--seconds`` of plant time, its frames and logs. Two checkouts that print the same
+lines put out the same bits: ``benchmarks/compare_commits.py`` runs this script in both
+and compares. The digests
 depend on the machine's floating point (the plant's integration), so they are compared
 between commits on one machine, never against numbers stored in the repository.
 

@@ -48,13 +48,15 @@ class CollectorStats:
     """Passes of the collector since :meth:`RealtimeCollector.freeze`.
 
     passes : per generation (0, 1, 2); pause_max_us : the longest pass per generation;
-    running_passes / running_pause_max_us : the passes (and the longest) while torque was
-    applied; frozen : objects moved to the permanent generation at the freeze.
+    running_passes / running_pause_max_us : the passes per generation (and the longest of
+    any) while torque was applied: only young ones, unless something outside the policy
+    called ``gc.collect``; frozen : objects moved to the permanent generation at the
+    freeze.
     """
 
     passes: tuple[int, int, int] = (0, 0, 0)
     pause_max_us: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    running_passes: int = 0
+    running_passes: tuple[int, int, int] = (0, 0, 0)
     running_pause_max_us: float = 0.0
     frozen: int = 0
 
@@ -75,7 +77,7 @@ class RealtimeCollector:
         self._clock = clock
         self._passes = [0, 0, 0]
         self._pause_max = [0.0, 0.0, 0.0]
-        self._running_passes = 0
+        self._running_passes = [0, 0, 0]
         self._running_pause_max = 0.0
         self._frozen = 0
         self._torque = False
@@ -130,7 +132,8 @@ class RealtimeCollector:
             passes=(self._passes[0], self._passes[1], self._passes[2]),
             pause_max_us=(self._pause_max[0] * 1e6, self._pause_max[1] * 1e6,
                           self._pause_max[2] * 1e6),
-            running_passes=self._running_passes,
+            running_passes=(self._running_passes[0], self._running_passes[1],
+                            self._running_passes[2]),
             running_pause_max_us=self._running_pause_max * 1e6,
             frozen=self._frozen)
 
@@ -152,7 +155,7 @@ class RealtimeCollector:
         if pause > self._pause_max[g]:
             self._pause_max[g] = pause
         if self._torque:
-            self._running_passes += 1
+            self._running_passes[g] += 1
             if pause > self._running_pause_max:
                 self._running_pause_max = pause
 

@@ -19,7 +19,9 @@ class LoopStats:
     pause_max_us : total ticks that started more than two periods after the one before,
     and the longest such interval; gc_passes : the garbage collector's passes per
     generation, gc_running_passes / gc_running_pause_max_us : those that ran while torque
-    was applied and the longest of them (all zero without a collector policy).
+    was applied, how many of those were of the older generations (0 under the policy, unless
+    something else called ``gc.collect``) and the longest of them (all zero without a
+    collector policy).
     """
 
     jitter_p50_us: float = 0.0
@@ -35,6 +37,7 @@ class LoopStats:
     pause_max_us: float = 0.0
     gc_passes: tuple[int, int, int] = (0, 0, 0)
     gc_running_passes: int = 0
+    gc_running_old_passes: int = 0
     gc_running_pause_max_us: float = 0.0
 
 
@@ -66,7 +69,8 @@ class LoopStatsWindow:
                    pause_max_us=self.pause_max_s * 1e6)
         if self.collector is not None:
             gcs = self.collector.stats()
-            out.update(gc_passes=gcs.passes, gc_running_passes=gcs.running_passes,
+            out.update(gc_passes=gcs.passes, gc_running_passes=sum(gcs.running_passes),
+                       gc_running_old_passes=gcs.running_passes[1] + gcs.running_passes[2],
                        gc_running_pause_max_us=gcs.running_pause_max_us)
         return out
 

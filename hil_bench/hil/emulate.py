@@ -98,7 +98,7 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
                     log.info("emulator: collector passes %s, longest %.0f us, while the "
                              "robot ran %d (longest %.0f us)",
                              "/".join(map(str, gcs.passes)), max(gcs.pause_max_us),
-                             gcs.running_passes, gcs.running_pause_max_us)
+                             sum(gcs.running_passes), gcs.running_pause_max_us)
                 if sink is not None:
                     sink.flush()
                     log.info("emulator: %s", sink.summary())

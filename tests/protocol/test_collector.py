@@ -54,7 +54,7 @@ def test_only_young_passes_while_torque_is_applied(collector) -> None:
         assert collector.after_tick(torque_on=True) in (-1, 0)
     stats = collector.stats()
     assert stats.passes[0] > 0 and stats.passes[1] == stats.passes[2] == 0
-    assert stats.running_passes == stats.passes[0]
+    assert stats.running_passes == stats.passes
     # young cycles are collected by the young passes: nothing piles up
     ref = make_cycles(600)
     assert collector.after_tick(torque_on=True) == 0
@@ -75,7 +75,7 @@ def test_older_generations_follow_cpython_schedule_without_torque(collector) -> 
         make_cycles(600)
         generations.append(collector.after_tick(torque_on=False))
     assert 1 in generations and 2 in generations
-    assert collector.stats().running_passes == 0
+    assert collector.stats().running_passes == (0, 0, 0)
     assert collector.stats().passes[2] >= 1
 
 
@@ -84,7 +84,7 @@ def test_a_pass_from_elsewhere_while_running_is_counted_and_timed(collector) -> 
     gc.collect()                               # a library's full pass
     stats = collector.stats()
     assert stats.passes[2] == 1
-    assert stats.running_passes == 1
+    assert stats.running_passes == (0, 0, 1)
     assert stats.running_pause_max_us > 0.0
     assert stats.pause_max_us[2] == stats.running_pause_max_us
 
