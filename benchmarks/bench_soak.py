@@ -27,6 +27,10 @@ at the default scheduler and under ``chrt -f 80``; how late it woke (p50, p99, p
 max, the histogram) and the CPU time the hypervisor took from this machine meanwhile
 (``steal`` of /proc/stat, where the machine is a virtual one).
 
+``pair --relaxed`` raises the fault thresholds (stale sensors, overruns, E2E rejections,
+the drives' watchdog) so that the robot stays RUNNING on a loaded machine: a soak for the
+memory figures, whose timing figures are then not the deployment's.
+
 Timing figures depend on the machine and on what else runs: state them with the load.
 """
 
@@ -64,12 +68,22 @@ DEMO = ROOT / "hil_bench" / "scenarios" / "hil_demo.toml"
 EDGES_MS = (2.5, 3.0, 4.0, 6.0, 10.0, 50.0)
 
 
-def scenario_text(schedule: str, collector: str) -> str:
+#: ``--relaxed``: fault thresholds a loaded machine does not trip, for a soak that measures
+#: memory, not timing (the robot stays RUNNING however late the frames come)
+RELAXED_RUNTIME = "stale_periods = 50\noverrun_limit = 1000000\ne2e_reject_limit = 1000"
+
+
+def scenario_text(schedule: str, collector: str, relaxed: bool = False) -> str:
     """The demo scenario with the run's ``[runtime]`` settings."""
     text = DEMO.read_text()
     extra = f'collector = "{collector}"'
     if schedule == "fifo":
         extra += "\nsched_fifo_priority = 80\nmlockall = true"
+    if relaxed:
+        extra += "\n" + RELAXED_RUNTIME
+        text, n = re.subn(r"(?m)^watchdog_s = .*$", "watchdog_s = 0.5", text)
+        if n != 1:
+            raise SystemExit(f"{DEMO} has no [motors] watchdog_s line")
     text, n = re.subn(r"(?m)^\[runtime\]$", f"[runtime]\n{extra}", text)
     if n != 1:
         raise SystemExit(f"{DEMO} has no [runtime] table")
@@ -199,9 +213,9 @@ def pair(args: argparse.Namespace) -> None:
         for schedule, neighbour, collector in itertools.product(
                 args.schedule, args.neighbour, args.collector):
             config = Path(tmp) / f"soak-{schedule}-{collector}.toml"
-            config.write_text(scenario_text(schedule, collector))
+            config.write_text(scenario_text(schedule, collector, args.relaxed))
             row = {"name": "soak_pair", "seconds": args.seconds, "schedule": schedule,
-                   "neighbour": neighbour, "collector": collector,
+                   "neighbour": neighbour, "collector": collector, "relaxed": args.relaxed,
                    "load_avg_1min": round(os.getloadavg()[0], 2)}
             row |= pair_run(config, args.seconds, schedule, neighbour == "on", Path(tmp))
             print(json.dumps(row), flush=True)
@@ -302,6 +316,9 @@ def main() -> None:
                    default=["default", "fifo"])
     p.add_argument("--neighbour", nargs="+", choices=("off", "on"), default=["off", "on"])
     p.add_argument("--collector", nargs="+", choices=("frozen", "python"), default=["frozen"])
+    p.add_argument("--relaxed", action="store_true",
+                   help="fault thresholds a loaded machine does not trip (stale sensors, "
+                        "overruns, E2E rejections, the drives' watchdog): a memory soak")
     p.add_argument("--workdir", default=None,
                    help="where the traces and logs go (default: the system's temporary "
                         "folder; /dev/shm keeps the disk out of the measurement)")
