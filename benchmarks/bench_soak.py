@@ -70,7 +70,8 @@ EDGES_MS = (2.5, 3.0, 4.0, 6.0, 10.0, 50.0)
 
 #: ``--relaxed``: fault thresholds a loaded machine does not trip, for a soak that measures
 #: memory, not timing (the robot stays RUNNING however late the frames come)
-RELAXED_RUNTIME = "stale_periods = 50\noverrun_limit = 1000000\ne2e_reject_limit = 1000"
+RELAXED_RUNTIME = ("stale_periods = 500\noverrun_limit = 1000000\ne2e_reject_limit = 1000\n"
+                   "motor_heartbeat_timeout_s = 2.0")
 
 
 def scenario_text(schedule: str, collector: str, relaxed: bool = False) -> str:
@@ -81,7 +82,7 @@ def scenario_text(schedule: str, collector: str, relaxed: bool = False) -> str:
         extra += "\nsched_fifo_priority = 80\nmlockall = true"
     if relaxed:
         extra += "\n" + RELAXED_RUNTIME
-        text, n = re.subn(r"(?m)^watchdog_s = .*$", "watchdog_s = 0.5", text)
+        text, n = re.subn(r"(?m)^watchdog_s = .*$", "watchdog_s = 1.0", text)
         if n != 1:
             raise SystemExit(f"{DEMO} has no [motors] watchdog_s line")
     text, n = re.subn(r"(?m)^\[runtime\]$", f"[runtime]\n{extra}", text)
