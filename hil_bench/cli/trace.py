@@ -1,4 +1,4 @@
-"""``hil-bench trace summary|decode|plot TRACE``: inspect a recorded bus trace."""
+"""``hil-bench trace summary|decode|plot|export TRACE``: inspect a recorded bus trace."""
 
 from __future__ import annotations
 
@@ -44,13 +44,25 @@ def add_subparser(subparsers: Any) -> None:
     p.add_argument("--out", required=True, help="image file (.png, .svg, .pdf)")
     p.add_argument("--title", default="")
     p.set_defaults(func=_do_plot)
+    e = sub.add_parser("export", help="an MCAP file for Foxglove (docs/foxglove.md)")
+    _add_common(e)
+    e.add_argument("--mcap", required=True, metavar="OUT", help="MCAP file to write")
+    e.add_argument("--config", metavar="F",
+                   help="scenario TOML of the run: node ids, drive family, the robot's sizes, "
+                        "and the controller's estimate replayed from the trace")
+    e.add_argument("--no-replay", dest="replay", action="store_false",
+                   help="with --config, do not replay the trace for the estimate")
+    e.set_defaults(func=_do_export)
 
 
-def _load(args: argparse.Namespace) -> Any:
+def _load(args: argparse.Namespace, *, need_frames: bool = False) -> Any:
     paths: list[Any] = []
     for name in args.trace:
         paths.extend(rotated_parts(name) if args.rotated else [name])
     trace = read_traces(paths, timestamps=args.timestamps)
+    if need_frames and len(trace) == 0:
+        more = f" ({len(trace.issues)} unreadable lines)" if trace.issues else ""
+        raise ValueError(f"{', '.join(args.trace)}: no frames could be read{more}")
     for issue in trace.issues[:20]:
         print(f"warning: {issue}", file=sys.stderr)
     if len(trace.issues) > 20:
@@ -90,6 +102,27 @@ def _do_plot(args: argparse.Namespace) -> int:
         print(f"hil-bench trace: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {path}")
+    return 0
+
+
+def _do_export(args: argparse.Namespace) -> int:
+    from hil_bench.foxglove.export import export_mcap, load_setup, replayed_samples
+
+    if args.dbc is not None:
+        print("hil-bench trace export: error: --dbc is not used by export (the bus contract "
+              "and the drive families' DBCs are built in)", file=sys.stderr)
+        return 2
+    try:
+        trace = _load(args, need_frames=True)
+        setup = load_setup(args.config)
+        samples = replayed_samples(trace, args.config) if args.config and args.replay else None
+        result = export_mcap(trace, args.mcap, setup=setup, samples=samples)
+    except (TraceFormatError, ValueError, KeyError, OSError, ImportError) as exc:
+        print(f"hil-bench trace export: error: {exc}", file=sys.stderr)
+        return 2
+    estimate = f", {result.samples} estimate samples" if result.samples else ""
+    print(f"wrote {sum(result.messages.values())} messages on {len(result.messages)} channels "
+          f"({result.frames} frames{estimate}) to {result.path}")
     return 0
 
 

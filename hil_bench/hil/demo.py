@@ -3,7 +3,9 @@
 Runs the scenario (the embedded default unless given) with the controller and the
 emulator on python-can's virtual bus (lock-step unless asked for real time), records
 the bus, runs the offline simulation of the same scenario for comparison and writes
-``metrics.json``, PNG figures and ``trace.log`` into the output folder.
+``metrics.json``, PNG figures, ``trace.log`` and ``run.mcap`` (the trace with the
+controller's estimate, the emulator's true state and the reference, for Foxglove:
+docs/foxglove.md) into the output folder.
 """
 
 from __future__ import annotations
@@ -216,9 +218,25 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
         m.update(native_comparison(scenario, m, duration_s=res.t[-1], noise=noise, seed=seed))
     m["figures"] = _figures(res, sim, out)
     m["trace"] = "trace.log"
+    m["mcap"] = write_run_mcap(res, scenario, out / "trace.log", out / "run.mcap").path.name
     (out / "metrics.json").write_text(json.dumps(m, indent=2, default=str) + "\n")
     (out / "report.md").write_text(_markdown(m))
     return m
+
+
+def write_run_mcap(res: HilResult, scenario: Scenario, trace_path: Path, out: Path) -> Any:
+    """The run's trace with its sampled estimate, true state and reference as MCAP.
+
+    A sample at plant time t is taken after the tick at bus time ``t + t_release``
+    (plant time starts at the release)."""
+    from hil_bench.foxglove.export import RobotSamples, Setup, export_mcap, geometry_of
+    from hil_bench.trace.readers import read_trace
+
+    samples = RobotSamples(res.t + res.t_release, estimate=res.meas, true=res.y,
+                           reference=res.ref[:, :2])
+    setup = Setup(getattr(scenario, "bus", None), getattr(scenario, "drives", None),
+                  geometry_of(scenario.model))
+    return export_mcap(read_trace(trace_path), out, setup=setup, samples=samples)
 
 
 def native_comparison(scenario: Scenario, m: dict[str, Any], *, duration_s: float,
@@ -281,7 +299,8 @@ def _markdown(m: dict[str, Any]) -> str:
              "Controller (`firmware_py.runtime`) and plant emulator (`hil_bench.emulator`) "
              "closed over python-can's virtual bus; the offline simulation of the same "
              "scenario (`hil_bench.sim`, true state fed to the law) for comparison. The bus "
-             "trace is `trace.log` (candump format).", "", "| | |", "| --- | --- |"]
+             "trace is `trace.log` (candump format); `run.mcap` opens in Foxglove with "
+             "`hil_bench/foxglove/layout.json` (docs/foxglove.md).", "", "| | |", "| --- | --- |"]
     native = m.get("native_profile")
     if native is not None:
         rows.insert(5, ("native drive profile, same scenario and seed: position error RMS, "

@@ -1,0 +1,363 @@
+"""One bus frame in, the messages of every Foxglove channel it feeds out.
+
+:class:`BusChannels` is pure (no I/O, no clock: times are the frames' own stamps) and
+stateful as a receiving node is: it checks every frame of the contract with the
+project's receiver (:class:`can_protocol.Receiver`: DLC, E2E CRC, alive counter, range),
+so each decoded message carries its integrity status, and it remembers the controller's
+state to log its changes. Drive families' frames (ODrive CANSimple, moteus) go through
+the console's drive adapters (:mod:`firmware_py.monitor.drives`), which give the joint
+angles and torques of any family; ODrive frames are decoded with the CANSimple DBC
+rendered for the configured nodes, moteus replies with the project's moteus codec.
+
+The same converter feeds the MCAP exporter (``hil-bench trace export``) and the live
+bridge (``firmware-py bridge``), so a layout made for one works on the other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import can
+import cantools
+from foxglove.messages import Log, LogLevel
+
+import can_protocol as cp
+import can_protocol.moteus as mo
+import can_protocol.odrive as od
+from firmware_py.config.drives import DrivesConfig
+from firmware_py.foxglove import schema as sc
+from firmware_py.foxglove import topics as tp
+from firmware_py.foxglove.scene import (
+    Geometry,
+    fix_entity,
+    pendulum_transform,
+    robot_entities,
+    scene,
+    stamp,
+)
+from firmware_py.monitor.drives import _moteus_command, make_adapter
+from firmware_py.monitor.model import fault_text
+
+__all__ = ["Out", "ChannelSpec", "BusChannels", "WELL_KNOWN", "ns"]
+
+#: the Foxglove well-known schemas written here, by topic
+WELL_KNOWN: dict[str, str] = {tp.LOG: "foxglove.Log", tp.TF: "foxglove.FrameTransform",
+                              tp.ROBOT: "foxglove.SceneUpdate",
+                              tp.PATHS: "foxglove.SceneUpdate",
+                              tp.FIXES: "foxglove.SceneUpdate"}
+_FAULTED = (cp.ControllerState.FAULT, cp.ControllerState.ESTOP)
+_DIRECTION = {True: "rx", False: "tx"}
+_FIXES_KEPT = 2000          # fix entities replaced round robin: the scene stays bounded
+_REJECT_LOG_S = 1.0         # at most one rejection log line per stream and second
+
+
+class Out(NamedTuple):
+    """One message for one channel, at ``log_time`` [ns on the bus clock]."""
+
+    topic: str
+    message: Any            # a dict (JSON channels) or a foxglove.messages object
+    log_time: int
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """A channel: JSON with its schema, or one of Foxglove's well-known schemas."""
+
+    topic: str
+    schema_name: str
+    schema: dict[str, Any] | None = None     # None: a well-known schema (protobuf)
+
+
+def ns(t: float) -> int:
+    """Bus time [s] as a log time [ns] (negative clamps to 0)."""
+    return max(int(round(t * 1e9)), 0)
+
+
+def _log(t: float, level: LogLevel, name: str, text: str) -> Out:
+    return Out(tp.LOG, Log(timestamp=stamp(t), level=level, message=text, name=name,
+                           file="", line=0), ns(t))
+
+
+class BusChannels:
+    """Frames to channel messages (see the module docstring).
+
+    Parameters
+    ----------
+    bus : node ids (None: the defaults); drives : the ``[drives]`` table (None: the
+    contract's own motor controllers); geometry : sizes of the drawn robot;
+    truth : also draw the true robot (frames ``shell_true``/``pendulum_true``);
+    scene_period_s : how often the robot's primitives are sent again (a player that
+    seeks finds them).
+    """
+
+    def __init__(self, bus: cp.BusConfig | None = None, drives: DrivesConfig | None = None,
+                 geometry: Geometry | None = None, *, truth: bool = False,
+                 scene_period_s: float = 1.0) -> None:
+        self.bus = bus or cp.BusConfig()
+        self.geometry = geometry or Geometry()
+        self.truth = truth
+        self.scene_period_s = scene_period_s
+        self.rx = cp.Receiver(self.bus)
+        self.adapter = make_adapter(self.bus, drives, self)
+        self._pending: list[Out] = []
+        self._messages = self._contract_messages()
+        self._drive_messages: dict[int, cantools.database.can.Message] = {}
+        if self.adapter.family == "odrive":
+            nodes = [jd.node for jd in self.adapter.joints]
+            db = cantools.database.load_string(od.render_odrive_dbc(nodes, self.adapter.fw))
+            self._drive_messages = {m.frame_id: m for m in db.messages}
+        self.specs: dict[str, ChannelSpec] = self._specs()
+        self._q = [math.nan, math.nan]
+        self._tau_cmd = [math.nan, math.nan]
+        self._tau_applied = [math.nan, math.nan]
+        self._state: tuple[Any, str, bool] | None = None
+        self._motor: dict[int, tuple[Any, Any]] = {}
+        self._rejected_at: dict[tuple[int, str], float] = {}
+        self._fixes = 0
+        self._next_scene = -math.inf
+
+    # -- channels ----------------------------------------------------------------------
+    def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str]]:
+        db = cp.load_database()
+        # the DBC's ids are those of the default node ids; a configured bus renumbers
+        # them: key each message by the id it has on this bus
+        by_id = {m.frame_id: m for m in db.messages}
+        default = {fid: (f, n) for f, n, fid in cp.id_table(cp.BusConfig())}
+        out = {}
+        here = {(f, n): fid for f, n, fid in cp.id_table(self.bus)}
+        roles = _roles(cp.BusConfig(), self.bus)
+        for fid, message in by_id.items():
+            key = default.get(fid)
+            target = here.get((key[0], roles.get(key[1], key[1]))) if key else None
+            out[target if target is not None else fid] = (message, tp.message_topic(message.name))
+        return out
+
+    def _specs(self) -> dict[str, ChannelSpec]:
+        specs = {topic: ChannelSpec(topic, name) for topic, name in WELL_KNOWN.items()}
+        for topic, schema in sc.JSON_SCHEMAS.items():
+            specs[topic] = ChannelSpec(topic, schema["title"], schema)
+        for message, topic in self._messages.values():
+            specs[topic] = ChannelSpec(topic, sc.schema_name(message.name),
+                                       sc.dbc_message_schema(message))
+        for message in self._drive_messages.values():
+            topic = tp.message_topic(message.name)
+            specs[topic] = ChannelSpec(topic, sc.schema_name(message.name, "odrive"),
+                                       sc.dbc_message_schema(message, "odrive"))
+        if self.adapter.family == "moteus":
+            for j in range(len(self.adapter.joints)):
+                for kind in ("reply", "command"):
+                    topic = f"{tp.MOTEUS}{j}/{kind}"
+                    specs[topic] = ChannelSpec(topic, sc.MOTEUS_SCHEMA["title"],
+                                               sc.MOTEUS_SCHEMA)
+        return specs
+
+    # -- the drive adapter's sink (JointSink) -----------------------------------------
+    def joint_angle(self, joint: int, angle_rad: float, t: float) -> None:
+        self._q[joint] = angle_rad
+        if joint == 1:      # once per period, when both angles are new
+            self._joints(t)
+            self._pending.append(Out(tp.TF, pendulum_transform(
+                t, tp.SHELL, tp.PENDULUM, self._q[0], self._q[1]), ns(t)))
+
+    def torque_applied(self, joint: int, torque_nm: float, t: float) -> None:
+        self._tau_applied[joint] = torque_nm
+
+    def torque_commanded(self, joint: int, torque_nm: float, t: float) -> None:
+        self._tau_cmd[joint] = torque_nm
+
+    def event(self, t: float, text: str, fault: bool = False) -> None:
+        level = LogLevel.Error if fault or "FAULT" in text or "ERROR" in text else LogLevel.Info
+        self._pending.append(_log(t, level, "drives", text))
+
+    def _joints(self, t: float) -> None:
+        q, c, a = self._q, self._tau_cmd, self._tau_applied
+        self._pending.append(Out(tp.JOINTS, {
+            "t": t, "q1": _num(q[0]), "q2": _num(q[1]), "tau_cmd1": _num(c[0]),
+            "tau_cmd2": _num(c[1]), "tau_applied1": _num(a[0]), "tau_applied2": _num(a[1])},
+            ns(t)))
+
+    # -- frames in ---------------------------------------------------------------------
+    def feed(self, msg: can.Message) -> list[Out]:
+        """The messages of every channel that ``msg`` feeds (the raw channel always)."""
+        t = msg.timestamp
+        out = self._pending = [Out(tp.RAW, _raw(msg), ns(t))]
+        if t >= self._next_scene:
+            self._next_scene = t + self.scene_period_s
+            out.append(Out(tp.ROBOT, self._robot_scene(t), ns(t)))
+        if msg.is_error_frame:
+            out.append(_log(t, LogLevel.Warning, "bus", "error frame"))
+            return out
+        fid = msg.arbitration_id
+        if fid in self.adapter.raw_ids and msg.is_extended_id == self.adapter.raw_extended:
+            self._drive_frame(msg, t)
+            self.adapter.on_raw(msg, t)
+        elif not msg.is_extended_id and not msg.is_remote_frame:
+            self._contract_frame(msg, t)
+        return out
+
+    def _robot_scene(self, t: float) -> Any:
+        entities = robot_entities(t, self.geometry, tp.SHELL, tp.PENDULUM, "")
+        if self.truth:
+            entities += robot_entities(t, self.geometry, tp.SHELL_TRUE, tp.PENDULUM_TRUE,
+                                       "true_", alpha=0.15)
+        return scene(entities)
+
+    def _contract_frame(self, msg: can.Message, t: float) -> None:
+        entry = self._messages.get(msg.arbitration_id)
+        frame = None
+        try:
+            frame = self.rx.decode(msg)
+            integrity = "ok"
+        except cp.FrameRejected as exc:
+            integrity = exc.reason.value
+            self._rejected(msg.arbitration_id, integrity, t, entry)
+        if entry is None:
+            return
+        message, topic = entry
+        self._pending.append(Out(topic, _decoded(message, msg, t, integrity), ns(t)))
+        if frame is not None:
+            self._handle(frame, t)
+
+    def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
+        if entry is None and reason == cp.RejectReason.UNKNOWN_ID.value:
+            return      # another device's frame: on the raw channel only
+        key = (fid, reason)
+        if t - self._rejected_at.get(key, -math.inf) < _REJECT_LOG_S:
+            return
+        self._rejected_at[key] = t
+        name = entry[0].name if entry else f"0x{fid:03X}"
+        self._pending.append(_log(t, LogLevel.Warning, "receiver",
+                                  f"{name} rejected: {reason}"))
+
+    def _handle(self, frame: Any, t: float) -> None:
+        kind = type(frame)
+        if kind is cp.TorqueCmd:
+            self.torque_commanded(self.bus.motors.index(frame.node), frame.torque_nm, t)
+        elif kind is cp.ControllerStatus:
+            self._status(frame, t)
+        elif kind is cp.EStop:
+            who = "controller" if frame.node == self.bus.controller else f"node {frame.node}"
+            self._pending.append(_log(t, LogLevel.Error, "bus",
+                                      f"E-stop from {who}: {frame.reason.name}"))
+        elif kind is cp.ArmCmd:
+            target = ("the controller" if frame.node == self.bus.controller
+                      else f"node {frame.node}")
+            self._pending.append(_log(t, LogLevel.Info, "operator",
+                                      f"{frame.command.name} to {target}"))
+        elif kind is cp.PositionFix:
+            n, self._fixes = self._fixes, self._fixes + 1
+            self._pending.append(Out(tp.FIXES, scene([fix_entity(
+                t, n % _FIXES_KEPT, frame.x_m, frame.y_m, cp.fix_std_m(frame.quality))]),
+                ns(t)))
+        else:
+            if kind is cp.MotorStatus:
+                self._motor_status(frame, t)
+            self.adapter.on_frame(frame, t)
+
+    def _status(self, frame: cp.ControllerStatus, t: float) -> None:
+        fault = fault_text(frame.fault_reason, frame.fault_detail)
+        now = (frame.state, fault, bool(frame.degraded))
+        self._pending.append(Out(tp.CONTROLLER, {
+            "t": t, "state": frame.state.name, "state_code": int(frame.state),
+            "running": frame.state == cp.ControllerState.RUNNING, "fault": fault,
+            "degraded": bool(frame.degraded), "overruns": int(frame.overruns),
+            "frames_rejected": int(frame.frames_rejected)}, ns(t)))
+        before, self._state = self._state, now
+        if before is not None and before[:2] == now[:2] and before[2] == now[2]:
+            return
+        if before is None or before[:2] != now[:2]:
+            level = LogLevel.Error if frame.state in _FAULTED else LogLevel.Info
+            text = f"controller {frame.state.name}" + (f": {fault}" if fault else "")
+            self._pending.append(_log(t, level, "controller", text))
+        if before is not None and before[2] != now[2]:
+            self._pending.append(_log(t, LogLevel.Warning if now[2] else LogLevel.Info,
+                                      "estimator", "position estimate degraded (no fixes)"
+                                      if now[2] else "position estimate fused again"))
+
+    def _motor_status(self, frame: cp.MotorStatus, t: float) -> None:
+        now = (frame.state, frame.fault)
+        before = self._motor.get(frame.node)
+        self._motor[frame.node] = now
+        if before is None or before != now:
+            faulted = frame.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP)
+            text = f"motor node {frame.node} {frame.state.name}" + (
+                f": {frame.fault.name}" if frame.fault != cp.MotorFault.NONE else "")
+            self._pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info,
+                                      "motors", text))
+
+    def _drive_frame(self, msg: can.Message, t: float) -> None:
+        if msg.is_remote_frame:
+            return
+        data = bytes(msg.data)
+        if self.adapter.family == "odrive":
+            message = self._drive_messages.get(msg.arbitration_id)
+            if message is not None:
+                integrity = "ok" if len(data) == message.length else "dlc"
+                self._pending.append(Out(tp.message_topic(message.name),
+                                         _decoded(message, msg, t, integrity), ns(t)))
+        elif self.adapter.family == "moteus":
+            self._moteus(msg.arbitration_id, data, t)
+
+    def _moteus(self, fid: int, data: bytes, t: float) -> None:
+        ad = self.adapter
+        j = ad.reply_of.get(fid)
+        if j is None:
+            j = ad.command_of[fid]
+            text, ff = _moteus_command(data)
+            self._pending.append(Out(f"{tp.MOTEUS}{j}/command", {
+                "t": t, "kind": "command", "command": text, "feedforward_torque": ff}, ns(t)))
+            return
+        try:
+            st = mo.parse_state(data)
+        except ValueError:
+            st = None
+        row: dict[str, Any] = {"t": t, "kind": "reply"}
+        if st is not None:
+            row.update(mode=mo.mode_name(st.mode), fault=mo.fault_name(st.fault) if st.fault
+                       else "", position=_num(st.position), velocity=_num(st.velocity),
+                       torque=_num(st.torque))
+        self._pending.append(Out(f"{tp.MOTEUS}{j}/reply", row, ns(t)))
+
+
+def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
+    """Default node id -> this bus's node id of the same role."""
+    pairs = [(default.controller, bus.controller), (default.imu, bus.imu),
+             (default.bench, bus.bench), (default.localizer, bus.localizer)]
+    return dict(pairs + list(zip(default.motors, bus.motors, strict=True)))
+
+
+def _num(value: float) -> float | None:
+    """JSON has no NaN: a value not known yet is null."""
+    return float(value) if math.isfinite(value) else None
+
+
+def _raw(msg: can.Message) -> dict[str, Any]:
+    fid = msg.arbitration_id
+    return {"t": msg.timestamp, "id": fid,
+            "id_hex": f"0x{fid:08X}" if msg.is_extended_id else f"0x{fid:03X}",
+            "extended": msg.is_extended_id, "remote": msg.is_remote_frame,
+            "error": msg.is_error_frame, "is_fd": msg.is_fd, "dlc": msg.dlc,
+            "data": bytes(msg.data).hex().upper(), "direction": _DIRECTION[msg.is_rx],
+            "channel": str(msg.channel or "")}
+
+
+def _decoded(message: cantools.database.can.Message, msg: can.Message, t: float,
+             integrity: str) -> dict[str, Any]:
+    row: dict[str, Any] = {"t": t, "integrity": integrity, "accepted": integrity == "ok",
+                           "direction": _DIRECTION[msg.is_rx]}
+    try:
+        values = message.decode(bytes(msg.data), decode_choices=False, scaling=True)
+    except Exception as exc:  # noqa: BLE001 - cantools raises several types for odd frames
+        row["decode_error"] = f"{type(exc).__name__}: {exc}"[:200]
+        return row
+    for sig in message.signals:
+        value = values.get(sig.name)
+        if value is None:
+            continue
+        row[sig.name] = float(value)
+        if sig.choices:
+            name = sig.choices.get(int(value))
+            row[f"{sig.name}_name"] = str(name) if name is not None else str(int(value))
+    return row

@@ -1,0 +1,76 @@
+"""Messages of :mod:`firmware_py.foxglove.convert` into foxglove-sdk channels.
+
+One :class:`ChannelSink` per foxglove :class:`~foxglove.Context`: whatever sinks the
+context has (an MCAP writer, a WebSocket server) receive every message. JSON channels
+carry their JSON schema (encoding ``jsonschema``), the others Foxglove's well-known
+protobuf schemas through the SDK's typed channels.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+
+import foxglove
+from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
+
+from firmware_py.foxglove.convert import ChannelSpec, Out
+
+__all__ = ["ChannelSink"]
+
+_TYPED = {"foxglove.Log": LogChannel, "foxglove.FrameTransform": FrameTransformChannel,
+          "foxglove.SceneUpdate": SceneUpdateChannel}
+
+
+class ChannelSink:
+    """Creates each channel at its first message (or all at once: :meth:`advertise`).
+
+    Parameters
+    ----------
+    context : the foxglove context the channels belong to; specs : topic -> spec.
+    """
+
+    def __init__(self, context: foxglove.Context, specs: Mapping[str, ChannelSpec]) -> None:
+        self.context = context
+        self.specs = dict(specs)
+        self.channels: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+
+    def channel(self, topic: str) -> object:
+        """The channel of ``topic`` (created on first use)."""
+        ch = self.channels.get(topic)
+        if ch is None:
+            spec = self.specs[topic]          # KeyError: a topic without a spec is a bug
+            if spec.schema is None:
+                ch = _TYPED[spec.schema_name](topic, context=self.context)
+            else:
+                schema = foxglove.Schema(name=spec.schema_name, encoding="jsonschema",
+                                         data=json.dumps(spec.schema).encode())
+                ch = foxglove.Channel(topic, schema=schema, message_encoding="json",
+                                      context=self.context)
+            self.channels[topic] = ch
+        return ch
+
+    def advertise(self, topics: Iterable[str] | None = None) -> None:
+        """Create the channels of ``topics`` (default: every spec) before any message, so
+        that a live client sees them all from the start."""
+        for topic in self.specs if topics is None else topics:
+            self.channel(topic)
+
+    def write(self, outs: Iterable[Out]) -> None:
+        """Log each message at its own log time."""
+        channels, counts = self.channels, self.counts
+        for out in outs:
+            ch = channels.get(out.topic) or self.channel(out.topic)
+            msg = out.message
+            if isinstance(msg, dict):
+                ch.log(json.dumps(msg, separators=(",", ":")).encode(),  # type: ignore[attr-defined]
+                       log_time=out.log_time)
+            else:
+                ch.log(msg, log_time=out.log_time)                     # type: ignore[attr-defined]
+            counts[out.topic] = counts.get(out.topic, 0) + 1
+
+    def close(self) -> None:
+        """Close every channel (a live server tells its clients they are gone)."""
+        for ch in self.channels.values():
+            ch.close()                                                  # type: ignore[attr-defined]

@@ -1,0 +1,158 @@
+"""Write a trace as an MCAP file for Foxglove: ``hil-bench trace export`` and the demo's
+``run.mcap``.
+
+Every frame goes through :class:`firmware_py.foxglove.convert.BusChannels` (the same
+conversion the live bridge serves); the robot's pose, which the bus does not carry, is
+interleaved by time from :class:`RobotSamples`: the demo's sampled run (estimate, true
+state, reference), or, given the scenario file, the controller's own estimate got by
+replaying the trace into a fresh controller core (:func:`replayed_samples`, the
+estimator and reference of the configuration given). The trace is read whole (as every
+trace command does) and the messages are written as they are made, so the writer holds
+no more than a chunk of them.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import foxglove
+import numpy as np
+
+import can_protocol as cp
+from firmware_py.foxglove.convert import BusChannels
+from firmware_py.foxglove.robot import RobotStates
+from firmware_py.foxglove.scene import Geometry
+from firmware_py.foxglove.sink import ChannelSink
+from hil_bench.trace.frames import Trace
+
+__all__ = ["RobotSamples", "ExportResult", "export_mcap", "replayed_samples", "load_setup",
+           "Setup", "geometry_of"]
+
+
+@dataclass(frozen=True)
+class RobotSamples:
+    """The robot's state at bus times ``t`` (n,) [s]: ``estimate`` (n, 12), ``true``
+    (n, 13), ``reference`` (n, >= 2); any of the three may be None."""
+
+    t: np.ndarray
+    estimate: np.ndarray | None = None
+    true: np.ndarray | None = None
+    reference: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What the conversion takes from a scenario file: node ids, drives, sizes."""
+
+    bus: cp.BusConfig | None = None
+    drives: Any = None
+    geometry: Geometry = field(default_factory=Geometry)
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """An export: the file, frames read, messages written per topic, pose samples."""
+
+    path: Path
+    frames: int
+    messages: dict[str, int]
+    samples: int
+
+
+def load_setup(config_path: str | os.PathLike[str] | None) -> Setup:
+    """Node ids, drive family and the robot's sizes of a scenario file (None: defaults)."""
+    if config_path is None:
+        return Setup()
+    from firmware_py.config.controller import load_controller_config
+
+    config = load_controller_config(config_path)
+    return Setup(getattr(config, "bus", None), getattr(config, "drives", None),
+                 geometry_of(config.model))
+
+
+def geometry_of(model: Any) -> Geometry:
+    """The drawn sizes of a model's parameters (shell radius ``R``, pendulum ``l``)."""
+    default = Geometry()
+    return Geometry(float(getattr(model, "R", default.radius)),
+                    float(getattr(model, "l", default.pendulum_length)))
+
+
+def replayed_samples(trace: Trace, config_path: str | os.PathLike[str]) -> RobotSamples:
+    """The controller's estimate and reference at every tick of a replay of ``trace``
+    into a fresh core of ``config_path`` (lock-step traces are replayed bit-exactly,
+    see :mod:`hil_bench.trace.replay`); ticks before the law first ran are left out."""
+    from hil_bench.trace.controller import load_core_factory
+    from hil_bench.trace.replay import replay_into_controller
+
+    core: Any = load_core_factory(config_path)()
+    ts: list[float] = []
+    est: list[np.ndarray] = []
+    ref: list[np.ndarray] = []
+    reference = getattr(core.law, "reference", None)
+
+    def on_tick(now: float, _frames: list[Any]) -> None:
+        if core.state not in ("running", "holding"):
+            return
+        ts.append(now)
+        est.append(core.meas.copy())
+        if reference is not None:
+            ref.append(np.asarray(reference.at(max(core.law_time, 0.0)), dtype=float)[:2])
+
+    replay_into_controller(trace, core, on_tick=on_tick)
+    return RobotSamples(np.asarray(ts), np.asarray(est).reshape(-1, 12),
+                        reference=np.asarray(ref).reshape(-1, 2) if ref else None)
+
+
+def export_mcap(trace: Trace, out: str | os.PathLike[str], *, setup: Setup | None = None,
+                samples: RobotSamples | None = None) -> ExportResult:
+    """Write ``trace`` (and ``samples``) to the MCAP file ``out`` (replaced if it exists).
+
+    Messages are written in the trace's order, each sample before the first frame
+    stamped after it; log times are the bus's own stamps.
+    """
+    setup = setup or Setup()
+    truth = samples is not None and samples.true is not None
+    channels = BusChannels(setup.bus, setup.drives, setup.geometry, truth=truth)
+    robot = RobotStates(setup.geometry)
+    context = foxglove.Context()
+    path = Path(out)
+    try:
+        writer = foxglove.open_mcap(path, allow_overwrite=True, context=context)
+    except Exception as exc:  # the SDK raises its own error types for the file system
+        raise OSError(f"cannot write {path}: {exc}") from exc
+    sink = ChannelSink(context, channels.specs)
+    n = len(samples) if samples is not None else 0
+    st = samples.t.tolist() if samples is not None else []
+    k = 0
+    t_last = 0.0
+    try:
+        message, _ = trace.message_factory()
+        feed, write = channels.feed, sink.write
+        for i in range(len(trace)):
+            msg = message(i)
+            t_last = msg.timestamp
+            while k < n and st[k] <= t_last:
+                write(_sample(robot, samples, k))
+                k += 1
+            write(feed(msg))
+        while k < n:
+            write(_sample(robot, samples, k))
+            t_last = max(t_last, st[k])
+            k += 1
+        write(robot.paths(t_last))
+    finally:
+        writer.close()
+    return ExportResult(path, len(trace), dict(sink.counts), n)
+
+
+def _sample(robot: RobotStates, s: RobotSamples, k: int) -> list[Any]:
+    return robot.feed(float(s.t[k]),
+                      None if s.estimate is None else s.estimate[k],
+                      None if s.true is None else s.true[k],
+                      None if s.reference is None else s.reference[k])
