@@ -228,11 +228,13 @@ def write_run_mcap(res: HilResult, scenario: Scenario, trace_path: Path, out: Pa
     """The run's trace with its sampled estimate, true state and reference as MCAP.
 
     A sample at plant time t is taken after the tick at bus time ``t + t_release``
-    (plant time starts at the release)."""
+    (plant time starts at the release), on the bus's microsecond grid (the step frames'
+    virtual time) so that a replay of the trace finds the same stamps."""
     from hil_bench.foxglove.export import RobotSamples, Setup, export_mcap, geometry_of
     from hil_bench.trace.readers import read_trace
 
-    samples = RobotSamples(res.t + res.t_release, estimate=res.meas, true=res.y,
+    samples = RobotSamples(np.round((res.t + res.t_release) * 1e6) / 1e6, estimate=res.meas,
+                           true=res.y,
                            reference=res.ref[:, :2])
     setup = Setup(getattr(scenario, "bus", None), getattr(scenario, "drives", None),
                   geometry_of(scenario.model))

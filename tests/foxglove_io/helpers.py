@@ -1,0 +1,59 @@
+"""Reading exported MCAP files back with the ``mcap`` package (and its protobuf decoder
+for Foxglove's well-known messages)."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mcap.decoder import DecoderFactory as McapDecoderFactory
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+
+class JsonDecoderFactory(McapDecoderFactory):
+    """JSON-encoded messages as Python objects."""
+
+    def decoder_for(self, message_encoding: str, schema: Any) -> Any:
+        return json.loads if message_encoding == "json" else None
+
+
+@dataclass
+class Channel:
+    topic: str
+    schema_name: str
+    schema_encoding: str
+    schema: Any                    # the JSON schema (dict) or the protobuf descriptor bytes
+    log_times: list[int] = field(default_factory=list)
+    messages: list[Any] = field(default_factory=list)   # dicts, or decoded protobuf
+
+
+def read_mcap(path: Path) -> dict[str, Channel]:
+    """Every channel of the file with its messages in the file's log-time order; JSON
+    payloads as dicts, protobuf ones decoded through the schema the file carries."""
+    channels: dict[str, Channel] = {}
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[JsonDecoderFactory(), DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                log_time_order=True):
+            ch = channels.get(channel.topic)
+            if ch is None:
+                data = (json.loads(schema.data) if schema.encoding == "jsonschema"
+                        else schema.data)
+                ch = channels[channel.topic] = Channel(channel.topic, schema.name,
+                                                       schema.encoding, data)
+            ch.log_times.append(message.log_time)
+            ch.messages.append(decoded)
+    return channels
+
+
+def file_order_log_times(path: Path) -> dict[str, list[int]]:
+    """Log times per topic in the order the messages are stored (not sorted)."""
+    out: dict[str, list[int]] = defaultdict(list)
+    with path.open("rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            out[channel.topic].append(message.log_time)
+    return dict(out)
