@@ -57,3 +57,22 @@ def file_order_log_times(path: Path) -> dict[str, list[int]]:
         for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
             out[channel.topic].append(message.log_time)
     return dict(out)
+
+
+_PROTOBUF = DecoderFactory()
+_DECODERS: dict[str, Any] = {}
+
+
+def decode_well_known(message: Any) -> Any:
+    """A foxglove-sdk message object (opaque in Python) decoded as the protobuf message
+    of its own schema, as a reader of the file would see it."""
+    schema = type(message).get_schema()
+    decoder = _DECODERS.get(schema.name)
+    if decoder is None:
+        from mcap.records import Schema
+
+        # the factory keeps its message classes by schema id: one id per schema
+        record = Schema(id=len(_DECODERS) + 1, name=schema.name, encoding=schema.encoding,
+                        data=bytes(schema.data))
+        decoder = _DECODERS[schema.name] = _PROTOBUF.decoder_for("protobuf", record)
+    return decoder(message.encode())
