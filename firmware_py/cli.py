@@ -6,6 +6,7 @@
     firmware-py command {arm,disarm,clear,release,estop} [--interface ...] [--channel ...]
     firmware-py command drive --vx VX --vy VY [--for S] [--interface ...] [--channel ...]
     firmware-py monitor [--interface ...] [--channel ...] [--config F] | --trace FILE
+    firmware-py bridge [--foxglove HOST:PORT] [--interface ...] [--channel ...] [--config F]
     firmware-py teleop [--step V] [--max-speed V] [--interface ...] [--channel ...]
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
@@ -29,6 +30,7 @@ from can_protocol import BusConfig
 from can_protocol.recording import RecordingError, size_argument
 from firmware_py import kernel_cache
 from firmware_py.config.typed import ConfigError
+from firmware_py.foxglove.cli import add_bridge_parser
 from firmware_py.monitor.cli import add_monitor_parser
 from firmware_py.runtime.bus import BusSpecError, add_bus_arguments, make_bus
 from firmware_py.runtime.operator import COMMANDS, send_command
@@ -84,6 +86,7 @@ def _build_parser() -> argparse.ArgumentParser:
     add_bus_arguments(cmd)
     cmd.set_defaults(func=_do_command)
     add_monitor_parser(sub)
+    add_bridge_parser(sub)
     tel = sub.add_parser("teleop", help="drive the robot with the arrow keys (setpoints)")
     tel.add_argument("--step", type=float, default=0.05, metavar="V",
                      help="velocity change per key press [m/s] (default 0.05)")

@@ -14,17 +14,16 @@ no more than a chunk of them.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import foxglove
 import numpy as np
 
-import can_protocol as cp
 from firmware_py.foxglove.convert import BusChannels
 from firmware_py.foxglove.robot import RobotStates
-from firmware_py.foxglove.scene import Geometry
+from firmware_py.foxglove.setup import Setup, geometry_of, load_setup
 from firmware_py.foxglove.sink import ChannelSink
 from hil_bench.trace.frames import Trace
 
@@ -47,15 +46,6 @@ class RobotSamples:
 
 
 @dataclass(frozen=True)
-class Setup:
-    """What the conversion takes from a scenario file: node ids, drives, sizes."""
-
-    bus: cp.BusConfig | None = None
-    drives: Any = None
-    geometry: Geometry = field(default_factory=Geometry)
-
-
-@dataclass(frozen=True)
 class ExportResult:
     """An export: the file, frames read, messages written per topic, pose samples."""
 
@@ -63,24 +53,6 @@ class ExportResult:
     frames: int
     messages: dict[str, int]
     samples: int
-
-
-def load_setup(config_path: str | os.PathLike[str] | None) -> Setup:
-    """Node ids, drive family and the robot's sizes of a scenario file (None: defaults)."""
-    if config_path is None:
-        return Setup()
-    from firmware_py.config.controller import load_controller_config
-
-    config = load_controller_config(config_path)
-    return Setup(getattr(config, "bus", None), getattr(config, "drives", None),
-                 geometry_of(config.model))
-
-
-def geometry_of(model: Any) -> Geometry:
-    """The drawn sizes of a model's parameters (shell radius ``R``, pendulum ``l``)."""
-    default = Geometry()
-    return Geometry(float(getattr(model, "R", default.radius)),
-                    float(getattr(model, "l", default.pendulum_length)))
 
 
 def replayed_samples(trace: Trace, config_path: str | os.PathLike[str]) -> RobotSamples:
