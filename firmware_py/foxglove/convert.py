@@ -15,6 +15,7 @@ bridge (``firmware-py bridge``), so a layout made for one works on the other.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -333,14 +334,23 @@ def _num(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def _raw(msg: can.Message) -> dict[str, Any]:
-    fid = msg.arbitration_id
-    return {"t": msg.timestamp, "id": fid,
-            "id_hex": f"0x{fid:08X}" if msg.is_extended_id else f"0x{fid:03X}",
-            "extended": msg.is_extended_id, "remote": msg.is_remote_frame,
-            "error": msg.is_error_frame, "is_fd": msg.is_fd, "dlc": msg.dlc,
-            "data": bytes(msg.data).hex().upper(), "direction": _DIRECTION[msg.is_rx],
-            "channel": str(msg.channel or "")}
+_JSON_BOOL = {True: "true", False: "false"}
+_CHANNEL_JSON: dict[Any, str] = {}
+
+
+def _raw(msg: can.Message) -> bytes:
+    """The raw channel's JSON, formatted here: it is written for every frame."""
+    fid, b = msg.arbitration_id, _JSON_BOOL
+    ext = msg.is_extended_id
+    name = _CHANNEL_JSON.get(msg.channel)
+    if name is None:
+        name = _CHANNEL_JSON[msg.channel] = json.dumps(str(msg.channel or ""))
+    hexid = f"{fid:08X}" if ext else f"{fid:03X}"
+    return (f'{{"t":{float(msg.timestamp)!r},"id":{fid},"id_hex":"0x{hexid}",'
+            f'"extended":{b[ext]},"remote":{b[msg.is_remote_frame]},'
+            f'"error":{b[msg.is_error_frame]},"is_fd":{b[msg.is_fd]},"dlc":{msg.dlc},'
+            f'"data":"{bytes(msg.data).hex().upper()}","direction":"{_DIRECTION[msg.is_rx]}",'
+            f'"channel":{name}}}').encode()
 
 
 def _decoded(message: cantools.database.can.Message, msg: can.Message, t: float,

@@ -18,6 +18,8 @@ from firmware_py.foxglove.convert import ChannelSpec, Out
 
 __all__ = ["ChannelSink"]
 
+#: json.dumps without its per-call set-up (the exporter writes millions of messages)
+_ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
 _TYPED = {"foxglove.Log": LogChannel, "foxglove.FrameTransform": FrameTransformChannel,
           "foxglove.SceneUpdate": SceneUpdateChannel}
 
@@ -58,16 +60,14 @@ class ChannelSink:
             self.channel(topic)
 
     def write(self, outs: Iterable[Out]) -> None:
-        """Log each message at its own log time."""
+        """Log each message at its own log time (dicts as JSON; bytes are JSON already)."""
         channels, counts = self.channels, self.counts
         for out in outs:
             ch = channels.get(out.topic) or self.channel(out.topic)
             msg = out.message
-            if isinstance(msg, dict):
-                ch.log(json.dumps(msg, separators=(",", ":")).encode(),  # type: ignore[attr-defined]
-                       log_time=out.log_time)
-            else:
-                ch.log(msg, log_time=out.log_time)                     # type: ignore[attr-defined]
+            if type(msg) is dict:
+                msg = _ENCODE(msg).encode()
+            ch.log(msg, log_time=out.log_time)                         # type: ignore[attr-defined]
             counts[out.topic] = counts.get(out.topic, 0) + 1
 
     def close(self) -> None:

@@ -3,6 +3,7 @@ damaged frames, the controller's faults as logs, and the drive families' frames.
 
 from __future__ import annotations
 
+import json
 import math
 
 import can
@@ -21,7 +22,11 @@ from tests.foxglove_io.helpers import decode_well_known
 def _by_topic(outs: list) -> dict[str, list]:
     found: dict[str, list] = {}
     for out in outs:
-        msg = out.message if isinstance(out.message, dict) else decode_well_known(out.message)
+        msg = out.message
+        if isinstance(msg, bytes):
+            msg = json.loads(msg)
+        elif not isinstance(msg, dict):
+            msg = decode_well_known(msg)
         found.setdefault(out.topic, []).append(msg)
     return found
 

@@ -1,0 +1,109 @@
+"""Export speed and peak memory of ``hil-bench trace export`` against ``hil-bench trace
+decode`` of the same trace (JSON lines on stdout).
+
+The trace: a noise-free lock-step demo run of ``--seed-seconds`` (500 Hz, every frame
+of the contract), tiled end to end to ``--minutes`` of bus time and written in the
+recorder's candump format (the alive counters repeat at each seam: a few frames per seam
+are rejected as counter jumps, as on a bus where frames were lost). Each command runs in
+its own process, one after the other, ``--repeat`` times in turns; ``wall_s`` is its
+wall time, ``peak_rss_mb`` its own peak resident memory (``wait4``), ``x_real_time`` the
+trace's bus time over the wall time. ``--minutes-short`` adds the export of a shorter
+tiling: the peak memory of both lengths shows what grows with the trace.
+
+Run: ``python benchmarks/bench_mcap_export.py [--minutes 10] [--minutes-short 2]
+[--repeat 1]``. The machine is shared: times are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from can_protocol.recording import open_recorder
+from hil_bench.trace.readers import read_trace
+
+_BIN = Path(sys.executable).parent
+
+
+def seed_trace(path: Path, seconds: float) -> None:
+    """A lock-step run of the shipped ball_robot scenario, recorded."""
+    from hil_bench.hil.run import run_hil
+    from hil_bench.scenario import load_scenario, scenario_path
+
+    with open_recorder(path) as recorder:
+        run_hil(load_scenario(scenario_path("ball_robot")), duration_s=seconds, noise=False,
+                listener=recorder)
+
+
+def tile(seed: Path, out: Path, minutes: float) -> tuple[int, float]:
+    """``seed`` repeated with shifted stamps up to ``minutes`` of bus time; (frames, span)."""
+    tr = read_trace(seed)
+    period = float(tr.t[-1] - tr.t[0]) + 0.002
+    copies = int(np.ceil(minutes * 60.0 / period))
+    ids = [f"{i:03X}" for i in tr.arbitration_id.tolist()]
+    data = [tr.payload(i).hex().upper() for i in range(len(tr))]
+    t0 = tr.t.tolist()
+    frames = 0
+    with out.open("w") as f:
+        for c in range(copies):
+            base = c * period
+            f.writelines(f"({base + t:.6f}) vcan0 {i}#{d} R\n"
+                         for t, i, d in zip(t0, ids, data, strict=True))
+            frames += len(t0)
+    return frames, copies * period
+
+
+def timed(cmd: list[str]) -> dict:
+    """Wall time and the child's own peak RSS."""
+    w0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - w0
+    err = proc.stderr.read().decode() if proc.stderr else ""
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return {"wall_s": wall, "peak_rss_mb": usage.ru_maxrss / 1024.0, "rc": proc.returncode,
+            **({"stderr": err[-300:]} if proc.returncode else {})}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--minutes-short", type=float, default=2.0)
+    ap.add_argument("--seed-seconds", type=float, default=4.0)
+    ap.add_argument("--repeat", type=int, default=1)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        seed_trace(d / "seed.log", args.seed_seconds)
+        lengths = [("long", args.minutes)] + (
+            [("short", args.minutes_short)] if args.minutes_short else [])
+        for label, minutes in lengths:
+            trace = d / f"{label}.log"
+            frames, span = tile(d / "seed.log", trace, minutes)
+            cases = [("export", [str(_BIN / "hil-bench"), "trace", "export", str(trace),
+                                 "--mcap", str(d / f"{label}.mcap")])]
+            if label == "long":
+                cases.insert(0, ("decode", [str(_BIN / "hil-bench"), "trace", "decode",
+                                            str(trace), "--out", str(d / f"{label}.csv")]))
+            for k in range(args.repeat):
+                for name, cmd in cases:
+                    row = timed(cmd)
+                    out = d / (f"{label}.mcap" if name == "export" else f"{label}.csv")
+                    print(json.dumps({
+                        "name": f"trace_{name}", "trace": label, "round": k, "frames": frames,
+                        "bus_s": span, **row, "x_real_time": span / row["wall_s"],
+                        "us_per_frame": row["wall_s"] / frames * 1e6,
+                        "output_mb": out.stat().st_size / 1e6 if out.exists() else None}),
+                          flush=True)
+
+
+if __name__ == "__main__":
+    main()
