@@ -7,17 +7,23 @@ interleaved by time from :class:`RobotSamples`: the demo's sampled run (estimate
 state, reference), or, given the scenario file, the controller's own estimate got by
 replaying the trace into a fresh controller core (:func:`replayed_samples`, the
 estimator and reference of the configuration given). The trace is read whole (as every
-trace command does) and the messages are written as they are made, so the writer holds
-no more than a chunk of them.
+trace command does); its frames are then converted a chunk at a time (:data:`CHUNK`
+frames) and the messages written as they are made, so the exporter holds one chunk's
+frames beside the trace and the writer no more than an MCAP chunk. Every frame is
+decoded with cantools (as the live bridge does); the tests check the values against
+``hil-bench trace decode``'s own numpy decoder.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import can
 import foxglove
 import numpy as np
 
@@ -28,7 +34,10 @@ from firmware_py.foxglove.sink import ChannelSink
 from hil_bench.trace.frames import Trace
 
 __all__ = ["RobotSamples", "ExportResult", "export_mcap", "replayed_samples", "load_setup",
-           "Setup", "geometry_of"]
+           "Setup", "geometry_of", "CHUNK"]
+
+#: frames converted together: bounds what the exporter holds beside the trace
+CHUNK = 65536
 
 
 @dataclass(frozen=True)
@@ -104,10 +113,8 @@ def export_mcap(trace: Trace, out: str | os.PathLike[str], *, setup: Setup | Non
     k = 0
     t_last = 0.0
     try:
-        message, _ = trace.message_factory()
         feed, write = channels.feed, sink.write
-        for i in range(len(trace)):
-            msg = message(i)
+        for msg in _frames(trace):
             t_last = msg.timestamp
             while k < n and st[k] <= t_last:
                 write(_sample(robot, samples, k))
@@ -121,6 +128,23 @@ def export_mcap(trace: Trace, out: str | os.PathLike[str], *, setup: Setup | Non
     finally:
         writer.close()
     return ExportResult(path, len(trace), dict(sink.counts), n)
+
+
+def _slice(trace: Trace, start: int, stop: int) -> Trace:
+    cut = slice(start, stop)
+    return dataclasses.replace(
+        trace, t=trace.t[cut], arbitration_id=trace.arbitration_id[cut],
+        flags=trace.flags[cut], direction=trace.direction[cut], dlc=trace.dlc[cut],
+        length=trace.length[cut], data=trace.data[cut], channel=trace.channel[cut], issues=())
+
+
+def _frames(trace: Trace) -> Iterator[can.Message]:
+    """Every frame as a message, a chunk at a time (the fast per-frame lists of
+    :meth:`Trace.message_factory` exist for one chunk only)."""
+    for start in range(0, len(trace), CHUNK):
+        message, _ = _slice(trace, start, min(start + CHUNK, len(trace))).message_factory()
+        for i in range(min(CHUNK, len(trace) - start)):
+            yield message(i)
 
 
 def _sample(robot: RobotStates, s: RobotSamples, k: int) -> list[Any]:
