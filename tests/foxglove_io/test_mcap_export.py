@@ -200,3 +200,31 @@ def test_bad_trace_is_a_one_line_error_and_exit_2(tmp_path, capsys, content) -> 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("hil-bench trace export: error:")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("family", ["odrive", "moteus"])
+def test_a_drive_familys_run_has_its_drive_channels_and_the_joints(tmp_path, family) -> None:
+    from can_protocol.recording import open_recorder
+    from hil_bench.hil.demo import write_run_mcap
+    from hil_bench.hil.run import run_hil
+    from hil_bench.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path(f"hil_demo_{family}"))
+    trace = tmp_path / "trace.log"
+    with open_recorder(trace) as recorder:
+        res = run_hil(scenario, duration_s=0.3, noise=False, listener=recorder)
+    write_run_mcap(res, scenario, trace, tmp_path / "run.mcap")
+    channels = read_mcap(tmp_path / "run.mcap")
+    assert len(channels[tp.RAW].messages) == len(read_trace(trace))
+    drive = {t for t in channels if t.startswith("/can/Axis") or t.startswith(tp.MOTEUS)}
+    expected = ({"/can/Axis1_Heartbeat", "/can/Axis3_Get_Encoder_Estimates",
+                 "/can/Axis3_Set_Input_Torque"} if family == "odrive" else
+                {f"{tp.MOTEUS}{j}/{k}" for j in (0, 1) for k in ("reply", "command")})
+    assert expected <= drive
+    joints = channels[tp.JOINTS].messages
+    assert len(joints) >= 140 and all(r["q1"] is not None for r in joints[5:])
+    assert any("CLOSED_LOOP_CONTROL" in m.message or "POSITION" in m.message
+               for m in channels[tp.LOG].messages)
+    true_q = [r["q1"] for r in channels[tp.TRUTH].messages]
+    # the drives' joint angles follow the plant's (gear, direction and zero applied)
+    assert abs(joints[-1]["q1"] - true_q[-1]) < 0.01
