@@ -227,18 +227,25 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
 def write_run_mcap(res: HilResult, scenario: Scenario, trace_path: Path, out: Path) -> Any:
     """The run's trace with its sampled estimate, true state and reference as MCAP.
 
-    A sample at plant time t is taken after the tick at bus time ``t + t_release``
-    (plant time starts at the release), on the bus's microsecond grid (the step frames'
-    virtual time) so that a replay of the trace finds the same stamps."""
+    A sample at plant time t is taken after the tick at emulator time ``t + t_release``
+    (plant time starts at the release). In lock-step that is the bus time, put on the
+    bus's microsecond grid (the step frames' virtual time) so that a replay of the trace
+    finds the same stamps; in real time the trace is on the wall clock and the emulator's
+    time starts with its loop, which sends the first frames: the first frame's stamp is
+    the offset (within a control period)."""
     from hil_bench.foxglove.export import RobotSamples, Setup, export_mcap, geometry_of
     from hil_bench.trace.readers import read_trace
 
-    samples = RobotSamples(np.round((res.t + res.t_release) * 1e6) / 1e6, estimate=res.meas,
-                           true=res.y,
-                           reference=res.ref[:, :2])
+    trace = read_trace(trace_path)
+    t = res.t + res.t_release
+    if res.mode == "realtime" and len(trace):
+        t = t + float(trace.t[0])
+    else:
+        t = np.round(t * 1e6) / 1e6
+    samples = RobotSamples(t, estimate=res.meas, true=res.y, reference=res.ref[:, :2])
     setup = Setup(getattr(scenario, "bus", None), getattr(scenario, "drives", None),
                   geometry_of(scenario.model))
-    return export_mcap(read_trace(trace_path), out, setup=setup, samples=samples)
+    return export_mcap(trace, out, setup=setup, samples=samples)
 
 
 def native_comparison(scenario: Scenario, m: dict[str, Any], *, duration_s: float,
