@@ -2,6 +2,7 @@
 
     firmware-py monitor [--interface socketcan] [--channel can0] [--config F]
                         [--refresh S] [--bitrate B] [--data-bitrate B] [--nice N]
+                        [--foxglove [HOST:PORT]]
     firmware-py monitor --trace FILE [--speed X] [--config F] [--nice N]
 
 Textual is imported only when the console starts. The console lowers its own CPU
@@ -50,6 +51,9 @@ def add_monitor_parser(sub: Any) -> None:
     mon.add_argument("--nice", type=int, default=DEFAULT_NICE, metavar="N",
                      help=f"run the console at niceness N, 0..19, so that it yields the CPU "
                           f"to the controller (default {DEFAULT_NICE}; 0 keeps the priority)")
+    mon.add_argument("--foxglove", nargs="?", const="127.0.0.1:8765", metavar="HOST:PORT",
+                     help="also serve the bus to Foxglove over WebSocket, as firmware-py "
+                          "bridge does (default 127.0.0.1:8765; docs/foxglove.md)")
     mon.set_defaults(func=_do_monitor)
 
 
@@ -88,20 +92,51 @@ def _do_monitor(args: argparse.Namespace) -> int:
         print(f"firmware-py monitor: error: {exc}", file=sys.stderr)
         return 2
     listener = ModelListener(model)
-    if args.trace:
-        feeder = TraceFeeder(args.trace, listener, args.speed).start()
+    bridge = None
+    if args.foxglove:
+        from firmware_py.foxglove.bridge import Bridge, parse_address
+        from firmware_py.foxglove.setup import load_setup
+
         try:
-            MonitorApp(listener, None, args.refresh, f"trace {args.trace} · nice {nice}").run()
-        finally:
-            feeder.stop()
-        return 0
-    bus = make_bus(args.interface, args.channel, fd=model.adapter.fd)
-    notifier = can.Notifier(bus, [listener], timeout=0.1)
+            bridge = Bridge(*parse_address(args.foxglove), load_setup(args.config))
+        except Exception as exc:  # noqa: BLE001 - a bad address or the SDK's bind errors
+            print(f"firmware-py monitor: error: --foxglove: {exc}", file=sys.stderr)
+            return 2
     try:
-        port = CommandPort(bus, listener, model.bus)
-        MonitorApp(listener, port, args.refresh,
-                   f"{args.interface} {args.channel} · nice {nice}").run()
+        if args.trace:
+            feeder = TraceFeeder(args.trace, _Tee(listener, bridge) if bridge else listener,
+                                 args.speed).start()
+            try:
+                MonitorApp(listener, None, args.refresh,
+                           f"trace {args.trace} · nice {nice}").run()
+            finally:
+                feeder.stop()
+            return 0
+        bus = make_bus(args.interface, args.channel, fd=model.adapter.fd)
+        notifier = can.Notifier(bus, [listener] + ([bridge] if bridge else []), timeout=0.1)
+        try:
+            port = CommandPort(bus, listener, model.bus)
+            MonitorApp(listener, port, args.refresh,
+                       f"{args.interface} {args.channel} · nice {nice}").run()
+        finally:
+            notifier.stop()
+            bus.shutdown()
     finally:
-        notifier.stop()
-        bus.shutdown()
+        if bridge is not None:
+            bridge.stop()
     return 0
+
+
+class _Tee(can.Listener):
+    """One trace feeder for the console and the Foxglove bridge."""
+
+    def __init__(self, *listeners: can.Listener) -> None:
+        self.listeners = listeners
+
+    def on_message_received(self, msg: can.Message) -> None:
+        for listener in self.listeners:
+            listener.on_message_received(msg)
+
+    def on_error(self, exc: Exception) -> None:
+        for listener in self.listeners:
+            listener.on_error(exc)

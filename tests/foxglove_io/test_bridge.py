@@ -98,3 +98,11 @@ def test_parse_address_and_a_bad_address_is_exit_2(capsys) -> None:
             parse_address(bad)
     assert firmware_main(["bridge", "--foxglove", "nowhere", "--interface", "virtual"]) == 2
     assert "firmware-py bridge: error:" in capsys.readouterr().err
+
+
+def test_the_console_with_a_bad_foxglove_address_is_exit_2(tmp_path, capsys) -> None:
+    trace = tmp_path / "t.log"
+    trace.write_text("(0.000000) vcan0 104#7B00000000000000 R\n")
+    assert firmware_main(["monitor", "--trace", str(trace), "--foxglove", "nowhere",
+                          "--nice", "0"]) == 2      # the test process keeps its priority
+    assert "firmware-py monitor: error: --foxglove:" in capsys.readouterr().err
