@@ -169,8 +169,11 @@ class BusChannels:
         self._tau_cmd[joint] = torque_nm
 
     def event(self, t: float, text: str, fault: bool = False) -> None:
-        level = LogLevel.Error if fault or "FAULT" in text or "ERROR" in text else LogLevel.Info
-        self._pending.append(_log(t, level, "drives", text))
+        if self.adapter.family == "sphere":
+            return      # the contract's motor controllers are logged from MotorStatus here
+        faulted = fault or any(w in text for w in ("FAULT", "ERROR", "ESTOP", "TIMEOUT"))
+        self._pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info, "drives",
+                                  text))
 
     def _joints(self, t: float) -> None:
         q, c, a = self._q, self._tau_cmd, self._tau_applied
@@ -266,8 +269,6 @@ class BusChannels:
             "degraded": bool(frame.degraded), "overruns": int(frame.overruns),
             "frames_rejected": int(frame.frames_rejected)}, ns(t)))
         before, self._state = self._state, now
-        if before is not None and before[:2] == now[:2] and before[2] == now[2]:
-            return
         if before is None or before[:2] != now[:2]:
             level = LogLevel.Error if frame.state in _FAULTED else LogLevel.Info
             text = f"controller {frame.state.name}" + (f": {fault}" if fault else "")

@@ -86,6 +86,8 @@ def test_logs_name_the_controllers_state_changes_and_the_commands(demo_channels)
     assert "controller READY" in texts and "controller RUNNING" in texts
     assert texts.index("controller READY") < texts.index("controller RUNNING")
     assert "ARM to the controller" in texts
+    # each motor controller's state change once (not again from the drive adapter)
+    assert texts.count("motor node 2 ARMED") == texts.count("motor node 3 ARMED") == 1
     assert {m.name for m in logs.messages} >= {"controller", "operator", "motors"}
 
 
