@@ -44,6 +44,7 @@ def add_bridge_parser(sub: Any) -> None:
 def _do_bridge(args: argparse.Namespace) -> int:
     import can
 
+    from can_protocol.collector import freeze_heap
     from firmware_py.foxglove.bridge import Bridge, parse_address
     from firmware_py.foxglove.setup import load_setup
 
@@ -64,6 +65,9 @@ def _do_bridge(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     bus = make_bus(args.interface, args.channel, fd=bridge.channels.adapter.fd)
+    # as the console: CPython's passes stay on, the start-up heap is never walked again
+    # (can_protocol.collector)
+    freeze_heap()
     notifier = can.Notifier(bus, [bridge], timeout=0.1)
     print(f"firmware-py bridge: {args.interface} {args.channel} -> ws://{host}:{bridge.port} "
           f"(nice {nice})", flush=True)
