@@ -205,6 +205,7 @@ def _do_teleop(args: argparse.Namespace) -> int:
 
 
 def _do_calibrate(args: argparse.Namespace) -> int:
+    from can_protocol.tracefile import TraceFileError
     from firmware_py.config.controller import load_controller_config
     from firmware_py.estimation.calibration import CalibrationError
     from firmware_py.runtime.calibrate import calibrate_from_trace
@@ -213,6 +214,9 @@ def _do_calibrate(args: argparse.Namespace) -> int:
     try:
         result, imu = calibrate_from_trace(config, args.trace, args.distance,
                                            args.distance_std, args.start, args.end)
+    except TraceFileError as exc:
+        print(f"firmware-py: error: {exc}", file=sys.stderr)
+        return 2
     except CalibrationError as exc:
         print(f"firmware-py: calibration failed: {exc}", file=sys.stderr)
         return 1

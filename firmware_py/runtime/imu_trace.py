@@ -14,10 +14,10 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import can
 import numpy as np
 
 import can_protocol as cp
+from can_protocol.tracefile import TraceFileError, iter_log_messages
 from firmware_py.estimation.calibration import ImuSample
 
 __all__ = ["ImuTrace", "read_imu_trace"]
@@ -40,17 +40,17 @@ def read_imu_trace(path: str | Path, bus: cp.BusConfig, start_s: float | None = 
 
     Frames the receiver rejects are counted by reason and skipped; an accelerometer frame
     whose gyro partner is missing or older than ``max_pair_gap_s`` is skipped and counted.
-    Raises ``OSError`` (missing file) or ``ValueError`` (unknown trace format) as
-    python-can does.
+    A file that is missing or cannot be read as a trace raises
+    :class:`can_protocol.tracefile.TraceFileError` naming it.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"trace not found: {path}")
+    if not path.exists():
+        raise TraceFileError(f"trace not found: {path}")
     rx = cp.Receiver(bus)
     out = ImuTrace(samples=[])
     t0: float | None = None
     gyro: tuple[float, np.ndarray] | None = None
-    for msg in can.LogReader(str(path)):
+    for msg in iter_log_messages(path):
         if msg.is_error_frame or msg.is_remote_frame:
             continue
         if t0 is None:

@@ -1,4 +1,10 @@
-"""``hil-bench trace summary|decode|plot TRACE``: inspect a recorded bus trace."""
+"""``hil-bench trace summary|decode|plot TRACE``: inspect a recorded bus trace.
+
+A file that cannot be read, a DBC that cannot be loaded, an output file in a folder that
+does not exist, or a trace without a single frame is one line on stderr and exit 2.
+The readers (numpy, cantools, matplotlib) are imported only once the arguments are
+checked.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +13,7 @@ import json
 import sys
 from typing import Any
 
-from hil_bench.trace.decode import decode_trace, load_dbc, write_csv
-from hil_bench.trace.plot import plot_signals
-from hil_bench.trace.readers import TraceFormatError, read_traces, rotated_parts
-from hil_bench.trace.summary import format_summary, protocol_e2e_checker, summarize
+from can_protocol.argtypes import output_file
 
 __all__ = ["add_subparser", "main"]
 
@@ -36,21 +39,33 @@ def add_subparser(subparsers: Any) -> None:
     s.set_defaults(func=_do_summary)
     d = sub.add_parser("decode", help="every signal through the DBC, as CSV")
     _add_common(d)
-    d.add_argument("--out", required=True, help="CSV file to write")
+    d.add_argument("--out", required=True, type=output_file,
+                   help="CSV file to write (in a folder that exists)")
     d.set_defaults(func=_do_decode)
     p = sub.add_parser("plot", help="plot signals (Message.Signal or a unique Signal)")
     _add_common(p)
     p.add_argument("--signals", nargs="+", required=True, metavar="SIGNAL")
-    p.add_argument("--out", required=True, help="image file (.png, .svg, .pdf)")
+    p.add_argument("--out", required=True, type=output_file,
+                   help="image file (.png, .svg, .pdf) in a folder that exists")
     p.add_argument("--title", default="")
     p.set_defaults(func=_do_plot)
 
 
 def _load(args: argparse.Namespace) -> Any:
+    from hil_bench.trace.readers import (
+        TraceFormatError,
+        read_traces,
+        require_frames,
+        rotated_parts,
+    )
+
     paths: list[Any] = []
     for name in args.trace:
-        paths.extend(rotated_parts(name) if args.rotated else [name])
-    trace = read_traces(paths, timestamps=args.timestamps)
+        parts = rotated_parts(name) if args.rotated else [name]
+        if not parts:
+            raise TraceFormatError(f"no such trace file: {name} (nor rotated parts of it)")
+        paths.extend(parts)
+    trace = require_frames(read_traces(paths, timestamps=args.timestamps))
     for issue in trace.issues[:20]:
         print(f"warning: {issue}", file=sys.stderr)
     if len(trace.issues) > 20:
@@ -58,39 +73,56 @@ def _load(args: argparse.Namespace) -> Any:
     return trace
 
 
-def _do_summary(args: argparse.Namespace) -> int:
+def _run(args: argparse.Namespace, action: Any) -> int:
+    """``action(trace, db)`` on the loaded trace and DBC; their errors are one line, exit 2."""
+    from hil_bench.trace.decode import load_dbc
+
     try:
         trace = _load(args)
-    except TraceFormatError as exc:
+        return int(action(trace, load_dbc(args.dbc)))
+    except (ValueError, KeyError) as exc:  # TraceFormatError, DbcError, OutputPathError
+        text = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"hil-bench trace: {text}", file=sys.stderr)
+        return 2
+    except OSError as exc:
         print(f"hil-bench trace: {exc}", file=sys.stderr)
         return 2
-    check = None if args.no_e2e else protocol_e2e_checker()
-    result = summarize(trace, load_dbc(args.dbc), e2e_check=check)
-    print(json.dumps(result.to_dict(), indent=2) if args.json else format_summary(result))
-    return 0
+
+
+def _do_summary(args: argparse.Namespace) -> int:
+    from hil_bench.trace.summary import format_summary, protocol_e2e_checker, summarize
+
+    def action(trace: Any, db: Any) -> int:
+        check = None if args.no_e2e else protocol_e2e_checker()
+        result = summarize(trace, db, e2e_check=check)
+        print(json.dumps(result.to_dict(), indent=2) if args.json else format_summary(result))
+        return 0
+
+    return _run(args, action)
 
 
 def _do_decode(args: argparse.Namespace) -> int:
-    try:
-        trace = _load(args)
-    except TraceFormatError as exc:
-        print(f"hil-bench trace: {exc}", file=sys.stderr)
-        return 2
-    rows = write_csv(trace, decode_trace(trace, load_dbc(args.dbc)), args.out)
-    print(f"wrote {rows} decoded frames of {len(trace)} to {args.out}")
-    return 0
+    from hil_bench.trace.decode import decode_trace, write_csv
+
+    def action(trace: Any, db: Any) -> int:
+        rows = write_csv(trace, decode_trace(trace, db), args.out)
+        print(f"wrote {rows} decoded frames of {len(trace)} to {args.out}")
+        return 0
+
+    return _run(args, action)
 
 
 def _do_plot(args: argparse.Namespace) -> int:
-    try:
-        trace = _load(args)
-        path = plot_signals(decode_trace(trace, load_dbc(args.dbc)), args.signals, args.out,
+    from hil_bench.trace.decode import decode_trace
+    from hil_bench.trace.plot import plot_signals
+
+    def action(trace: Any, db: Any) -> int:
+        path = plot_signals(decode_trace(trace, db), args.signals, args.out,
                             title=args.title or trace.source)
-    except (TraceFormatError, KeyError, ValueError) as exc:
-        print(f"hil-bench trace: {exc}", file=sys.stderr)
-        return 2
-    print(f"wrote {path}")
-    return 0
+        print(f"wrote {path}")
+        return 0
+
+    return _run(args, action)
 
 
 def main(argv: list[str] | None = None) -> int:

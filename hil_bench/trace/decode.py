@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,10 +21,17 @@ import cantools
 import numpy as np
 
 import can_protocol
+from can_protocol.argtypes import check_output_file
+from can_protocol.tracefile import printable
 from hil_bench.trace.frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, Trace
 
-__all__ = ["DecodedMessage", "decode_trace", "load_dbc", "default_dbc_path", "write_csv",
-           "signal_series"]
+__all__ = ["DecodedMessage", "DbcError", "decode_trace", "load_dbc", "default_dbc_path",
+           "write_csv", "signal_series"]
+
+
+class DbcError(ValueError):
+    """A DBC file that cannot be used: missing, unparsable or without messages (the
+    message names the file)."""
 
 
 def default_dbc_path() -> Path:
@@ -32,8 +40,24 @@ def default_dbc_path() -> Path:
 
 
 def load_dbc(path: str | os.PathLike[str] | None = None) -> cantools.database.can.Database:
-    """Load a DBC (default: the project's) with cantools, without strict overlap checks."""
-    return cantools.database.load_file(str(path or default_dbc_path()))
+    """Load a DBC (default: the project's) with cantools; the file is read as DBC whatever
+    its suffix.  Raises :class:`DbcError` naming the file when it cannot be used."""
+    p = Path(path) if path else default_dbc_path()
+    if not p.exists():
+        raise DbcError(f"no such DBC file: {p}")
+    if not p.is_file():
+        raise DbcError(f"{p}: not a file")
+    try:
+        db = cantools.database.load_file(str(p), database_format="dbc")
+    except Exception as exc:  # cantools raises its parser's errors, UnicodeDecodeError, ...
+        # the parser's message quotes the file; where is enough, the bytes are not shown
+        where = re.search(r"line \d+, column \d+", str(exc))
+        detail = where.group(0) if where else printable(str(exc), 80)
+        raise DbcError(f"{p}: not a readable DBC file ({type(exc).__name__}: {detail})"
+                       ) from None
+    if not db.messages:
+        raise DbcError(f"{p}: no messages in this DBC file")
+    return db
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,7 +196,7 @@ def write_csv(trace: Trace, decoded: dict[str, DecodedMessage],
     width = len(header)
     direction_name = {1: "rx", 0: "tx", -1: ""}
     lists = {dm.name: {s: v.tolist() for s, v in dm.signals.items()} for dm in decoded.values()}
-    with Path(path).open("w", newline="") as f:
+    with check_output_file(path).open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(header)
         for row, dm, k in order:

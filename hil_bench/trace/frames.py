@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
+from can_protocol.tracefile import printable
+
 __all__ = ["Trace", "ParseIssue", "FrameColumns", "DIR_RX", "DIR_TX", "DIR_UNKNOWN"]
 
 #: Values of :attr:`Trace.direction`.
@@ -42,7 +44,8 @@ class ParseIssue:
     text: str
 
     def __str__(self) -> str:
-        return f"line {self.line}: {self.reason}: {self.text!r}"
+        # the text of a binary file is not echoed raw: escaped, ASCII only
+        return f"line {self.line}: {self.reason}: {printable(self.text, 120)}"
 
 
 class FrameColumns:

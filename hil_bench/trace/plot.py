@@ -14,6 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from can_protocol.argtypes import check_output_file
 from hil_bench.trace.decode import DecodedMessage, signal_series
 
 __all__ = ["plot_signals"]
@@ -51,7 +52,6 @@ def plot_signals(decoded: dict[str, DecodedMessage], specs: Sequence[str],
     axes[-1].set_xlabel("time [s]" + (" from first sample" if relative_time else ""))
     if title:
         fig.suptitle(title)
-    path = Path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = check_output_file(out)  # a missing folder is a mistyped path, not created
     fig.savefig(path, dpi=110)
     return path

@@ -19,7 +19,12 @@ suffix                    reader
 ========================  =================================================
 
 Every reader returns a :class:`~hil_bench.trace.frames.Trace`; lines that could
-not be read are in ``trace.issues`` with their line numbers.
+not be read are in ``trace.issues`` with their line numbers.  A file that cannot be
+read at all (missing, not of its suffix's format, a line over
+:data:`can_protocol.tracefile.MAX_LINE_BYTES`) is refused by
+:func:`can_protocol.tracefile.check_trace_file` before any reader runs, as one
+:class:`TraceFormatError` naming the file; :func:`require_frames` refuses a trace that
+holds no frame, for the tools that have nothing to do with one.
 """
 
 from __future__ import annotations
@@ -30,11 +35,16 @@ import gzip
 import io
 import os
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
 
-import can
-
+from can_protocol.tracefile import (
+    TraceFileError,
+    check_trace_file,
+    iter_log_messages,
+    printable,
+    trace_suffix,
+)
 from hil_bench.trace.asc import read_asc_lines
 from hil_bench.trace.candump import read_candump_text
 from hil_bench.trace.fastlog import parse_clean_log
@@ -48,13 +58,13 @@ from hil_bench.trace.frames import (
     Trace,
 )
 
-__all__ = ["read_trace", "read_traces", "rotated_parts", "TraceFormatError"]
+__all__ = ["read_trace", "read_traces", "rotated_parts", "require_frames", "TraceFormatError"]
 
 _PYTHON_CAN_SUFFIXES = (".blf", ".trc", ".mf4")
 
 
-class TraceFormatError(ValueError):
-    """The file cannot be read as a trace at all (missing, unknown binary format)."""
+#: The file cannot be read as a trace at all (the shared reader's error, by its old name).
+TraceFormatError = TraceFileError
 
 
 def _open_text(path: Path, compressed: bool) -> io.TextIOBase:
@@ -93,21 +103,15 @@ def _read_csv(lines: Iterable[str], source: str) -> Trace:
 def _read_python_can(path: Path, source: str) -> Trace:
     columns = FrameColumns()
     issues: list[ParseIssue] = []
-    reader = can.LogReader(str(path))
-    iterator: Iterator[can.Message] = iter(reader)
     try:
-        while True:
-            try:
-                msg = next(iterator)
-            except StopIteration:
-                break
-            except Exception as exc:  # python-can readers stop at the first bad record
-                issues.append(ParseIssue(0, "unreadable_after_frame_"
-                                         f"{len(columns.t)}", f"{type(exc).__name__}: {exc}"[:120]))
-                break
+        for msg in iter_log_messages(path):
             columns.append_message(msg)
-    finally:
-        reader.stop()
+    except TraceFileError as exc:
+        if not columns.t:
+            raise
+        # python-can's readers stop at the first bad record: the frames before it stay
+        issues.append(ParseIssue(0, f"unreadable_after_frame_{len(columns.t)}",
+                                 str(exc).removeprefix(f"{path}: ")[:120]))
     fmt = path.suffixes[-2 if path.suffix.lower() == ".gz" else -1].lstrip(".").lower()
     return columns.freeze(source=source, fmt=fmt, issues=issues)
 
@@ -125,19 +129,14 @@ def read_trace(path: str | os.PathLike[str], *, timestamps: str = "auto") -> Tra
     Raises
     ------
     TraceFormatError
-        The file does not exist or python-can cannot open it.
+        The file does not exist, is not of its suffix's format, has an over-long line,
+        or python-can cannot open it (the message names the file).
     """
-    p = Path(path)
-    if not p.is_file():
-        raise TraceFormatError(f"no such trace file: {p}")
-    compressed = p.suffix.lower() == ".gz"
-    suffix = (p.suffixes[-2] if compressed and len(p.suffixes) > 1 else p.suffix).lower()
+    p = check_trace_file(path)
+    suffix, compressed = trace_suffix(p)
     source = str(p)
     if suffix in _PYTHON_CAN_SUFFIXES:
-        try:
-            return _read_python_can(p, source)
-        except (ValueError, OSError) as exc:
-            raise TraceFormatError(f"{p}: {exc}") from exc
+        return _read_python_can(p, source)
     if suffix not in (".csv", ".asc") and not compressed:
         buf = p.read_bytes()
         fast = parse_clean_log(buf, source)
@@ -176,6 +175,24 @@ def rotated_parts(path: str | os.PathLike[str]) -> list[Path]:
     if p.exists():
         ordered.append(p)
     return ordered
+
+
+def require_frames(trace: Trace) -> Trace:
+    """``trace`` if it holds a frame, else :class:`TraceFormatError` saying the file had
+    none and why (empty, or every line unreadable: the first one is named)."""
+    if len(trace):
+        return trace
+    if not trace.issues:
+        raise TraceFormatError(f"{trace.source}: no CAN frames in it (empty trace)")
+    first = trace.issues[0]
+    what = ("binary data" if _BINARY.search(first.text)
+            else f"{first.reason}: {printable(first.text, 60)}")
+    raise TraceFormatError(
+        f"{trace.source}: no CAN frames read, {len(trace.issues)} unreadable lines (first: "
+        f"line {first.line}: {what}); is it a trace file (candump, .asc, .blf, .csv, .trc)?")
+
+
+_BINARY = re.compile("[\x00-\x08\x0e-\x1f\ufffd]")
 
 
 def read_traces(paths: Iterable[str | os.PathLike[str]], *, timestamps: str = "auto") -> Trace:
