@@ -128,6 +128,13 @@ AXIS_ERRORS: dict[str, dict[int, str]] = {
             0x20000: "HOMING_WITHOUT_ENDSTOP", 0x40000: "OVER_TEMP",
             0x80000: "UNKNOWN_POSITION"},
 }
+#: The CANSimple messages a host sends to an axis as commands (data frames it does not
+#: answer), the one of every control period first: what a recording of a run holds of
+#: the host's side, besides its ``Get_*`` requests.
+HOST_COMMANDS: tuple[Cmd, ...] = (Cmd.SET_INPUT_TORQUE, Cmd.SET_AXIS_STATE,
+                                  Cmd.SET_CONTROLLER_MODE, Cmd.CLEAR_ERRORS, Cmd.ESTOP,
+                                  Cmd.SET_INPUT_POS, Cmd.SET_INPUT_VEL, Cmd.SET_LIMITS,
+                                  Cmd.REBOOT)
 #: The error bit an expired watchdog and an Estop set, per firmware line.
 WATCHDOG_BIT = {"0.6": 0x01000000, "0.5": 0x800}
 ESTOP_BIT = {"0.6": 0x02000000, "0.5": 0x4000}

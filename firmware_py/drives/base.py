@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import can
@@ -20,7 +21,17 @@ import can
 import can_protocol as cp
 from firmware_py.config.drives import DrivesConfig
 
-__all__ = ["DriveFamily"]
+__all__ = ["DriveFamily", "CommandFrame"]
+
+
+@dataclass(frozen=True)
+class CommandFrame:
+    """A frame id on which the controller sends commands to a drive, outside the sphere
+    contract's DBC (what a replay compares byte for byte, every frame in order)."""
+
+    name: str
+    arbitration_id: int
+    extended: bool
 
 
 class DriveFamily(ABC):
@@ -84,6 +95,13 @@ class DriveFamily(ABC):
     @abstractmethod
     def shutdown_frames(self, now: float) -> list[can.Message]:
         """Frames of a clean exit: zero torque, drives disarmed."""
+
+    @classmethod
+    def command_frames(cls, drives: DrivesConfig) -> tuple[CommandFrame, ...]:
+        """The ids on which this family commands its drives (its own framing, not the
+        sphere contract's), the one sent every period first; empty for a family whose
+        commands are the contract's DBC messages."""
+        return ()
 
     @classmethod
     def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:

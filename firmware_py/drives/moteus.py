@@ -38,7 +38,7 @@ import can_protocol.moteus as mo
 from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
-from firmware_py.drives.base import DriveFamily
+from firmware_py.drives.base import CommandFrame, DriveFamily
 
 __all__ = ["MoteusDrives"]
 
@@ -183,6 +183,13 @@ class MoteusDrives(DriveFamily):
 
     def shutdown_frames(self, now: float) -> list[can.Message]:
         return self._stop(now)
+
+    @classmethod
+    def command_frames(cls, drives: DrivesConfig) -> tuple[CommandFrame, ...]:
+        # every frame to a servo (query, torque, stop) is on its one command id
+        return tuple(CommandFrame(f"moteus_{j.node}", mo.arbitration_id(
+            j.node, drives.host_id, reply=True, prefix=j.can_prefix), True)
+            for j in drives.joints)
 
     @classmethod
     def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:

@@ -37,7 +37,7 @@ import can_protocol.odrive as od
 from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
-from firmware_py.drives.base import DriveFamily
+from firmware_py.drives.base import CommandFrame, DriveFamily
 
 __all__ = ["ODriveDrives", "check_id_overlap"]
 
@@ -290,9 +290,20 @@ class ODriveDrives(DriveFamily):
         return self.torque_frames([0.0, 0.0], False, now) + self._idle(now)
 
     @classmethod
+    def command_frames(cls, drives: DrivesConfig) -> tuple[CommandFrame, ...]:
+        return tuple(CommandFrame(f"odrive_{j.node}.{_pascal(cmd.name)}",
+                                  od.odrive_frame_id(j.node, cmd), False)
+                     for cmd in od.HOST_COMMANDS for j in drives.joints)
+
+    @classmethod
     def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:
         cmds = (od.Cmd.GET_VERSION, od.Cmd.HEARTBEAT, od.Cmd.GET_ENCODER_ESTIMATES)
         return [od.odrive_frame_id(j.node, c) for j in drives.joints for c in cmds]
+
+
+def _pascal(name: str) -> str:
+    """``SET_INPUT_TORQUE`` -> ``Set_Input_Torque`` (the CANSimple message's name)."""
+    return "_".join(w.capitalize() for w in name.split("_"))
 
 
 def _state_name(state: int) -> str:

@@ -15,20 +15,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import json
 import sys
 from typing import Any
 
-from hil_bench.buses import add_bus_arguments, make_bus
-from hil_bench.trace.controller import CoreUnavailable, load_core_factory
-from hil_bench.trace.decode import load_dbc
-from hil_bench.trace.player import play_to_bus
-from hil_bench.trace.readers import TraceFormatError, read_trace
-from hil_bench.trace.replay import DEFAULT_COMPARE, replay_into_controller
-from hil_bench.trace.replay_report import format_replay
+from can_protocol.argtypes import number
+from hil_bench.buses import add_bus_arguments
 
-__all__ = ["add_subparser", "main"]
-
+__all__ = ["add_subparser", "main", "drive_frames", "bus_error_text"]
 
 def add_subparser(subparsers: Any) -> None:
     p = subparsers.add_parser("replay", help="replay a trace into a controller or onto a bus")
@@ -39,8 +34,9 @@ def add_subparser(subparsers: Any) -> None:
     into.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                       help="override a config field, e.g. law.gains.k=20 (repeatable)")
     into.add_argument("--compare", nargs="+", default=None, metavar="MESSAGE",
-                      help=f"messages to compare (default: {' '.join(DEFAULT_COMPARE)}; "
-                           f"with moteus drives their command frames)")
+                      help="DBC messages to compare (default: the torque commands "
+                           "TorqueCmd_M0 TorqueCmd_M1; with ODrive or moteus drives, "
+                           "their command frames)")
     into.add_argument("--mode", choices=("auto", "lockstep", "realtime"), default="auto")
     into.add_argument("--ignore-e2e", action="store_true",
                       help="compare signals, not CRC/counter (recording started mid-run)")
@@ -48,9 +44,11 @@ def add_subparser(subparsers: Any) -> None:
     bus = p.add_argument_group("onto a bus (like canplayer)")
     bus.add_argument("--to-bus", action="store_true", help="send the frames on a bus")
     add_bus_arguments(bus, default_interface="socketcan", default_channel="vcan0")
-    bus.add_argument("--speed", type=float, default=1.0, help="time scale (2 = twice as fast)")
-    bus.add_argument("--loop", type=int, default=1, metavar="N", help="passes, 0 = forever")
-    bus.add_argument("--gap-ms", type=float, default=1.0,
+    bus.add_argument("--speed", type=number(minimum=0, exclusive_minimum=True), default=1.0,
+                     help="time scale, > 0 (2 = twice as fast)")
+    bus.add_argument("--loop", type=number(minimum=0, integer=True), default=1, metavar="N",
+                     help="passes, 0 = forever")
+    bus.add_argument("--gap-ms", type=number(minimum=0), default=1.0,
                      help="spacing when the trace has no timestamps or with --ignore-timestamps")
     bus.add_argument("--ignore-timestamps", action="store_true")
     bus.add_argument("--exclude-sender", nargs="+", default=[], metavar="NODE",
@@ -58,20 +56,34 @@ def add_subparser(subparsers: Any) -> None:
     p.set_defaults(func=_do_replay)
 
 
+def _fail(text: object) -> int:
+    print(f"hil-bench replay: {text}", file=sys.stderr)
+    return 2
+
+
 def _do_replay(args: argparse.Namespace) -> int:
+    from hil_bench.trace.decode import load_dbc
+    from hil_bench.trace.readers import TraceFormatError, read_trace, require_frames
+
     if bool(args.to_bus) == bool(args.config):
-        print("hil-bench replay: give exactly one of --config or --to-bus", file=sys.stderr)
-        return 2
+        return _fail("give exactly one of --config or --to-bus")
     try:
-        trace = read_trace(args.trace)
-    except TraceFormatError as exc:
-        print(f"hil-bench replay: {exc}", file=sys.stderr)
-        return 2
+        trace = require_frames(read_trace(args.trace))
+        db = load_dbc(args.dbc)
+    except (TraceFormatError, ValueError) as exc:
+        return _fail(exc)
     for issue in trace.issues[:20]:
         print(f"warning: {issue}", file=sys.stderr)
-    db = load_dbc(args.dbc)
     if args.to_bus:
         return _to_bus(args, trace, db)
+    return _into_controller(args, trace, db)
+
+
+def _into_controller(args: argparse.Namespace, trace: Any, db: Any) -> int:
+    from hil_bench.trace.controller import CoreUnavailable, load_core_factory
+    from hil_bench.trace.replay import DEFAULT_COMPARE, replay_into_controller
+    from hil_bench.trace.replay_report import format_replay
+
     try:
         core = load_core_factory(args.config, args.set)()
         raw = drive_frames(core)
@@ -81,8 +93,15 @@ def _do_replay(args: argparse.Namespace) -> int:
                                         mode=args.mode, compare_e2e=not args.ignore_e2e,
                                         raw_compare=raw)
     except (CoreUnavailable, KeyError, ValueError) as exc:
-        print(f"hil-bench replay: {exc}", file=sys.stderr)
-        return 2
+        return _fail(exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
+    if result.recorded == 0:
+        # "0 compared" is not a verdict: say what was looked for and what was there
+        every = list(result.per_message)
+        names = ", ".join(every[:4]) + (f" and {len(every) - 4} more" if len(every) > 4 else "")
+        return _fail(f"nothing to compare: {args.trace} has no frame of the compared "
+                     f"messages ({names}) among its {len(trace)} frames, and the replayed "
+                     f"controller sent {result.extra + result.cut_at_end} of them; was it "
+                     f"recorded with this --config's drives and bus?")
     if args.json:
         out = dataclasses.asdict(result)
         out.update(bit_exact=result.bit_exact, speed=result.speed)
@@ -92,22 +111,41 @@ def _do_replay(args: argparse.Namespace) -> int:
     return 0 if result.bit_exact else 1
 
 
-def drive_frames(core: Any) -> dict[str, int]:
+def drive_frames(core: Any) -> tuple[Any, ...]:
     """The frames outside the DBC the controller sends to its drives, compared by
-    replay: the command frames of moteus servos (name -> 29-bit id); none otherwise."""
-    drives = getattr(getattr(core, "config", None), "drives", None)
-    if drives is None or drives.kind != "moteus":
-        return {}
-    import can_protocol.moteus as mo
-    return {f"moteus_{j.node}": mo.arbitration_id(j.node, drives.host_id, reply=True,
-                                                  prefix=j.can_prefix)
-            for j in drives.joints}
+    replay: its drive family's command frames (``DriveFamily.command_frames``)."""
+    from hil_bench.trace.replay import family_command_frames
+
+    return family_command_frames(getattr(core, "config", None))
+
+
+def bus_error_text(interface: str, channel: str, exc: BaseException) -> str:
+    """One line for a bus that did not open: the interface, the channel and what to do."""
+    code = getattr(exc, "errno", None)
+    if interface == "socketcan" and code == errno.EAFNOSUPPORT:
+        return (f"cannot open socketcan channel {channel}: this kernel has no SocketCAN "
+                "(load the can and can_raw modules, or run under `hil-bench vm run`)")
+    if interface == "socketcan" and code == errno.ENODEV:
+        return (f"cannot open socketcan channel {channel}: no such CAN interface (a "
+                f"virtual one: ip link add dev {channel} type vcan && ip link set up "
+                f"{channel})")
+    return f"cannot open {interface} channel {channel}: {exc}"
 
 
 def _to_bus(args: argparse.Namespace, trace: Any, db: Any) -> int:
+    import can
+
+    from hil_bench.buses import BusSpecError, make_bus
+    from hil_bench.trace.player import play_to_bus
+
     excluded = {m.frame_id for m in db.messages
                 if any(node in m.senders for node in args.exclude_sender)}
-    bus = make_bus(args.interface, args.channel)
+    try:
+        bus = make_bus(args.interface, args.channel)
+    except BusSpecError as exc:
+        return _fail(exc)
+    except (OSError, can.CanError) as exc:
+        return _fail(bus_error_text(args.interface, args.channel, exc))
     try:
         stats = play_to_bus(trace, bus, speed=args.speed, loops=args.loop,
                             gap_s=args.gap_ms * 1e-3, ignore_timestamps=args.ignore_timestamps,

@@ -24,7 +24,10 @@ Two ways to drive the core, chosen from the trace (``mode="auto"``):
 Which frames are inputs and outputs comes from the DBC: frames whose message is
 sent by the controller node are outputs and are not fed back (a controller does
 not receive its own frames); every other frame is an input, as it was on the bus.
-Produced and recorded frames of each compared message are paired in order.
+Produced and recorded frames of each compared message are paired in order.  A drive
+family with its own framing (ODrive CANSimple, moteus) names its command frames
+(``DriveFamily.command_frames``); those are outputs too and are compared byte for byte
+(:func:`family_command_frames`).
 
 The minimal core contract used here is :class:`CoreLike`.
 """
@@ -33,7 +36,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -46,7 +49,7 @@ from hil_bench.trace.decode import load_dbc
 from hil_bench.trace.frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, Trace
 
 __all__ = ["CoreLike", "FrameSide", "Divergence", "ReplayResult", "replay_into_controller",
-           "DEFAULT_COMPARE"]
+           "DEFAULT_COMPARE", "family_command_frames"]
 
 #: Messages compared by default: the torque commands to the two motor controllers.
 DEFAULT_COMPARE: tuple[str, ...] = ("TorqueCmd_M0", "TorqueCmd_M1")
@@ -62,6 +65,27 @@ class _RawMessage:
 
     name: str
     frame_id: int
+
+
+def family_command_frames(config: Any) -> tuple[Any, ...]:
+    """The command frames of the drive family of a controller ``config`` (its
+    ``[drives]``; none for the native family, whose commands are DBC messages)."""
+    from firmware_py.config.drives import DrivesConfig
+    from firmware_py.drives import family_class
+
+    drives = getattr(config, "drives", None) or DrivesConfig()
+    return tuple(family_class(drives.kind).command_frames(drives))
+
+
+def _raw_table(raw: Mapping[str, int] | Iterable[Any] | None) -> dict[int, _RawMessage]:
+    """Keyed ids (29-bit ids offset by ``_EXT``) -> compared raw frame: from a mapping
+    name -> 29-bit id, or from ``CommandFrame`` s (name, arbitration_id, extended)."""
+    if raw is None:
+        return {}
+    if isinstance(raw, Mapping):
+        return {arb | _EXT: _RawMessage(name, arb) for name, arb in raw.items()}
+    return {(f.arbitration_id | _EXT if f.extended else f.arbitration_id):
+            _RawMessage(f.name, f.arbitration_id) for f in raw}
 
 
 class CoreLike(Protocol):
@@ -155,6 +179,11 @@ class ReplayResult:
     span_s: float = 0.0
 
     @property
+    def recorded(self) -> int:
+        """Frames of the compared messages in the trace (0: nothing to compare)."""
+        return self.compared + self.missing
+
+    @property
     def bit_exact(self) -> bool:
         """Every compared frame identical and none missing or extra."""
         return (self.compared > 0 and self.mismatched == 0 and self.missing == 0
@@ -236,7 +265,7 @@ def replay_into_controller(
     compare_e2e: bool = True,
     controller_node: str = "Controller",
     on_tick: Callable[[float, list[can.Message]], None] | None = None,
-    raw_compare: dict[str, int] | None = None,
+    raw_compare: Mapping[str, int] | Iterable[Any] | None = None,
 ) -> ReplayResult:
     """Feed ``trace`` into ``core`` and compare the frames it produces.
 
@@ -256,10 +285,11 @@ def replay_into_controller(
         except ``E2E_CRC``/``E2E_Counter`` (a recording that started mid-run).
     on_tick : callable, optional
         Called with (tick time, produced frames) after every tick.
-    raw_compare : dict, optional
-        Frames outside the DBC the controller sends, compared byte for byte: name ->
-        29-bit id (a drive family's own frames, e.g. the moteus commands; every frame
-        of the id is compared in order).
+    raw_compare : mapping or iterable, optional
+        Frames outside the DBC the controller sends, compared byte for byte: a drive
+        family's command frames (:func:`family_command_frames`: ``CommandFrame`` s with
+        name, id and whether it is 29-bit), or a mapping name -> 29-bit id; every frame
+        of the id is compared in order.
 
     Returns
     -------
@@ -272,9 +302,9 @@ def replay_into_controller(
         m = db.get_message_by_name(name)  # KeyError names the unknown message
         cmp_msgs[m.frame_id] = m
     outputs = {m.frame_id for m in db.messages if controller_node in m.senders}
-    for name, arb in (raw_compare or {}).items():
-        cmp_msgs[arb | _EXT] = _RawMessage(name, arb)
-        outputs.add(arb | _EXT)
+    for key, raw_msg in _raw_table(raw_compare).items():
+        cmp_msgs[key] = raw_msg
+        outputs.add(key)
     step_of = getattr(core, "step_of", None) or _step_decoder(db)
     if mode == "auto":
         step_id = next((m.frame_id for m in db.messages if m.name == "Step"), None)

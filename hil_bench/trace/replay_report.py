@@ -17,7 +17,8 @@ def _fmt_side(side: FrameSide | None) -> str:
 
 def format_replay(r: ReplayResult) -> str:
     """A human-readable report of a :class:`ReplayResult`."""
-    verdict = "BIT-EXACT" if r.bit_exact else "DIVERGED"
+    verdict = ("BIT-EXACT" if r.bit_exact else "DIVERGED" if r.recorded
+               else "NOTHING COMPARED (no compared frame in the trace)")
     lines = [f"replay ({r.mode}): {verdict}",
              f"  ticks {r.ticks}, input frames {r.inputs}, compared {r.compared}, "
              f"matched {r.matched}, mismatched {r.mismatched}, missing {r.missing}, "
@@ -26,9 +27,15 @@ def format_replay(r: ReplayResult) -> str:
              f"  replayed {r.span_s:.3f} s of trace in {r.wall_s:.3f} s ({r.speed:.1f}x real time)",
              f"  final controller state {r.final_state}"
              + (f" ({r.final_fault_reason})" if r.final_fault_reason else "")]
+    idle = 0
     for name, s in r.per_message.items():
+        if not any(s.values()):
+            idle += 1  # a command the run never used (e.g. an ODrive's Reboot)
+            continue
         lines.append(f"  {name}: compared {s['compared']}, mismatched {s['mismatched']}, "
                      f"missing {s['missing']}, extra {s['extra']}")
+    if idle:
+        lines.append(f"  ({idle} more compared frame ids neither recorded nor sent)")
     if r.first is not None:
         d = r.first
         step = f", step {d.step_index}" if d.step_index is not None else ""

@@ -73,7 +73,7 @@ def test_replay_is_bit_exact_and_sees_a_change(recorded):
     trace = read_trace(paths[".log"])
     core = ControllerCore(sc.controller)
     raw = drive_frames(core)
-    assert sorted(raw.values()) == [0x8001, 0x8003]
+    assert sorted(f.arbitration_id for f in raw) == [0x8001, 0x8003]
     result = replay_into_controller(trace, core, compare=(), raw_compare=raw)
     assert result.bit_exact, result.first
     assert result.compared > 400
