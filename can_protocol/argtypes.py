@@ -35,10 +35,13 @@ def number(*, minimum: float | None = None, maximum: float | None = None,
 
     ``exclusive_minimum`` makes the lower bound strict (``> 0`` for a rate).
     """
-    low = "" if minimum is None else (f"> {minimum:g}" if exclusive_minimum else f">= {minimum:g}")
-    high = "" if maximum is None else f"<= {maximum:g}"
     kind = "an integer" if integer else "a number"
-    allowed = kind + (" " + " and ".join(x for x in (low, high) if x) if low or high else "")
+    if minimum is not None and maximum is not None and not exclusive_minimum:
+        allowed = f"{kind} from {_fmt(minimum)} to {_fmt(maximum)}"
+    else:
+        low = "" if minimum is None else f"{'>' if exclusive_minimum else '>='} {_fmt(minimum)}"
+        high = "" if maximum is None else f"<= {_fmt(maximum)}"
+        allowed = " ".join([kind, " and ".join(x for x in (low, high) if x)]).strip()
 
     def parse(text: str) -> float:
         try:
@@ -55,6 +58,10 @@ def number(*, minimum: float | None = None, maximum: float | None = None,
 
     parse.__name__ = "integer" if integer else "number"  # argparse's "invalid <name> value"
     return parse
+
+
+def _fmt(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() and abs(value) < 1e16 else f"{value:g}"
 
 
 def check_output_file(path: str | os.PathLike[str]) -> Path:

@@ -6,13 +6,23 @@ import argparse
 import json
 import sys
 
+from can_protocol.argtypes import number
 from can_protocol.budget import busload
 from can_protocol.ids import BusConfig
 from can_protocol.moteus_budget import moteus_busload
 from can_protocol.odrive_budget import lowest_standard_bitrate, odrive_busload
 
+#: The nominal bit rates :class:`BusConfig` accepts; the data phase of CAN FD is no slower.
+_BITRATE = number(minimum=10_000, maximum=1_000_000, integer=True)
+_DATA_BITRATE = number(minimum=10_000, maximum=20_000_000)
+
 
 def _do_busload(args: argparse.Namespace) -> int:
+    if args.data_bitrate is not None and args.data_bitrate < args.bitrate:
+        print(f"can-protocol busload: error: argument --data-bitrate: {args.data_bitrate:g} is "
+              f"below the nominal --bitrate {args.bitrate}; the data phase is no slower",
+              file=sys.stderr)
+        return 2
     if args.drives == "moteus":
         result = moteus_busload(args.rate, args.schedule, args.bitrate,
                                 int(args.data_bitrate or 5_000_000), contract_fd=args.fd)
@@ -43,23 +53,24 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
         "busload", help="worst-case bit-stuffed bus load for a control rate (JSON)",
         description="Worst-case bus load of the DBC's frames for a schedule; "
                     "worst_case_load is a fraction of the nominal bit rate.")
-    parser.add_argument("--rate", type=float, default=500.0, metavar="HZ",
-                        help="control rate [Hz] (default 500)")
+    parser.add_argument("--rate", type=number(minimum=0, exclusive_minimum=True),
+                        default=500.0, metavar="HZ", help="control rate [Hz], > 0 (default 500)")
     parser.add_argument("--schedule", choices=("hil", "robot"), default="hil",
                         help="hil: with the lock-step frames (default, the worst case); "
                              "robot: without")
-    parser.add_argument("--bitrate", type=int, default=1_000_000, help="nominal bit rate")
+    parser.add_argument("--bitrate", type=_BITRATE, default=1_000_000,
+                        help="nominal bit rate, 10000..1000000 (default 1000000)")
     parser.add_argument("--fd", action="store_true",
                         help="the CAN FD variant (same payloads, bit-rate switch)")
-    parser.add_argument("--data-bitrate", type=float, default=None,
-                        help="CAN FD data-phase bit rate (default 5e6)")
+    parser.add_argument("--data-bitrate", type=_DATA_BITRATE, default=None,
+                        help="CAN FD data-phase bit rate, from --bitrate to 2e7 (default 5e6)")
     parser.add_argument("--drives", choices=("sphere", "odrive", "moteus"), default="sphere",
                         help="drive family on the bus (default sphere, the contract's)")
     parser.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
                         help="ODrive firmware line (with --drives odrive)")
-    parser.add_argument("--encoder-hz", type=float, default=None,
+    parser.add_argument("--encoder-hz", type=number(minimum=0), default=None,
                         help="ODrive encoder-estimate rate (default: the control rate)")
-    parser.add_argument("--heartbeat-hz", type=float, default=200.0,
+    parser.add_argument("--heartbeat-hz", type=number(minimum=0), default=200.0,
                         help="ODrive heartbeat rate (default 200: the shipped 5 ms heartbeat)")
     parser.add_argument("--frames", action="store_true", help="include the per-frame table")
     parser.add_argument("--check", action="store_true",
