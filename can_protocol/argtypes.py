@@ -8,6 +8,8 @@ allowed range.
   unless asked for.
 * :func:`output_file`: a file the command writes; its folder must exist (a mistyped
   folder is not created behind the user's back) and the path must not be a folder.
+* :func:`output_dir`: a folder the command owns (a report folder); it is created with
+  its parents if missing, but nothing on the way may be a file.
 * :func:`input_file`: a file the command reads; it must exist.
 
 This module imports only the standard library.
@@ -21,7 +23,8 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["number", "output_file", "input_file", "check_output_file", "OutputPathError"]
+__all__ = ["number", "output_file", "output_dir", "input_file", "check_output_file",
+           "OutputPathError"]
 
 
 class OutputPathError(ValueError):
@@ -86,6 +89,20 @@ def output_file(text: str) -> Path:
         return check_output_file(text)
     except OutputPathError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def output_dir(text: str) -> Path:
+    """An argparse type: a folder that is or can be created (no file on its way)."""
+    p = Path(text)
+    probe = p
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        what = "is a file" if probe == p else f"{probe} is a file"
+        raise argparse.ArgumentTypeError(f"{p}: not a folder ({what})")
+    return p
 
 
 def input_file(text: str) -> Path:

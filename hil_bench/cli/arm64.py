@@ -13,6 +13,8 @@ import json
 import sys
 from pathlib import Path
 
+from can_protocol.argtypes import input_file, output_dir
+
 __all__ = ["add_subparser"]
 
 
@@ -23,13 +25,14 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     check = sub.add_parser("check", help="build (once, cached) and check the arm64 root")
     check.set_defaults(func=_do_check)
     replay = sub.add_parser("replay", help="replay a trace recorded here on aarch64")
-    replay.add_argument("--trace", type=Path, help="trace (default: record the demo here)")
-    replay.add_argument("--config", type=Path, help="the trace's scenario TOML")
-    replay.add_argument("--out", type=Path, default=Path("arm64_replay"),
+    replay.add_argument("--trace", type=input_file,
+                        help="trace (default: record the demo here)")
+    replay.add_argument("--config", type=input_file, help="the trace's scenario TOML")
+    replay.add_argument("--out", type=output_dir, default=Path("arm64_replay"),
                         help="folder for the trace, logs and verdict.json")
     replay.set_defaults(func=_do_replay)
     run = sub.add_parser("run", help="run CMD in the root (checkout at /src, OUT at /out)")
-    run.add_argument("--out", type=Path, default=Path("arm64_out"))
+    run.add_argument("--out", type=output_dir, default=Path("arm64_out"))
     run.add_argument("argv", nargs=argparse.REMAINDER, help="-- CMD [ARG ...]")
     run.set_defaults(func=_do_run)
 

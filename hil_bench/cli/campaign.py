@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from can_protocol.argtypes import number, output_dir
+
 __all__ = ["add_subparser"]
 
 
@@ -18,9 +20,10 @@ def add_subparser(subparsers: Any) -> None:
                     "DIR/report.md, DIR/summary.json and PNG figures. --rerun I runs one index "
                     "alone and writes its figures.")
     p.add_argument("--spec", required=True, help="spec TOML file or shipped name")
-    p.add_argument("--out", required=True, help="campaign folder (results, report)")
+    p.add_argument("--out", required=True, type=output_dir,
+                   help="campaign folder (results, report)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=2,
+    where.add_argument("--workers", type=number(minimum=0, integer=True), default=2,
                        help="LocalCluster worker processes, 1 thread each (0: in this process; "
                             "default 2)")
     where.add_argument("--scheduler", metavar="ADDRESS",
@@ -31,8 +34,9 @@ def add_subparser(subparsers: Any) -> None:
                    help="override the spec's run mode (same draws)")
     p.add_argument("--without", action="append", default=[], metavar="KEY",
                    help="draw input KEY but do not apply it (e.g. fault), same draws")
-    p.add_argument("--limit", type=int, metavar="K", help="only the first K draws")
-    p.add_argument("--rerun", type=int, metavar="INDEX",
+    p.add_argument("--limit", type=number(minimum=1, integer=True), metavar="K",
+                   help="only the first K draws")
+    p.add_argument("--rerun", type=number(minimum=0, integer=True), metavar="INDEX",
                    help="run this index alone and write its figures into --out")
     p.add_argument("--report-only", action="store_true", help="only (re)write the report")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

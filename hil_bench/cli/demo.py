@@ -7,10 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from firmware_py.config.typed import ConfigError
-from hil_bench.hil.demo import run_demo
-from hil_bench.hil.setup import DEFAULT_SCENARIO_TOML
-from hil_bench.scenario import load_scenario
+from can_protocol.argtypes import input_file, number, output_dir, output_file
 
 __all__ = ["add_subparser"]
 
@@ -23,21 +20,30 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                     "metrics.json, PNG figures and the bus trace.")
     p.add_argument("--config",
                    help="scenario TOML file (default: the shipped hil_demo.toml)")
-    p.add_argument("--out", default="hil_demo", help="report folder (default hil_demo)")
+    p.add_argument("--out", default="hil_demo", type=output_dir,
+                   help="report folder (default hil_demo)")
     p.add_argument("--realtime", action="store_true", help="run on the wall clock instead")
     p.add_argument("--no-noise", dest="noise", action="store_false", help="ideal sensors")
-    p.add_argument("--duration", type=float, metavar="S", help="plant time to run")
+    p.add_argument("--duration", type=number(minimum=0, exclusive_minimum=True), metavar="S",
+                   help="plant time to run, > 0")
     p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
-    p.add_argument("--operator", metavar="FILE",
+    p.add_argument("--operator", metavar="FILE", type=input_file,
                    help="operator script (CSV t,kind,x,y[,speed]; kind velocity, target or "
                         "stop) sent as Setpoint/TargetPoint frames; needs a [reference] kind = "
                         "\"setpoint\" scenario such as hil_bench/scenarios/teleop.toml")
-    p.add_argument("--dump-config", metavar="FILE",
+    p.add_argument("--dump-config", metavar="FILE", type=output_file,
                    help="write the default demo scenario to FILE and exit")
     p.set_defaults(func=_do_demo)
 
 
 def _do_demo(args: argparse.Namespace) -> int:
+    # imported here: every subcommand's parser is built at start, and the demo pulls in
+    # the controller, the plant and matplotlib
+    from firmware_py.config.typed import ConfigError
+    from hil_bench.hil.demo import run_demo
+    from hil_bench.hil.setup import DEFAULT_SCENARIO_TOML
+    from hil_bench.scenario import load_scenario
+
     if args.dump_config:
         Path(args.dump_config).write_text(DEFAULT_SCENARIO_TOML.lstrip())
         return 0

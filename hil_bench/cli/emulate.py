@@ -5,22 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from can_protocol import BusConfig
-from can_protocol.recording import RecordingError, size_argument
-from firmware_py.config.typed import ConfigError
-from hil_bench.buses import BusSpecError, add_bus_arguments, make_bus
-from hil_bench.emulator.config import parse_fault_spec
-from hil_bench.emulator.factory import (
-    emulator_receive_filters,
-    with_moteus_faults,
-    with_odrive_faults,
-)
-from hil_bench.emulator.moteus.config import parse_moteus_fault
-from hil_bench.emulator.odrive.config import parse_odrive_fault
-from hil_bench.hil.emulate import run_emulator
-from hil_bench.scenario import load_scenario
+from can_protocol.argtypes import number, output_file
+from can_protocol.recording import size_argument
+from hil_bench.buses import add_bus_arguments
 
 __all__ = ["add_subparser"]
+
+_POSITIVE = number(minimum=0, exclusive_minimum=True)
 
 
 def add_subparser(subparsers: argparse._SubParsersAction) -> None:
@@ -34,12 +25,13 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                       default=None, help="virtual time: wait for the controller every step")
     mode.add_argument("--realtime", dest="lockstep", action="store_const", const=False,
                       help="wall clock")
-    p.add_argument("--record", metavar="FILE", help="record the bus (.log/.asc/.blf/.csv)")
+    p.add_argument("--record", metavar="FILE", type=output_file,
+                   help="record the bus (.log/.asc/.blf/.csv; in a folder that exists)")
     p.add_argument("--record-max-bytes", type=size_argument, metavar="N",
                    help="rotate the recording at N bytes (e.g. 50000000, 10M, 1G; K/M/G are "
                         "powers of 1024, KB/MB/GB of 1000); full parts are renamed "
                         "<stem>_<time>_#<n><suffix>")
-    p.add_argument("--duration", type=float, metavar="S",
+    p.add_argument("--duration", type=_POSITIVE, metavar="S",
                    help="plant time after release (default [scenario] duration_s)")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help="KIND[:TARGET[:START[:DURATION[:VALUE]]]], repeatable "
@@ -57,9 +49,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                    help="do not send the arm command when the controller is ready")
     p.add_argument("--kernel-filters", action="store_true",
                    help="receive only the robot's frames (kernel filters on socketcan)")
-    p.add_argument("--timeout", type=float, default=2.0, metavar="S",
+    p.add_argument("--timeout", type=_POSITIVE, default=2.0, metavar="S",
                    help="lock-step: wait this long for step-done (default 2)")
-    p.add_argument("--startup-timeout", type=float, default=60.0, metavar="S",
+    p.add_argument("--startup-timeout", type=_POSITIVE, default=60.0, metavar="S",
                    help="lock-step: wait this long for the controller's first status before "
                         "the first step; real time: stop (exit 1) when the robot is not "
                         "released this long after the start (default 60; a controller "
@@ -68,6 +60,23 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _do_emulate(args: argparse.Namespace) -> int:
+    # imported here: every subcommand's parser is built at start, and the emulator pulls
+    # in the plant and its kernels
+    from can_protocol import BusConfig
+    from can_protocol.recording import RecordingError
+    from firmware_py.config.typed import ConfigError
+    from hil_bench.buses import BusSpecError, bus_error_text, make_bus
+    from hil_bench.emulator.config import parse_fault_spec
+    from hil_bench.emulator.factory import (
+        emulator_receive_filters,
+        with_moteus_faults,
+        with_odrive_faults,
+    )
+    from hil_bench.emulator.moteus.config import parse_moteus_fault
+    from hil_bench.emulator.odrive.config import parse_odrive_fault
+    from hil_bench.hil.emulate import run_emulator
+    from hil_bench.scenario import load_scenario
+
     if args.record_max_bytes is not None and args.record is None:
         print("hil-bench emulate: error: --record-max-bytes needs --record FILE",
               file=sys.stderr)
@@ -87,7 +96,13 @@ def _do_emulate(args: argparse.Namespace) -> int:
         drives = getattr(scenario, "drives", None)
         fd = (getattr(scenario, "bus", None) or BusConfig()).fd or (
             drives is not None and drives.kind == "moteus")   # moteus: CAN FD frames
-        with make_bus(args.interface, args.channel, can_filters=filters, fd=fd) as bus:
+        try:
+            bus = make_bus(args.interface, args.channel, can_filters=filters, fd=fd)
+        except OSError as exc:
+            print(f"hil-bench emulate: error: {bus_error_text(args.interface, args.channel, exc)}",
+                  file=sys.stderr)
+            return 2
+        with bus:
             emu = run_emulator(scenario, bus, lockstep=args.lockstep, record=args.record,
                                record_max_bytes=args.record_max_bytes,
                                duration_s=args.duration, extra_faults=faults, noise=args.noise,

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import errno
 import json
 import sys
 from typing import Any
@@ -23,7 +22,7 @@ from typing import Any
 from can_protocol.argtypes import number
 from hil_bench.buses import add_bus_arguments
 
-__all__ = ["add_subparser", "main", "drive_frames", "bus_error_text"]
+__all__ = ["add_subparser", "main", "drive_frames"]
 
 def add_subparser(subparsers: Any) -> None:
     p = subparsers.add_parser("replay", help="replay a trace into a controller or onto a bus")
@@ -119,23 +118,10 @@ def drive_frames(core: Any) -> tuple[Any, ...]:
     return family_command_frames(getattr(core, "config", None))
 
 
-def bus_error_text(interface: str, channel: str, exc: BaseException) -> str:
-    """One line for a bus that did not open: the interface, the channel and what to do."""
-    code = getattr(exc, "errno", None)
-    if interface == "socketcan" and code == errno.EAFNOSUPPORT:
-        return (f"cannot open socketcan channel {channel}: this kernel has no SocketCAN "
-                "(load the can and can_raw modules, or run under `hil-bench vm run`)")
-    if interface == "socketcan" and code == errno.ENODEV:
-        return (f"cannot open socketcan channel {channel}: no such CAN interface (a "
-                f"virtual one: ip link add dev {channel} type vcan && ip link set up "
-                f"{channel})")
-    return f"cannot open {interface} channel {channel}: {exc}"
-
-
 def _to_bus(args: argparse.Namespace, trace: Any, db: Any) -> int:
     import can
 
-    from hil_bench.buses import BusSpecError, make_bus
+    from hil_bench.buses import BusSpecError, bus_error_text, make_bus
     from hil_bench.trace.player import play_to_bus
 
     excluded = {m.frame_id for m in db.messages

@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import Any
 
+from can_protocol.argtypes import output_dir
+
 __all__ = ["add_subparser"]
 
 
@@ -15,7 +17,7 @@ def add_subparser(subparsers: Any) -> None:
         description="Run the reproduction scenarios (hoop, hoop_sampled, hoop_robot, ball_paper, "
                     "ball_sampled, ball_robot) with the adaptive law and its non-adaptive "
                     "baseline; write DIR/metrics.json, PNG figures and DIR/report.md.")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--out", required=True, type=output_dir, help="output directory")
     p.add_argument("--quick", action="store_true", help="shorten every run (smoke test)")
     p.add_argument("--only", default=None,
                    help="comma-separated scenario keys (default: all)")

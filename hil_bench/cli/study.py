@@ -8,7 +8,7 @@ import json
 import sys
 from typing import Any
 
-from hil_bench.studies import ball_paper
+from can_protocol.argtypes import output_dir
 
 __all__ = ["add_subparser", "main"]
 
@@ -19,7 +19,7 @@ def add_subparser(subparsers: Any) -> None:
     sub.required = True
     b = sub.add_parser("ball-paper", help="ball law of Figs 5-6: inertia sweep, wind-up, "
                        "pendulum zero dynamics (JSON + PNG figures)")
-    b.add_argument("--out", required=True, help="output folder")
+    b.add_argument("--out", required=True, type=output_dir, help="output folder")
     b.add_argument("--quick", action="store_true", help="3 s runs on a reduced grid")
     b.set_defaults(func=_do_ball_paper)
 
@@ -30,6 +30,8 @@ def _print_row(row: dict[str, Any]) -> None:
 
 
 def _do_ball_paper(args: argparse.Namespace) -> int:
+    from hil_bench.studies import ball_paper
+
     res = ball_paper.write_study(args.out, quick=args.quick, progress=_print_row)
     print(json.dumps({"out": str(args.out), "reproducing_figs_5_6": res["reproducing"]}))
     return 0

@@ -10,7 +10,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
+
+from can_protocol.argtypes import number, output_dir
 
 __all__ = ["add_subparser"]
 
@@ -28,9 +29,10 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                      help="vcan interface to bring up (repeatable; default vcan0)")
     run.add_argument("--backend", choices=("auto", "native", "qemu"), default=None,
                      help="default: $SPHERE_HIL_VCAN or auto (native when this kernel has vcan)")
-    run.add_argument("--out", type=Path, default=None,
+    run.add_argument("--out", type=output_dir, default=None,
                      help="run directory; the command's $VMCAN_OUT is OUT/out")
-    run.add_argument("--timeout", type=float, default=540.0, help="wall-clock limit [s]")
+    run.add_argument("--timeout", type=number(minimum=0, exclusive_minimum=True), default=540.0,
+                     help="wall-clock limit [s], > 0")
     run.add_argument("argv", nargs=argparse.REMAINDER, help="-- CMD [ARG ...]")
     run.set_defaults(func=_do_run)
 

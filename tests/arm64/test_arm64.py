@@ -29,8 +29,15 @@ def test_root_gets_every_runtime_dependency_at_the_hosts_version() -> None:
 
 
 def test_replay_needs_both_trace_and_config_or_neither(tmp_path: Path, capsys) -> None:
-    assert cli_main(["arm64", "replay", "--trace", "t.log", "--out", str(tmp_path)]) == 2
+    trace = tmp_path / "t.log"
+    trace.write_text("(0.000000) vcan0 123#00\n")
+    assert cli_main(["arm64", "replay", "--trace", str(trace), "--out", str(tmp_path)]) == 2
     assert "give both --trace and --config" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:          # a trace that is not there: argparse
+        cli_main(["arm64", "replay", "--trace", str(tmp_path / "nope.log"), "--config",
+                  str(trace), "--out", str(tmp_path / "o")])
+    assert exit_.value.code == 2 and "no such file" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
 
 
 def test_run_needs_a_command(tmp_path: Path, capsys) -> None:
