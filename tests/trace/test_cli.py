@@ -192,3 +192,34 @@ def test_an_unknown_record_suffix_is_a_clear_error(demo_config: Path, tmp_path: 
                             "--channel", "unused", "--record", str(tmp_path / "x.txt"),
                             "--duration", "0.1"]) == 2
         assert "unknown suffix '.txt'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("speed", ["0", "-1", "nan", "inf"])
+def test_replay_to_bus_refuses_a_speed_that_is_not_positive(
+        speed: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        cli_main.main(["replay", str(DATA / "python_can.log"), "--to-bus", "--speed", speed])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --speed: '{speed}': must be a number > 0" in err and "Traceback" not in err
+
+
+def test_replay_to_a_bus_that_does_not_open_names_interface_and_channel(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """No such device, or no CAN in the kernel at all: one line, exit 2."""
+    assert cli_main.main(["replay", str(DATA / "python_can.log"), "--to-bus", "--interface",
+                          "socketcan", "--channel", "can9"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("hil-bench replay: cannot open socketcan channel can9:")
+    assert "\n" not in err
+
+
+def test_nothing_compared_is_not_a_verdict() -> None:
+    from hil_bench.trace.replay import ReplayResult
+    from hil_bench.trace.replay_report import format_replay
+
+    empty = ReplayResult(mode="lockstep", extra=3)
+    assert empty.recorded == 0 and not empty.bit_exact
+    assert format_replay(empty).startswith("replay (lockstep): NOTHING COMPARED")
+    assert format_replay(ReplayResult(mode="lockstep", missing=1)).startswith(
+        "replay (lockstep): DIVERGED")
