@@ -61,7 +61,7 @@ def _fail(text: object) -> int:
 
 
 def _do_replay(args: argparse.Namespace) -> int:
-    from hil_bench.trace.decode import load_dbc
+    from hil_bench.trace.decode import DbcError, load_dbc
     from hil_bench.trace.readers import TraceFormatError, read_trace, require_frames
 
     if bool(args.to_bus) == bool(args.config):
@@ -69,7 +69,7 @@ def _do_replay(args: argparse.Namespace) -> int:
     try:
         trace = require_frames(read_trace(args.trace))
         db = load_dbc(args.dbc)
-    except (TraceFormatError, ValueError) as exc:
+    except (TraceFormatError, DbcError) as exc:
         return _fail(exc)
     for issue in trace.issues[:20]:
         print(f"warning: {issue}", file=sys.stderr)

@@ -73,19 +73,20 @@ def _load(args: argparse.Namespace) -> Any:
     return trace
 
 
-def _run(args: argparse.Namespace, action: Any) -> int:
-    """``action(trace, db)`` on the loaded trace and DBC; their errors are one line, exit 2."""
-    from hil_bench.trace.decode import load_dbc
+def _run(args: argparse.Namespace, action: Any, errors: tuple[type, ...] = ()) -> int:
+    """``action(trace, db)`` on the loaded trace and DBC: an unreadable trace or DBC, an
+    output that cannot be written and the action's own ``errors`` are one line, exit 2."""
+    from can_protocol.argtypes import OutputPathError
+    from hil_bench.trace.decode import DbcError, load_dbc
+    from hil_bench.trace.readers import TraceFormatError
 
     try:
         trace = _load(args)
         return int(action(trace, load_dbc(args.dbc)))
-    except (ValueError, KeyError) as exc:  # TraceFormatError, DbcError, OutputPathError
+    except (TraceFormatError, DbcError, OutputPathError, OSError, *errors) as exc:
+        # a KeyError's text is its quoted argument: print the argument
         text = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"hil-bench trace: {text}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"hil-bench trace: {exc}", file=sys.stderr)
         return 2
 
 
@@ -122,7 +123,8 @@ def _do_plot(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
         return 0
 
-    return _run(args, action)
+    # plot_signals: KeyError for a signal not in the trace, ValueError for no signals
+    return _run(args, action, (KeyError, ValueError))
 
 
 def main(argv: list[str] | None = None) -> int:
