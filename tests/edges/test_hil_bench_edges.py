@@ -44,8 +44,14 @@ def _trace_file_cases(action: str, extra: list[str]) -> list[Case]:
 
 
 CASES: list[Case] = [
-    # trace summary / decode / plot
+    # trace summary / decode / plot / export
     *_trace_file_cases("summary", []),
+    *_trace_file_cases("export", ["--mcap", "x.mcap"]),
+    Case([HB, "trace", "export", GOOD, "--mcap", "nodir/x.mcap"], "output folder missing"),
+    Case([HB, "trace", "export", GOOD, "--mcap", "x.mcap", "--config", "missing.toml"],
+         "missing scenario: no MCAP made"),
+    Case([HB, "trace", "export", GOOD, "--mcap", "x.mcap", "--dbc", "garbage.dbc"],
+         "export takes no --dbc"),
     Case([HB, "trace", "summary", "--rotated", "missing.log"], "--rotated of a missing file"),
     Case([HB, "trace", "summary", GOOD, "--dbc", "missing.dbc"], "missing DBC"),
     Case([HB, "trace", "summary", GOOD, "--dbc", "garbage.dbc"], "random bytes as DBC"),
