@@ -26,6 +26,7 @@ from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.control import registry
 from firmware_py.control.basis import BasisConfig
+from firmware_py.control.frequency import FrequencyConfig
 from firmware_py.control.paths import PATH_KINDS, PathLimits, path_from_config
 from firmware_py.model.params import BallParams, HoopParams
 
@@ -133,7 +134,8 @@ class AdaptationConfig:
 
 @dataclass(frozen=True)
 class LawConfig:
-    """``[law]``: kind (registry key), adaptive or the non-adaptive baseline, typed gains."""
+    """``[law]``: kind (registry key), adaptive or the non-adaptive baseline, typed gains;
+    ``[law.frequency]`` the learnt frequency of a Fourier basis (hoop_robot; off by default)."""
 
     kind: str
     adaptive: bool = True
@@ -141,6 +143,7 @@ class LawConfig:
     basis: BasisConfig = field(default_factory=BasisConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     adaptation: AdaptationConfig = field(default_factory=AdaptationConfig)
+    frequency: FrequencyConfig = field(default_factory=FrequencyConfig)
 
 
 @dataclass(frozen=True)
@@ -176,12 +179,25 @@ def _build_law(data: Any, where: str, system: str) -> LawConfig:
     law_system = registry.KINDS[law.kind][1]
     require(law_system == system, f"{where}.kind",
             f"{law.kind!r} is a {law_system} law, the scenario's system is {system!r}")
+    if law.frequency.enabled:
+        require(law.kind in FREQUENCY_KINDS, f"{where}.frequency.enabled",
+                f"a learnt frequency is implemented for {list(FREQUENCY_KINDS)}, not {law.kind!r}")
+        require(law.basis.kind == "fourier", f"{where}.frequency.enabled",
+                f"a learnt frequency needs [law.basis] kind = 'fourier', got {law.basis.kind!r}")
+        w_fix = 2.0 * math.pi / law.basis.param
+        fq = law.frequency
+        require(fq.w_min <= w_fix <= fq.w_max, f"{where}.basis.window_s",
+                f"its fundamental {w_fix:.6g} rad/s is outside [law.frequency] "
+                f"[w_min, w_max] = [{fq.w_min:g}, {fq.w_max:g}]")
     if not registry.available(law.kind):
         # the module is missing: keep the raw gains, make_law reports it
         return dataclasses.replace(law, gains=dict(gains))
     typed = build(registry.gains_class(law.kind), gains, f"{where}.gains")
     return dataclasses.replace(law, gains=typed)
 
+
+# laws whose basis can follow the frequency estimator (firmware_py.control.frequency)
+FREQUENCY_KINDS: tuple[str, ...] = ("hoop_robot",)
 
 Special = dict[str, Callable[[Any, str, str], Any]]
 SPECIAL: Special = {

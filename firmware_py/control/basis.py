@@ -24,7 +24,8 @@ from numba import njit
 
 from firmware_py.config.typed import require
 
-__all__ = ["BASIS_CODES", "BasisConfig", "basis_eval", "n_basis", "basis_values"]
+__all__ = ["BASIS_CODES", "BasisConfig", "basis_eval", "fourier_phase_eval", "n_basis",
+           "basis_values"]
 
 BASIS_CODES: dict[str, int] = {"polynomial": 0, "chebyshev": 1, "fourier": 2}
 DEFAULT_WINDOW_S = 10.0
@@ -130,6 +131,23 @@ def basis_eval(kind: int, order: int, param: float, t: float,
             phi[2 * k] = s
             dphi[2 * k - 1] = -k * w * s
             dphi[2 * k] = k * w * c
+
+
+@njit(cache=True)
+def fourier_phase_eval(order: int, theta: float, w: float, phi: np.ndarray,
+                       dphi: np.ndarray) -> None:
+    """The Fourier basis on an integrated phase: ``1, cos(k theta), sin(k theta)`` with
+    ``theta' = w`` (a learnt frequency, firmware_py.control.frequency); ``theta = w t`` with a
+    constant ``w`` is the fixed ``fourier`` family."""
+    phi[0] = 1.0
+    dphi[0] = 0.0
+    for k in range(1, order + 1):
+        c = math.cos(k * theta)
+        s = math.sin(k * theta)
+        phi[2 * k - 1] = c
+        phi[2 * k] = s
+        dphi[2 * k - 1] = -k * w * s
+        dphi[2 * k] = k * w * c
 
 
 def basis_values(cfg: BasisConfig, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,13 @@ Step 1 with ``fat_step1`` (as the paper's ball Step 1, eqs. 25-30)::
     w_d = -(s_r' + k e + ahat . phi(t)) / R + c_th sin(theta) + c_dth theta'
     ahat' = gamma (e phi(t) - sigma ahat)          (its phi-part enters w_d' analytically)
 
-Law state ``z = [dhat (nb), ahat (nb), tau_prev]``.
+Learnt frequency (``[law.frequency] enabled``, Fourier basis only): the basis is
+``1, cos(k theta), sin(k theta)`` with ``theta' = w_b`` and ``w_b`` the rate-limited output of
+the SOGI-FLL frequency estimator (frequency.py) run on ``e_w`` (or ``e``) every period; while
+its guard reports no convergence ``w_b`` returns to the fixed fundamental ``2 pi / window_s``.
+
+Law state ``z = [dhat (nb), ahat (nb), tau_prev]`` (+ the estimator's ``FREQ_STATE`` when the
+frequency is learnt).
 """
 
 from __future__ import annotations
@@ -43,8 +49,10 @@ import numpy as np
 from numba import njit
 
 from firmware_py.config.typed import require
-from firmware_py.control.basis import basis_eval, n_basis
+from firmware_py.control.basis import BASIS_CODES, basis_eval, fourier_phase_eval, n_basis
 from firmware_py.control.blocks import guard_sigma, limit_torque, project_norm
+from firmware_py.control.frequency import FREQ_DIAG, N_FREQ, SIGNAL_CODES, FrequencyConfig
+from firmware_py.control.frequency import freq_init, freq_params, freq_step
 from firmware_py.control.interface import FAULT_NONE, FAULT_NONFINITE
 from firmware_py.control.reference import QuinticRestToRest, quintic_eval
 from firmware_py.model.hoop import HP_R, hoop_param_vector, hoop_terms
@@ -82,13 +90,18 @@ def hoop_robot_step(t: float, meas: np.ndarray, z: np.ndarray, pv: np.ndarray, k
                     kw: float, c_th: float, c_dth: float, fat1: bool, bkind: int, border: int,
                     bparam: float, adaptive: bool, gamma: float, sigma: float, bound: float,
                     tau_max: float, rate_max: float, sigma_guard: float, start: float,
-                    stop: float, T: float, dt: float, tau_out: np.ndarray, z_out: np.ndarray,
-                    diag: np.ndarray) -> None:
-    """One sampled period of the hoop robot law (module docstring): tau (1,), z_new, diag."""
+                    stop: float, T: float, dt: float, fe: bool, fp: np.ndarray, fsig: int,
+                    tau_out: np.ndarray, z_out: np.ndarray, diag: np.ndarray) -> None:
+    """One sampled period of the hoop robot law (module docstring): tau (1,), z_new, diag.
+    ``fe``: learnt frequency, estimator parameters ``fp``, on ``e_w`` (fsig 0) or ``e`` (1)."""
     n = n_basis(bkind, border)
+    fo = 2 * n + 1
     phi = np.empty(n)
     dphi = np.empty(n)
-    basis_eval(bkind, border, bparam, t, phi, dphi)
+    if fe:
+        fourier_phase_eval(border, z[fo + 8], z[fo + 7], phi, dphi)
+    else:
+        basis_eval(bkind, border, bparam, t, phi, dphi)
     ref = np.empty(3)
     quintic_eval(t, start, stop, T, ref)
     R = pv[HP_R]
@@ -142,6 +155,8 @@ def hoop_robot_step(t: float, meas: np.ndarray, z: np.ndarray, pv: np.ndarray, k
     diag[7] = tau_raw
     diag[8] = 1.0 if sat else 0.0
     z_out[2 * n] = tau_out[0]
+    if fe:
+        _learn_frequency(z, z_out, fo, e, e_w, h + H * tau_out[0], adaptive, fp, fsig, dt, diag)
     if adaptive and not sat:
         for i in range(n):
             z_out[i] = z[i] + dt * gamma * (e_w * phi[i] - sigma * z[i])
@@ -151,18 +166,40 @@ def hoop_robot_step(t: float, meas: np.ndarray, z: np.ndarray, pv: np.ndarray, k
         project_norm(z_out[n:2 * n], bound)
 
 
+@njit(cache=True)
+def _learn_frequency(z: np.ndarray, z_out: np.ndarray, fo: int, e: float, e_w: float,
+                     dew_model: float, adaptive: bool, fp: np.ndarray, fsig: int, dt: float,
+                     diag: np.ndarray) -> None:
+    """The estimator's period: its input is ``e_w`` (fsig 0), ``e`` (1), or (2) the lumped
+    disturbance of the Step-2 error dynamics, ``d = (e_w - e_w^-) / dt - (h + H tau)^-``: what
+    the last period's ``e_w`` did beyond what the model and the applied torque explain, the
+    FAT's own output included (``^-``: the period before; stored as ``e_w + dt (h + H tau)``)."""
+    pred = z[fo + N_FREQ]
+    z_out[fo + N_FREQ] = e_w + dt * dew_model
+    z_out[fo + N_FREQ + 1] = 1.0
+    if not adaptive:
+        return
+    if fsig == 0:
+        u = e_w
+    elif fsig == 1:
+        u = e
+    else:
+        u = (e_w - pred) / dt if z[fo + N_FREQ + 1] > 0.5 else 0.0
+    amp = freq_step(z[fo:fo + N_FREQ], u, fp, dt, z_out[fo:fo + N_FREQ])
+    diag[10], diag[11], diag[12], diag[13] = z_out[fo + 3], z_out[fo + 7], z_out[fo + 6], amp
+
+
 class HoopRobotLaw:
     """The hoop robot variant (adaptive, or its non-adaptive counterpart: dhat held at 0)."""
 
     system = "hoop"
     n_tau = 1
-    diag_names = HOOP_ROBOT_DIAG
 
     def __init__(self, pv: np.ndarray, gains: Gains, reference: QuinticRestToRest, dt: float,
                  adaptive: bool, basis_code: int, basis_order: int, basis_param: float,
                  gamma: float = 1.0, sigma: float = 0.0, bound: float | None = None,
                  tau_max: float | None = None, rate_max: float | None = None,
-                 sigma_guard: float = 1e-6) -> None:
+                 sigma_guard: float = 1e-6, frequency: FrequencyConfig | None = None) -> None:
         self.pv = np.ascontiguousarray(pv, dtype=np.float64)
         self.gains, self.reference, self.dt, self.adaptive = gains, reference, float(dt), adaptive
         self.bkind, self.border, self.bparam = int(basis_code), int(basis_order), float(basis_param)
@@ -173,20 +210,37 @@ class HoopRobotLaw:
         self.sigma_guard = float(sigma_guard)
         self.nb = int(n_basis(self.bkind, self.border))
         self.n_state = 2 * self.nb + 1
+        self.frequency = frequency if frequency is not None else FrequencyConfig()
+        self.fe = self.frequency.enabled
+        self.w_fix = 2.0 * math.pi / self.bparam
+        self.fp = np.zeros(1)
+        self.fsig = SIGNAL_CODES[self.frequency.signal]
+        self.diag_names = HOOP_ROBOT_DIAG
+        if self.fe:
+            if self.bkind != BASIS_CODES["fourier"]:
+                raise ValueError("a learnt frequency needs the fourier basis")
+            self.fp = freq_params(self.frequency, self.w_fix, self.dt)
+            self.freq_slice = slice(self.n_state, self.n_state + N_FREQ)
+            self.n_state += N_FREQ + 2  # + the disturbance signal's memory (_learn_frequency)
+            self.diag_names = HOOP_ROBOT_DIAG + FREQ_DIAG
         self.adapt_slices = {"dhat": slice(0, self.nb)}
         if gains.fat_step1:
             self.adapt_slices["ahat"] = slice(self.nb, 2 * self.nb)
 
     def reset(self) -> np.ndarray:
-        return np.zeros(self.n_state)
+        z = np.zeros(self.n_state)
+        if self.fe:
+            freq_init(self.frequency, self.w_fix, z[self.freq_slice])
+        return z
 
     def step(self, t: float, meas: np.ndarray, z: np.ndarray):
-        tau, znew, diag = np.empty(1), np.empty(self.n_state), np.empty(len(HOOP_ROBOT_DIAG))
+        tau, znew, diag = np.empty(1), np.empty(self.n_state), np.empty(len(self.diag_names))
         g, r = self.gains, self.reference
         hoop_robot_step(t, meas, z, self.pv, g.k, g.kw, g.c_th, g.c_dth, g.fat_step1, self.bkind,
                         self.border, self.bparam, self.adaptive, self.gamma, self.sigma,
                         self.bound, self.tau_max, self.rate_max, self.sigma_guard, r.start,
-                        r.stop, r.duration_s, self.dt, tau, znew, diag)
+                        r.stop, r.duration_s, self.dt, self.fe, self.fp, self.fsig, tau, znew,
+                        diag)
         return tau, znew, diag
 
     def rate(self, t: float, meas: np.ndarray, z: np.ndarray):
@@ -200,7 +254,11 @@ class HoopRobotLaw:
         a_phi = 0.0
         if g.fat_step1:
             phi, dphi = np.empty(self.nb), np.empty(self.nb)
-            basis_eval(self.bkind, self.border, self.bparam, t, phi, dphi)
+            if self.fe:
+                fs = z[self.freq_slice]
+                fourier_phase_eval(self.border, fs[8], fs[7], phi, dphi)
+            else:
+                basis_eval(self.bkind, self.border, self.bparam, t, phi, dphi)
             a_phi = float(z[self.nb:2 * self.nb] @ phi)
         return np.array([-(ref[1] + g.k * e + a_phi) / self.pv[HP_R] + g.c_th * math.sin(meas[2])
                          + g.c_dth * meas[4]])
@@ -215,4 +273,4 @@ def make_law(config: ControllerConfig, dt: float) -> HoopRobotLaw:
                         adaptive=law.adaptive, basis_code=b.code, basis_order=b.order,
                         basis_param=b.param, gamma=ad.gain, sigma=ad.sigma, bound=ad.bound,
                         tau_max=lim.tau_max, rate_max=lim.tau_rate_max,
-                        sigma_guard=lim.sigma_min)
+                        sigma_guard=lim.sigma_min, frequency=law.frequency)
