@@ -51,8 +51,15 @@ from numba import njit
 from firmware_py.config.typed import require
 from firmware_py.control.basis import BASIS_CODES, basis_eval, fourier_phase_eval, n_basis
 from firmware_py.control.blocks import guard_sigma, limit_torque, project_norm
-from firmware_py.control.frequency import FREQ_DIAG, N_FREQ, SIGNAL_CODES, FrequencyConfig
-from firmware_py.control.frequency import freq_init, freq_params, freq_step
+from firmware_py.control.frequency import (
+    FREQ_DIAG,
+    N_FREQ,
+    SIGNAL_CODES,
+    FrequencyConfig,
+    freq_init,
+    freq_params,
+    freq_step,
+)
 from firmware_py.control.interface import FAULT_NONE, FAULT_NONFINITE
 from firmware_py.control.reference import QuinticRestToRest, quintic_eval
 from firmware_py.model.hoop import HP_R, hoop_param_vector, hoop_terms
