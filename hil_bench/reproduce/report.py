@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bench.reproduce.figures import ablation_figure, scenario_figure
-from hil_bench.reproduce.runner import ScenarioRun
+from hil_bench.reproduce.runner import UNKNOWN_FREQUENCY_KEYS, ScenarioRun
 
 __all__ = ["write_metrics", "write_figures", "write_report", "must_show"]
 
@@ -60,6 +60,7 @@ def must_show(metrics: dict[str, Any]) -> list[tuple[str, bool | None, str]]:
                     f"{_f(m['adaptive']['max_abs_e_tail'])} m vs "
                     f"{_f(m['nonadaptive']['max_abs_e_tail'])} m ({r:.1f}x), "
                     f"{_f(m['adaptive']['duration_s'])} s"))
+    out += _unknown_frequency_claims(metrics)
     if "ball_robot" in metrics:
         m = metrics["ball_robot"]
         a, n = m["adaptive"], m["nonadaptive"]
@@ -71,6 +72,41 @@ def must_show(metrics: dict[str, Any]) -> list[tuple[str, bool | None, str]]:
             out.append(("ball_robot: completed, adaptive rms_e_tail <= 0.05 m and below "
                         "non-adaptive", ok, f"rms {_f(a['rms_e_tail'])} m vs "
                         f"{_f(n['rms_e_tail'])} m, completed {a['completed']}"))
+    return out
+
+
+UNKNOWN_VS_NONADAPTIVE = 4.0
+UNKNOWN_VS_KNOWN = 1.3
+
+
+def _unknown_frequency_claims(metrics: dict[str, Any]) -> list[tuple[str, bool | None, str]]:
+    """The hoop robot with the frequency learnt: >= 4x below its non-adaptive law and within
+    1.3x of ``hoop_robot`` (the frequency told); not decided without ``hoop_robot``."""
+    out: list[tuple[str, bool | None, str]] = []
+    known = metrics.get("hoop_robot", {}).get("adaptive", {})
+    for key in UNKNOWN_FREQUENCY_KEYS:
+        if key not in metrics:
+            continue
+        m = metrics[key]
+        a = m["adaptive"]["max_abs_e_tail"]
+        claim = (f"{key}: completed, adaptive tail error >= {UNKNOWN_VS_NONADAPTIVE:g}x below "
+                 f"non-adaptive and within {UNKNOWN_VS_KNOWN:g}x of hoop_robot (frequency told)")
+        if a is None:
+            out.append((claim, None, m["adaptive"]["reason"]))
+            continue
+        r = _ratio(m)
+        k = known.get("max_abs_e_tail")
+        vs_known = a / k if k else math.nan
+        done = m["adaptive"]["completed"] and m["nonadaptive"]["completed"]
+        beats = bool(done and r >= UNKNOWN_VS_NONADAPTIVE)
+        ok: bool | None
+        if k is None:  # hoop_robot not run: the second half cannot be decided
+            ok = None if beats else False
+        else:
+            ok = beats and bool(known.get("completed")) and vs_known <= UNKNOWN_VS_KNOWN
+        out.append((claim, ok, f"{_f(a)} m vs {_f(m['nonadaptive']['max_abs_e_tail'])} m "
+                    f"({r:.2f}x), vs {_f(k)} m told ({vs_known:.2f}x); final estimate "
+                    f"{_f(m['adaptive'].get('w_hat_final'), '.4f')} rad/s"))
     return out
 
 
@@ -106,6 +142,15 @@ def _explain(key: str, m: dict[str, Any]) -> str:
                       "non-adaptive law disappears (ablation below). The true pendulum's hold "
                       "frequency (10.1 rad/s) sits on the disturbance's, which bounds what any "
                       "law with one torque can do here.",
+        "hoop_robot_unknown": " The robot variant of hoop_robot with the disturbance's frequency "
+                              "not told: the Fourier basis follows a SOGI frequency-locked loop "
+                              "on the lumped disturbance of the Step-2 error dynamics, starting "
+                              "at 6 rad/s (40 % below the true 10 rad/s); until the estimator's "
+                              "guard reports convergence the basis stays at 6 rad/s "
+                              "(docs/control.md).",
+        "hoop_robot_noprior": " As hoop_robot_unknown, but from no prior: the estimate and the "
+                              "fallback basis start at 16 rad/s, the middle of the estimator's "
+                              "range 2-30 rad/s.",
         "ball_paper": " The paper's ball scenario as written, law at every RK4 stage. "
                       "K e(0) asks for a shell rate of hundreds of rad/s; the run leaves the "
                       "chart (|v_o| -> pi/2, where the law itself is undefined) or the guard "
@@ -115,6 +160,22 @@ def _explain(key: str, m: dict[str, Any]) -> str:
                       "(docs/ball-robot.md).",
     }
     return base + notes.get(key, "")
+
+
+def _frequency_md(metrics: dict[str, Any]) -> list[str]:
+    rows = [(k, m["adaptive"]) for k, m in metrics.items() if "w_hat_final" in m["adaptive"]]
+    if not rows:
+        return []
+    lines = ["", "Learnt frequency (adaptive runs): the estimator's final estimate and basis "
+             "frequency [rad/s], the time from which it stayed locked, the estimate over the "
+             "tail.", "",
+             "| scenario | final estimate | basis frequency | locked from [s] | tail mean | "
+             "tail std |", "| --- | --- | --- | --- | --- | --- |"]
+    for key, x in rows:
+        lines.append(f"| {key} | {_f(x['w_hat_final'], '.4f')} | {_f(x['w_basis_final'], '.4f')}"
+                     f" | {_f(x['lock_s'], '.1f')} | {_f(x['w_hat_tail_mean'], '.4f')} | "
+                     f"{_f(x['w_hat_tail_std'], '.2g')} |")
+    return lines
 
 
 def _studies_md(studies: dict[str, Any], out: Path) -> list[str]:
@@ -216,6 +277,7 @@ def write_report(runs: list[ScenarioRun], metrics: dict[str, Any],
             lines.append(f"| {key} | {c} | {x.get('mode', '-')} | {x['completed']} | "
                          f"{_f(x['duration_s'], '.4g')} | {_f(x['max_abs_e_tail'])} | "
                          f"{_f(x['rms_e_tail'])} | {_f(x['max_abs_tau'])} | {x['reason']} |")
+    lines += _frequency_md(metrics)
     lines += ["", "## Claims checked", ""]
     if quick:
         lines += ["(quick mode: shortened runs, the verdicts below are not meaningful)", ""]
