@@ -22,16 +22,20 @@ exactly ``w``; the FLL by forward Euler. The additions for a control law:
 
 * bounded: ``w`` clipped to ``[w_min, w_max]``, its rate to ``gamma (w_max - w_min)``;
 * frozen: while the amplitude ``sqrt(v^2 + q^2)`` is below ``amp_min`` nothing is updated
-  (the estimate, its statistics, the lock) -- an exponentially weighted mean and variance of
-  ``w`` over ``guard_window_s``;
-* guard: locked while the weighted standard deviation of ``w`` is below ``guard_std`` and ``w``
-  is not on a bound, unlocked above ``2 guard_std`` (hysteresis); unlocked, the frequency
-  handed to the basis is the fixed fallback ``w_fix``;
+  (the estimate, its statistics, the lock);
+* guard: the spread of ``w`` about its local trend, over ``guard_window_s`` (exponential
+  weights ``a = h / guard_window_s``): ``m += a (w - m)``, ``d = w - m`` (the lag of a mean,
+  constant on a steady ramp), ``m_d += a (d - m_d)``,
+  ``s2 += a (min((d - m_d)^2, (4 guard_std)^2) - s2)`` (capped, so that recovering from a
+  transient takes about ``guard_window_s ln 16``). Locked while ``sqrt(s2) < guard_std`` and
+  ``w`` is not on a bound, unlocked above ``2 guard_std`` (hysteresis). Unlocked, the frequency
+  handed to the basis is the fixed fallback ``w_fix``. A chirp tracked with a constant lag
+  keeps the lock; a random walk (white noise) or a jump loses it;
 * the basis frequency ``w_b`` follows its target (estimate or fallback) at most at
   ``rate_max``; the basis phase ``theta' = w_b`` is integrated, so the basis stays continuous
   whatever ``w_b`` does and the adaptive weights keep their meaning.
 
-State (``FREQ_STATE``): v, q, u_prev, w, mean, var, locked, w_b, theta. Pure and numba-njit.
+State (``FREQ_STATE``): v, q, u_prev, w, m, s2, locked, w_b, theta, m_d. Pure and numba-njit.
 """
 
 from __future__ import annotations
@@ -48,7 +52,8 @@ from firmware_py.config.typed import require
 __all__ = ["FrequencyConfig", "FREQ_STATE", "FREQ_DIAG", "N_FREQ", "freq_params", "freq_init",
            "freq_step", "FrequencyEstimator", "SIGNAL_CODES"]
 
-FREQ_STATE = ("v", "q", "u_prev", "w_hat", "w_mean", "w_var", "locked", "w_basis", "theta")
+FREQ_STATE = ("v", "q", "u_prev", "w_hat", "w_mean", "w_spread2", "locked", "w_basis", "theta",
+              "w_lag")
 N_FREQ = len(FREQ_STATE)
 FREQ_DIAG = ("w_hat", "w_basis", "locked", "freq_amp")
 SIGNAL_CODES: dict[str, int] = {"e_w": 0, "e": 1, "disturbance": 2}
@@ -112,13 +117,13 @@ def freq_params(cfg: FrequencyConfig, w_fix: float, dt: float) -> np.ndarray:
 
 
 def freq_init(cfg: FrequencyConfig, w_fix: float, out: np.ndarray) -> None:
-    """Initial state: estimate at ``w_init`` (or ``w_fix``), unlocked, variance 'unknown'
-    (``(2 guard_std)^2``), basis at the fallback ``w_fix``, phase 0."""
+    """Initial state: estimate at ``w_init`` (or ``w_fix``), unlocked, spread 'unknown'
+    (``(4 guard_std)^2``, the cap), basis at the fallback ``w_fix``, phase 0."""
     w0 = w_fix if cfg.w_init is None else float(cfg.w_init)
     out[:] = 0.0
     out[3] = w0
     out[4] = w0
-    out[5] = (2.0 * cfg.guard_std) ** 2
+    out[5] = (4.0 * cfg.guard_std) ** 2
     out[7] = w_fix
 
 
@@ -131,7 +136,7 @@ def freq_step(s: np.ndarray, u: float, p: np.ndarray, dt: float, out: np.ndarray
     """
     k, gamma, amp_min, w_min, w_max = p[_K], p[_G], p[_AMIN], p[_WMIN], p[_WMAX]
     v, q, u_prev, w = s[0], s[1], s[2], s[3]
-    mean, var, locked, wb, theta = s[4], s[5], s[6], s[7], s[8]
+    mean, var, locked, wb, theta, lag = s[4], s[5], s[6], s[7], s[8], s[9]
     # SOGI, bilinear with pre-warping: x+ = M x + N (u + u_prev)
     wp = 2.0 / dt * math.tan(0.5 * w * dt)
     a = 0.5 * k * wp * dt
@@ -148,9 +153,11 @@ def freq_step(s: np.ndarray, u: float, p: np.ndarray, dt: float, out: np.ndarray
         dw = min(max(dw, -dw_max), dw_max)
         w = min(max(w + dt * dw, w_min), w_max)
         alpha = p[_A]
+        mean += alpha * (w - mean)
         dev = w - mean
-        mean += alpha * dev
-        var += alpha * (dev * dev - var)
+        lag += alpha * (dev - lag)
+        cap = 16.0 * p[_STD] * p[_STD]
+        var += alpha * (min((dev - lag) ** 2, cap) - var)
         std = math.sqrt(var)
         inside = w_min < w < w_max
         if locked > 0.5:
@@ -164,7 +171,7 @@ def freq_step(s: np.ndarray, u: float, p: np.ndarray, dt: float, out: np.ndarray
     theta_n -= 2.0 * math.pi * math.floor(theta_n / (2.0 * math.pi))
     wb = min(max(target, wb - step), wb + step)
     out[0], out[1], out[2], out[3] = v_n, q_n, u, w
-    out[4], out[5], out[6], out[7], out[8] = mean, var, locked, wb, theta_n
+    out[4], out[5], out[6], out[7], out[8], out[9] = mean, var, locked, wb, theta_n, lag
     return amp
 
 

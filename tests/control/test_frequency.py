@@ -65,6 +65,9 @@ def test_chirp_is_tracked_with_the_lag_of_a_first_order_loop() -> None:
     lag = -np.mean(err[tail])
     assert lag == pytest.approx(rate / CFG.gain, rel=0.1)  # w' = -gamma (w - w0): lag r / gamma
     assert np.max(np.abs(err[tail])) < 1.2 * rate / CFG.gain + 0.02
+    # a steady ramp is convergence to the guard (its spread is about the trend): the basis follows
+    assert h["locked"][tail].all()
+    assert np.max(np.abs(h["w_basis"][tail] - w[tail])) < 1.2 * rate / CFG.gain + 0.02
 
 
 def test_frequency_step_converges_within_the_first_order_time() -> None:
@@ -82,6 +85,8 @@ def test_frequency_step_converges_within_the_first_order_time() -> None:
     assert h["locked"][np.searchsorted(h["t"], 19.9)]
     assert not h["locked"][after].all()
     assert h["locked"][-1] and abs(h["w_basis"][-1] - 12.0) < 1e-4
+    relock = _settle_time(h["t"][after], h["locked"][after] - 1.0, 0.5) - 20.0
+    assert relock < t_settle + 2.0 * CFG.guard_window_s * math.log(16.0), relock
 
 
 def test_two_sinusoids_the_dominant_one_is_tracked() -> None:
