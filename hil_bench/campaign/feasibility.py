@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["feasibility", "FEASIBILITY_KEYS"]
+__all__ = ["feasibility", "FEASIBILITY_KEYS", "draw_feasibility", "summarize_feasibility"]
 
 FEASIBILITY_KEYS = ("tilt_need", "tilt_max", "tau_need", "tau_max", "friction_ratio",
                     "authority", "feasible")
@@ -105,3 +105,43 @@ def feasibility(scenario: Any, rms_max: float = 0.02) -> dict[str, Any]:
     return {"tilt_need": tilt_need, "tilt_max": tilt_max, "tau_need": tau_need,
             "tau_max": tau_max, "friction_ratio": friction_ratio, "authority": authority,
             "feasible": bool(authority <= 1.0)}
+
+
+def draw_feasibility(spec: Any, d: int) -> dict[str, Any]:
+    """:func:`feasibility` of draw ``d`` of a campaign ``spec`` (its scenario as the runs get
+    it, with the spec's RMS criterion as the allowance)."""
+    from hil_bench.campaign.apply import scenario_for
+    from hil_bench.campaign.design import draw
+
+    sc = scenario_for(spec, draw(spec, d), spec.campaign.mode)
+    rms = spec.criteria.rms_e_tail_max
+    return feasibility(sc, 0.02 if rms is None else rms)
+
+
+def summarize_feasibility(spec: Any, rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """Per-draw feasibility of a ball campaign's stored rows: the draws it excludes (with
+    what binds), and each law's pass rate over the admitted draws only (None: not a ball
+    campaign)."""
+    from hil_bench.campaign import stats
+    from hil_bench.campaign.apply import base_mapping
+
+    if base_mapping(spec).get("scenario", {}).get("system") != "ball":
+        return None
+    draws = sorted({int(r["draw"]) for r in rows})
+    per = {d: draw_feasibility(spec, d) for d in draws}
+    excluded = []
+    for d in draws:
+        f = per[d]
+        if not f["feasible"]:
+            binds = max((("tilt", f["tilt_need"] / f["tilt_max"]),
+                         ("torque", f["tau_need"] / f["tau_max"]),
+                         ("friction", f["friction_ratio"])), key=lambda x: x[1])[0]
+            excluded.append({"draw": d, "authority": f["authority"], "binds": binds,
+                             "tilt_need": f["tilt_need"], "tau_need": f["tau_need"],
+                             "friction_ratio": f["friction_ratio"]})
+    admitted = {d for d in draws if per[d]["feasible"]}
+    laws = sorted({r["law"] for r in rows})
+    return {"draws": len(draws), "excluded": excluded,
+            "authority_max": max((per[d]["authority"] for d in draws), default=math.nan),
+            "laws": {law: stats.pass_rate([r for r in rows if r["law"] == law
+                                           and int(r["draw"]) in admitted]) for law in laws}}

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from hil_bench.campaign import stats
+from hil_bench.campaign.feasibility import summarize_feasibility
 from hil_bench.campaign.run import input_column
 from hil_bench.campaign.spec import CampaignSpec
 from hil_bench.campaign.store import Store
@@ -81,6 +82,9 @@ def summarize(spec: CampaignSpec, rows: list[dict[str, Any]], out: str | Path
     }
     if "adaptive" in by_law and "nonadaptive" in by_law:
         s["paired"] = stats.paired(rows, "adaptive", "nonadaptive")
+    feas = summarize_feasibility(spec, rows) if rows else None
+    if feas is not None:
+        s["feasibility"] = feas
     return s
 
 
@@ -208,6 +212,7 @@ def _markdown(spec: CampaignSpec, s: dict[str, Any], figures: list[str]) -> str:
         for label, st in by_col.items():
             lines += ["", f"### {law}: per {label}", "", "| stratum | passed |", "| --- | --- |"]
             lines += [f"| {v} | {_pct(r)} |" for v, r in st.items()]
+    lines += _feasibility_md(s.get("feasibility"))
     if "paired" in s:
         p = s["paired"]
         lines += ["", "## Adaptive against non-adaptive on the same draws", "",
@@ -231,6 +236,25 @@ def _markdown(spec: CampaignSpec, s: dict[str, Any], figures: list[str]) -> str:
         lines += _worst_table(law, worst)
     lines += [""] + [f"![{f}]({f})" for f in figures] + [""]
     return "\n".join(lines)
+
+
+def _feasibility_md(f: dict[str, Any] | None) -> list[str]:
+    if f is None:
+        return []
+    lines = ["", "## What physics forbids (feasibility per draw)", "",
+             f"{len(f['excluded'])} of {f['draws']} draws need more tilt, drive torque or "
+             "friction than the robot has to stay within the RMS criterion (linear, "
+             "worst-phase estimate, hil_bench/campaign/feasibility.py; largest authority "
+             f"ratio {f['authority_max']:.2f}). Pass rate over the admitted draws only:", "",
+             "| law | passed (admitted draws) |", "| --- | --- |"]
+    lines += [f"| {law} | {_pct(r)} |" for law, r in f["laws"].items()]
+    if f["excluded"]:
+        lines += ["", "| excluded draw | authority | binds | tilt need [rad] | torque need "
+                  "[N m] | friction ratio |", "| --- | --- | --- | --- | --- | --- |"]
+        lines += [f"| {x['draw']} | {x['authority']:.2f} | {x['binds']} | "
+                  f"{x['tilt_need']:.3g} | {x['tau_need']:.3g} | {x['friction_ratio']:.2f} |"
+                  for x in f["excluded"]]
+    return lines
 
 
 def _worst_table(law: str, worst: list[dict[str, Any]]) -> list[str]:
