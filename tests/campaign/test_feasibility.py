@@ -90,3 +90,66 @@ def test_the_drive_limit_and_the_friction_bind(demo) -> None:
     f = feasibility(_quiet(demo, external_torque=(0.3, 0.0, 0.0), friction_mu=mu))
     assert f["friction_ratio"] == pytest.approx(sin_slope / (mu * math.sqrt(1 - sin_slope**2)))
     assert not f["feasible"]
+
+
+STEEP = """
+[campaign]
+name = "steep"
+base = "hil_demo"
+draws = 4
+design = "lhs"
+seed = 3
+duration_s = 1.0
+
+[criteria]
+rms_e_tail_max = 0.02
+
+[[inputs]]
+key = "floor.slope_deg"
+low = {low}
+high = {high}
+"""
+
+
+def _rows(draws: int, adaptive_pass: list[bool]) -> list[dict]:
+    rows = []
+    for d in range(draws):
+        rows.append({"index": 2 * d, "draw": d, "law": "adaptive", "passed": adaptive_pass[d]})
+        rows.append({"index": 2 * d + 1, "draw": d, "law": "nonadaptive", "passed": False})
+    return rows
+
+
+def test_campaign_summary_counts_the_excluded_draws_apart(tmp_path) -> None:
+    from hil_bench.campaign.feasibility import summarize_feasibility
+    from hil_bench.campaign.report import _feasibility_md
+    from hil_bench.campaign.spec import spec_from_text
+
+    mild = spec_from_text(STEEP.format(low=0.0, high=1.0), tmp_path)
+    f = summarize_feasibility(mild, _rows(4, [True, True, False, True]))
+    assert f["draws"] == 4 and f["excluded"] == []
+    assert f["laws"]["adaptive"]["passed"] == 3 and f["laws"]["adaptive"]["n"] == 4
+    # 25-30 deg: the slope alone needs more than the pendulum's static authority
+    steep = spec_from_text(STEEP.format(low=25.0, high=30.0), tmp_path)
+    f = summarize_feasibility(steep, _rows(4, [False] * 4))
+    assert len(f["excluded"]) == 4 and {x["binds"] for x in f["excluded"]} == {"tilt"}
+    assert f["laws"]["adaptive"]["n"] == 0
+    text = "\n".join(_feasibility_md(f))
+    assert "4 of 4 draws need more tilt" in text and "| 0 |" in text
+
+
+def test_the_wide_spec_loads_over_the_envelope() -> None:
+    from hil_bench.campaign.spec import load_spec
+
+    spec = load_spec("wide")
+    by_key = {i.key: i for i in spec.inputs}
+    assert spec.campaign.draws >= 500 and spec.campaign.laws == ("adaptive", "nonadaptive")
+    assert (by_key["plant.params.m"].low, by_key["plant.params.m"].high) == (0.35, 0.65)
+    assert (by_key["plant.params.mp"].low, by_key["plant.params.mp"].high) == (0.7, 1.3)
+    assert by_key["plant.params.l"].low == 0.11 and by_key["plant.params.l"].high < 0.188
+    assert (by_key["plant.params.R"].low, by_key["plant.params.R"].high) == (0.188, 0.212)
+    assert by_key["floor.slope_deg"].high == 4.0
+    assert by_key["plant.effects.dist_amp[0]"].high == 1.5
+    assert by_key["plant.effects.dist_freq[1]"].low == pytest.approx(2 * math.pi * 0.3, 1e-3)
+    assert by_key["plant.effects.dist_freq[1]"].high == pytest.approx(2 * math.pi * 4.0, 1e-3)
+    assert (by_key["plant.effects.friction_mu"].low,
+            by_key["plant.effects.friction_mu"].high) == (0.25, 0.8)
