@@ -6,6 +6,7 @@
     firmware-py command {arm,disarm,clear,release,estop} [--interface ...] [--channel ...]
     firmware-py command drive --vx VX --vy VY [--for S] [--interface ...] [--channel ...]
     firmware-py monitor [--interface ...] [--channel ...] [--config F] | --trace FILE
+    firmware-py bridge [--foxglove HOST:PORT] [--interface ...] [--channel ...] [--config F]
     firmware-py teleop [--step V] [--max-speed V] [--interface ...] [--channel ...]
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
@@ -34,6 +35,7 @@ __all__ = ["main"]
 def _build_parser() -> argparse.ArgumentParser:
     from can_protocol.outputs import output_file_argument
     from can_protocol.recording import size_argument
+    from firmware_py.foxglove.cli import add_bridge_parser
     from firmware_py.monitor.cli import add_monitor_parser
     from firmware_py.runtime.bus import add_bus_arguments
     from firmware_py.runtime.operator import COMMANDS
@@ -87,6 +89,7 @@ def _build_parser() -> argparse.ArgumentParser:
     add_bus_arguments(cmd)
     cmd.set_defaults(func=_do_command)
     add_monitor_parser(sub)
+    add_bridge_parser(sub)
     tel = sub.add_parser("teleop", help="drive the robot with the arrow keys (setpoints)")
     tel.add_argument("--step", type=positive, default=0.05, metavar="V",
                      help="velocity change per key press [m/s] (default 0.05)")
@@ -232,6 +235,7 @@ def _do_teleop(args: argparse.Namespace) -> int:
 
 
 def _do_calibrate(args: argparse.Namespace) -> int:
+    from can_protocol.tracefile import TraceFileError
     from firmware_py.config.controller import load_controller_config
     from firmware_py.estimation.calibration import CalibrationError
     from firmware_py.runtime.calibrate import calibrate_from_trace
@@ -240,6 +244,9 @@ def _do_calibrate(args: argparse.Namespace) -> int:
     try:
         result, imu = calibrate_from_trace(config, args.trace, args.distance,
                                            args.distance_std, args.start, args.end)
+    except TraceFileError as exc:
+        print(f"firmware-py: error: {exc}", file=sys.stderr)
+        return 2
     except CalibrationError as exc:
         print(f"firmware-py: calibration failed: {exc}", file=sys.stderr)
         return 1
