@@ -104,16 +104,33 @@ def _do_monitor(args: argparse.Namespace) -> int:
         print(f"firmware-py monitor: error: {exc}", file=sys.stderr)
         return 2
     listener = ModelListener(model)
+    if args.trace:
+        from can_protocol.tracefile import TraceFileError, check_trace_file
+
+        try:    # a trace the console cannot read is said before anything is drawn
+            check_trace_file(args.trace)
+        except TraceFileError as exc:
+            print(f"firmware-py monitor: error: {exc}", file=sys.stderr)
+            return 2
+    address = None
+    if args.foxglove:
+        from firmware_py.foxglove.bridge import parse_address
+
+        try:
+            address = parse_address(args.foxglove)
+        except ValueError as exc:
+            print(f"firmware-py monitor: error: --foxglove: {exc}", file=sys.stderr)
+            return 2
     if not _terminal():
         return _no_terminal()
     bridge = None
-    if args.foxglove:
-        from firmware_py.foxglove.bridge import Bridge, parse_address
+    if address is not None:
+        from firmware_py.foxglove.bridge import Bridge
         from firmware_py.foxglove.setup import load_setup
 
         try:
-            bridge = Bridge(*parse_address(args.foxglove), load_setup(args.config))
-        except Exception as exc:  # noqa: BLE001 - a bad address or the SDK's bind errors
+            bridge = Bridge(*address, load_setup(args.config))
+        except Exception as exc:  # noqa: BLE001 - the SDK's bind errors have their own types
             print(f"firmware-py monitor: error: --foxglove: {exc}", file=sys.stderr)
             return 2
     try:

@@ -100,7 +100,7 @@ def test_cli_refuses_bad_arguments(tmp_path, capsys) -> None:
 
     # --nice 0: this test runs in pytest's own process, whose priority stays as it is
     assert main(["monitor", "--trace", str(tmp_path / "nope.log"), "--nice", "0"]) == 2
-    assert "does not exist" in capsys.readouterr().err
+    assert "no such trace file" in capsys.readouterr().err
     assert main(["monitor", "--trace", str(tmp_path / "x.log"), "--refresh", "0"]) == 2
     assert "must be > 0" in capsys.readouterr().err
     assert main(["monitor", "--trace", str(tmp_path / "x.log"), "--nice", "20"]) == 2
