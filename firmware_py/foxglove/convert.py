@@ -15,7 +15,6 @@ bridge (``firmware-py bridge``), so a layout made for one works on the other.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -27,9 +26,11 @@ from foxglove.messages import Log, LogLevel
 import can_protocol as cp
 import can_protocol.moteus as mo
 import can_protocol.odrive as od
+from can_protocol.dbc import layouts
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.foxglove import schema as sc
 from firmware_py.foxglove import topics as tp
+from firmware_py.foxglove.rows import RawRows, decoded_row
 from firmware_py.foxglove.scene import (
     Geometry,
     fix_entity,
@@ -103,6 +104,8 @@ class BusChannels:
         self.rx = cp.Receiver(self.bus)
         self.adapter = make_adapter(self.bus, drives, self)
         self._pending: list[Out] = []
+        self._raw = RawRows()
+        self._lt = 0            # the log time of the frame being fed
         self._messages = self._contract_messages()
         self._drive_messages: dict[int, cantools.database.can.Message] = {}
         if self.adapter.family == "odrive":
@@ -120,7 +123,9 @@ class BusChannels:
         self._next_scene = -math.inf
 
     # -- channels ----------------------------------------------------------------------
-    def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str]]:
+    def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str, Any]]:
+        """Per id on this bus: the DBC message, its topic and its row formatter
+        (:func:`~firmware_py.foxglove.rows.decoded_row`, None: cantools)."""
         db = cp.load_database()
         # the DBC's ids are those of the default node ids; a configured bus renumbers
         # them: key each message by the id it has on this bus
@@ -129,17 +134,20 @@ class BusChannels:
         out = {}
         here = {(f, n): fid for f, n, fid in cp.id_table(self.bus)}
         roles = _roles(cp.BusConfig(), self.bus)
+        layout = layouts()
         for fid, message in by_id.items():
             key = default.get(fid)
             target = here.get((key[0], roles.get(key[1], key[1]))) if key else None
-            out[target if target is not None else fid] = (message, tp.message_topic(message.name))
+            row = decoded_row(message, layout[key[0]]) if key else None
+            out[target if target is not None else fid] = (message, tp.message_topic(message.name),
+                                                          row)
         return out
 
     def _specs(self) -> dict[str, ChannelSpec]:
         specs = {topic: ChannelSpec(topic, name) for topic, name in WELL_KNOWN.items()}
         for topic, schema in sc.JSON_SCHEMAS.items():
             specs[topic] = ChannelSpec(topic, schema["title"], schema)
-        for message, topic in self._messages.values():
+        for message, topic, _row in self._messages.values():
             specs[topic] = ChannelSpec(topic, sc.schema_name(message.name),
                                        sc.dbc_message_schema(message))
         for message in self._drive_messages.values():
@@ -186,10 +194,11 @@ class BusChannels:
     def feed(self, msg: can.Message) -> list[Out]:
         """The messages of every channel that ``msg`` feeds (the raw channel always)."""
         t = msg.timestamp
-        out = self._pending = [Out(tp.RAW, _raw(msg), ns(t))]
+        lt = self._lt = ns(t)
+        out = self._pending = [Out(tp.RAW, self._raw(msg), lt)]
         if t >= self._next_scene:
             self._next_scene = t + self.scene_period_s
-            out.append(Out(tp.ROBOT, self._robot_scene(t), ns(t)))
+            out.append(Out(tp.ROBOT, self._robot_scene(t), lt))
         if msg.is_error_frame:
             out.append(_log(t, LogLevel.Warning, "bus", "error frame"))
             return out
@@ -210,19 +219,20 @@ class BusChannels:
 
     def _contract_frame(self, msg: can.Message, t: float) -> None:
         entry = self._messages.get(msg.arbitration_id)
-        frame = None
         try:
             frame = self.rx.decode(msg)
-            integrity = "ok"
         except cp.FrameRejected as exc:
             integrity = exc.reason.value
             self._rejected(msg.arbitration_id, integrity, t, entry)
-        if entry is None:
+            if entry is not None:
+                self._pending.append(Out(entry[1], _decoded(entry[0], msg, t, integrity),
+                                         self._lt))
             return
-        message, topic = entry
-        self._pending.append(Out(topic, _decoded(message, msg, t, integrity), ns(t)))
-        if frame is not None:
-            self._handle(frame, t)
+        if entry is not None:
+            message, topic, row = entry
+            self._pending.append(Out(topic, row(t, msg.data, frame, msg.is_rx) if row else
+                                     _decoded(message, msg, t, "ok"), self._lt))
+        self._handle(frame, t)
 
     def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
         if entry is None and reason == cp.RejectReason.UNKNOWN_ID.value:
@@ -333,25 +343,6 @@ def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
 def _num(value: float) -> float | None:
     """JSON has no NaN: a value not known yet is null."""
     return float(value) if math.isfinite(value) else None
-
-
-_JSON_BOOL = {True: "true", False: "false"}
-_CHANNEL_JSON: dict[Any, str] = {}
-
-
-def _raw(msg: can.Message) -> bytes:
-    """The raw channel's JSON, formatted here: it is written for every frame."""
-    fid, b = msg.arbitration_id, _JSON_BOOL
-    ext = msg.is_extended_id
-    name = _CHANNEL_JSON.get(msg.channel)
-    if name is None:
-        name = _CHANNEL_JSON[msg.channel] = json.dumps(str(msg.channel or ""))
-    hexid = f"{fid:08X}" if ext else f"{fid:03X}"
-    return (f'{{"t":{float(msg.timestamp)!r},"id":{fid},"id_hex":"0x{hexid}",'
-            f'"extended":{b[ext]},"remote":{b[msg.is_remote_frame]},'
-            f'"error":{b[msg.is_error_frame]},"is_fd":{b[msg.is_fd]},"dlc":{msg.dlc},'
-            f'"data":"{bytes(msg.data).hex().upper()}","direction":"{_DIRECTION[msg.is_rx]}",'
-            f'"channel":{name}}}').encode()
 
 
 def _decoded(message: cantools.database.can.Message, msg: can.Message, t: float,

@@ -9,7 +9,9 @@ protobuf schemas through the SDK's typed channels.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Mapping
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 import foxglove
 from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
@@ -36,7 +38,8 @@ class ChannelSink:
         self.context = context
         self.specs = dict(specs)
         self.channels: dict[str, object] = {}
-        self.counts: dict[str, int] = {}
+        self.counts: defaultdict[str, int] = defaultdict(int)
+        self._logs: dict[str, Callable[[Any, int], None]] = {}
 
     def channel(self, topic: str) -> object:
         """The channel of ``topic`` (created on first use)."""
@@ -61,14 +64,25 @@ class ChannelSink:
 
     def write(self, outs: Iterable[Out]) -> None:
         """Log each message at its own log time (dicts as JSON; bytes are JSON already)."""
-        channels, counts = self.channels, self.counts
-        for out in outs:
-            ch = channels.get(out.topic) or self.channel(out.topic)
-            msg = out.message
+        logs, counts = self._logs, self.counts
+        for topic, msg, log_time in outs:
+            log = logs.get(topic) or self._log_of(topic)
             if type(msg) is dict:
                 msg = _ENCODE(msg).encode()
-            ch.log(msg, log_time=out.log_time)                         # type: ignore[attr-defined]
-            counts[out.topic] = counts.get(out.topic, 0) + 1
+            log(msg, log_time)
+            counts[topic] += 1
+
+    def _log_of(self, topic: str) -> Callable[[Any, int], None]:
+        """The channel's own log call: the SDK's native one for JSON channels (its
+        Python wrapper checks the message's type again on every call)."""
+        ch: Any = self.channel(topic)
+        if isinstance(ch, foxglove.Channel):
+            log = ch.base.log
+        else:
+            def log(msg: Any, log_time: int, _log: Any = ch.log) -> None:
+                _log(msg, log_time=log_time)
+        self._logs[topic] = log
+        return log
 
     def close(self) -> None:
         """Close every channel (a live server tells its clients they are gone)."""

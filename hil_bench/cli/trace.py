@@ -63,10 +63,7 @@ def _load(args: argparse.Namespace, *, need_frames: bool = False) -> Any:
     if need_frames and len(trace) == 0:
         more = f" ({len(trace.issues)} unreadable lines)" if trace.issues else ""
         raise ValueError(f"{', '.join(args.trace)}: no frames could be read{more}")
-    for issue in trace.issues[:20]:
-        print(f"warning: {issue}", file=sys.stderr)
-    if len(trace.issues) > 20:
-        print(f"warning: {len(trace.issues) - 20} more unreadable lines", file=sys.stderr)
+    _warn(list(trace.issues))
     return trace
 
 
@@ -112,18 +109,49 @@ def _do_export(args: argparse.Namespace) -> int:
         print("hil-bench trace export: error: --dbc is not used by export (the bus contract "
               "and the drive families' DBCs are built in)", file=sys.stderr)
         return 2
+    issues: list[Any] = []
     try:
-        trace = _load(args, need_frames=True)
         setup = load_setup(args.config)
-        samples = replayed_samples(trace, args.config) if args.config and args.replay else None
-        result = export_mcap(trace, args.mcap, setup=setup, samples=samples)
+        if args.config and args.replay:     # the replay needs the trace in memory
+            trace = _load(args, need_frames=True)
+            frames: Any = trace
+            samples = replayed_samples(trace, args.config)
+        else:
+            frames, samples = _streamed(args, issues), None
+        result = export_mcap(frames, args.mcap, setup=setup, samples=samples)
     except (TraceFormatError, ValueError, KeyError, OSError, ImportError) as exc:
         print(f"hil-bench trace export: error: {exc}", file=sys.stderr)
         return 2
+    _warn(issues)
     estimate = f", {result.samples} estimate samples" if result.samples else ""
     print(f"wrote {sum(result.messages.values())} messages on {len(result.messages)} channels "
           f"({result.frames} frames{estimate}) to {result.path}")
     return 0
+
+
+def _streamed(args: argparse.Namespace, issues: list[Any]) -> Any:
+    """The trace's frames as they are read (hil_bench.foxglove.stream), the first one
+    read already: a trace without frames is an error before the file is written."""
+    import itertools
+
+    from hil_bench.foxglove.stream import stream_frames
+
+    paths: list[Any] = []
+    for name in args.trace:
+        paths.extend(rotated_parts(name) if args.rotated else [name])
+    frames = stream_frames(paths, issues, timestamps=args.timestamps)
+    first = next(frames, None)
+    if first is None:
+        more = f" ({len(issues)} unreadable lines)" if issues else ""
+        raise ValueError(f"{', '.join(args.trace)}: no frames could be read{more}")
+    return itertools.chain([first], frames)
+
+
+def _warn(issues: list[Any]) -> None:
+    for issue in issues[:20]:
+        print(f"warning: {issue}", file=sys.stderr)
+    if len(issues) > 20:
+        print(f"warning: {len(issues) - 20} more unreadable lines", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:

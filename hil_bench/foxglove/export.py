@@ -6,19 +6,19 @@ conversion the live bridge serves); the robot's pose, which the bus does not car
 interleaved by time from :class:`RobotSamples`: the demo's sampled run (estimate, true
 state, reference), or, given the scenario file, the controller's own estimate got by
 replaying the trace into a fresh controller core (:func:`replayed_samples`, the
-estimator and reference of the configuration given). The trace is read whole (as every
-trace command does); its frames are then converted a chunk at a time (:data:`CHUNK`
-frames) and the messages written as they are made, so the exporter holds one chunk's
-frames beside the trace and the writer no more than an MCAP chunk. Every frame is
-decoded with cantools (as the live bridge does); the tests check the values against
-``hil-bench trace decode``'s own numpy decoder.
+estimator and reference of the configuration given). The frames come one at a time
+(:func:`hil_bench.foxglove.stream.stream_frames` reads the files a block at a time; the
+replay needs the trace in memory) and the messages are written as they are made, so
+the exporter holds one block's frames and the writer no more than an MCAP chunk. The
+frames are checked and decoded by the project's receiver and formatted from templates
+(:mod:`firmware_py.foxglove.rows`, as the live bridge does); the tests check the values
+against ``hil-bench trace decode``'s own numpy decoder.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,13 +31,11 @@ from firmware_py.foxglove.convert import BusChannels
 from firmware_py.foxglove.robot import RobotStates
 from firmware_py.foxglove.setup import Setup, geometry_of, load_setup
 from firmware_py.foxglove.sink import ChannelSink
+from hil_bench.foxglove.stream import trace_frames
 from hil_bench.trace.frames import Trace
 
 __all__ = ["RobotSamples", "ExportResult", "export_mcap", "replayed_samples", "load_setup",
-           "Setup", "geometry_of", "CHUNK"]
-
-#: frames converted together: bounds what the exporter holds beside the trace
-CHUNK = 65536
+           "Setup", "geometry_of"]
 
 
 @dataclass(frozen=True)
@@ -90,11 +88,14 @@ def replayed_samples(trace: Trace, config_path: str | os.PathLike[str]) -> Robot
                         reference=np.asarray(ref).reshape(-1, 2) if ref else None)
 
 
-def export_mcap(trace: Trace, out: str | os.PathLike[str], *, setup: Setup | None = None,
-                samples: RobotSamples | None = None) -> ExportResult:
-    """Write ``trace`` (and ``samples``) to the MCAP file ``out`` (replaced if it exists).
+def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str], *,
+                setup: Setup | None = None, samples: RobotSamples | None = None
+                ) -> ExportResult:
+    """Write ``trace`` (a trace in memory or frames as they are read, e.g.
+    :func:`~hil_bench.foxglove.stream.stream_frames`) and ``samples`` to the MCAP file
+    ``out`` (replaced if it exists).
 
-    Messages are written in the trace's order, each sample before the first frame
+    Messages are written in the frames' order, each sample before the first frame
     stamped after it; log times are the bus's own stamps.
     """
     setup = setup or Setup()
@@ -112,9 +113,11 @@ def export_mcap(trace: Trace, out: str | os.PathLike[str], *, setup: Setup | Non
     st = samples.t.tolist() if samples is not None else []
     k = 0
     t_last = 0.0
+    frames = 0
     try:
         feed, write = channels.feed, sink.write
-        for msg in _frames(trace):
+        for frames, msg in enumerate(  # noqa: B007 - the count is the result's
+                trace_frames(trace) if isinstance(trace, Trace) else trace, start=1):
             t_last = msg.timestamp
             while k < n and st[k] <= t_last:
                 write(_sample(robot, samples, k))
@@ -127,24 +130,7 @@ def export_mcap(trace: Trace, out: str | os.PathLike[str], *, setup: Setup | Non
         write(robot.paths(t_last))
     finally:
         writer.close()
-    return ExportResult(path, len(trace), dict(sink.counts), n)
-
-
-def _slice(trace: Trace, start: int, stop: int) -> Trace:
-    cut = slice(start, stop)
-    return dataclasses.replace(
-        trace, t=trace.t[cut], arbitration_id=trace.arbitration_id[cut],
-        flags=trace.flags[cut], direction=trace.direction[cut], dlc=trace.dlc[cut],
-        length=trace.length[cut], data=trace.data[cut], channel=trace.channel[cut], issues=())
-
-
-def _frames(trace: Trace) -> Iterator[can.Message]:
-    """Every frame as a message, a chunk at a time (the fast per-frame lists of
-    :meth:`Trace.message_factory` exist for one chunk only)."""
-    for start in range(0, len(trace), CHUNK):
-        message, _ = _slice(trace, start, min(start + CHUNK, len(trace))).message_factory()
-        for i in range(min(CHUNK, len(trace) - start)):
-            yield message(i)
+    return ExportResult(path, frames, dict(sink.counts), n)
 
 
 def _sample(robot: RobotStates, s: RobotSamples, k: int) -> list[Any]:

@@ -1,0 +1,154 @@
+"""The frames of trace files one at a time, for the MCAP exporter: what it holds does
+not grow with the trace's length.
+
+The trace commands read a whole trace into arrays (:mod:`hil_bench.trace.readers`);
+the exporter needs each frame once, in file order, so it reads the files here a block
+at a time instead:
+
+* a candump log file (``.log``, ``.txt``, any other suffix, and their ``.gz``): blocks
+  of :data:`BLOCK` bytes cut at a line end, each parsed with the clean-log parser of
+  :mod:`hil_bench.trace.fastlog` (the recorder's own format); a block that is not clean
+  is read with the line-by-line candump reader, its bad lines reported as issues. A file
+  whose first block is not clean (candump's relative ``-t z``/``-t d`` stamps, the
+  default ``candump`` output) is read whole with :func:`~hil_bench.trace.readers.read_trace`,
+  whose stamp handling needs the whole file;
+* ``.blf``, ``.trc``, ``.mf4``: python-can's readers, which are iterators; a record they
+  cannot read ends the file, as it does in ``read_trace``, and is reported;
+* ``.csv``, ``.asc``: read whole with ``read_trace`` (their readers report the lines
+  they pass over and are kept as they are).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import BinaryIO
+
+import can
+
+from hil_bench.trace.candump import read_candump_text
+from hil_bench.trace.fastlog import parse_clean_log
+from hil_bench.trace.frames import ParseIssue, Trace
+from hil_bench.trace.readers import TraceFormatError, read_trace
+
+__all__ = ["BLOCK", "stream_frames", "trace_frames"]
+
+#: bytes of a candump file parsed together (about 100 000 frames of the recorder)
+BLOCK = 4 << 20
+_PYTHON_CAN = (".blf", ".trc", ".mf4")
+_WHOLE = (".csv", ".asc")
+
+
+def trace_frames(trace: Trace, chunk: int = 65536) -> Iterator[can.Message]:
+    """Every frame of an in-memory trace as a message, ``chunk`` frames at a time (the
+    fast per-frame lists of :meth:`Trace.message_factory` exist for one chunk only)."""
+    for start in range(0, len(trace), chunk):
+        cut = slice(start, min(start + chunk, len(trace)))
+        part = dataclasses.replace(
+            trace, t=trace.t[cut], arbitration_id=trace.arbitration_id[cut],
+            flags=trace.flags[cut], direction=trace.direction[cut], dlc=trace.dlc[cut],
+            length=trace.length[cut], data=trace.data[cut], channel=trace.channel[cut],
+            issues=())
+        message, _ = part.message_factory()
+        yield from map(message, range(len(part)))
+
+
+def stream_frames(paths: Iterable[str | os.PathLike[str]], issues: list[ParseIssue], *,
+                  timestamps: str = "auto") -> Iterator[can.Message]:
+    """The frames of ``paths``, file after file, in file order; unreadable lines are
+    appended to ``issues`` (prefixed by the file's name) as they are met.
+
+    Raises
+    ------
+    TraceFormatError
+        A file does not exist or python-can cannot open it (when the file is reached).
+    """
+    for path in paths:
+        p = Path(path)
+        if not p.is_file():
+            raise TraceFormatError(f"no such trace file: {p}")
+        compressed = p.suffix.lower() == ".gz"
+        suffix = (p.suffixes[-2] if compressed and len(p.suffixes) > 1 else p.suffix).lower()
+        before = len(issues)
+        if suffix in _PYTHON_CAN and not compressed:
+            yield from _python_can(p, issues)
+        elif suffix in _WHOLE or suffix in _PYTHON_CAN:
+            trace = read_trace(p, timestamps=timestamps)
+            issues.extend(trace.issues)
+            yield from trace_frames(trace)
+        else:
+            yield from _candump(p, compressed, issues, timestamps)
+        issues[before:] = [ParseIssue(x.line, x.reason, f"{p.name}: {x.text}")
+                           for x in issues[before:]]
+
+
+def _python_can(path: Path, issues: list[ParseIssue]) -> Iterator[can.Message]:
+    try:
+        reader = can.LogReader(str(path))
+    except (ValueError, OSError) as exc:
+        raise TraceFormatError(f"{path}: {exc}") from exc
+    frames = 0
+    try:
+        iterator = iter(reader)
+        while True:
+            try:
+                msg = next(iterator)
+            except StopIteration:
+                return
+            except Exception as exc:  # noqa: BLE001 - python-can readers stop at a bad record
+                issues.append(ParseIssue(0, f"unreadable_after_frame_{frames}",
+                                         f"{type(exc).__name__}: {exc}"[:120]))
+                return
+            frames += 1
+            yield msg
+    finally:
+        reader.stop()
+
+
+def _candump(path: Path, compressed: bool, issues: list[ParseIssue], timestamps: str
+             ) -> Iterator[can.Message]:
+    source = str(path)
+    f: BinaryIO = gzip.open(path, "rb") if compressed else path.open("rb")  # type: ignore[assignment]
+    with f:
+        first = True
+        lines = 0
+        for block in _blocks(f):
+            part = parse_clean_log(block, source)
+            if part is None:
+                if first:               # not the recorder's format: the whole-file reader
+                    f.close()
+                    trace = read_trace(path, timestamps=timestamps)
+                    issues.extend(trace.issues)
+                    yield from trace_frames(trace)
+                    return
+                part = read_candump_text(block.decode("utf-8", "replace"), source=source,
+                                         timestamps=timestamps)
+                issues.extend(ParseIssue(x.line + lines, x.reason, x.text)
+                              for x in part.issues)
+            first = False
+            lines += block.count(b"\n")
+            yield from trace_frames(part)
+        if first:                       # an empty file
+            issues.extend(read_trace(path, timestamps=timestamps).issues)
+
+
+def _blocks(f: BinaryIO) -> Iterator[bytes]:
+    """The file in blocks of about :data:`BLOCK` bytes, each ending at a line end (the
+    last one as the file ends)."""
+    carry = b""
+    while True:
+        data = f.read(BLOCK)
+        if not data:
+            if carry:
+                yield carry
+            return
+        data = carry + data
+        cut = data.rfind(b"\n") + 1
+        if cut == 0:
+            carry = data
+            continue
+        carry = data[cut:]
+        yield data[:cut]
