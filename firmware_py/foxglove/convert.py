@@ -121,6 +121,8 @@ class BusChannels:
         self._rejected_at: dict[tuple[int, str], float] = {}
         self._fixes = 0
         self._next_scene = -math.inf
+        self._handlers = self._dispatch()
+        self._on_frame = self.adapter.on_frame
 
     # -- channels ----------------------------------------------------------------------
     def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str, Any]]:
@@ -232,7 +234,7 @@ class BusChannels:
             message, topic, row = entry
             self._pending.append(Out(topic, row(t, msg.data, frame, msg.is_rx) if row else
                                      _decoded(message, msg, t, "ok"), self._lt))
-        self._handle(frame, t)
+        self._handlers.get(type(frame), self._on_frame)(frame, t)
 
     def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
         if entry is None and reason == cp.RejectReason.UNKNOWN_ID.value:
@@ -245,30 +247,35 @@ class BusChannels:
         self._pending.append(_log(t, LogLevel.Warning, "receiver",
                                   f"{name} rejected: {reason}"))
 
-    def _handle(self, frame: Any, t: float) -> None:
-        kind = type(frame)
-        if kind is cp.TorqueCmd:
-            self.torque_commanded(self.bus.motors.index(frame.node), frame.torque_nm, t)
-        elif kind is cp.ControllerStatus:
-            self._status(frame, t)
-        elif kind is cp.EStop:
-            who = "controller" if frame.node == self.bus.controller else f"node {frame.node}"
-            self._pending.append(_log(t, LogLevel.Error, "bus",
-                                      f"E-stop from {who}: {frame.reason.name}"))
-        elif kind is cp.ArmCmd:
-            target = ("the controller" if frame.node == self.bus.controller
-                      else f"node {frame.node}")
-            self._pending.append(_log(t, LogLevel.Info, "operator",
-                                      f"{frame.command.name} to {target}"))
-        elif kind is cp.PositionFix:
-            n, self._fixes = self._fixes, self._fixes + 1
-            self._pending.append(Out(tp.FIXES, scene([fix_entity(
-                t, n % _FIXES_KEPT, frame.x_m, frame.y_m, cp.fix_std_m(frame.quality))]),
-                ns(t)))
-        else:
-            if kind is cp.MotorStatus:
-                self._motor_status(frame, t)
+    def _dispatch(self) -> dict[type, Any]:
+        """Frame type -> what its accepted frames feed (other types: the drive adapter)."""
+        motor = {node: j for j, node in enumerate(self.bus.motors)}
+
+        def torque(frame: cp.TorqueCmd, t: float) -> None:
+            self._tau_cmd[motor[frame.node]] = frame.torque_nm
+
+        def motor_status(frame: cp.MotorStatus, t: float) -> None:
+            self._motor_status(frame, t)
             self.adapter.on_frame(frame, t)
+
+        return {cp.TorqueCmd: torque, cp.ControllerStatus: self._status,
+                cp.EStop: self._estop, cp.ArmCmd: self._arm, cp.PositionFix: self._fix,
+                cp.MotorStatus: motor_status}
+
+    def _estop(self, frame: cp.EStop, t: float) -> None:
+        who = "controller" if frame.node == self.bus.controller else f"node {frame.node}"
+        self._pending.append(_log(t, LogLevel.Error, "bus",
+                                  f"E-stop from {who}: {frame.reason.name}"))
+
+    def _arm(self, frame: cp.ArmCmd, t: float) -> None:
+        target = "the controller" if frame.node == self.bus.controller else f"node {frame.node}"
+        self._pending.append(_log(t, LogLevel.Info, "operator",
+                                  f"{frame.command.name} to {target}"))
+
+    def _fix(self, frame: cp.PositionFix, t: float) -> None:
+        n, self._fixes = self._fixes, self._fixes + 1
+        self._pending.append(Out(tp.FIXES, scene([fix_entity(
+            t, n % _FIXES_KEPT, frame.x_m, frame.y_m, cp.fix_std_m(frame.quality))]), ns(t)))
 
     def _status(self, frame: cp.ControllerStatus, t: float) -> None:
         fault = fault_text(frame.fault_reason, frame.fault_detail)

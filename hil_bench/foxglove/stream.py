@@ -20,21 +20,31 @@ at a time instead:
 
 from __future__ import annotations
 
-import dataclasses
 import gzip
+import itertools
 import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO, NamedTuple
 
 import can
 
 from hil_bench.trace.candump import read_candump_text
 from hil_bench.trace.fastlog import parse_clean_log
-from hil_bench.trace.frames import ParseIssue, Trace
+from hil_bench.trace.frames import (
+    DIR_TX,
+    FLAG_BRS,
+    FLAG_ERROR,
+    FLAG_ESI,
+    FLAG_EXTENDED,
+    FLAG_FD,
+    FLAG_REMOTE,
+    ParseIssue,
+    Trace,
+)
 from hil_bench.trace.readers import TraceFormatError, read_trace
 
-__all__ = ["BLOCK", "stream_frames", "trace_frames"]
+__all__ = ["BLOCK", "Frame", "stream_frames", "trace_frames"]
 
 #: bytes of a candump file parsed together (about 100 000 frames of the recorder)
 BLOCK = 4 << 20
@@ -42,24 +52,56 @@ _PYTHON_CAN = (".blf", ".trc", ".mf4")
 _WHOLE = (".csv", ".asc")
 
 
-def trace_frames(trace: Trace, chunk: int = 65536) -> Iterator[can.Message]:
-    """Every frame of an in-memory trace as a message, ``chunk`` frames at a time (the
-    fast per-frame lists of :meth:`Trace.message_factory` exist for one chunk only)."""
+class Frame(NamedTuple):
+    """A frame read from a trace: the attributes of :class:`can.Message` that the
+    conversion reads, in a tuple (made without ``can.Message``'s set-up per frame)."""
+
+    timestamp: float
+    arbitration_id: int
+    is_extended_id: bool
+    is_remote_frame: bool
+    is_error_frame: bool
+    is_fd: bool
+    bitrate_switch: bool
+    error_state_indicator: bool
+    is_rx: bool
+    dlc: int
+    data: bytes
+    channel: Any
+
+
+def _flag_bits(f: int) -> tuple[bool, ...]:
+    return (bool(f & FLAG_EXTENDED), bool(f & FLAG_REMOTE), bool(f & FLAG_ERROR),
+            bool(f & FLAG_FD), bool(f & FLAG_BRS), bool(f & FLAG_ESI))
+
+
+def trace_frames(trace: Trace, chunk: int = 65536) -> Iterator[Frame]:
+    """Every frame of an in-memory trace, in order, made ``chunk`` frames at a time (the
+    per-frame Python lists exist for one chunk only)."""
+    width = trace.data.shape[1] if trace.data.ndim == 2 else 8
+    bits = {f: _flag_bits(f) for f in range(64)}
+    new = tuple.__new__
     for start in range(0, len(trace), chunk):
         cut = slice(start, min(start + chunk, len(trace)))
-        part = dataclasses.replace(
-            trace, t=trace.t[cut], arbitration_id=trace.arbitration_id[cut],
-            flags=trace.flags[cut], direction=trace.direction[cut], dlc=trace.dlc[cut],
-            length=trace.length[cut], data=trace.data[cut], channel=trace.channel[cut],
-            issues=())
-        message, _ = part.message_factory()
-        yield from map(message, range(len(part)))
+        raw = trace.data[cut].tobytes()
+        names = ([trace.channels[c] for c in trace.channel[cut].tolist()] if trace.channels
+                 else itertools.repeat(None))
+        offsets = range(0, len(raw), width)
+        for t, fid, f, d, dlc, n, ch, k in zip(
+                trace.t[cut].tolist(), trace.arbitration_id[cut].tolist(),
+                trace.flags[cut].tolist(), trace.direction[cut].tolist(),
+                trace.dlc[cut].tolist(), trace.length[cut].tolist(), names, offsets,
+                strict=False):   # offsets: one per frame; names may be endless
+            b = bits[f & 63]
+            yield new(Frame, (t, fid, b[0], b[1], b[2], b[3], b[4], b[5], d != DIR_TX, dlc,
+                              raw[k:k + n], ch))
 
 
 def stream_frames(paths: Iterable[str | os.PathLike[str]], issues: list[ParseIssue], *,
-                  timestamps: str = "auto") -> Iterator[can.Message]:
-    """The frames of ``paths``, file after file, in file order; unreadable lines are
-    appended to ``issues`` (prefixed by the file's name) as they are met.
+                  timestamps: str = "auto") -> Iterator[Any]:
+    """The frames of ``paths`` (:class:`Frame`, or python-can's messages), file after
+    file, in file order; unreadable lines are appended to ``issues`` (prefixed by the
+    file's name) as they are met.
 
     Raises
     ------
@@ -109,7 +151,7 @@ def _python_can(path: Path, issues: list[ParseIssue]) -> Iterator[can.Message]:
 
 
 def _candump(path: Path, compressed: bool, issues: list[ParseIssue], timestamps: str
-             ) -> Iterator[can.Message]:
+             ) -> Iterator[Frame]:
     source = str(path)
     f: BinaryIO = gzip.open(path, "rb") if compressed else path.open("rb")  # type: ignore[assignment]
     with f:
