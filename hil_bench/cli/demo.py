@@ -32,6 +32,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                    help="operator script (CSV t,kind,x,y[,speed]; kind velocity, target or "
                         "stop) sent as Setpoint/TargetPoint frames; needs a [reference] kind = "
                         "\"setpoint\" scenario such as hil_bench/scenarios/teleop.toml")
+    p.add_argument("--foxglove", nargs="?", const="127.0.0.1:8765", metavar="HOST:PORT",
+                   help="with --realtime, serve the bus live to Foxglove over WebSocket while "
+                        "the run lasts (default 127.0.0.1:8765; docs/foxglove.md)")
     p.add_argument("--dump-config", metavar="FILE",
                    help="write the default demo scenario to FILE and exit")
     p.set_defaults(func=_do_demo)
@@ -41,16 +44,20 @@ def _do_demo(args: argparse.Namespace) -> int:
     if args.dump_config:
         Path(args.dump_config).write_text(DEFAULT_SCENARIO_TOML.lstrip())
         return 0
+    if args.foxglove and args.realtime:
+        print(f"hil-bench demo: serving the bus on ws://{args.foxglove} while the run lasts",
+              file=sys.stderr, flush=True)
     try:
         scenario = load_scenario(args.config) if args.config else None
         m = run_demo(args.out, scenario, realtime=args.realtime, noise=args.noise,
-                     duration_s=args.duration, seed=args.seed, operator=args.operator)
+                     duration_s=args.duration, seed=args.seed, operator=args.operator,
+                     foxglove=args.foxglove)
     except (ConfigError, OSError) as exc:
         print(f"hil-bench demo: error: {exc}", file=sys.stderr)
         return 2
     keys = ("scenario", "law", "mode", "duration_s", "completed", "fault_reason", "rms_e_tail",
             "max_abs_e_tail", "max_abs_tau", "realtime_factor", "max_position_deviation_from_sim",
-            "rms_e_tail_ratio_vs_native", "operator")
+            "rms_e_tail_ratio_vs_native", "operator", "foxglove")
     print(json.dumps({k: m.get(k) for k in keys}, indent=2))
     print(f"report written to {args.out}/", file=sys.stderr)
     return 0 if m["completed"] else 1

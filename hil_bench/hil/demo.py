@@ -185,10 +185,13 @@ def _save(fig: Any, path: Path) -> str:
 def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
              realtime: bool = False, noise: bool = True, duration_s: float | None = None,
              seed: int = 1, with_sim: bool = True,
-             operator: str | Path | None = None) -> dict[str, Any]:
+             operator: str | Path | None = None, foxglove: str | None = None
+             ) -> dict[str, Any]:
     """Run the demo and write the report folder ``out``; return the metrics. ``operator``:
     an operator CSV file (``hil_bench.hil.operator.load_operator_script``) sent over the bus
-    to a ``[reference] kind = "setpoint"`` scenario (lock-step only)."""
+    to a ``[reference] kind = "setpoint"`` scenario (lock-step only); ``foxglove``:
+    ``HOST:PORT`` where the bus of a real-time run is served live to Foxglove while it
+    runs (:mod:`hil_bench.foxglove.live`)."""
     scenario = scenario or default_scenario()
     op = None
     if operator is not None:
@@ -199,17 +202,30 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
         if realtime:
             raise ConfigError("--operator: a scripted operator runs in lock-step only")
         op = ScriptedOperator(load_operator_script(operator), getattr(scenario, "bus", None))
+    live = None
+    if foxglove is not None:
+        from hil_bench.foxglove.live import Tee, live_figures, start_live
+
+        if not realtime:
+            raise ConfigError("--foxglove serves a real-time run: add --realtime")
+        live = start_live(foxglove, scenario)
+        log.info("serving the bus on ws://%s", foxglove)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     recorder = open_recorder(out / "trace.log")
     try:
         res = run_hil(scenario, duration_s=duration_s, noise=noise, seed=seed,
-                      realtime=realtime, listener=recorder, operator=op)
+                      realtime=realtime, listener=recorder if live is None else
+                      Tee(recorder, live), operator=op)
     finally:
         recorder.stop()
+        if live is not None:
+            live.stop()
     sim = simulate_scenario(scenario, duration_s=res.t[-1]) if with_sim and res.t.size else None
     m = metrics(res, sim, scenario)
     m["noise"] = noise
+    if live is not None:
+        m["foxglove"] = live_figures(live, foxglove)
     if op is not None:
         m["operator"] = {"file": str(operator), "frames_sent": op.sent}
     drives = getattr(scenario, "drives", None)
