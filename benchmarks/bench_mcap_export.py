@@ -6,9 +6,13 @@ of the contract), tiled end to end to ``--minutes`` of bus time and written in t
 recorder's candump format (the alive counters repeat at each seam: a few frames per seam
 are rejected as counter jumps, as on a bus where frames were lost). Each command runs in
 its own process, one after the other, ``--repeat`` times in turns; ``wall_s`` is its
-wall time, ``peak_rss_mb`` its own peak resident memory (``wait4``), ``x_real_time`` the
-trace's bus time over the wall time. ``--minutes-short`` adds the export of a shorter
-tiling: the peak memory of both lengths shows what grows with the trace.
+wall time, ``cpu_s`` its user and system CPU time, ``peak_rss_mb`` its own peak resident
+memory (``wait4``), ``x_real_time`` the trace's bus time over the wall time
+(``x_real_time_cpu`` over the CPU time: what an unloaded core would give). The first
+line is the SDK's cost of one message on its own (``sdk_log_alone``), the floor under
+the exporter's per-frame cost (about 2.2 messages per frame). ``--minutes-short`` adds
+the export of a shorter tiling: the peak memory of both lengths shows what grows with
+the trace.
 
 Run: ``python benchmarks/bench_mcap_export.py [--minutes 10] [--minutes-short 2]
 [--repeat 1]``. The machine is shared: times are noisy.
@@ -69,8 +73,31 @@ def timed(cmd: list[str]) -> dict:
     wall = time.perf_counter() - w0
     err = proc.stderr.read().decode() if proc.stderr else ""
     proc.returncode = os.waitstatus_to_exitcode(status)
-    return {"wall_s": wall, "peak_rss_mb": usage.ru_maxrss / 1024.0, "rc": proc.returncode,
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime,
+            "peak_rss_mb": usage.ru_maxrss / 1024.0, "rc": proc.returncode,
             **({"stderr": err[-300:]} if proc.returncode else {})}
+
+
+def sdk_floor(n: int = 200_000) -> dict:
+    """The SDK's own cost of one message, alone: ``n`` raw-row-sized JSON payloads logged
+    on one channel into an MCAP file (CPU time of this thread per message)."""
+    import foxglove
+
+    with tempfile.TemporaryDirectory() as tmp:
+        ctx = foxglove.Context()
+        writer = foxglove.open_mcap(Path(tmp) / "floor.mcap", allow_overwrite=True, context=ctx)
+        schema = foxglove.Schema(name="raw", encoding="jsonschema", data=b"{}")
+        ch = foxglove.Channel("/raw", schema=schema, message_encoding="json", context=ctx)
+        payload = (b'{"t":1700000000.123456,"id":66,"id_hex":"0x042","extended":false,'
+                   b'"remote":false,"error":false,"is_fd":false,"dlc":4,"data":"A1B2C3D4",'
+                   b'"direction":"rx","channel":"vcan0"}')
+        log = ch.base.log
+        c0 = time.thread_time()
+        for i in range(n):
+            log(payload, i)
+        cpu = time.thread_time() - c0
+        writer.close()
+    return {"name": "sdk_log_alone", "messages": n, "cpu_us_per_message": cpu / n * 1e6}
 
 
 def main() -> None:
@@ -80,6 +107,7 @@ def main() -> None:
     ap.add_argument("--seed-seconds", type=float, default=4.0)
     ap.add_argument("--repeat", type=int, default=1)
     args = ap.parse_args()
+    print(json.dumps(sdk_floor()), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         seed_trace(d / "seed.log", args.seed_seconds)
@@ -100,6 +128,7 @@ def main() -> None:
                     print(json.dumps({
                         "name": f"trace_{name}", "trace": label, "round": k, "frames": frames,
                         "bus_s": span, **row, "x_real_time": span / row["wall_s"],
+                        "x_real_time_cpu": span / row["cpu_s"],
                         "us_per_frame": row["wall_s"] / frames * 1e6,
                         "output_mb": out.stat().st_size / 1e6 if out.exists() else None}),
                           flush=True)

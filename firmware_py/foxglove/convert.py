@@ -53,6 +53,7 @@ _FAULTED = (cp.ControllerState.FAULT, cp.ControllerState.ESTOP)
 _DIRECTION = {True: "rx", False: "tx"}
 _FIXES_KEPT = 2000          # fix entities replaced round robin: the scene stays bounded
 _REJECT_LOG_S = 1.0         # at most one rejection log line per stream and second
+_new = tuple.__new__        # an Out without NamedTuple's keyword handling, per frame
 
 
 class Out(NamedTuple):
@@ -197,7 +198,7 @@ class BusChannels:
         """The messages of every channel that ``msg`` feeds (the raw channel always)."""
         t = msg.timestamp
         lt = self._lt = ns(t)
-        out = self._pending = [Out(tp.RAW, self._raw(msg), lt)]
+        out = self._pending = [_new(Out, (tp.RAW, self._raw(msg), lt))]
         if t >= self._next_scene:
             self._next_scene = t + self.scene_period_s
             out.append(Out(tp.ROBOT, self._robot_scene(t), lt))
@@ -232,8 +233,8 @@ class BusChannels:
             return
         if entry is not None:
             message, topic, row = entry
-            self._pending.append(Out(topic, row(t, msg.data, frame, msg.is_rx) if row else
-                                     _decoded(message, msg, t, "ok"), self._lt))
+            self._pending.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx) if row
+                                            else _decoded(message, msg, t, "ok"), self._lt)))
         self._handlers.get(type(frame), self._on_frame)(frame, t)
 
     def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
