@@ -39,7 +39,7 @@ class Tee(can.Listener):
 
 
 def start_live(address: str, scenario: Any) -> Any:
-    """The bridge thread serving ``scenario``'s bus at ``address`` (``HOST:PORT``).
+    """The bridge process serving ``scenario``'s bus at ``address`` (``HOST:PORT``).
 
     Raises
     ------
@@ -47,14 +47,14 @@ def start_live(address: str, scenario: Any) -> Any:
         ``address`` is not HOST:PORT, or the server cannot listen there.
     """
     from firmware_py.foxglove.bridge import parse_address
-    from firmware_py.foxglove.relay import BridgeThread
+    from firmware_py.foxglove.relay import BridgeProcess
     from hil_bench.foxglove.export import Setup, geometry_of
 
     try:
         host, port = parse_address(address)
         setup = Setup(getattr(scenario, "bus", None), getattr(scenario, "drives", None),
                       geometry_of(scenario.model))
-        return BridgeThread(host, port, setup, nice=LIVE_NICE)
+        return BridgeProcess(host, port, setup, nice=LIVE_NICE)
     except (ValueError, OSError) as exc:
         raise ConfigError(f"--foxglove: {exc}") from exc
 

@@ -4,6 +4,8 @@ for Foxglove's well-known messages)."""
 from __future__ import annotations
 
 import json
+import os
+import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +14,8 @@ from typing import Any
 from mcap.decoder import DecoderFactory as McapDecoderFactory
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
 
 
 class JsonDecoderFactory(McapDecoderFactory):
@@ -76,3 +80,36 @@ def decode_well_known(message: Any) -> Any:
                         data=bytes(schema.data))
         decoder = _DECODERS[schema.name] = _PROTOBUF.decoder_for("protobuf", record)
     return decoder(message.encode())
+
+
+_SUBPROTOCOL = "foxglove.sdk.v1"    # the SDK server's name of the ws-protocol
+_MESSAGE_DATA = 0x01
+_TORQUE = "/can/TorqueCmd_M0"
+
+
+def ws_torque_client(port: int, answers: Any) -> None:
+    """A Foxglove WebSocket client on 127.0.0.1 in a process of its own (its work must not
+    take a real-time run's interpreter lock): ``/can/TorqueCmd_M0`` subscribed,
+    "subscribed" and then, once the server closes, the messages' payloads sent back
+    through ``answers`` (a multiprocessing connection)."""
+    os.nice(19)         # it stands for the laptop: the run keeps the machine's CPU
+    got: list[bytes] = []
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=[_SUBPROTOCOL], open_timeout=20,
+                 max_size=None) as ws:
+        channels: dict[str, int] = {}
+        while _TORQUE not in channels:
+            raw = ws.recv(timeout=20)
+            if isinstance(raw, str) and json.loads(raw).get("op") == "advertise":
+                channels.update({c["topic"]: c["id"] for c in json.loads(raw)["channels"]})
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": 1, "channelId": channels[_TORQUE]}]}))
+        answers.send("subscribed")
+        while True:
+            try:
+                raw = ws.recv(timeout=60)
+            except (TimeoutError, ConnectionClosed):
+                break                   # the server stopped
+            if isinstance(raw, bytes) and raw[0] == _MESSAGE_DATA:
+                assert struct.unpack_from("<I", raw, 1)[0] == 1
+                got.append(raw[13:])
+    answers.send(got)

@@ -6,27 +6,21 @@ as in the same run without the server."""
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
-import struct
-import threading
 import time
 from typing import Any
 
 import can
 import numpy as np
-from websockets.exceptions import ConnectionClosed
-from websockets.sync.client import connect
 
 import can_protocol as cp
-from firmware_py.foxglove import topics as tp
 from hil_bench.cli import main as cli_main
 from hil_bench.foxglove.live import Tee, start_live
 from hil_bench.hil.run import run_hil
 from hil_bench.hil.setup import scenario_with
+from tests.foxglove_io.helpers import ws_torque_client
 
-_SUBPROTOCOL = "foxglove.sdk.v1"
-_MESSAGE_DATA = 0x01
-_TORQUE = tp.message_topic("TorqueCmd_M0")
 DURATION_S = 2.5
 
 
@@ -39,30 +33,6 @@ class _Frames(can.Listener):
     def on_message_received(self, msg: can.Message) -> None:
         if msg.arbitration_id == self.fid:
             self.t.append(msg.timestamp)
-
-
-def _client(port: int, subscribed: threading.Event, stop: threading.Event,
-            got: list[bytes]) -> None:
-    with connect(f"ws://127.0.0.1:{port}", subprotocols=[_SUBPROTOCOL], open_timeout=10,
-                 max_size=None) as ws:
-        channels: dict[str, int] = {}
-        while _TORQUE not in channels:
-            raw = ws.recv(timeout=10)
-            if isinstance(raw, str) and json.loads(raw).get("op") == "advertise":
-                channels.update({c["topic"]: c["id"] for c in json.loads(raw)["channels"]})
-        ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": 1, "channelId": channels[_TORQUE]}]}))
-        subscribed.set()
-        while not stop.is_set():
-            try:
-                raw = ws.recv(timeout=0.2)
-            except TimeoutError:
-                continue
-            except ConnectionClosed:
-                return                  # the server stopped first
-            if isinstance(raw, bytes) and raw[0] == _MESSAGE_DATA:
-                assert struct.unpack_from("<I", raw, 1)[0] == 1
-                got.append(raw[13:])
 
 
 def _intervals(t: list[float]) -> tuple[int, float, float]:
@@ -78,40 +48,47 @@ def _run(scenario: Any, fid: int, live: Any = None) -> _Frames:
 
 
 def test_a_live_client_receives_torques_and_the_run_keeps_its_rate() -> None:
-    scenario = scenario_with({})
+    # the loops at the demo's 500 Hz; the fault limits relaxed as the other real-time
+    # tests relax them, so that a loaded machine does not stop a run with a stale sensor
+    scenario = scenario_with({"runtime": {"stale_periods": 200, "overrun_limit": 100000,
+                                          "e2e_reject_limit": 1000}})
     bus = scenario.controller.bus or cp.BusConfig()
     fid = next(fid for f, n, fid in cp.id_table(bus)
                if f is cp.Function.TORQUE_CMD and n == bus.motors[0])
-    _run(scenario, fid)                 # warm-up: kernels and caches of both loops
-    off = _run(scenario, fid)
+    warm = _run(scenario, fid)          # warm-up (caches of both loops), and a first
+    off = _run(scenario, fid)           # measure of how much two runs differ anyway
     live = start_live("127.0.0.1:0", scenario)
-    subscribed, stop, got = threading.Event(), threading.Event(), []
-    client = threading.Thread(target=_client, args=(live.port, subscribed, stop, got))
+    ctx = multiprocessing.get_context("spawn")
+    answers, child_end = ctx.Pipe()
+    client = ctx.Process(target=ws_torque_client, args=(live.port, child_end), daemon=True)
     client.start()
-    assert subscribed.wait(20), "the client did not subscribe"
-    time.sleep(0.3)                     # the server takes the subscription
     try:
+        assert answers.poll(60) and answers.recv() == "subscribed"
+        time.sleep(0.3)                 # the server takes the subscription
         on = _run(scenario, fid, live)
     finally:
-        live.stop()
-        time.sleep(0.5)                 # the client drains what is on its way
-        stop.set()
-        client.join(10)
+        live.stop()                     # the client's connection closes with the server
+    assert answers.poll(30), "the client did not report"
+    got = answers.recv()
+    client.join(10)
     n_off, med_off, p99_off = _intervals(off.t)
     n_on, med_on, p99_on = _intervals(on.t)
-    print(f"\ntorque commands off: {n_off}, median {med_off * 1e3:.3f} ms, p99 "
-          f"{p99_off * 1e3:.3f} ms\ntorque commands on: {n_on}, median {med_on * 1e3:.3f} ms, "
+    noise = abs(len(warm.t) - n_off)
+    print(f"\ntorque commands warm-up: {len(warm.t)}; off: {n_off}, median "
+          f"{med_off * 1e3:.3f} ms, p99 {p99_off * 1e3:.3f} ms\ntorque commands on: {n_on}, "
+          f"median {med_on * 1e3:.3f} ms, "
           f"p99 {p99_on * 1e3:.3f} ms; served {live.frames} frames, dropped {live.dropped}, "
           f"client received {len(got)} torque messages; load {os.getloadavg()[0]:.1f}")
     # the client got the torque channel's messages, the run's own commands
     rows = [json.loads(p) for p in got]
     assert len(rows) >= 0.9 * n_on and {r["integrity"] for r in rows} == {"ok"}
     assert all("Torque" in r for r in rows)
-    assert live.dropped == 0 and live.frames == live.queued
+    assert live.dropped == 0 and live.frames == live.sent and live.port > 0
     # the loop's commands unchanged: as many (the run's length is plant time), at the
-    # same period; a loaded 2-core machine makes the tails noisy, so the medians are
-    # held to a quarter of the period and the tail to a loose bound
-    assert abs(n_on - n_off) <= 0.05 * n_off
+    # same period. On a loaded 2-core machine a run without the server already misses
+    # periods: the count is held to 10 % or twice what the two runs without the server
+    # differ by, the medians to a quarter of the period and the tail to a loose bound
+    assert abs(n_on - n_off) <= max(0.10 * n_off, 2 * noise)
     assert abs(med_on - med_off) <= 0.25 * med_off
     assert p99_on <= max(3.0 * p99_off, p99_off + 0.02)
 
