@@ -124,6 +124,14 @@ class BusChannels:
         self._next_scene = -math.inf
         self._handlers = self._dispatch()
         self._on_frame = self.adapter.on_frame
+        self._raw_ids, self._raw_extended = self.adapter.raw_ids, self.adapter.raw_extended
+        # per id of the contract: the receiver's accepting decoder, the handler of its
+        # frames, the topic and row formatter of its DBC message (None: not in the DBC)
+        self._routes = {
+            fid: (decode, handler, *(self._messages[fid][1:] if fid in self._messages
+                                     else (None, None)))
+            for fid, (decode, handler) in self.rx.routes(
+                lambda kind: self._handlers.get(kind, self._on_frame)).items()}
 
     # -- channels ----------------------------------------------------------------------
     def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str, Any]]:
@@ -206,11 +214,21 @@ class BusChannels:
             out.append(_log(t, LogLevel.Warning, "bus", "error frame"))
             return out
         fid = msg.arbitration_id
-        if fid in self.adapter.raw_ids and msg.is_extended_id == self.adapter.raw_extended:
+        if fid in self._raw_ids and msg.is_extended_id == self._raw_extended:
             self._drive_frame(msg, t)
             self.adapter.on_raw(msg, t)
         elif not msg.is_extended_id and not msg.is_remote_frame:
-            self._contract_frame(msg, t)
+            route = self._routes.get(fid)
+            frame = route[0](msg) if route is not None else None
+            if frame is None:       # not accepted at once: the receiver's full path
+                self._contract_frame(msg, t)
+                return out
+            _, handler, topic, row = route
+            if row is not None:
+                out.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx), lt)))
+            elif topic is not None:
+                out.append(Out(topic, _decoded(self._messages[fid][0], msg, t, "ok"), lt))
+            handler(frame, t)
         return out
 
     def _robot_scene(self, t: float) -> Any:

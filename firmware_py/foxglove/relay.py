@@ -10,12 +10,14 @@ is on the robot: the same :class:`~firmware_py.foxglove.bridge.Bridge`, at nicen
 ``nice`` (the console's 10), fed through a pipe. The tap's part,
 :meth:`~BridgeProcess.on_message_received`, packs the frame into one record of at most
 ``PIPE_BUF`` bytes and writes it to the pipe's non-blocking end: a write of that size
-is whole or fails at once, so the tap never waits; a frame the pipe has no room for is
-dropped and counted (:attr:`BridgeProcess.dropped`).
+is whole or fails at once, so the tap never waits; a frame the pipe (:data:`PIPE_BYTES`)
+has no room for is dropped and counted (:attr:`BridgeProcess.dropped`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import multiprocessing
 import os
 import struct
@@ -25,7 +27,11 @@ import can
 
 from firmware_py.foxglove.setup import Setup
 
-__all__ = ["BridgeProcess"]
+__all__ = ["BridgeProcess", "PIPE_BYTES"]
+
+#: the pipe's size asked for (an unprivileged process may have 1 MiB): about 40 000
+#: frames, 10 s of the 500 Hz bus, before a frame is dropped
+PIPE_BYTES = 1 << 20
 
 # record: length of what follows, stamp, id, flags, dlc, then the payload
 _HEAD = struct.Struct("<HdIBB")
@@ -72,6 +78,8 @@ class BridgeProcess(can.Listener):
         child_conn.close()
         self._fd = self._out.fileno()
         os.set_blocking(self._fd, False)
+        with contextlib.suppress(OSError):      # Linux: room for seconds of bus frames
+            fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
         reply = self._conn.recv() if self._conn.poll(_START_S) else ("error", "no answer")
         if reply[0] != "port":
             self._close()
