@@ -3,10 +3,10 @@
 The real-time demo runs the controller and the emulator in this process; their frames
 reach the recorder through the run's bus tap (:func:`hil_bench.hil.run.run_hil`'s
 listener). :func:`start_live` adds the live bridge beside the recorder as
-:class:`~firmware_py.foxglove.relay.BridgeThread`: the tap only queues each frame for the
-bridge's own thread (at niceness 10, the console's), which converts and serves it, so
-the loop never waits for the conversion; a frame the bridge has no room for is dropped
-and counted (:func:`live_figures`).
+:class:`~firmware_py.foxglove.relay.BridgeProcess`: the tap only writes each frame to a
+non-blocking pipe to the bridge's own process (at niceness 10, the console's), which
+converts and serves it, so the loop never waits for the conversion; a frame the pipe has
+no room for is dropped and counted (:func:`live_figures`).
 """
 
 from __future__ import annotations
