@@ -15,7 +15,6 @@ bridge (``firmware-py bridge``), so a layout made for one works on the other.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -27,9 +26,11 @@ from foxglove.messages import Log, LogLevel
 import can_protocol as cp
 import can_protocol.moteus as mo
 import can_protocol.odrive as od
+from can_protocol.dbc import layouts
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.foxglove import schema as sc
 from firmware_py.foxglove import topics as tp
+from firmware_py.foxglove.rows import RawRows, decoded_row
 from firmware_py.foxglove.scene import (
     Geometry,
     fix_entity,
@@ -52,6 +53,7 @@ _FAULTED = (cp.ControllerState.FAULT, cp.ControllerState.ESTOP)
 _DIRECTION = {True: "rx", False: "tx"}
 _FIXES_KEPT = 2000          # fix entities replaced round robin: the scene stays bounded
 _REJECT_LOG_S = 1.0         # at most one rejection log line per stream and second
+_new = tuple.__new__        # an Out without NamedTuple's keyword handling, per frame
 
 
 class Out(NamedTuple):
@@ -103,6 +105,8 @@ class BusChannels:
         self.rx = cp.Receiver(self.bus)
         self.adapter = make_adapter(self.bus, drives, self)
         self._pending: list[Out] = []
+        self._raw = RawRows()
+        self._lt = 0            # the log time of the frame being fed
         self._messages = self._contract_messages()
         self._drive_messages: dict[int, cantools.database.can.Message] = {}
         if self.adapter.family == "odrive":
@@ -118,9 +122,21 @@ class BusChannels:
         self._rejected_at: dict[tuple[int, str], float] = {}
         self._fixes = 0
         self._next_scene = -math.inf
+        self._handlers = self._dispatch()
+        self._on_frame = self.adapter.on_frame
+        self._raw_ids, self._raw_extended = self.adapter.raw_ids, self.adapter.raw_extended
+        # per id of the contract: the receiver's accepting decoder, the handler of its
+        # frames, the topic and row formatter of its DBC message (None: not in the DBC)
+        self._routes = {
+            fid: (decode, handler, *(self._messages[fid][1:] if fid in self._messages
+                                     else (None, None)))
+            for fid, (decode, handler) in self.rx.routes(
+                lambda kind: self._handlers.get(kind, self._on_frame)).items()}
 
     # -- channels ----------------------------------------------------------------------
-    def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str]]:
+    def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str, Any]]:
+        """Per id on this bus: the DBC message, its topic and its row formatter
+        (:func:`~firmware_py.foxglove.rows.decoded_row`, None: cantools)."""
         db = cp.load_database()
         # the DBC's ids are those of the default node ids; a configured bus renumbers
         # them: key each message by the id it has on this bus
@@ -129,17 +145,20 @@ class BusChannels:
         out = {}
         here = {(f, n): fid for f, n, fid in cp.id_table(self.bus)}
         roles = _roles(cp.BusConfig(), self.bus)
+        layout = layouts()
         for fid, message in by_id.items():
             key = default.get(fid)
             target = here.get((key[0], roles.get(key[1], key[1]))) if key else None
-            out[target if target is not None else fid] = (message, tp.message_topic(message.name))
+            row = decoded_row(message, layout[key[0]]) if key else None
+            out[target if target is not None else fid] = (message, tp.message_topic(message.name),
+                                                          row)
         return out
 
     def _specs(self) -> dict[str, ChannelSpec]:
         specs = {topic: ChannelSpec(topic, name) for topic, name in WELL_KNOWN.items()}
         for topic, schema in sc.JSON_SCHEMAS.items():
             specs[topic] = ChannelSpec(topic, schema["title"], schema)
-        for message, topic in self._messages.values():
+        for message, topic, _row in self._messages.values():
             specs[topic] = ChannelSpec(topic, sc.schema_name(message.name),
                                        sc.dbc_message_schema(message))
         for message in self._drive_messages.values():
@@ -186,19 +205,30 @@ class BusChannels:
     def feed(self, msg: can.Message) -> list[Out]:
         """The messages of every channel that ``msg`` feeds (the raw channel always)."""
         t = msg.timestamp
-        out = self._pending = [Out(tp.RAW, _raw(msg), ns(t))]
+        lt = self._lt = ns(t)
+        out = self._pending = [_new(Out, (tp.RAW, self._raw(msg), lt))]
         if t >= self._next_scene:
             self._next_scene = t + self.scene_period_s
-            out.append(Out(tp.ROBOT, self._robot_scene(t), ns(t)))
+            out.append(Out(tp.ROBOT, self._robot_scene(t), lt))
         if msg.is_error_frame:
             out.append(_log(t, LogLevel.Warning, "bus", "error frame"))
             return out
         fid = msg.arbitration_id
-        if fid in self.adapter.raw_ids and msg.is_extended_id == self.adapter.raw_extended:
+        if fid in self._raw_ids and msg.is_extended_id == self._raw_extended:
             self._drive_frame(msg, t)
             self.adapter.on_raw(msg, t)
         elif not msg.is_extended_id and not msg.is_remote_frame:
-            self._contract_frame(msg, t)
+            route = self._routes.get(fid)
+            frame = route[0](msg) if route is not None else None
+            if frame is None:       # not accepted at once: the receiver's full path
+                self._contract_frame(msg, t)
+                return out
+            _, handler, topic, row = route
+            if row is not None:
+                out.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx), lt)))
+            elif topic is not None:
+                out.append(Out(topic, _decoded(self._messages[fid][0], msg, t, "ok"), lt))
+            handler(frame, t)
         return out
 
     def _robot_scene(self, t: float) -> Any:
@@ -210,19 +240,20 @@ class BusChannels:
 
     def _contract_frame(self, msg: can.Message, t: float) -> None:
         entry = self._messages.get(msg.arbitration_id)
-        frame = None
         try:
             frame = self.rx.decode(msg)
-            integrity = "ok"
         except cp.FrameRejected as exc:
             integrity = exc.reason.value
             self._rejected(msg.arbitration_id, integrity, t, entry)
-        if entry is None:
+            if entry is not None:
+                self._pending.append(Out(entry[1], _decoded(entry[0], msg, t, integrity),
+                                         self._lt))
             return
-        message, topic = entry
-        self._pending.append(Out(topic, _decoded(message, msg, t, integrity), ns(t)))
-        if frame is not None:
-            self._handle(frame, t)
+        if entry is not None:
+            message, topic, row = entry
+            self._pending.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx) if row
+                                            else _decoded(message, msg, t, "ok"), self._lt)))
+        self._handlers.get(type(frame), self._on_frame)(frame, t)
 
     def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
         if entry is None and reason == cp.RejectReason.UNKNOWN_ID.value:
@@ -235,30 +266,35 @@ class BusChannels:
         self._pending.append(_log(t, LogLevel.Warning, "receiver",
                                   f"{name} rejected: {reason}"))
 
-    def _handle(self, frame: Any, t: float) -> None:
-        kind = type(frame)
-        if kind is cp.TorqueCmd:
-            self.torque_commanded(self.bus.motors.index(frame.node), frame.torque_nm, t)
-        elif kind is cp.ControllerStatus:
-            self._status(frame, t)
-        elif kind is cp.EStop:
-            who = "controller" if frame.node == self.bus.controller else f"node {frame.node}"
-            self._pending.append(_log(t, LogLevel.Error, "bus",
-                                      f"E-stop from {who}: {frame.reason.name}"))
-        elif kind is cp.ArmCmd:
-            target = ("the controller" if frame.node == self.bus.controller
-                      else f"node {frame.node}")
-            self._pending.append(_log(t, LogLevel.Info, "operator",
-                                      f"{frame.command.name} to {target}"))
-        elif kind is cp.PositionFix:
-            n, self._fixes = self._fixes, self._fixes + 1
-            self._pending.append(Out(tp.FIXES, scene([fix_entity(
-                t, n % _FIXES_KEPT, frame.x_m, frame.y_m, cp.fix_std_m(frame.quality))]),
-                ns(t)))
-        else:
-            if kind is cp.MotorStatus:
-                self._motor_status(frame, t)
+    def _dispatch(self) -> dict[type, Any]:
+        """Frame type -> what its accepted frames feed (other types: the drive adapter)."""
+        motor = {node: j for j, node in enumerate(self.bus.motors)}
+
+        def torque(frame: cp.TorqueCmd, t: float) -> None:
+            self._tau_cmd[motor[frame.node]] = frame.torque_nm
+
+        def motor_status(frame: cp.MotorStatus, t: float) -> None:
+            self._motor_status(frame, t)
             self.adapter.on_frame(frame, t)
+
+        return {cp.TorqueCmd: torque, cp.ControllerStatus: self._status,
+                cp.EStop: self._estop, cp.ArmCmd: self._arm, cp.PositionFix: self._fix,
+                cp.MotorStatus: motor_status}
+
+    def _estop(self, frame: cp.EStop, t: float) -> None:
+        who = "controller" if frame.node == self.bus.controller else f"node {frame.node}"
+        self._pending.append(_log(t, LogLevel.Error, "bus",
+                                  f"E-stop from {who}: {frame.reason.name}"))
+
+    def _arm(self, frame: cp.ArmCmd, t: float) -> None:
+        target = "the controller" if frame.node == self.bus.controller else f"node {frame.node}"
+        self._pending.append(_log(t, LogLevel.Info, "operator",
+                                  f"{frame.command.name} to {target}"))
+
+    def _fix(self, frame: cp.PositionFix, t: float) -> None:
+        n, self._fixes = self._fixes, self._fixes + 1
+        self._pending.append(Out(tp.FIXES, scene([fix_entity(
+            t, n % _FIXES_KEPT, frame.x_m, frame.y_m, cp.fix_std_m(frame.quality))]), ns(t)))
 
     def _status(self, frame: cp.ControllerStatus, t: float) -> None:
         fault = fault_text(frame.fault_reason, frame.fault_detail)
@@ -333,25 +369,6 @@ def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
 def _num(value: float) -> float | None:
     """JSON has no NaN: a value not known yet is null."""
     return float(value) if math.isfinite(value) else None
-
-
-_JSON_BOOL = {True: "true", False: "false"}
-_CHANNEL_JSON: dict[Any, str] = {}
-
-
-def _raw(msg: can.Message) -> bytes:
-    """The raw channel's JSON, formatted here: it is written for every frame."""
-    fid, b = msg.arbitration_id, _JSON_BOOL
-    ext = msg.is_extended_id
-    name = _CHANNEL_JSON.get(msg.channel)
-    if name is None:
-        name = _CHANNEL_JSON[msg.channel] = json.dumps(str(msg.channel or ""))
-    hexid = f"{fid:08X}" if ext else f"{fid:03X}"
-    return (f'{{"t":{float(msg.timestamp)!r},"id":{fid},"id_hex":"0x{hexid}",'
-            f'"extended":{b[ext]},"remote":{b[msg.is_remote_frame]},'
-            f'"error":{b[msg.is_error_frame]},"is_fd":{b[msg.is_fd]},"dlc":{msg.dlc},'
-            f'"data":"{bytes(msg.data).hex().upper()}","direction":"{_DIRECTION[msg.is_rx]}",'
-            f'"channel":{name}}}').encode()
 
 
 def _decoded(message: cantools.database.can.Message, msg: can.Message, t: float,
