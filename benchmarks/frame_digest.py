@@ -198,7 +198,10 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "hil_bench" / "scenarios"
 
 
 def robot_scenarios() -> list[Path]:
-    """The shipped scenario files of the robot (those the controller process runs)."""
+    """The shipped scenario files of the robot (those the controller process runs).
+
+    Its own copy of ``firmware_py.runtime.precompile.shipped_configs``: this script runs
+    against older checkouts too, whose copy of that function took the hoop's files."""
     import tomllib
     out = []
     for path in sorted(SCENARIOS.glob("*.toml")):

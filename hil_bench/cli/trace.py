@@ -61,13 +61,9 @@ def add_subparser(subparsers: Any) -> None:
     e.set_defaults(func=_do_export)
 
 
-def _load(args: argparse.Namespace) -> Any:
-    from hil_bench.trace.readers import (
-        TraceFormatError,
-        read_traces,
-        require_frames,
-        rotated_parts,
-    )
+def _paths(args: argparse.Namespace) -> list[Any]:
+    """The files to read, in order: each trace, or with ``--rotated`` its parts."""
+    from hil_bench.trace.readers import TraceFormatError, rotated_parts
 
     paths: list[Any] = []
     for name in args.trace:
@@ -75,7 +71,13 @@ def _load(args: argparse.Namespace) -> Any:
         if not parts:
             raise TraceFormatError(f"no such trace file: {name} (nor rotated parts of it)")
         paths.extend(parts)
-    trace = require_frames(read_traces(paths, timestamps=args.timestamps))
+    return paths
+
+
+def _load(args: argparse.Namespace) -> Any:
+    from hil_bench.trace.readers import read_traces, require_frames
+
+    trace = require_frames(read_traces(_paths(args), timestamps=args.timestamps))
     _warn(list(trace.issues))
     return trace
 
@@ -171,14 +173,8 @@ def _streamed(args: argparse.Namespace, issues: list[Any]) -> Any:
 
     from can_protocol.tracefile import check_trace_file
     from hil_bench.foxglove.stream import stream_frames
-    from hil_bench.trace.readers import TraceFormatError, rotated_parts
 
-    paths: list[Any] = []
-    for name in args.trace:
-        parts = rotated_parts(name) if args.rotated else [name]
-        if not parts:
-            raise TraceFormatError(f"no such trace file: {name} (nor rotated parts of it)")
-        paths.extend(parts)
+    paths = _paths(args)
     for path in paths:      # missing, not gzip, no BLF header, over-long lines: one error
         check_trace_file(path)
     frames = stream_frames(paths, issues, timestamps=args.timestamps)

@@ -27,8 +27,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO, NamedTuple
 
-import can
-
+from can_protocol.tracefile import iter_log_messages
 from hil_bench.trace.candump import read_candump_text
 from hil_bench.trace.fastlog import parse_clean_log
 from hil_bench.trace.frames import (
@@ -116,7 +115,8 @@ def stream_frames(paths: Iterable[str | os.PathLike[str]], issues: list[ParseIss
         suffix = (p.suffixes[-2] if compressed and len(p.suffixes) > 1 else p.suffix).lower()
         before = len(issues)
         if suffix in _PYTHON_CAN and not compressed:
-            yield from _python_can(p, issues)
+            # a damaged file is the trace files' one error, as for the whole-file readers
+            yield from iter_log_messages(p)
         elif suffix in _WHOLE or suffix in _PYTHON_CAN:
             trace = read_trace(p, timestamps=timestamps)
             issues.extend(trace.issues)
@@ -125,29 +125,6 @@ def stream_frames(paths: Iterable[str | os.PathLike[str]], issues: list[ParseIss
             yield from _candump(p, compressed, issues, timestamps)
         issues[before:] = [ParseIssue(x.line, x.reason, f"{p.name}: {x.text}")
                            for x in issues[before:]]
-
-
-def _python_can(path: Path, issues: list[ParseIssue]) -> Iterator[can.Message]:
-    try:
-        reader = can.LogReader(str(path))
-    except (ValueError, OSError) as exc:
-        raise TraceFormatError(f"{path}: {exc}") from exc
-    frames = 0
-    try:
-        iterator = iter(reader)
-        while True:
-            try:
-                msg = next(iterator)
-            except StopIteration:
-                return
-            except Exception as exc:  # noqa: BLE001 - python-can readers stop at a bad record
-                issues.append(ParseIssue(0, f"unreadable_after_frame_{frames}",
-                                         f"{type(exc).__name__}: {exc}"[:120]))
-                return
-            frames += 1
-            yield msg
-    finally:
-        reader.stop()
 
 
 def _candump(path: Path, compressed: bool, issues: list[ParseIssue], timestamps: str
