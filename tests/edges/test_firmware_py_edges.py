@@ -77,6 +77,12 @@ CASES: list[Case] = [
     fw("command", "drive", "--to", "100", "0", *V, why="target beyond the frame's range"),
     fw("command", "drive", "--to", "1", "1", "--speed", "2", *V, why="cruise speed > 0.75"),
     fw("command", "drive", "--to", "1", "1", "--speed", "-1", *V, why="negative speed"),
+    # bridge (the live Foxglove server): its arguments are refused before it binds
+    fw("bridge", *V, "--foxglove", "nowhere", "--nice", "0", why="--foxglove not HOST:PORT"),
+    fw("bridge", *V, "--foxglove", "127.0.0.1:99999", "--nice", "0", why="port out of range"),
+    fw("bridge", *V, "--nice", "20", why="niceness out of range"),
+    fw("bridge", *V, "--config", "missing.toml", "--nice", "0", why="missing config"),
+    fw("bridge", *V, "--config", "random.toml", "--nice", "0", why="random bytes as config"),
     # monitor
     fw("monitor", "--trace", "missing.log", "--nice", "0", why="missing trace"),
     fw("monitor", "--trace", "ok.log", "--refresh", "0", "--nice", "0", why="zero refresh"),
