@@ -26,10 +26,21 @@ log = logging.getLogger(__name__)
 
 
 class LockstepServer:
-    """Per-frame logic of the controller's lock-step mode, independent of the bus."""
+    """Per-frame logic of the controller's lock-step mode, independent of the bus.
 
-    def __init__(self, core: Any) -> None:
+    ``restamp``: the frames a step delivers get the step's virtual time ``t_k`` as their
+    timestamp before the core takes them. On a bus whose receive stamps are the wall
+    clock (vcan, udp_multicast, a virtual bus that does not keep the sender's stamps) a
+    bench running faster than real time delivers frames of different steps closer in
+    wall time than they are in the plant's: a drive family that reads the stamps (the
+    ODrive family's duplicate-node check compares two heartbeats' stamps) would see
+    5 ms heartbeats a fraction of a millisecond apart. The frames are recorded before
+    they are fed, so a trace keeps its bus stamps.
+    """
+
+    def __init__(self, core: Any, *, restamp: bool = False) -> None:
         self.core = core
+        self.restamp = restamp
         self._pending: list[can.Message] = []
         self.steps = 0
         self.t_k = 0.0
@@ -53,6 +64,9 @@ class LockstepServer:
         t_k = self.t_k = step[1]
         pending = self._pending
         pending.append(msg)           # the step frame last, after the step's frames
+        if self.restamp:
+            for m in pending:
+                m.timestamp = t_k
         if self._handle_all is not None:
             self._handle_all(pending, t_k)
         else:
@@ -95,7 +109,9 @@ def run_lockstep(core: Any, bus: can.BusABC, *, max_steps: int | None = None,
     of wall time (``None`` waits forever). Until the first frame arrives the wait is the
     longer of the two, ``startup_timeout_s`` and ``idle_timeout_s`` (the bench may still
     be starting: loading, compiling). Returns the number of steps served."""
-    server = LockstepServer(core)
+    # the bus's receive stamps are wall-clock artefacts of the bench's pace: the core
+    # takes each step's frames at the step's virtual time, stamps included
+    server = LockstepServer(core, restamp=True)
     last_rx = time.monotonic()
     timeout_s = (None if idle_timeout_s is None or startup_timeout_s is None
                  else max(idle_timeout_s, startup_timeout_s))

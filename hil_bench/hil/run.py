@@ -326,14 +326,16 @@ def _realtime(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
     # controller wakes up late whenever the emulator integrates
     switch = sys.getswitchinterval()
     sys.setswitchinterval(2e-4)
+    # before the controller's loop starts: the freeze's one full pass holds the
+    # interpreter for as long as a pass of the whole start-up heap takes
+    if collector is not None:
+        collector.freeze()
     th = threading.Thread(target=controller, name="controller", daemon=True)
     th.start()
     # what the emulator receives carries the bus's wall-clock stamps, what it sends its
     # loop's seconds: restamped on the wall clock, so the frames kept and the trace are in
     # one time base (as the emulator process records them, hil_bench.hil.emulate)
     tapped = WallClockRecording(_Tap())
-    if collector is not None:
-        collector.freeze()
     try:
         run_emulator_realtime(emu, emu_bus, T + 5.0, tick_s=ctrl.dt, stop=stop_all,
                               listener=tapped, on_tick=on_tick)
