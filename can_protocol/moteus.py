@@ -36,7 +36,8 @@ __all__ = [
     "NOP", "BROADCAST", "Register", "Mode", "FAULT_NAMES", "SCALES", "arbitration_id",
     "split_id", "varuint", "block_header", "write_block", "read_block", "to_raw", "from_raw",
     "Subframe", "parse", "pad_fd", "fd_length", "fault_name", "mode_name", "QUERY", "STOP",
-    "State", "reply_data", "parse_state", "TorqueCommand", "message", "FD_LENGTHS",
+    "State", "reply_data", "parse_state", "TorqueCommand", "parse_torque_command", "message",
+    "FD_LENGTHS",
 ]
 
 INT8, INT16, INT32, F32 = 0, 1, 2, 3
@@ -373,6 +374,31 @@ class TorqueCommand:
     def data(self, torque_nm: float) -> bytes:
         """The frame's data for a feed-forward torque [N m, motor side]."""
         return self.head + self._pack(torque_nm) + self.tail
+
+
+#: :meth:`TorqueCommand.data`'s frame: mode 10, the feed-forward torque, kp and kd scale 0,
+#: the maximum torque, the watchdog timeout, :data:`QUERY` and one 0x50 of padding
+_COMMAND = struct.Struct("<5sf6sf2sf7s")
+_COMMAND_HEAD = _POSITION_MODE + block_header(WRITE, F32, Register.COMMAND_FEEDFORWARD_TORQUE, 1)
+_COMMAND_SCALES = write_block(WRITE, INT8, Register.COMMAND_KP_SCALE, [0.0, 0.0]) \
+    + block_header(WRITE, F32, Register.COMMAND_POSITION_MAX_TORQUE, 1)
+_COMMAND_TIMEOUT = block_header(WRITE, F32, Register.COMMAND_TIMEOUT, 1)
+_COMMAND_END = QUERY + b"\x50"
+COMMAND_SIZE = _COMMAND.size
+
+
+def parse_torque_command(data: bytes) -> tuple[float, float, float] | None:
+    """``(feed-forward torque [N m], maximum torque [N m], watchdog timeout [s])`` of a
+    frame of exactly :class:`TorqueCommand`'s layout, unpacked directly (the per-period
+    path of a servo); None for any other layout, which :func:`parse` reads. The values
+    are :func:`parse`'s for the same frame (float32 registers, as floats)."""
+    if len(data) != COMMAND_SIZE:
+        return None
+    head, torque, scales, max_torque, timeout_head, timeout, end = _COMMAND.unpack(data)
+    if (head == _COMMAND_HEAD and scales == _COMMAND_SCALES
+            and timeout_head == _COMMAND_TIMEOUT and end == _COMMAND_END):
+        return torque, max_torque, timeout
+    return None
 
 
 def message(arbitration_id: int, data: bytes, *, fd: bool = True,

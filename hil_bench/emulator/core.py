@@ -136,10 +136,12 @@ class EmulatorCore:
         self._n_status = 0
         self._tau = np.zeros(len(self.drives))
         # the drives' state for the compiled fine steps (hil_bench.emulator.fine_steps)
-        # rows: torque, command, in closed loop (1.0)
-        self._fs_drv = np.zeros((3, len(self.drives)))
-        self._fs_rows = tuple(self._fs_drv)          # the three rows as 1-d views
-        self._fs_par = np.array([self.h, self.motors_cfg.torque_limit_nm, self.motors_cfg.lag_s])
+        # rows: torque, command, in closed loop (1.0), clamp, factor to the joint torque
+        self._fs_drv = np.zeros((5, len(self.drives)))
+        self._fs_drv[3] = self.motors_cfg.torque_limit_nm
+        self._fs_drv[4] = 1.0
+        self._fs_rows = tuple(self._fs_drv)          # the rows as 1-d views
+        self._fs_par = np.array([self.h, self.motors_cfg.lag_s])
         self._fs_drives: list | None = None      # the drive list _fs_native was decided for
         self._fs_native = False
         # compiled now for the same reason as the plant's kernels
@@ -347,8 +349,26 @@ class EmulatorCore:
 
     def _fine_steps(self, t: float, t_end: float) -> bool:
         """The span ``[t, t_end]`` in one compiled call when nothing but the drives' lag
-        acts inside it (no watchdog deadline, no delayed command, the native drives, a
-        rolling plant); False (nothing done) otherwise, for the general loop."""
+        acts inside it (no watchdog deadline, no delayed command, drives whose model the
+        kernel has, a rolling plant); False (nothing done) otherwise, for the general
+        loop."""
+        if not self._fine_rows(t, t_end):
+            return False
+        plant = self.plant
+        t_release = self.t_release
+        released = t_release is not None
+        plant_t, t = fine_steps(plant.y, t, t_end, released, t_release if released else 0.0,
+                                plant.t, self._fs_drv, self._fs_par, self._tau, plant.pv,
+                                plant.ext, plant.dist)
+        if released:
+            plant.t = plant_t
+        self._fine_done()
+        self.t = max(t, t_end)
+        return True
+
+    def _fine_rows(self, t: float, t_end: float) -> bool:
+        """Fill the kernel's drive rows for ``[t, t_end]`` from the native drives; False
+        when the span needs the general loop."""
         drives = self.drives
         if self._fs_drives is not drives:
             # decided once per drive list (a subclass may set its own after __init__)
@@ -370,8 +390,7 @@ class EmulatorCore:
                         if not effective > t_end + 1e-12:
                             return False
                         break
-        drv = self._fs_drv
-        torque, target, armed = self._fs_rows
+        torque, target, armed = self._fs_rows[:3]
         for j, d in enumerate(drives):
             if d.state != "closed_loop":
                 armed[j] = 0.0
@@ -384,20 +403,14 @@ class EmulatorCore:
             torque[j] = d.torque
             target[j] = d._target
             armed[j] = 1.0
-        plant = self.plant
-        t_release = self.t_release
-        released = t_release is not None
-        plant_t, t = fine_steps(plant.y, t, t_end, released, t_release if released else 0.0,
-                                plant.t, drv, self._fs_par, self._tau, plant.pv, plant.ext,
-                                plant.dist)
-        if released:
-            plant.t = plant_t
-        reached = torque.tolist()
-        for j, d in enumerate(drives):
+        return True
+
+    def _fine_done(self) -> None:
+        """The drives' torques reached by the kernel, back into the drive models."""
+        reached = self._fs_drv[0].tolist()
+        for j, d in enumerate(self.drives):
             if d.state == "closed_loop":
                 d.torque = reached[j]
-        self.t = max(t, t_end)
-        return True
 
     def _integrate_held(self, t_end: float) -> None:
         # drives without lag or delay hold their torque between commands and watchdog

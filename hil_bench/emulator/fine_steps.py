@@ -37,15 +37,17 @@ def fine_steps(y, t, t_end, released, t_release, plant_t, drv, par, tau, pv, ext
     """Step drives and plant from ``t`` to ``t_end`` [s] (emulator time) on the grid
     ``k h``; no watchdog deadline and no delayed command may fall inside the span.
 
-    ``drv`` (3, n): row 0 the drives' torques (updated in place), row 1 their commands,
+    ``drv`` (5, n): row 0 the drives' torques (updated in place), row 1 their commands,
     row 2 whether each is in closed loop (1.0; else it gives zero torque and keeps its
-    state); ``par`` = ``(h, lim, lag)``: the fine step [s], the clamp [N m] and time
-    constant [s]; ``tau`` (n,) is left holding the torques of the last fine step.
+    state), row 3 each one's clamp [N m], row 4 the factor from its torque to the joint's
+    (1.0 for the native drives; a servo's direction times gear ratio); ``par`` =
+    ``(h, lag)``: the fine step [s] and the time constant [s]; ``tau`` (n,) is left
+    holding the joint torques of the last fine step.
     ``released``: the plant moves, its time being emulator time minus ``t_release``;
     ``plant_t`` its time now. ``y`` (13,), the plant state, is updated in place.
     Returns ``(plant_t, t)``: the plant time and the emulator time reached.
     """
-    h, lim, lag = par[0], par[1], par[2]
+    h, lag = par[0], par[1]
     n_drives = drv.shape[1]
     t_stop = t_end - _EPS
     # the RK4 scratch, once per span rather than once per fine step
@@ -60,12 +62,13 @@ def fine_steps(y, t, t_end, released, t_release, plant_t, drv, par, tau, pv, ext
             if drv[2, j] == 0.0:
                 tau[j] = 0.0
                 continue
+            lim = drv[3, j]
             tgt = min(max(drv[1, j], -lim), lim)
             if lag > 0.0:
                 drv[0, j] += (1.0 - math.exp(-dt / lag)) * (tgt - drv[0, j])
             else:
                 drv[0, j] = tgt
-            tau[j] = drv[0, j]
+            tau[j] = drv[4, j] * drv[0, j]
         if released:
             t_p = t1 - t_release
             span = t_p - plant_t

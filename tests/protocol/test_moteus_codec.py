@@ -170,3 +170,36 @@ def test_parse_state_reads_other_layouts_through_the_parser():
             + mo.write_block(mo.REPLY, mo.INT8, 0x00F, [0]))
     assert mo.parse_state(data) == mo.State(10, 1.25, -2.5, 0.5, 0)
     assert mo.parse_state(mo.write_block(mo.REPLY, mo.INT8, 0x000, [10])) is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(torque=any_float, limit=st.floats(0.01, 50.0), timeout=st.floats(0.001, 10.0))
+def test_torque_command_unpacked_directly_is_what_the_parser_reads(torque, limit, timeout):
+    data = mo.TorqueCommand(limit, timeout).data(torque)
+    regs = {s.register: s.value for s in mo.parse(data) if s.kind == mo.WRITE}
+    got = mo.parse_torque_command(bytearray(data))
+    assert got is not None
+    want = (regs[mo.Register.COMMAND_FEEDFORWARD_TORQUE],
+            regs[mo.Register.COMMAND_POSITION_MAX_TORQUE], regs[mo.Register.COMMAND_TIMEOUT])
+    # NaN compares unequal: compare the float32 bits
+    assert [mp.TYPES[mp.F32].pack(x) for x in got] == [mp.TYPES[mp.F32].pack(x) for x in want]
+
+
+def test_other_layouts_are_not_taken_for_a_torque_command():
+    data = mo.TorqueCommand(0.28, 0.05).data(0.1)
+    assert mo.parse_torque_command(mo.pad_fd(mo.QUERY)) is None
+    assert mo.parse_torque_command(data[:-1]) is None             # unpadded
+    assert mo.parse_torque_command(data[:-1] + b"\x51") is None   # another command byte
+    kp = data.index(bytes((0x02, 0x23))) + 2
+    assert mo.parse_torque_command(data[:kp] + b"\x01" + data[kp + 1:]) is None  # kp 1/127
+    mode = data[:2] + bytes((0x00,)) + data[3:]                   # mode 0, not 10
+    assert mo.parse_torque_command(mode) is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(mode=st.integers(0, 15), fault=st.integers(0, 127), pos=finite, vel=finite, tq=finite)
+def test_reply_data_is_the_reply_blocks_of_the_query(mode, fault, pos, vel, tq):
+    blocks = (mo.write_block(mo.REPLY, mo.INT8, mo.Register.MODE, [mode])
+              + mo.write_block(mo.REPLY, mo.F32, mo.Register.POSITION, [pos, vel, tq])
+              + mo.write_block(mo.REPLY, mo.INT8, mo.Register.FAULT, [fault]))
+    assert mo.reply_data(mo.State(mode, pos, vel, tq, fault)) == blocks

@@ -42,6 +42,11 @@ _WRITABLE = frozenset(range(0x020, 0x028))
 _READABLE = frozenset({_R.MODE, _R.POSITION, _R.VELOCITY, _R.TORQUE, _R.Q_CURRENT,
                        _R.VOLTAGE, _R.TEMPERATURE, _R.FAULT}) | _WRITABLE
 _TWO_PI = 2.0 * math.pi
+_POSITION = int(mo.Mode.POSITION)
+_NO_TORQUE = (int(mo.Mode.STOPPED), int(mo.Mode.FAULT))
+#: the reads of can_protocol.moteus.QUERY, as _take collects them
+_QUERY_READS = [(_R.MODE, mo.INT8), (_R.POSITION, mo.F32), (_R.VELOCITY, mo.F32),
+                (_R.TORQUE, mo.F32), (_R.FAULT, mo.INT8)]
 #: error code of a write / read error subframe for a register the servo does not have
 #: (not documented by mjbots: a decision, docs/drives.md)
 UNKNOWN_REGISTER = 1
@@ -86,6 +91,10 @@ class MoteusEmulatorCore(EmulatorCore):
         self._held = False
         self.enc_period = math.inf                    # replies only when asked
         self.motors_cfg = dataclasses.replace(self.motors_cfg, status_period_s=1e9)
+        # the compiled fine steps (EmulatorCore._fine_steps): a servo's torque is motor
+        # side, the joint's direction * gear ratio times it (MoteusServo.applied)
+        self._fs_drv[4] = [j.direction * j.gear_ratio for j in drives.joints]
+        self._fs_par[1] = cfg.current_lag_s
         self._rng = np.random.default_rng(cfg.seed)
         self._answers: list[tuple[int, int, bool, bytes]] = []
         self._applied: set[int] = set()
@@ -117,6 +126,10 @@ class MoteusEmulatorCore(EmulatorCore):
         sv = self.by_node[node]
         if self.faults.silent(now) or self._active("watchdog_starve", node):
             return                     # lost (a silent bench, or the host's full queue)
+        command = mo.parse_torque_command(msg.data)
+        if command is not None:
+            self._take_command(node, sv, source, reply, msg, now, command)
+            return
         try:
             subframes = mo.parse(bytes(msg.data))
         except ValueError as exc:
@@ -150,6 +163,27 @@ class MoteusEmulatorCore(EmulatorCore):
                                   self._reply(sv, reads) + errors))
             self.errors_sent += bool(errors)
 
+    def _take_command(self, node: int, sv: MoteusServo, source: int, reply: bool,
+                      msg: can.Message, now: float,
+                      command: tuple[float, float, float]) -> None:
+        """The controller's torque command with its query (the per-period frame), taken as
+        :meth:`_take` takes the same subframes one by one: the writes in order, then the
+        mode, then the reply to the query (:func:`can_protocol.moteus.reply_data`, the
+        bytes :meth:`_reply` builds for that query)."""
+        torque, max_torque, timeout = command
+        write = sv.write
+        write(_R.COMMAND_FEEDFORWARD_TORQUE, torque)
+        write(_R.COMMAND_KP_SCALE, 0.0)
+        write(_R.COMMAND_KD_SCALE, 0.0)
+        write(_R.COMMAND_POSITION_MAX_TORQUE, max_torque)
+        write(_R.COMMAND_TIMEOUT, timeout)
+        sv.set_mode(_POSITION, now)
+        self.commands += 1
+        self._maybe_release(now)
+        if reply and not self._active("reply_stop", node):
+            self._answers.append((node, source, bool(msg.is_fd),
+                                  self._reply(sv, _QUERY_READS)))
+
     # the contract's motor frames are not the moteus' language
     def _take_torque(self, value: cp.TorqueCmd, now: float) -> None:
         return None
@@ -180,7 +214,11 @@ class MoteusEmulatorCore(EmulatorCore):
         return sv.registers.get(register, 0.0)
 
     def _reply(self, sv: MoteusServo, reads: list[tuple[int, int]]) -> bytes:
-        """Reply blocks for ``reads``: consecutive registers of one resolution share one."""
+        """Reply blocks for ``reads``: consecutive registers of one resolution share one
+        (for :data:`can_protocol.moteus.QUERY`'s reads, ``reply_data``: the same bytes)."""
+        if reads is _QUERY_READS or reads == _QUERY_READS:
+            pos, vel = self._estimates(sv)
+            return mo.reply_data(mo.State(sv.mode, pos, vel, sv.torque_motor, sv.fault))
         out = b""
         k = 0
         est = None
@@ -215,6 +253,37 @@ class MoteusEmulatorCore(EmulatorCore):
     def _answer(self, node: int, dest: int, fd: bool, data: bytes, t: float) -> can.Message:
         fid = mo.arbitration_id(dest, node, prefix=self.prefix[node])
         return mo.message(fid, data, fd=fd or len(data) > 8, timestamp=t)
+
+    # -- plant integration --------------------------------------------------------------
+    def _fine_rows(self, t: float, t_end: float) -> bool:
+        """The servos' rows for the compiled fine steps: each in position mode with its
+        watchdog not due within the span (MoteusServo.step's test), or stopped or
+        faulted (no torque); any other mode (preparing, timeout damping) and a slipping
+        plant take the general loop."""
+        if self.plant.slips or self.mcfg.current_lag_s < 0.0:
+            return False
+        torque, target, armed, lim = self._fs_rows[:4]
+        own_limit = self.mcfg.torque_limit_nm
+        for j, sv in enumerate(self.servos):
+            mode = sv.mode
+            if mode == _POSITION:
+                if not t_end < sv._last_feed + sv.timeout - 1e-12:
+                    return False
+                torque[j] = sv.torque_motor
+                target[j] = sv.ff_torque
+                lim[j] = min(own_limit, sv.max_torque)
+                armed[j] = 1.0
+            elif mode in _NO_TORQUE:
+                armed[j] = 0.0
+            else:
+                return False
+        return True
+
+    def _fine_done(self) -> None:
+        reached = self._fs_drv[0].tolist()
+        for j, sv in enumerate(self.servos):
+            # MoteusServo.step outside position mode: no torque
+            sv.torque_motor = reached[j] if sv.mode == _POSITION else 0.0
 
     # -- faults -------------------------------------------------------------------------
     def _active(self, kind: str, node: int) -> bool:
