@@ -42,6 +42,8 @@ _GET = {"0.6": (od.Cmd.GET_VERSION, od.Cmd.HEARTBEAT, od.Cmd.GET_ERROR,
 _FEEDS_06 = (od.Cmd.SET_INPUT_POS, od.Cmd.SET_INPUT_VEL, od.Cmd.SET_INPUT_TORQUE)
 _LATCHED = ("drv_fault", "undervoltage", "motor_over_temp")
 _TWO_PI = 2.0 * math.pi
+_CLOSED_LOOP = od.AxisState.CLOSED_LOOP_CONTROL
+_TORQUE_CONTROL = od.ControlMode.TORQUE_CONTROL
 
 
 def odrive_receive_filters(scenario) -> list[dict[str, int]]:
@@ -77,6 +79,11 @@ class ODriveEmulatorCore(EmulatorCore):
         self.by_node = dict(zip(self.nodes, self.axes, strict=True))
         self._ids = frozenset(i for n in self.nodes for i in od.node_ids(n))
         self._held = cfg.current_lag_s == 0.0
+        # the compiled fine steps (EmulatorCore._fine_steps): an axis' torque is motor
+        # side, the joint's direction * gear ratio times it (ODriveAxis.applied)
+        self._fs_drv[3] = cfg.torque_limit_nm
+        self._fs_drv[4] = [j.direction * j.gear_ratio for j in drives.joints]
+        self._fs_par[1] = cfg.current_lag_s
         self.enc_period = (cfg.encoder_msg_rate_ms * 1e-3 if cfg.encoder_msg_rate_ms
                            else math.inf)
         hb = cfg.heartbeat_msg_rate_ms * 1e-3 if cfg.heartbeat_msg_rate_ms else 1e9
@@ -139,6 +146,36 @@ class ODriveEmulatorCore(EmulatorCore):
 
     def _take_estop(self, value: cp.EStop, now: float) -> None:
         return None
+
+    # -- plant integration --------------------------------------------------------------
+    def _fine_rows(self, t: float, t_end: float) -> bool:
+        """The axes' rows for the compiled fine steps: none finishing a calibration within
+        the span, each in closed loop with its watchdog not due within it
+        (ODriveAxis.step's tests) or in another state (no torque); a slipping plant takes
+        the general loop."""
+        if self.plant.slips:
+            return False
+        torque, target, armed = self._fs_rows[:3]
+        cfg = self.ocfg
+        for j, ax in enumerate(self.axes):
+            if not t_end < ax._cal_done_at:
+                return False
+            if ax.axis_state != _CLOSED_LOOP:
+                armed[j] = 0.0
+                continue
+            if cfg.enable_watchdog and not t_end < (
+                    ax._last_feed + cfg.watchdog_timeout_s) - 1e-12:
+                return False
+            torque[j] = ax.torque_motor
+            target[j] = ax.input_torque if ax.control_mode == _TORQUE_CONTROL else 0.0
+            armed[j] = 1.0
+        return True
+
+    def _fine_done(self) -> None:
+        reached = self._fs_drv[0].tolist()
+        for j, ax in enumerate(self.axes):
+            if ax.axis_state == _CLOSED_LOOP:
+                ax.torque_motor = reached[j]
 
     # -- faults -------------------------------------------------------------------------
     def _active(self, kind: str, node: int) -> bool:
