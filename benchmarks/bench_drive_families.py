@@ -7,8 +7,9 @@ native (``hil_demo.toml``), ODrive (``hil_demo_odrive.toml``) and moteus
 load hits them alike. Per run: the demo's ``realtime_factor`` (simulated seconds per wall
 second) and ``realtime_factor_cpu`` (per CPU second of this process); per round, each
 family's factors over the native one's of the same round, and at the end the median of
-those ratios. The goal: every family at least 2/3 of native. Read the ratios, not the
-digits, on a shared machine.
+those ratios and the ratio of each family's best round to native's best (the rounds
+least slowed by other load). The goal: every family at least 2/3 of native. Read the
+ratios, not the digits, on a shared machine.
 Usage: ``python benchmarks/bench_drive_families.py [--rounds 3] [--seconds S]``.
 """
 
@@ -39,11 +40,13 @@ def main() -> None:
         run_hil(sc, duration_s=0.2, noise=True, seed=1)
     ratios: dict[str, dict[str, list[float]]] = {
         n: {"wall": [], "cpu": []} for n in FAMILIES if n != "native"}
+    best = {n: [0.0, 0.0] for n in FAMILIES}
     for r in range(args.rounds):
         row: dict[str, tuple[float, float]] = {}
         for name, sc in scenarios.items():
             res = run_hil(sc, duration_s=args.seconds, noise=True, seed=1)
             row[name] = (res.realtime_factor, res.realtime_factor_cpu)
+            best[name] = [max(b, x) for b, x in zip(best[name], row[name], strict=True)]
             print(json.dumps({"name": name, "round": r,
                               "completed": res.final_state == "running",
                               "realtime_factor": round(res.realtime_factor, 2),
@@ -56,10 +59,13 @@ def main() -> None:
             print(json.dumps({"name": f"{name}/native", "round": r,
                               "wall": round(acc["wall"][-1], 3),
                               "cpu": round(acc["cpu"][-1], 3)}), flush=True)
+    # the best round of each family is the one least slowed by the machine's other load
     for name, acc in ratios.items():
         print(json.dumps({"name": f"{name}/native", "median_wall": round(
             statistics.median(acc["wall"]), 3), "median_cpu": round(
-            statistics.median(acc["cpu"]), 3), "rounds": args.rounds}), flush=True)
+            statistics.median(acc["cpu"]), 3), "best_wall": round(
+            best[name][0] / best["native"][0], 3), "best_cpu": round(
+            best[name][1] / best["native"][1], 3), "rounds": args.rounds}), flush=True)
 
 
 if __name__ == "__main__":
