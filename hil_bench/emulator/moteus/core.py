@@ -170,13 +170,7 @@ class MoteusEmulatorCore(EmulatorCore):
         :meth:`_take` takes the same subframes one by one: the writes in order, then the
         mode, then the reply to the query (:func:`can_protocol.moteus.reply_data`, the
         bytes :meth:`_reply` builds for that query)."""
-        torque, max_torque, timeout = command
-        write = sv.write
-        write(_R.COMMAND_FEEDFORWARD_TORQUE, torque)
-        write(_R.COMMAND_KP_SCALE, 0.0)
-        write(_R.COMMAND_KD_SCALE, 0.0)
-        write(_R.COMMAND_POSITION_MAX_TORQUE, max_torque)
-        write(_R.COMMAND_TIMEOUT, timeout)
+        sv.torque_command(*command)
         sv.set_mode(_POSITION, now)
         self.commands += 1
         self._maybe_release(now)
@@ -287,7 +281,7 @@ class MoteusEmulatorCore(EmulatorCore):
 
     # -- faults -------------------------------------------------------------------------
     def _active(self, kind: str, node: int) -> bool:
-        if self.t_release is None:
+        if self.t_release is None or not self.mcfg.faults:
             return False
         t = self.t - self.t_release
         return any(f.kind == kind and f.node == node and f.active(t) for f in self.mcfg.faults)

@@ -28,6 +28,7 @@ from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
 __all__ = ["MoteusServo"]
 
 _M = mo.Mode
+_R = mo.Register
 _PREPARING = (_M.ENABLING, _M.CALIBRATING, _M.CALIBRATION_COMPLETE)
 
 
@@ -104,6 +105,19 @@ class MoteusServo:
             self.max_torque = abs(value) if math.isfinite(value) else math.inf
         elif register == mo.Register.COMMAND_TIMEOUT:
             self.timeout = value if math.isfinite(value) and value > 0 else math.inf
+
+    def torque_command(self, torque: float, max_torque: float, timeout: float) -> None:
+        """The registers of the controller's torque command, as :meth:`write` takes them
+        one by one: feed-forward torque, kp and kd scale 0, maximum torque, timeout."""
+        regs = self.registers
+        regs[_R.COMMAND_FEEDFORWARD_TORQUE] = torque
+        regs[_R.COMMAND_KP_SCALE] = 0.0
+        regs[_R.COMMAND_KD_SCALE] = 0.0
+        regs[_R.COMMAND_POSITION_MAX_TORQUE] = max_torque
+        regs[_R.COMMAND_TIMEOUT] = timeout
+        self.ff_torque = torque if math.isfinite(torque) else 0.0
+        self.max_torque = abs(max_torque) if math.isfinite(max_torque) else math.inf
+        self.timeout = timeout if math.isfinite(timeout) and timeout > 0 else math.inf
 
     def set_mode(self, mode: int, now: float) -> None:
         """The mode written by a frame (after the frame's other registers)."""
