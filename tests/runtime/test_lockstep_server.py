@@ -59,3 +59,59 @@ def test_feed_all_is_feed_frame_by_frame(with_step_id: bool) -> None:
         [(m.arbitration_id, bytes(m.data)) for m in sent_one]
     assert (s_many.steps, s_many.t_k) == (s_one.steps, s_one.t_k) == (3, 0.006)
     assert s_many.feed_all([]) == []
+
+
+@pytest.mark.parametrize("restamp", [False, True])
+def test_restamp_gives_a_steps_frames_its_virtual_time(restamp: bool) -> None:
+    # frames of three steps that a fast bench delivered 0.1 ms apart on the wall clock
+    seen: list[float] = []
+
+    class Core(_Core):
+        def handle(self, msg: can.Message, now: float) -> None:
+            seen.append(msg.timestamp)
+
+    server = LockstepServer(Core(with_step_id=True), restamp=restamp)
+    wall = 1_700_000_000.0
+    for k in (1, 2, 3):
+        for m in (can.Message(arbitration_id=0x10, data=[k], timestamp=wall),
+                  can.Message(arbitration_id=STEP_ID, data=[k], timestamp=wall + 5e-5)):
+            server.feed(m)
+        wall += 1e-4
+    if restamp:
+        assert seen == [0.002, 0.002, 0.004, 0.004, 0.006, 0.006]   # t_k of each step
+    else:
+        assert seen[2] - seen[0] == pytest.approx(1e-4, abs=1e-6)  # the wall clock's pace
+
+
+def test_the_lockstep_process_restamps() -> None:
+    # run_lockstep serves a bus whose stamps are the receiver's wall clock (vcan,
+    # udp_multicast): an ODrive duplicate-node check on those stamps faulted at arming
+    from collections import deque
+
+    from firmware_py.runtime.lockstep import run_lockstep
+
+    seen: list[float] = []
+
+    class Core(_Core):
+        def handle(self, msg: can.Message, now: float) -> None:
+            seen.append(msg.timestamp)
+
+        def hello_frames(self, now: float) -> list[can.Message]:
+            return []
+
+    class Bus(can.BusABC):
+        def __init__(self) -> None:
+            super().__init__(channel="wall")
+            self.queue = deque(can.Message(arbitration_id=i, data=[k], timestamp=1e9 + k * 1e-4)
+                               for k in (1, 2) for i in (0x10, STEP_ID))
+
+        def send(self, msg, timeout=None) -> None:
+            pass
+
+        def _recv_internal(self, timeout):
+            return (self.queue.popleft() if self.queue else None), False
+
+    bus = Bus()
+    assert run_lockstep(Core(with_step_id=True), bus, max_steps=2, idle_timeout_s=0.1) == 2
+    bus.shutdown()
+    assert seen == [0.002, 0.002, 0.004, 0.004]
