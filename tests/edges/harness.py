@@ -13,6 +13,7 @@ created or changed outside ``case.creates``.
 
 from __future__ import annotations
 
+import argparse
 import hashlib
 import os
 import random
@@ -25,7 +26,7 @@ from pathlib import Path
 from hil_bench.scenario import scenario_path
 
 __all__ = ["Case", "run_case", "assert_clean_error", "make_bad_files", "snapshot", "TRIED",
-           "subcommand_of", "GOOD_VALUES"]
+           "subcommand_of", "subcommand_parsers", "GOOD_VALUES"]
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -61,6 +62,12 @@ def subcommand_of(case: Case) -> str:
     if case.cmd[0] == "firmware-py" and words[0] == "command" and len(words) > 1:
         return f"command {words[1]}"
     return words[0]
+
+
+def subcommand_parsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """A command line's subcommands and their parsers (what its edge table must cover)."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(sub.choices)
 
 
 def make_bad_files(folder: Path) -> Path:

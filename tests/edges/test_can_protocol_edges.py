@@ -4,13 +4,19 @@ nothing created."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import pytest
 
 from can_protocol import cli
-from tests.edges.harness import Case, assert_clean_error, run_case, snapshot, subcommand_of
+from tests.edges.harness import (
+    Case,
+    assert_clean_error,
+    run_case,
+    snapshot,
+    subcommand_of,
+    subcommand_parsers,
+)
 
 
 def cp(*args: str, why: str, exit: int = 2, creates: tuple[str, ...] = ()) -> Case:
@@ -42,9 +48,7 @@ CASES: list[Case] = [
 
 
 def _subcommands() -> set[str]:
-    parser = cli._build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return set(sub.choices)
+    return set(subcommand_parsers(cli._build_parser()))
 
 
 def test_the_table_covers_every_subcommand() -> None:

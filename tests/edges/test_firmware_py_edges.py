@@ -9,13 +9,19 @@ take a few seconds each.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import pytest
 
 from firmware_py import cli
-from tests.edges.harness import Case, assert_clean_error, run_case, snapshot, subcommand_of
+from tests.edges.harness import (
+    Case,
+    assert_clean_error,
+    run_case,
+    snapshot,
+    subcommand_of,
+    subcommand_parsers,
+)
 
 V = ["--interface", "virtual", "--channel", "edge"]
 NO_CAN = ["--interface", "socketcan", "--channel", "nocan7"]
@@ -124,10 +130,9 @@ CASES: list[Case] = [
 
 def _subcommands() -> set[str]:
     """Every subcommand of the parser, ``command``'s kinds each on their own."""
-    parser = cli._build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    names = set(sub.choices)
-    command = sub.choices["command"]
+    parsers = subcommand_parsers(cli._build_parser())
+    names = set(parsers)
+    command = parsers["command"]
     what = next(a for a in command._actions if a.dest == "what")
     names.discard("command")
     return names | {f"command {w}" for w in what.choices}
