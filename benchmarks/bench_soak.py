@@ -4,6 +4,7 @@ and repeated ``hil-bench demo --realtime`` runs.
     python benchmarks/bench_soak.py pair [--seconds 600] [--schedule default fifo]
                                          [--neighbour off on] [--collector frozen python]
     python benchmarks/bench_soak.py demo [--runs 10] [--collector frozen python]
+                                         [--schedule default fifo] [--steal]
     python benchmarks/bench_soak.py floor [--seconds 60] [--schedule default fifo]
 
 ``pair``: ``hil-bench emulate --realtime`` and ``firmware-py run --realtime --record`` on
@@ -18,8 +19,15 @@ passes while RUNNING and the longest, the controller's faults, and its resident 
 sampled every second with the slope of a straight-line fit after the first 30 s [MB/h].
 
 ``demo``: ``hil-bench demo --realtime`` ``--runs`` times (controller and emulator in one
-process); per run whether it completed, its fault, rms tail error and the longest gap
-between torque frames in its trace.
+process), at the default scheduler and (``--schedule fifo``) with the scenario's
+``[runtime] sched_fifo_priority = 80`` and ``mlockall``, which the demo applies to its
+controller and emulator threads while the robot is driven. Per run: whether it
+completed, its fault, rms tail error, the longest gap between torque frames in its
+trace; with ``--steal``, each gap over 8 ms in the torque or gyro stream set against the
+hypervisor's ``steal`` (a sampler process under ``chrt -f 60`` reads every CPU's steal
+counter of /proc/stat every 2 ms): how many of the gaps had the counter move within
+10 ms of them, and how many would by chance (the fraction of the run's windows of the
+same length that contain a move).
 
 ``floor``: what the machine itself allows, the reference for the two above: a bare Python
 loop (no bus, no controller) that sleeps to absolute 2 ms deadlines for ``--seconds``,
@@ -222,41 +230,102 @@ def pair(args: argparse.Namespace) -> None:
             print(json.dumps(row), flush=True)
 
 
+STEAL_LOOP = """
+import sys, time
+end, prev = time.time() + float(sys.argv[1]), None
+while time.time() < end:
+    with open('/proc/stat') as f:
+        steal = [int(line.split()[8]) for line in f if line.startswith('cpu') and line[3] != ' ']
+    if prev is not None and steal != prev:
+        print(repr(time.time()), flush=True)
+    prev = steal
+    time.sleep(0.002)
+"""
+
+
+def steal_sampler(seconds: float) -> subprocess.Popen:
+    """A process (under SCHED_FIFO 60, above the demo) that prints, for ``seconds`` or
+    until stopped, a line with the wall-clock time at which any CPU's steal counter
+    moved."""
+    return subprocess.Popen(["chrt", "-f", "60", sys.executable, "-c", STEAL_LOOP,
+                             str(seconds)], stdout=subprocess.PIPE, text=True)
+
+
+def gaps_against_steal(stamps: np.ndarray, moves: np.ndarray, over_s: float = 0.008,
+                       margin_s: float = 0.010) -> dict:
+    """Gaps longer than ``over_s`` between consecutive ``stamps`` [s, wall clock], how many
+    had a steal move within ``margin_s`` of them, and how many would by chance: for each
+    gap, the fraction of the run's windows of its widened length that hold a move."""
+    d = np.diff(stamps)
+    idx = np.nonzero(d > over_s)[0]
+    t0, t1 = stamps[0], stamps[-1]
+    span = max(t1 - t0, 1e-9)
+    inside = moves[(moves >= t0) & (moves <= t1)]
+    hit, chance = 0, 0.0
+    for k in idx:
+        a, b = stamps[k] - margin_s, stamps[k + 1] + margin_s
+        hit += bool(np.any((moves >= a) & (moves <= b)))
+        width = b - a
+        # windows [x, x + width] over the run that contain at least one move
+        covered = np.clip(np.minimum(inside, t1 - width) - np.maximum(inside - width, t0), 0,
+                          None)
+        chance += min(1.0, float(np.sum(covered)) / max(span - width, 1e-9))
+    return {"gaps": int(len(idx)), "with_steal": hit, "by_chance": round(chance, 2),
+            "longest_ms": round(float(d.max()) * 1e3, 3) if len(d) else None}
+
+
 def demo(args: argparse.Namespace) -> None:
     rows = []
+    cfg = cp.BusConfig()
+    torque_id = cp.frame_id(cfg, cp.Function.TORQUE_CMD, cfg.motors[0])
+    gyro_id = cp.frame_id(cfg, cp.Function.IMU_GYRO, cfg.imu)
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(args.runs):
-            for collector in args.collector:
-                config = Path(tmp) / f"demo-{collector}.toml"
-                config.write_text(scenario_text("default", collector))
-                out = Path(tmp) / f"demo-{collector}-{k}"
-                load = os.getloadavg()[0]
-                proc = subprocess.run([str(_BIN / "hil-bench"), "demo", "--realtime",
-                                       "--config", str(config), "--out", str(out)],
-                                      capture_output=True, text=True, timeout=600)
-                row: dict = {"name": "soak_demo", "run": k, "collector": collector,
-                             "rc": proc.returncode, "load_avg_1min": round(load, 2)}
-                metrics = out / "metrics.json"
-                if metrics.exists():
-                    m = json.loads(metrics.read_text())
-                    row |= {key: m.get(key) for key in ("completed", "fault_reason",
-                                                       "rms_e_tail")}
-                trace = out / "trace.log"
-                if trace.exists():
-                    cfg = cp.BusConfig()
-                    tid = cp.frame_id(cfg, cp.Function.TORQUE_CMD, cfg.motors[0])
-                    stamps = np.array([msg.timestamp for msg in can.LogReader(str(trace))
-                                       if msg.arbitration_id == tid])
-                    dt = np.diff(stamps) * 1e3
-                    if len(dt):
-                        row |= {"torque_gap_ms_max": round(float(dt.max()), 3),
-                                "torque_gap_ms_p999": round(float(np.percentile(dt, 99.9)), 3)}
-                print(json.dumps(row), flush=True)
-                rows.append(row)
-    for collector in args.collector:
-        mine = [r for r in rows if r["collector"] == collector]
-        print(json.dumps({"name": "soak_demo_summary", "collector": collector,
-                          "runs": len(mine),
+        for k, schedule, collector in itertools.product(range(args.runs), args.schedule,
+                                                        args.collector):
+            config = Path(tmp) / f"demo-{schedule}-{collector}.toml"
+            config.write_text(scenario_text(schedule, collector))
+            out = Path(tmp) / f"demo-{schedule}-{collector}-{k}"
+            load = os.getloadavg()[0]
+            sampler = steal_sampler(120.0) if args.steal else None
+            proc = subprocess.run([str(_BIN / "hil-bench"), "demo", "--realtime",
+                                   "--config", str(config), "--out", str(out)],
+                                  capture_output=True, text=True, timeout=600)
+            row: dict = {"name": "soak_demo", "run": k, "schedule": schedule,
+                         "collector": collector, "rc": proc.returncode,
+                         "load_avg_1min": round(load, 2)}
+            moves = np.zeros(0)
+            if sampler is not None:
+                sampler.terminate()
+                lines = sampler.communicate()[0].split()
+                moves = np.array([float(x) for x in lines])
+            metrics = out / "metrics.json"
+            if metrics.exists():
+                m = json.loads(metrics.read_text())
+                row |= {key: m.get(key) for key in ("completed", "fault_reason",
+                                                   "rms_e_tail")}
+            trace = out / "trace.log"
+            if trace.exists():
+                stamps: dict[int, list[float]] = {torque_id: [], gyro_id: []}
+                for msg in can.LogReader(str(trace)):
+                    if msg.arbitration_id in stamps:
+                        stamps[msg.arbitration_id].append(msg.timestamp)
+                torque = np.array(stamps[torque_id])
+                dt = np.diff(torque) * 1e3
+                if len(dt):
+                    row |= {"torque_gap_ms_max": round(float(dt.max()), 3),
+                            "torque_gap_ms_p999": round(float(np.percentile(dt, 99.9)), 3)}
+                if args.steal:
+                    row["steal_moves"] = int(len(moves))
+                    for name, fid in (("torque", torque_id), ("gyro", gyro_id)):
+                        if len(stamps[fid]) > 1:
+                            row[f"{name}_gaps_over_8ms"] = gaps_against_steal(
+                                np.array(stamps[fid]), moves)
+            print(json.dumps(row), flush=True)
+            rows.append(row)
+    for schedule, collector in itertools.product(args.schedule, args.collector):
+        mine = [r for r in rows if r["collector"] == collector and r["schedule"] == schedule]
+        print(json.dumps({"name": "soak_demo_summary", "schedule": schedule,
+                          "collector": collector, "runs": len(mine),
                           "completed": sum(bool(r.get("completed")) for r in mine),
                           "faults": [r.get("fault_reason") for r in mine
                                      if not r.get("completed")],
@@ -326,6 +395,9 @@ def main() -> None:
     d = sub.add_parser("demo", help="hil-bench demo --realtime, repeated")
     d.add_argument("--runs", type=int, default=10)
     d.add_argument("--collector", nargs="+", choices=("frozen", "python"), default=["frozen"])
+    d.add_argument("--schedule", nargs="+", choices=("default", "fifo"), default=["default"])
+    d.add_argument("--steal", action="store_true",
+                   help="set each gap over 8 ms against the hypervisor's steal counter")
     f = sub.add_parser("floor", help="a bare Python loop's wake-up lateness at 500 Hz")
     f.add_argument("--seconds", type=float, default=60.0)
     f.add_argument("--schedule", nargs="+", choices=("default", "fifo"),

@@ -8,12 +8,14 @@ runs on without it. The list of what was applied is returned for the log.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import logging
 import os
+from collections.abc import Iterator
 
-__all__ = ["harden", "lower_priority"]
+__all__ = ["harden", "hardened", "lower_priority"]
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +54,33 @@ def harden(sched_fifo_priority: int = 0, mlockall: bool = False,
             log.warning("SCHED_FIFO %d not applied (%s); running under the default scheduler",
                         sched_fifo_priority, exc)
     return applied
+
+
+@contextlib.contextmanager
+def hardened(sched_fifo_priority: int = 0, mlockall: bool = False,
+             cpu_affinity: tuple[int, ...] = ()) -> Iterator[list[str]]:
+    """:func:`harden` the calling thread for the ``with`` block, then put its scheduling
+    policy, CPU affinity and memory locking back as they were; yields what was applied.
+
+    Threads started inside the block inherit the policy and the affinity (Linux threads
+    are created with the creator's), so a process that runs its real-time threads in the
+    block and its plots and reports after it (the in-process demo) is hardened only while
+    it is driven.
+    """
+    policy = os.sched_getscheduler(0)
+    param = os.sched_getparam(0)
+    affinity = os.sched_getaffinity(0)
+    applied = harden(sched_fifo_priority, mlockall, cpu_affinity)
+    try:
+        yield applied
+    finally:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, policy, param)
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, affinity)
+        if "mlockall" in applied:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.munlockall()
 
 
 def _threads() -> list[int]:

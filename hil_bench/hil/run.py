@@ -9,6 +9,7 @@ emulator's wall-clock loop in two threads.
 
 from __future__ import annotations
 
+import logging
 import sys
 import threading
 import time
@@ -24,6 +25,7 @@ import can_protocol as cp
 from can_protocol.collector import collector_for
 from can_protocol.timebase import WallClockRecording
 from firmware_py.runtime.core import ControllerCore
+from firmware_py.runtime.hardening import hardened
 from firmware_py.runtime.lockstep import LockstepServer
 from firmware_py.runtime.loop import run_realtime, send_frames
 from hil_bench.buses import make_bus
@@ -33,6 +35,8 @@ from hil_bench.emulator.factory import make_emulator
 from hil_bench.emulator.lockstep import LockstepBench, run_emulator_realtime
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
+
+log = logging.getLogger(__name__)
 
 __all__ = ["HilResult", "run_hil", "torque_frames"]
 
@@ -326,24 +330,33 @@ def _realtime(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at) -> int:
     # controller wakes up late whenever the emulator integrates
     switch = sys.getswitchinterval()
     sys.setswitchinterval(2e-4)
-    # before the controller's loop starts: the freeze's one full pass holds the
-    # interpreter for as long as a pass of the whole start-up heap takes
-    if collector is not None:
-        collector.freeze()
-    th = threading.Thread(target=controller, name="controller", daemon=True)
-    th.start()
-    # what the emulator receives carries the bus's wall-clock stamps, what it sends its
-    # loop's seconds: restamped on the wall clock, so the frames kept and the trace are in
-    # one time base (as the emulator process records them, hil_bench.hil.emulate)
-    tapped = WallClockRecording(_Tap())
-    try:
-        run_emulator_realtime(emu, emu_bus, T + 5.0, tick_s=ctrl.dt, stop=stop_all,
-                              listener=tapped, on_tick=on_tick)
-    finally:
-        stop_ctrl.set()
-        th.join(timeout=2.0)
-        sys.setswitchinterval(switch)
+    # [runtime] sched_fifo_priority / mlockall / cpu_affinity as the controller process
+    # applies them (docs/deploy.md), here to both threads: the emulator's thread stands for
+    # the robot's sensors and must be on time as well; undone before the report is drawn
+    hardening = hardened(rt.sched_fifo_priority, rt.mlockall, rt.cpu_affinity) if rt \
+        else hardened()
+    with hardening as applied:
+        if applied:
+            log.info("real-time demo: %s (controller and emulator threads)",
+                     ", ".join(applied))
+        # before the controller's loop starts: the freeze's one full pass holds the
+        # interpreter for as long as a pass of the whole start-up heap takes
         if collector is not None:
-            collector.release()
-        tapped.flush()
+            collector.freeze()
+        th = threading.Thread(target=controller, name="controller", daemon=True)
+        th.start()
+        # what the emulator receives carries the bus's wall-clock stamps, what it sends its
+        # loop's seconds: restamped on the wall clock, so the frames kept and the trace are
+        # in one time base (as the emulator process records them, hil_bench.hil.emulate)
+        tapped = WallClockRecording(_Tap())
+        try:
+            run_emulator_realtime(emu, emu_bus, T + 5.0, tick_s=ctrl.dt, stop=stop_all,
+                                  listener=tapped, on_tick=on_tick)
+        finally:
+            stop_ctrl.set()
+            th.join(timeout=2.0)
+            sys.setswitchinterval(switch)
+            if collector is not None:
+                collector.release()
+            tapped.flush()
     return ctrl.ticks

@@ -1,0 +1,62 @@
+"""``hardened``: the real-time settings of ``[runtime]`` for a block, inherited by the
+threads started in it, and the calling thread put back as it was afterwards (the
+in-process demo runs its plots after the block)."""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+
+import pytest
+
+from firmware_py.runtime.hardening import hardened
+from hil_bench.hil.run import run_hil
+from hil_bench.hil.setup import scenario_with
+
+
+def _fifo_permitted() -> bool:
+    before = (os.sched_getscheduler(0), os.sched_getparam(0))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except OSError:
+        return False
+    os.sched_setscheduler(0, *before)
+    return True
+
+
+def test_a_thread_started_in_the_block_inherits_the_policy_and_the_caller_is_restored(
+        caplog: pytest.LogCaptureFixture) -> None:
+    before = os.sched_getscheduler(0)
+    seen: list[int] = []
+    with caplog.at_level(logging.WARNING), hardened(sched_fifo_priority=5) as applied:
+        th = threading.Thread(target=lambda: seen.append(os.sched_getscheduler(0)))
+        th.start()
+        th.join()
+    assert os.sched_getscheduler(0) == before
+    if _fifo_permitted():
+        assert applied == ["fifo:5"]
+        assert seen == [os.SCHED_FIFO]
+    else:
+        # not permitted here: said so, and nothing changed
+        assert applied == [] and seen == [before]
+        assert "SCHED_FIFO 5 not applied" in caplog.text
+
+
+def test_nothing_asked_nothing_applied() -> None:
+    before = (os.sched_getscheduler(0), os.sched_getaffinity(0))
+    with hardened() as applied:
+        assert applied == []
+    assert (os.sched_getscheduler(0), os.sched_getaffinity(0)) == before
+
+
+def test_the_in_process_realtime_run_applies_runtime_hardening_and_undoes_it(
+        caplog: pytest.LogCaptureFixture) -> None:
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    scenario = scenario_with({"runtime": {"sched_fifo_priority": 7}})
+    with caplog.at_level(logging.INFO, logger="hil_bench"):
+        res = run_hil(scenario, duration_s=0.3, realtime=True)
+    assert res.loop is not None and res.loop.ticks > 50
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    if _fifo_permitted():
+        assert "real-time demo: fifo:7 (controller and emulator threads)" in caplog.text
