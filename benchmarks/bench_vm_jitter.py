@@ -61,6 +61,9 @@ class _TorqueLoopCore:
     def report_overrun(self, overran: bool) -> None:
         pass
 
+    def report_pause(self, length_s: float, now: float) -> None:
+        pass
+
     def report_loop(self, stats) -> None:
         pass
 

@@ -170,6 +170,11 @@ class ControllerCore(FrameIntake, FrameOutput):
             self.overruns += 1
         self.sup.overrun(overran)
 
+    def report_pause(self, length_s: float, now: float) -> None:
+        """The loop did not run for ``length_s`` [s] beyond its period before ``now``
+        (:meth:`Supervisor.paused`: not held against the sensor streams)."""
+        self.sup.paused(length_s, now)
+
     def report_loop(self, stats: LoopStats) -> None:
         """Loop statistics for the timing frame."""
         self.loop = stats

@@ -115,11 +115,15 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
             core.report_bus_error(bus_error_kind(exc), since())
             time.sleep(max(0.0, deadline - since()))
         start = clock() - origin
+        paused = prev_start is not None and start - prev_start > pause_s
+        if paused:
+            # before the tick judges the sensors' freshness: the silence was ours
+            core.report_pause(start - prev_start - period_s, start)
         frames = core.tick(start)
         send_frames(core, bus, frames, start, listener)
         end = clock() - origin
         jitter = 0.0 if prev_start is None else (start - prev_start) - period_s
-        if prev_start is not None and start - prev_start > pause_s:
+        if paused:
             longest = stats.pause(start - prev_start)
             # every new longest one, else at most one line a second (a slow guest pauses
             # all the time)

@@ -22,6 +22,9 @@ __all__ = ["Supervisor", "STATES", "TORQUE_STATES"]
 
 log = logging.getLogger(__name__)
 
+#: the controller's own pauses remembered for the streams' ages (:meth:`Supervisor.paused`)
+_PAUSES_KEPT = 64
+
 STATES: tuple[str, ...] = ("boot", "waiting_for_sensors", "ready", "armed", "running",
                            "fault", "estop")
 #: States in which the law's torque reaches the motors.
@@ -35,7 +38,8 @@ class Supervisor:
     ----------
     streams : names of the sensor streams that must all be fresh (e.g. ``"imu"``).
     period_s : control period [s].
-    stale_periods : a stream older than ``stale_periods * period_s`` is stale.
+    stale_periods : a stream older than ``stale_periods * period_s`` is stale, its age
+        counted over the time the controller was running to hear it (:meth:`paused`).
     e2e_reject_limit, e2e_window_periods : more rejections than the limit within the
         window (in periods) is a fault.
     overrun_limit : this many overruns in a row is a fault.
@@ -57,6 +61,8 @@ class Supervisor:
         self._rejections: deque[tuple[float, str]] = deque()
         self.rejections_total = 0
         self.overruns_in_row = 0
+        # (end, length) of the controller's own recent pauses [s] (:meth:`paused`)
+        self._pauses: deque[tuple[float, float]] = deque(maxlen=_PAUSES_KEPT)
         self.transitions = 0
 
     # -- inputs -------------------------------------------------------------------------
@@ -73,11 +79,40 @@ class Supervisor:
         """The shell reports whether the last period overran."""
         self.overruns_in_row = self.overruns_in_row + 1 if happened else 0
 
+    def paused(self, length_s: float, now: float) -> None:
+        """The controller itself did not run for ``length_s`` [s] before ``now`` (the real-
+        time loop woke that much later than its period: a page fault, a neighbour, the
+        hypervisor).
+
+        A stream's silence during such a pause says nothing of the stream: its frames
+        sent meanwhile wait in the receive queue and are read first, and where nothing
+        waits, the pause stopped the sender as well (both on one stalled computer, the
+        in-process demo). So a stream's age excludes the controller's pauses: a stream is
+        stale after ``stale_periods`` of the controller's running time without a frame,
+        as it is without pauses, and a stream that died during one is found stale that
+        long after the controller resumed. The drives' own watchdog covers the pause
+        itself. Lock-step runs never pause.
+        """
+        if length_s > 0.0:
+            self._pauses.append((now, length_s))
+
     def stale_streams(self, now: float) -> list[str]:
-        """Streams with no accepted frame for longer than the stale limit."""
+        """Streams with no accepted frame for longer than the stale limit (over the time
+        the controller was running, :meth:`paused`)."""
         seen = self.last_seen
         limit = self.stale_s
-        return [s for s in self.streams if now - seen[s] > limit]
+        stale = [s for s in self.streams if now - seen[s] > limit]
+        if stale and self._pauses:
+            stale = [s for s in stale if now - seen[s] - self._paused_since(seen[s]) > limit]
+        return stale
+
+    def _paused_since(self, since: float) -> float:
+        """Total length of the controller's pauses after ``since`` [s]."""
+        total = 0.0
+        for end, length in self._pauses:
+            if end > since:
+                total += end - max(end - length, since)
+        return total
 
     def all_fresh(self, now: float) -> bool:
         return not self.stale_streams(now)

@@ -49,6 +49,7 @@ class StubCore:
         self.ticks: list[float] = []
         self.overruns = 0
         self.loop = None
+        self.pauses: list[tuple[float, float, int]] = []
 
     def handle(self, msg, now):
         pass
@@ -63,6 +64,9 @@ class StubCore:
 
     def report_overrun(self, overran):
         self.overruns += overran
+
+    def report_pause(self, length_s, now):
+        self.pauses.append((now, length_s, len(self.ticks)))
 
     def report_loop(self, stats):
         self.loop = stats
@@ -105,11 +109,17 @@ def test_a_pause_is_counted_logged_and_measured(caplog) -> None:
     lines = [r.getMessage() for r in caplog.records if "paused" in r.getMessage()]
     assert len(lines) == 1 and "paused 42.0 ms" in lines[0]
     assert core.loop.pauses == 1                                     # what the core reports
+    # told to the core before the tick after it (that tick judges the sensors), with its
+    # length beyond the period
+    (now, length, ticks_before), = core.pauses
+    assert ticks_before == 10 and now == core.ticks[10]
+    assert length == pytest.approx(0.040, rel=1e-6)
 
 
 def test_no_pause_without_a_stall() -> None:
-    _, stats = _run(lambda k: 0.0019)                  # 95 % of the period, never late
+    core, stats = _run(lambda k: 0.0019)               # 95 % of the period, never late
     assert stats.pauses == 0 and stats.pause_max_us == 0.0
+    assert core.pauses == []
 
 
 class CountingCollector:

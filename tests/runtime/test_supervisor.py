@@ -129,3 +129,46 @@ def test_estop_latches_until_released() -> None:
     sup.update(T)
     assert sup.state == "ready"
     assert sup.arm(T)
+
+
+def _pausing_supervisor() -> Supervisor:
+    sup = Supervisor(("imu",), period_s=0.002, stale_periods=3)      # stale after 6 ms
+    sup.accepted("imu", 0.010)
+    return sup
+
+
+def test_the_controllers_own_pause_is_not_held_against_a_stream() -> None:
+    # ticks at 12 ms, then the controller stalls: next tick at 32 ms, 18 ms beyond its
+    # period, and no frame came meanwhile (the sender stalled with it)
+    sup = _pausing_supervisor()
+    assert sup.stale_streams(0.012) == []
+    assert sup.stale_streams(0.032) == ["imu"]            # 22 ms of wall clock
+    sup.paused(0.018, 0.032)
+    assert sup.stale_streams(0.032) == []                  # 4 ms of running time
+    assert sup.stale_streams(0.034) == []                  # 6 ms: the limit itself
+    # still dead after the pause: stale 3 periods of running time after the frame
+    assert sup.stale_streams(0.036) == ["imu"]
+
+
+def test_a_pause_before_the_last_frame_excuses_nothing() -> None:
+    sup = Supervisor(("imu",), period_s=0.002, stale_periods=3)
+    sup.paused(0.018, 0.008)
+    sup.accepted("imu", 0.010)
+    assert sup.stale_streams(0.016) == []
+    assert sup.stale_streams(0.018) == ["imu"]
+
+
+def test_a_pause_that_began_before_the_last_frame_excuses_only_its_part_after() -> None:
+    sup = _pausing_supervisor()
+    sup.paused(0.010, 0.014)            # 4 ms to 14 ms: 4 ms of it after the frame at 10
+    assert sup.stale_streams(0.020) == []                  # 10 - 4 = 6 ms
+    assert sup.stale_streams(0.022) == ["imu"]
+
+
+def test_a_running_controller_faults_on_a_stream_dead_through_its_pause() -> None:
+    sup = _pausing_supervisor()
+    sup.state = "running"
+    sup.paused(0.018, 0.032)
+    assert sup.update(0.032) == [] and sup.state == "running"
+    assert sup.update(0.036) == ["imu"]
+    assert sup.state == "fault" and sup.fault_reason == "sensor_stale:imu"
