@@ -84,10 +84,13 @@ RELAXED_RUNTIME = ("stale_periods = 500\noverrun_limit = 1000000\ne2e_reject_lim
 
 def scenario_text(schedule: str, collector: str, relaxed: bool = False) -> str:
     """The demo scenario with the run's ``[runtime]`` settings."""
-    text = DEMO.read_text()
+    # the shipped demo's own hardening is replaced by the run's schedule
+    text = re.sub(r"(?m)^(sched_fifo_priority|mlockall) = .*\n", "", DEMO.read_text())
     extra = f'collector = "{collector}"'
     if schedule == "fifo":
         extra += "\nsched_fifo_priority = 80\nmlockall = true"
+    else:
+        extra += "\nsched_fifo_priority = 0\nmlockall = false"
     if relaxed:
         extra += "\n" + RELAXED_RUNTIME
         text, n = re.subn(r"(?m)^watchdog_s = .*$", "watchdog_s = 1.0", text)

@@ -53,7 +53,7 @@ def test_nothing_asked_nothing_applied() -> None:
 def test_the_in_process_realtime_run_applies_runtime_hardening_and_undoes_it(
         caplog: pytest.LogCaptureFixture) -> None:
     before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
-    scenario = scenario_with({"runtime": {"sched_fifo_priority": 7}})
+    scenario = scenario_with({"runtime": {"sched_fifo_priority": 7, "mlockall": False}})
     with caplog.at_level(logging.INFO, logger="hil_bench"):
         res = run_hil(scenario, duration_s=0.3, realtime=True)
     assert res.loop is not None and res.loop.ticks > 50
