@@ -129,7 +129,9 @@ def lockstep_same(seconds: float) -> dict:
 
 
 def _with_fifo(text: str, priority: int) -> str:
-    """The scenario with ``[runtime] sched_fifo_priority`` set (the deployment's)."""
+    """The scenario with ``[runtime] sched_fifo_priority`` set (the deployment's; 0: the
+    default scheduler, whatever the shipped scenario asks)."""
+    text = re.sub(r"(?m)^sched_fifo_priority = .*\n", "", text)
     text, n = re.subn(r"(?m)^\[runtime\]$", f"[runtime]\nsched_fifo_priority = {priority}",
                       text)
     assert n == 1, "the demo scenario has no [runtime] table"
@@ -149,7 +151,8 @@ def realtime_processes(seconds: float, runs: int, plant_hz: float | None,
     if plant_hz is not None:
         text, n = re.subn(r"(?m)^plant_hz = .*$", f"plant_hz = {plant_hz}", text)
         assert n == 1, "the demo scenario has no plant_hz line"
-    schedules = {"default": text} | ({f"fifo{fifo}": _with_fifo(text, fifo)} if fifo else {})
+    schedules = {"default": _with_fifo(text, 0)} | ({f"fifo{fifo}": _with_fifo(text, fifo)}
+                                                   if fifo else {})
     sides = [(sched, monitor) for sched in schedules for monitor in (False, True)]
     rows: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:

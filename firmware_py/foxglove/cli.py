@@ -16,8 +16,8 @@ import sys
 import threading
 from typing import Any
 
+from can_protocol.hardening import lower_priority
 from firmware_py.runtime.bus import add_bus_arguments, make_bus
-from firmware_py.runtime.hardening import lower_priority
 
 __all__ = ["DEFAULT_ADDRESS", "DEFAULT_NICE", "add_bridge_parser"]
 

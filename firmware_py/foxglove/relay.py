@@ -125,8 +125,8 @@ def _serve(frames_in: Any, conn: Any, host: str, port: int, setup: Setup | None,
            nice: int) -> None:
     """The child: lower its priority, start the server, serve the pipe's frames until
     the parent closes it."""
+    from can_protocol.hardening import lower_priority
     from firmware_py.foxglove.bridge import Bridge
-    from firmware_py.runtime.hardening import lower_priority
 
     try:
         lower_priority(nice)        # before the server's threads start: they inherit it

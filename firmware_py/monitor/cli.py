@@ -20,8 +20,8 @@ from typing import Any
 import can
 
 import can_protocol as cp
+from can_protocol.hardening import lower_priority
 from firmware_py.runtime.bus import add_bus_arguments, make_bus
-from firmware_py.runtime.hardening import lower_priority
 
 __all__ = ["DEFAULT_NICE", "add_monitor_parser", "build_model"]
 

@@ -14,13 +14,13 @@ from pathlib import Path
 import can
 
 from can_protocol.collector import collector_for
+from can_protocol.hardening import harden
 from can_protocol.shell import process_shell
 from can_protocol.timebase import WallClockRecording
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.kernel_cache import current as kernel_cache
 from firmware_py.runtime.core import ControllerCore
-from firmware_py.runtime.hardening import harden
 from firmware_py.runtime.lockstep import run_lockstep
 from firmware_py.runtime.loop import run_realtime, send_frames
 from firmware_py.runtime.startup import build_timed

@@ -13,6 +13,7 @@ from pathlib import Path
 import can
 
 from can_protocol.collector import collector_for
+from can_protocol.hardening import hardened
 from can_protocol.shell import process_shell
 from can_protocol.timebase import WallClockRecording
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
@@ -85,12 +86,19 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
             if collector is not None:
                 log.info("emulator: collector frozen (%d objects), automatic passes off",
                          collector.freeze())
+            # the emulator stands for the robot's sensors: it runs with the real-time
+            # settings the controller has ([runtime] sched_fifo_priority, mlockall,
+            # cpu_affinity), or a robot on time would be judged by late sensors
+            hardening = hardened(rt.sched_fifo_priority, rt.mlockall, rt.cpu_affinity) \
+                if rt else hardened()
             try:
-                # one tick per plant step, at most 2 kHz: a 500 Hz plant ticks 4 times less
-                # often than the 2 kHz default, what a slow computer can keep up with
-                run_emulator_realtime(emu, bus, duration_s=1e9, tick_s=max(emu.h, 5e-4),
-                                      stop=stop, listener=sink, on_tick=until,
-                                      collector=collector)
+                with hardening as applied:
+                    log.info("emulator: real time (hardening: %s)", ", ".join(applied) or "none")
+                    # one tick per plant step, at most 2 kHz: a 500 Hz plant ticks 4 times
+                    # less often than the 2 kHz default, what a slow computer can keep up with
+                    run_emulator_realtime(emu, bus, duration_s=1e9, tick_s=max(emu.h, 5e-4),
+                                          stop=stop, listener=sink, on_tick=until,
+                                          collector=collector)
             finally:
                 if collector is not None:
                     collector.release()

@@ -23,9 +23,9 @@ import numpy as np
 
 import can_protocol as cp
 from can_protocol.collector import collector_for
+from can_protocol.hardening import hardened
 from can_protocol.timebase import WallClockRecording
 from firmware_py.runtime.core import ControllerCore
-from firmware_py.runtime.hardening import hardened
 from firmware_py.runtime.lockstep import LockstepServer
 from firmware_py.runtime.loop import run_realtime, send_frames
 from hil_bench.buses import make_bus

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from firmware_py.runtime.hardening import lower_priority
+from can_protocol.hardening import lower_priority
 from tests.monitor.helpers import synthetic_trace
 
 # the console started from the command line with its screen replaced by a probe that

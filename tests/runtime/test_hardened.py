@@ -10,7 +10,7 @@ import threading
 
 import pytest
 
-from firmware_py.runtime.hardening import hardened
+from can_protocol.hardening import hardened
 from hil_bench.hil.run import run_hil
 from hil_bench.hil.setup import scenario_with
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from can_protocol.hardening import harden
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError, build
-from firmware_py.runtime.hardening import harden
 from firmware_py.runtime.limits import TorqueLimiter
 from firmware_py.runtime.stats import LoopStatsWindow
 
