@@ -68,6 +68,7 @@ from can_protocol.ids import (
     split_frame_id,
 )
 from can_protocol.receiver import Receiver
+from can_protocol.routing import Router
 from can_protocol.sender import Sender
 
 __all__ = [
@@ -97,6 +98,7 @@ __all__ = [
     "MotorStatus",
     "PositionFix",
     "Receiver",
+    "Router",
     "RejectReason",
     "Sender",
     "Step",

@@ -26,13 +26,15 @@ Kernels: firmware_py/control/ball_robot_kernels.py.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from firmware_py.config.typed import require
 from firmware_py.control import ball_robot_kernels as K
+from firmware_py.control.ball_robot_period import BallRobotPeriod
 from firmware_py.control.basis import n_basis
 from firmware_py.control.circle import CircleReference
 from firmware_py.control.paths import REF_CIRCLE, PathReference
@@ -159,6 +161,18 @@ class BallRobotLaw:
                           self.bkind, self.border, self.nb, self.bparam, self.adaptive, self.dt,
                           self.rkind, self.rp, self.rtab, tau, znew, diag)
         return tau, znew, diag
+
+    def period_step(self, estimator: Any, limiter: Any, dt: float, meas: np.ndarray,
+                    fault: Callable[[str], None],
+                    advance: Callable[[float], None] | None = None) -> BallRobotPeriod | None:
+        """The law's own control period (``control.interface.period_step``): one compiled
+        call with the shell EKF when no live setpoints advance the reference
+        (:class:`~firmware_py.control.ball_robot_period.BallRobotPeriod`); else None, the
+        sampled period."""
+        if self.setpoints is not None or advance is not None \
+                or not BallRobotPeriod.fits(estimator):
+            return None
+        return BallRobotPeriod(self, estimator, limiter, dt, meas, fault)
 
     def desired_velocity(self, t: float, meas: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Step 1 of the cascade: ``omega_d = A_p^-1 (p_r' + K_p e_p + ahat^T phi)`` (3,),

@@ -1,12 +1,21 @@
-"""The law interface: measured-state layouts, fault codes and the ``Law`` protocol.
+"""The law interface: measured-state layouts, fault codes, the ``Law`` protocol and the
+period step through which the controller runs a law.
 
 A law keeps its configuration immutable and ALL mutable state in one flat float array ``z``,
 so ``step`` is a pure function ``(t, meas, z) -> (tau, z_new, diag)``. See docs/api-control.md.
+
+The controller runs a law one control period at a time through a :class:`PeriodStep`: the
+measured state from the estimator, the law's step, the final torque limits, the faults by
+reason. A law may build its own (``law.period_step(...)``, e.g. one compiled call for the
+whole period); :func:`period_step` falls back to :class:`SampledPeriod`, the same steps
+one call after the other, for any law that does not or cannot with that estimator.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+import math
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -14,7 +23,8 @@ __all__ = [
     "HOOP_S", "HOOP_PHI", "HOOP_THETA", "HOOP_DPHI", "HOOP_DTHETA", "HOOP_NMEAS",
     "BALL_X", "BALL_OMEGA", "BALL_Q", "BALL_DQ", "BALL_NMEAS",
     "FAULT_NONE", "FAULT_SINGULAR_GAIN", "FAULT_NONFINITE", "FAULT_CHART", "FAULT_ADAPT_BOUND",
-    "FAULT_REASONS", "fault_reason", "Law", "Reference",
+    "FAULT_REASONS", "fault_reason", "step_fault", "Law", "Reference", "PeriodStep",
+    "SampledPeriod", "period_step",
 ]
 
 # hoop measured state (5,): s [m], phi [rad], theta [rad], dphi [rad/s], dtheta [rad/s]
@@ -50,6 +60,20 @@ def fault_reason(code: float) -> str | None:
     return FAULT_REASONS.get(c, f"fault code {c}")
 
 
+def step_fault(tau_raw: np.ndarray, diag: np.ndarray) -> str | None:
+    """The controller's fault reason for one law step, or None: the law's fault code
+    (``diag[0]``) first, then a non-finite torque (docs/runtime.md, the fault table)."""
+    code = int(diag[0])
+    if code in (FAULT_SINGULAR_GAIN, FAULT_CHART):
+        return f"singularity:{fault_reason(code)}"
+    # a plain sum adds in the order np.sum does below 8 elements, at a fraction of the cost
+    if code == FAULT_NONFINITE or not math.isfinite(sum(np.asarray(tau_raw).tolist())):
+        return "law_nonfinite"
+    if code != 0:
+        return f"law_fault:{fault_reason(code)}"
+    return None
+
+
 class Reference(Protocol):
     """A reference trajectory; ``at(t)`` gives the row the law needs (docs/api-control.md)."""
 
@@ -61,7 +85,11 @@ class Reference(Protocol):
 
 
 class Law(Protocol):
-    """A control law over (time, measured state, law state)."""
+    """A control law over (time, measured state, law state).
+
+    Optionally also ``period_step(estimator, limiter, dt, meas, fault, advance)``: its own
+    :class:`PeriodStep` with that estimator, or None (:func:`period_step`).
+    """
 
     system: str
     dt: float
@@ -81,3 +109,85 @@ class Law(Protocol):
     def rate(
         self, t: float, meas: np.ndarray, z: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+class PeriodStep(Protocol):
+    """One control period of a law, from the estimator's state to the limited torque.
+
+    ``run(t)`` at law time ``t`` [s] writes the measured state into the buffer it was built
+    with and returns the limited torque (n_tau,), or None after calling its ``fault``
+    callback with the reason (the period then sends zero torque). ``z`` is the law's state
+    (kept only when the step succeeds), ``diag`` the last step's diagnostics; ``reset()``
+    starts the law again from ``law.reset()``.
+    """
+
+    z: np.ndarray
+    diag: np.ndarray
+
+    def reset(self) -> None: ...
+
+    def run(self, t: float) -> np.ndarray | None: ...
+
+
+class SampledPeriod:
+    """:class:`PeriodStep` of any law: ``estimator.measured_state``, its finiteness, the
+    optional ``advance(t)`` (live setpoints), ``law.step``, :func:`step_fault`, then
+    ``limiter.apply``.
+
+    Parameters
+    ----------
+    law : the law (``reset``, ``step``, ``diag_names``).
+    estimator : anything with ``measured_state(out) -> reason | None``.
+    limiter : the final clamp (``apply(tau, dt)``).
+    dt : control period [s].
+    meas : (12,) buffer the measured state is written into.
+    fault : ``fault(reason)``, called on a fault (the step returns None).
+    advance : called with ``t`` before the law's step, or None.
+    """
+
+    def __init__(self, law: Any, estimator: Any, limiter: Any, dt: float, meas: np.ndarray,
+                 fault: Callable[[str], None],
+                 advance: Callable[[float], None] | None = None) -> None:
+        self.law, self.estimator, self.limiter = law, estimator, limiter
+        self.dt, self.meas, self.fault, self.advance = dt, meas, fault, advance
+        self.z: np.ndarray = law.reset()
+        self.diag: np.ndarray = np.zeros(len(law.diag_names))
+
+    def reset(self) -> None:
+        """Start the law again from its fresh state."""
+        self.z = self.law.reset()
+
+    def run(self, t: float) -> np.ndarray | None:
+        """One period at law time ``t`` [s] (:class:`PeriodStep`)."""
+        meas = self.meas
+        # the estimator looked up on each call: its methods may be replaced (tests)
+        reason = self.estimator.measured_state(meas)
+        if reason is not None:
+            self.fault(reason)
+            return None
+        # NaN and inf propagate into the sum (a plain sum: numpy's costs microseconds)
+        if not math.isfinite(sum(meas.tolist())):
+            self.fault("estimator_nonfinite")
+            return None
+        if self.advance is not None:
+            self.advance(t)
+        tau_raw, z_new, diag = self.law.step(t, meas, self.z)
+        self.diag = diag
+        reason = step_fault(tau_raw, diag)
+        if reason is not None:
+            self.fault(reason)
+            return None
+        self.z = z_new
+        return self.limiter.apply(tau_raw, self.dt)
+
+
+def period_step(law: Any, estimator: Any, limiter: Any, dt: float, meas: np.ndarray,
+                fault: Callable[[str], None],
+                advance: Callable[[float], None] | None = None) -> PeriodStep:
+    """The period step of ``law`` with ``estimator``: the law's own when it builds one
+    (``law.period_step(estimator, limiter, dt, meas, fault, advance)`` not None), else a
+    :class:`SampledPeriod` (arguments as there)."""
+    own = getattr(law, "period_step", None)
+    step = own(estimator, limiter, dt, meas, fault, advance) if own is not None else None
+    return step if step is not None else SampledPeriod(law, estimator, limiter, dt, meas,
+                                                       fault, advance)

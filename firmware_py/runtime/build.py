@@ -12,14 +12,12 @@ from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError
-from firmware_py.control.ball_robot import BALL_ROBOT_DIAG, BallRobotLaw
-from firmware_py.control.interface import Law
+from firmware_py.control.interface import Law, period_step
 from firmware_py.estimation import ShellEstimator
 from firmware_py.estimation.fix import PositionFixFilter
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.limits import TorqueLimiter
 from firmware_py.runtime.passthrough import PassThroughEstimator
-from firmware_py.runtime.period import ball_robot_period
 
 __all__ = ["make_estimator", "shell_estimator", "warm_up"]
 
@@ -80,10 +78,8 @@ def warm_up(law: Law, config: ControllerConfig, rt: RuntimeConfig, dt: float,
     scratch.estimate()
     scratch.measured_state(np.zeros(12))
     TorqueLimiter(1.0, 1.0, 2).apply(np.zeros(2), dt)   # the limiter's kernel
-    if type(law) is BallRobotLaw and type(scratch) is ShellEstimator:
-        # the core's compiled period (runtime.period), on scratch arrays
-        ball_robot_period(scratch.ekf.nominal, scratch.q, scratch.dq, meas, 0.0,
-                          law.reset(), law.pv, law.gv, law.bkind, law.border, law.nb,
-                          law.bparam, law.adaptive, law.dt, law.rkind, law.rp, law.rtab,
-                          np.empty(2), np.empty(law.n_state), np.empty(len(BALL_ROBOT_DIAG)),
-                          np.zeros(2), 0.0, 1.0, np.empty(2))
+    # the law's period step with this estimator (its own compiled one, when it builds
+    # one), on scratch objects; a fault it finds on them is of no interest here
+    faults: list[str] = []
+    period_step(law, scratch, TorqueLimiter(1.0, 0.0, law.n_tau), dt, meas,
+                faults.append).run(0.0)

@@ -19,19 +19,20 @@ encode:
 
 Given the same frames at the same times, the frames out are bit-identical.
 
-The core is one object over four files: this one holds the state machine and the
-period (supervise, estimate, control, encode); :mod:`firmware_py.runtime.intake` the
-frame validation, the per-type handlers and the operator's commands;
-:mod:`firmware_py.runtime.output` the status/timing and exit frames;
-:mod:`firmware_py.runtime.build` the estimator's construction and the kernels' warm-up;
-:mod:`firmware_py.runtime.period` the compiled law side of a period (measured state, law,
-limits) for the shell EKF and the ``ball_robot`` law.
+The core is a composition of parts, each with its own state: the intake
+(:mod:`firmware_py.runtime.intake`: the routed receive, the per-type handlers and the
+period's samples), the status/setpoint reporter (:mod:`firmware_py.runtime.output`), the
+supervisor (:mod:`firmware_py.runtime.supervisor`), the estimator
+(:mod:`firmware_py.runtime.build`), the drive family (:mod:`firmware_py.drives`) and the
+law with its period step (:func:`firmware_py.control.interface.period_step`: the law's
+own when it builds one, e.g. the ``ball_robot`` law's compiled period). This module
+holds the state machine's side of a period and the operator's commands.
 """
 
 from __future__ import annotations
 
 import logging
-import math
+from typing import Any
 
 import can
 import numpy as np
@@ -41,22 +42,13 @@ from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
 from firmware_py.control import registry
-from firmware_py.control.ball_robot import BALL_ROBOT_DIAG, BallRobotLaw
-from firmware_py.control.interface import (
-    FAULT_CHART,
-    FAULT_NONFINITE,
-    FAULT_SINGULAR_GAIN,
-    fault_reason,
-)
+from firmware_py.control.interface import PeriodStep, period_step
 from firmware_py.drives import make_drives
-from firmware_py.estimation.estimator import ShellEstimator
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.build import make_estimator, warm_up
-from firmware_py.runtime.fixes import take_fixes
 from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
 from firmware_py.runtime.limits import TorqueLimiter
-from firmware_py.runtime.output import FrameOutput, reason_code
-from firmware_py.runtime.period import STAGE_LIMITED, STAGE_MEASURED, ball_robot_period
+from firmware_py.runtime.output import StatusReporter, reason_code
 from firmware_py.runtime.stats import LoopStats
 from firmware_py.runtime.supervisor import Supervisor
 
@@ -69,13 +61,18 @@ log = logging.getLogger(__name__)
 _STEP_OK, _STEP_FAULT = cp.StepStatus.OK, cp.StepStatus.FAULT
 
 
-class ControllerCore(FrameIntake, FrameOutput):
+class ControllerCore:
     """State machine + estimator + law + limits between two sets of CAN frames.
 
     Parameters
     ----------
     config : ControllerConfig
         The controller's view of a scenario file (``[runtime]`` optional, defaults).
+
+    Frames come in through :attr:`handle` / :attr:`handle_all` (the intake's routed
+    receive, bound here so that a frame costs one call) and go out of :meth:`tick`. The
+    drive family calls back :attr:`joint_sample`, :meth:`drive_fault`, :attr:`state`,
+    :attr:`sup` and :attr:`tx` (``firmware_py.drives.base``).
     """
 
     def __init__(self, config: ControllerConfig) -> None:
@@ -89,40 +86,66 @@ class ControllerCore(FrameIntake, FrameOutput):
         self.tx = cp.Sender(self.bus, own_node=self.bus.controller)
         self.rx = cp.Receiver(self.bus)
         self.motors = tuple(self.bus.motors)
-        self.law = registry.make_law(config, self.dt)
-        self.z = self.law.reset()
+        law = registry.make_law(config, self.dt)
         self.limiter = TorqueLimiter(self.rt.torque_limit_nm, self.rt.slew_limit_nm_per_s,
-                                     self.law.n_tau)
-        x0 = np.asarray(self.law.reference.at(0.0), dtype=float)[:5]
+                                     law.n_tau)
+        x0 = np.asarray(law.reference.at(0.0), dtype=float)[:5]
         self._estimator_start = (contact_to_quat(x0), x0[:2].copy())
         self.estimator = make_estimator(config, self.rt, self.dt, *self._estimator_start)
         self._has_run = False
         if self.rt.estimator == "passthrough":
             log.warning("estimator: pass-through (gyro integrated, no filtering)")
-        warm_up(self.law, config, self.rt, self.dt, x0)
+        warm_up(law, config, self.rt, self.dt, x0)
         # the motor-drive family ([drives] kind, firmware_py.drives): torques, arming,
         # the drives' own frames and faults, and streams of its own (start checks)
         self.drives = make_drives(config, self)
         self.sup = Supervisor(STREAMS + self.drives.streams, self.dt, self.rt.stale_periods,
                               self.rt.e2e_reject_limit, self.rt.e2e_window_periods,
                               self.rt.overrun_limit)
-        self._init_intake()
-        self._init_output()
-        self._fault_detail = 0
-        self._setpoint_logged = ""
-        self._t_run0 = 0.0
+        self.reporter = StatusReporter(self.rt.status_period_s, self.tx, self.rx, self.sup,
+                                       self.bus.controller, getattr(law, "setpoints", None),
+                                       self.estimator)
+        self.intake = FrameIntake(self.bus, self.rx, self.sup, self.drives, self._fault,
+                                  self._command, self._estop, self.reporter.handlers())
+        intake = self.intake
+        self.handle = intake.handle
+        self.handle_all = intake.handle_all
+        self.step_of = intake.step_of
+        self.joint_sample = intake.joint_sample
+        # commands to the drives queued between ticks; the next tick sends them first
+        self._events: list[can.Message] = []
         self._last_tick: float | None = None
         self.loop = LoopStats()
         self.overruns = 0
         self.bus_errors = 0
         self.ticks = 0
-        self.tau = np.zeros(self.law.n_tau)
+        self.tau = np.zeros(law.n_tau)
         self.meas = np.zeros(12)
-        self.diag = np.zeros(len(self.law.diag_names))
-        self._n_diag = len(BALL_ROBOT_DIAG)
-        self._period_law: BallRobotLaw | None = None
-        self._period_args: tuple = ()
-        self._tau_raw = np.empty(2)
+        self._law = law
+        self._period: PeriodStep = self._period_step(law)
+        self._run_period = self._period.run
+
+    # -- the law and its period step ----------------------------------------------------
+    @property
+    def law(self) -> Any:
+        """The law (``[law] kind``); setting another one builds its period step, which
+        continues from the current law state."""
+        return self._law
+
+    @law.setter
+    def law(self, law: Any) -> None:
+        z = self._period.z
+        self._law = law
+        self.reporter.setpoints = getattr(law, "setpoints", None)
+        self._period = self._period_step(law)
+        self._period.z = z
+        self._run_period = self._period.run
+
+    def _period_step(self, law: Any) -> PeriodStep:
+        rep = self.reporter
+        advance = rep.advance if rep.setpoints is not None else None
+        return period_step(law, self.estimator, self.limiter, self.dt, self.meas,
+                           self._fault, advance)
 
     # -- read-only views ----------------------------------------------------------------
     @property
@@ -135,29 +158,56 @@ class ControllerCore(FrameIntake, FrameOutput):
 
     @property
     def pending_step(self) -> tuple[int, float] | None:
-        return self._pending_step
+        return self.intake.pending_step
+
+    @property
+    def step_frame_id(self) -> int:
+        """Identifier of the bench's lock-step frame."""
+        return self.intake.step_frame_id
 
     @property
     def law_time(self) -> float:
         """Time since the law was (re)started [s]."""
-        return (self._last_tick or 0.0) - self._t_run0
+        return (self._last_tick or 0.0) - self.reporter.run_start
 
-    # -- faults and the shell's reports -------------------------------------------------
+    def announced_state(self) -> str:
+        """The state the status frame carries (``holding`` on setpoints with none live)."""
+        return self.reporter.announced_state()
+
+    # -- faults, commands and the shell's reports ---------------------------------------
     def _fault(self, reason: str, detail: int = 0) -> None:
         if self.sup.state not in ("fault", "estop"):
-            self._fault_detail = detail
+            self.reporter.fault_detail = detail
         self.sup.fault(reason)
 
-    def _log_setpoint_state(self, state: str, t: float) -> None:
-        # each change of the operator's reference once in the log (HOLDING on the bus)
-        self._setpoint_logged = state
-        if state == "driving":
-            log.info("setpoints: driving at t = %.3f s", t)
-        elif state == "braking":
-            log.info("setpoints: none for %.2f s at t = %.3f s: braking to rest (holding)",
-                     self._setpoints.timeout_s, t)
-        else:
-            log.info("setpoints: at rest, holding at t = %.3f s", t)
+    def drive_fault(self, reason: str, node: int) -> None:
+        """A fault named by the drive family (zero torque from the next tick)."""
+        self._fault(reason, detail=node)
+
+    def _command(self, command: cp.ArmCommand, now: float) -> None:
+        # an operator's ArmCmd: the state machine at once, the drives' frames next tick
+        sup = self.sup
+        if command == cp.ArmCommand.ARM:
+            latched = getattr(self.estimator, "fault_reason", None)
+            if latched and sup.state != "estop":
+                # arming would fault on the first running tick: say so now instead
+                log.warning("arm refused: estimator fault %s latched (restart the "
+                            "controller to re-initialise the estimator)", latched)
+            elif self.drives.may_arm(now) and sup.arm(now):
+                self._events.extend(self.drives.command(command, now))
+        elif command == cp.ArmCommand.DISARM:
+            sup.disarm()
+            self._events.extend(self.drives.command(command, now))
+        elif command == cp.ArmCommand.CLEAR_FAULT:
+            if sup.state == "fault":
+                sup.disarm()
+        elif command == cp.ArmCommand.RELEASE_ESTOP:
+            sup.release()
+            self._events.extend(self.drives.command(command, now))
+
+    def _estop(self, now: float) -> None:
+        self.sup.estop()
+        self._events.extend(self.drives.estop_frames(now))
 
     def report_bus_error(self, kind: str, now: float) -> None:
         """A send failed (``"enobufs"``, ``"bus_error"``): fault, zero torque from now on."""
@@ -174,6 +224,17 @@ class ControllerCore(FrameIntake, FrameOutput):
         """Loop statistics for the timing frame."""
         self.loop = stats
 
+    # -- frames besides the period's ----------------------------------------------------
+    def hello_frames(self, now: float) -> list[can.Message]:
+        """Status frames sent before the first lock-step step, so that the bench knows
+        the controller is listening (they do not change the state or the torques)."""
+        return self.reporter.hello(now, self.loop, self.overruns)
+
+    def shutdown_frames(self, now: float) -> list[can.Message]:
+        """Frames for a clean exit: zero torque (IDLE) and disarm the drives."""
+        self.sup.disarm()
+        return self.drives.shutdown_frames(now)
+
     # -- one control period -------------------------------------------------------------
     def tick(self, now: float) -> list[can.Message]:
         """Run one period at ``now`` [s]; return the frames to send, in order."""
@@ -186,25 +247,24 @@ class ControllerCore(FrameIntake, FrameOutput):
         if not self._has_run and sup.state == "ready" \
                 and getattr(self.estimator, "fault_reason", None):
             self._restart_estimator()
-        self._estimate(dt, now)
+        self.intake.feed(self.estimator, dt, now)
+        rep = self.reporter
         if sup.state == "armed":
             self._has_run = True
-            self.z = self.law.reset()
-            if self._setpoints is not None:
-                self._setpoints.reset()
-                self._setpoint_logged = self._setpoints.state
+            self._period.reset()
+            rep.start(now)
             self.limiter.reset()
-            self._t_run0 = now
             sup.start_running()
         tau = None
         if sup.state == "running":
             try:
-                tau = self._control(now)
+                tau = self._run_period(now - rep.run_start)
             except Exception as exc:  # noqa: BLE001 - no error of the law may end the loop
                 self._period_error("the law", exc)
         running = sup.state == "running"
+        n_tau = self._law.n_tau
         if tau is None or not running:
-            tau = np.zeros(self.law.n_tau)
+            tau = np.zeros(n_tau)
         if not running:
             self.limiter.reset()
         self.tau = tau
@@ -215,21 +275,16 @@ class ControllerCore(FrameIntake, FrameOutput):
         except Exception as exc:  # noqa: BLE001 - a torque the drive frames cannot carry
             self._period_error("the torque frames", exc)
             running = False
-            self.tau = tau = np.zeros(self.law.n_tau)
+            self.tau = tau = np.zeros(n_tau)
             self.limiter.reset()
             frames.extend(self.drives.torque_frames(tau.tolist(), False, now))
-        # the test of :meth:`_status`, here so that a tick without status frames builds no list
-        state = sup.state
-        if self._setpoints is not None:
-            state = self.announced_state()
-        if state != self._reported_state or not now - self._last_status < self._status_period:
-            frames.extend(self._status(now))
-        pending = self._pending_step
+        if rep.due(now):
+            frames.extend(rep.status(now, self.loop, self.overruns))
+        pending = self.intake.take_step()
         if pending is not None:
             faulted = sup.state in ("fault", "estop")
             status = _STEP_FAULT if faulted else _STEP_OK
             frames.append(self.tx.step_done(pending[0], status=status, timestamp=now))
-            self._pending_step = None
         return frames
 
     def _period_error(self, where: str, exc: Exception) -> None:
@@ -259,97 +314,7 @@ class ControllerCore(FrameIntake, FrameOutput):
         if state == "fault" and before != "fault":
             reason = sup.fault_reason or ""
             if reason.startswith("sensor_stale") and stale:
-                self._fault_detail = int(STREAM_FUNCTION[stale[0]])
+                self.reporter.fault_detail = int(STREAM_FUNCTION[stale[0]])
             elif reason.startswith("e2e"):
-                self._fault_detail = self._last_rejected_function
+                self.reporter.fault_detail = self.intake.last_rejected_function
         self._events.extend(self.drives.supervise(now, before, state))
-
-    def _estimate(self, dt: float, now: float) -> None:
-        est = self.estimator
-        imu = self._imu_new and self._gyro is not None and self._accel is not None
-        if imu and type(est) is ShellEstimator:
-            est.predict_update_imu(dt, self._gyro, self._accel, now)   # one kernel call
-        else:
-            est.predict(dt)
-            if imu:
-                est.update_imu(self._gyro, self._accel, now)
-        if self._enc_new:
-            est.update_encoders(self._q, self._dq, now)
-        if self._fixes:
-            take_fixes(est, self._fixes, now)
-        self._imu_new = False
-        self._enc_new = False
-
-    def _control(self, now: float) -> np.ndarray | None:
-        # None: a fault was raised, the tick sends zero torque. The law's measured state
-        # (x, omega, q, dq) comes straight from the estimator, without the full snapshot
-        # of ``estimate()`` (covariance, biases, health record), which the law never reads.
-        law = self.law
-        est = self.estimator
-        if type(law) is BallRobotLaw and type(est) is ShellEstimator and self._setpoints is None:
-            return self._control_ball_robot(now, law, est)
-        meas = self.meas
-        reason = est.measured_state(meas)
-        if reason is not None:
-            self._fault(reason)
-            return None
-        # NaN and inf propagate into the sum (a plain sum: numpy's costs microseconds)
-        if not math.isfinite(sum(meas.tolist())):
-            self._fault("estimator_nonfinite")
-            return None
-        gen = self._setpoints
-        if gen is not None:
-            gen.advance(now - self._t_run0)
-            if gen.state != self._setpoint_logged:
-                self._log_setpoint_state(gen.state, now - self._t_run0)
-        tau_raw, z_new, diag = law.step(now - self._t_run0, meas, self.z)
-        self.diag = diag
-        if self._law_fault(tau_raw, diag):
-            return None
-        self.z = z_new
-        return self.limiter.apply(tau_raw, self.dt)
-
-    def _law_fault(self, tau_raw: np.ndarray, diag: np.ndarray) -> bool:
-        # the law's fault code (diag[0]) and a non-finite torque, in this order
-        code = int(diag[0])
-        if code in (FAULT_SINGULAR_GAIN, FAULT_CHART):
-            self._fault(f"singularity:{fault_reason(code)}")
-            return True
-        # a plain sum adds in the order np.sum does below 8 elements, at a fraction of the cost
-        if code == FAULT_NONFINITE or not math.isfinite(sum(np.asarray(tau_raw).tolist())):
-            self._fault("law_nonfinite")
-            return True
-        if code != 0:
-            self._fault(f"law_fault:{fault_reason(code)}")
-            return True
-        return False
-
-    def _control_ball_robot(self, now: float, law: BallRobotLaw,
-                            est: ShellEstimator) -> np.ndarray | None:
-        # the shell EKF and the ball_robot law without live setpoints: the steps of the
-        # general path above in one compiled call (runtime.period), the faults as there
-        reason = est.fault_reason
-        if reason is not None:
-            self._fault(reason)
-            return None
-        if law is not self._period_law:
-            # the law's constant data, gathered once per law object
-            self._period_law = law
-            self._period_args = (law.pv, law.gv, law.bkind, law.border, law.nb, law.bparam,
-                                 law.adaptive, law.dt, law.rkind, law.rp, law.rtab)
-        tau_raw = self._tau_raw                # scratch: read only by the fault check below
-        z_new = np.empty(law.n_state)
-        diag = np.empty(self._n_diag)
-        tau = np.empty(2)
-        lim = self.limiter
-        stage = ball_robot_period(est.ekf.nominal, est.q, est.dq, self.meas, now - self._t_run0,
-                                  self.z, *self._period_args, tau_raw, z_new, diag, lim.prev,
-                                  lim.slew * self.dt, lim.tau_max, tau)
-        if stage == STAGE_MEASURED:
-            self._fault("estimator_nonfinite")
-            return None
-        self.diag = diag
-        if stage != STAGE_LIMITED and self._law_fault(tau_raw, diag):
-            return None
-        self.z = z_new
-        return tau

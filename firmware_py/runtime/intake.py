@@ -1,22 +1,20 @@
-"""Frames into :class:`~firmware_py.runtime.core.ControllerCore`: validation, the per-type
-handlers and the operator's commands.
+"""Frames into the controller: the routed receive, the per-type handlers and the samples
+they buffer for the next period.
 
-:class:`FrameIntake` is the part of the core that :meth:`~FrameIntake.handle` runs for
-each received frame: the E2E receiver validates it (integrity rejections feed the fault
-monitor), then one handler per frame type puts its values into preallocated buffers,
-which the next tick reads, and marks the stream fresh in the supervisor's table. Arm,
-disarm, clear and release act on the state machine at once and queue the matching
-commands to the drives for the next tick's frames.
-
-It is a base class of the core, not an object of its own, so that a frame costs one
-method call and the tick reads the buffers as the core's own attributes (the hot path
-has no extra indirection).
+:class:`FrameIntake` runs for each received frame (:attr:`FrameIntake.handle`, a
+:class:`can_protocol.Router`): a frame of the drive family's own framing goes to the
+family; the E2E receiver validates the others (integrity rejections feed the fault
+monitor), then one handler per frame type puts its values into preallocated buffers and
+marks the stream fresh in the supervisor's table. The next tick hands the buffered
+samples to the estimator (:meth:`FrameIntake.feed`). The operator's commands (ArmCmd,
+EStop) are handed on to the core at once; the Setpoint and TargetPoint frames to the
+handlers given for them (the status/setpoint reporter's).
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import can
@@ -26,11 +24,13 @@ import can_protocol as cp
 from can_protocol.codecs import CODECS
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.drives import family_class
+from firmware_py.estimation.estimator import ShellEstimator
+from firmware_py.runtime.fixes import take_fixes
 from firmware_py.runtime.supervisor import Supervisor
 
 __all__ = ["STREAMS", "STREAM_FUNCTION", "FrameIntake", "receive_filters"]
 
-# the core's logger: a rejected frame is logged under the name it always had
+# the core's logger: the controller's records under one name, whichever part writes them
 log = logging.getLogger("firmware_py.runtime.core")
 
 # the stateless Step decoder (step_of), without the public wrapper's extra call
@@ -70,75 +70,92 @@ def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None
 
 
 class FrameIntake:
-    """The receiving half of the controller core (a base class of ``ControllerCore``).
+    """The controller's receiving side and the samples of the current period.
 
-    Uses the core's ``bus``, ``motors``, ``rx``, ``tx``, ``sup`` and ``_fault``; owns the
-    state set up by :meth:`_init_intake`.
+    Parameters
+    ----------
+    bus : the bus's node numbers.
+    rx : the controller's E2E receiver.
+    sup : the supervisor: its freshness table (``last_seen``), ``rejected``, ``state``.
+    drives : the drive family (its contract handlers, raw ids and frames, ``seen``).
+    fault : ``fault(reason, detail)``, a fault found in a frame.
+    command : ``command(arm_command, now)``, an operator's ArmCmd addressed to us.
+    estop : ``estop(now)``, an E-stop from another node.
+    handlers : further handlers by frame type (the live setpoints').
+
+    :attr:`handle` and :attr:`handle_all` take frames (the router's bound methods);
+    :meth:`feed` hands the period's samples to the estimator; :meth:`take_step` the
+    period's lock-step frame; :meth:`joint_sample` is the drive family's way in.
     """
 
-    # set by ControllerCore.__init__ before _init_intake
-    bus: cp.BusConfig
-    motors: tuple[int, ...]
-    rx: cp.Receiver
-    tx: cp.Sender
-    sup: Supervisor
-    drives: Any
-    _fault: Callable[..., None]
-
-    def _init_intake(self) -> None:
-        self._step_id = cp.frame_id(self.bus, cp.Function.STEP, self.bus.bench)
-        self._bench = self.bus.bench
+    def __init__(self, bus: cp.BusConfig, rx: cp.Receiver, sup: Supervisor, drives: Any,
+                 fault: Callable[[str, int], None], command: Callable[[cp.ArmCommand, float],
+                                                                       None],
+                 estop: Callable[[float], None],
+                 handlers: Mapping[type, Callable[[Any, float], None]] = ()) -> None:
+        self._bus = bus
+        self._sup = sup
+        self._fault = fault
+        self._command = command
+        self._estop = estop
+        self._step_id = cp.frame_id(bus, cp.Function.STEP, bus.bench)
+        self._bench = bus.bench
         # the latest IMU sample (None until one arrived) and its preallocated buffers
-        self._gyro: np.ndarray | None = None
-        self._accel: np.ndarray | None = None
+        self.gyro: np.ndarray | None = None
+        self.accel: np.ndarray | None = None
         self._gyro_buf = np.zeros(3)
         self._accel_buf = np.zeros(3)
-        self._last_seen = self.sup.last_seen
-        self._encoder_slot = {n: (j, f"encoder_{j}") for j, n in enumerate(self.motors)}
-        handlers = {cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
-                    cp.Encoder: self._take_encoder, cp.Step: self._take_step,
-                    cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
-                    cp.MotorStatus: self._take_motor_status,
-                    cp.Setpoint: self._take_setpoint, cp.PositionFix: self._take_fix,
-                    cp.TargetPoint: self._take_target}
-        drives = self.drives
+        self._last_seen = sup.last_seen
+        self._encoder_slot = {n: (j, f"encoder_{j}") for j, n in enumerate(bus.motors)}
+        # the joint samples (model coordinates) and the new-sample flags, cleared by feed
+        self.q = np.zeros(2)
+        self.dq = np.zeros(2)
+        self._imu_new = False
+        self._enc_new = False
+        self._motor_seen: dict[int, float] = getattr(drives, "seen", {})
+        #: the function code of the last integrity rejection (a fault's detail)
+        self.last_rejected_function = 0
+        self._pending_step: tuple[int, float] | None = None
+        # position fixes since the last feed: (x, y, std, capture time on the core's clock)
+        self._fixes: list[tuple[float, float, float, float]] = []
+        table = {cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
+                 cp.Encoder: self._take_encoder, cp.Step: self._take_step,
+                 cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
+                 cp.MotorStatus: self._take_motor_status, cp.PositionFix: self._take_fix}
+        table.update(handlers)
         if not drives.native:
             # the contract's motor frames are not the drives' language: not consumed
-            del handlers[cp.Encoder], handlers[cp.MotorStatus]
-        handlers.update(drives.contract_handlers())
-        dispatcher = cp.Dispatcher(handlers)
-        self._dispatch = dispatcher.route
-        self._decode = self.rx.decode
-        # per id of the contract: its stream's accepting decoder and the handler of its
-        # frame type (None: decoded, counted, dropped). A frame it accepts skips the
-        # receiver's look-up and the type dispatch; any other takes the full path
-        self._routes = self.rx.routes(dispatcher.handler_for)
-        # ids of the family's own framing, handed to it before the contract's receiver
-        self._drive_ids = drives.raw_ids
-        self._drive_ext = drives.raw_extended
-        # new-sample flags, cleared by the tick that hands the samples to the estimator
-        self._imu_new = False
-        self._q = np.zeros(2)
-        self._dq = np.zeros(2)
-        self._enc_new = False
-        self._motor_seen: dict[int, float] = getattr(self.drives, "seen", {})
-        self._last_rejected_function = 0
-        self._pending_step: tuple[int, float] | None = None
-        # position fixes since the last tick: (x, y, std, capture time on the core's clock)
-        self._fixes: list[tuple[float, float, float, float]] = []
-        # commands to the drives queued between ticks; the next tick sends them first
-        self._events: list[can.Message] = []
+            del table[cp.Encoder], table[cp.MotorStatus]
+        table.update(drives.contract_handlers())
+        #: the routed receive (can_protocol.routing): the family's own ids first
+        self.router = cp.Router(rx, table, self._rejected, raw_ids=drives.raw_ids,
+                                raw_extended=drives.raw_extended, raw=drives.handle_raw)
+        self.handle = self.router.handle
+        self.handle_all = self.router.handle_all
 
+    # -- the lock-step frame ------------------------------------------------------------
     @property
     def step_frame_id(self) -> int:
         """Identifier of the bench's lock-step frame (the only id :meth:`step_of` accepts)."""
         return self._step_id
 
+    @property
+    def pending_step(self) -> tuple[int, float] | None:
+        """(step index, virtual time [s]) of the lock-step frame taken since the last
+        :meth:`take_step`, or None."""
+        return self._pending_step
+
+    def take_step(self) -> tuple[int, float] | None:
+        """:attr:`pending_step`, cleared (the tick answers it)."""
+        pending = self._pending_step
+        self._pending_step = None
+        return pending
+
     def step_of(self, msg: can.Message) -> tuple[int, float] | None:
         """(step index, virtual time [s]) if ``msg`` is a valid lock-step frame, else None.
 
         Stateless (no counter check): the shell uses it to learn a step's time before
-        handing the step's frames to :meth:`handle`.
+        handing the step's frames to :attr:`handle`.
         """
         if msg.arbitration_id != self._step_id or msg.is_extended_id:
             return None
@@ -148,53 +165,45 @@ class FrameIntake:
             return None
         return step.step_index, step.virtual_time_us * 1e-6
 
-    def handle(self, msg: can.Message, now: float) -> None:
-        """Validate and take one received frame (``now`` = receive time [s])."""
-        self.handle_all((msg,), now)
+    # -- once per period ----------------------------------------------------------------
+    def feed(self, est: Any, dt: float, now: float) -> None:
+        """Predict ``est`` over ``dt`` [s] and hand it the samples since the last feed."""
+        imu = self._imu_new and self.gyro is not None and self.accel is not None
+        if imu and type(est) is ShellEstimator:
+            est.predict_update_imu(dt, self.gyro, self.accel, now)   # one kernel call
+        else:
+            est.predict(dt)
+            if imu:
+                est.update_imu(self.gyro, self.accel, now)
+        if self._enc_new:
+            est.update_encoders(self.q, self.dq, now)
+        if self._fixes:
+            take_fixes(est, self._fixes, now)
+        self._imu_new = False
+        self._enc_new = False
 
-    def handle_all(self, msgs: Iterable[can.Message], now: float) -> None:
-        """:meth:`handle` each of ``msgs`` in order, all at ``now`` (a lock-step period's
-        frames), the tables looked up once for them. A frame of the drive family's own
-        framing goes to the family; a frame its stream's decoder accepts
-        (``Receiver.routes``) to its handler; any other through the receiver's general
-        path, which finds and counts the rejection."""
-        drive_ids, drive_ext = self._drive_ids, self._drive_ext
-        get, slow = self._routes.get, self._handle_checked
-        for msg in msgs:
-            fid = msg.arbitration_id
-            if fid in drive_ids and msg.is_extended_id == drive_ext:
-                self.drives.handle_raw(msg, now)
-                continue
-            route = get(fid)
-            if route is not None:
-                value = route[0](msg)
-                if value is not None:
-                    take = route[1]
-                    if take is not None:
-                        take(value, now)
-                    continue
-            slow(msg, now)
+    def joint_sample(self, j: int, q: float, dq: float, now: float) -> None:
+        """Joint ``j``'s angle [rad] and rate [rad/s] in the model's coordinates (from a
+        drive family's own frames)."""
+        self.q[j] = q
+        self.dq[j] = dq
+        self._enc_new = True
+        self._last_seen[f"encoder_{j}"] = now
 
-    def _handle_checked(self, msg: can.Message, now: float) -> None:
-        # the receiver's full path: the value, or the rejection found and counted
-        try:
-            value = self._decode(msg)
-        except cp.FrameRejected as exc:
-            if exc.reason.integrity:
-                self._last_rejected_function = int(exc.function) if exc.function is not None else 0
-                self.sup.rejected(exc.reason.value, now)
-                log.debug("rejected %s", exc)
-            return
-        self._dispatch(value, now)
+    # -- the router's rejections and the per-type handlers ------------------------------
+    def _rejected(self, exc: cp.FrameRejected, now: float) -> None:
+        self.last_rejected_function = int(exc.function) if exc.function is not None else 0
+        self._sup.rejected(exc.reason.value, now)
+        log.debug("rejected %s", exc)
 
-    # the per-type handlers of :meth:`handle`; sensor values go into preallocated buffers
-    # (the estimator copies what it keeps), freshness straight into the supervisor's table
+    # sensor values go into preallocated buffers (the estimator copies what it keeps),
+    # freshness straight into the supervisor's table
     def _take_gyro(self, value: cp.ImuGyro, now: float) -> None:
         g = self._gyro_buf
         g[0] = value.wx
         g[1] = value.wy
         g[2] = value.wz
-        self._gyro = g
+        self.gyro = g
         self._imu_new = True
         self._last_seen["imu_gyro"] = now
 
@@ -203,87 +212,38 @@ class FrameIntake:
         a[0] = value.ax
         a[1] = value.ay
         a[2] = value.az
-        self._accel = a
+        self.accel = a
         self._last_seen["imu_accel"] = now
 
     def _take_encoder(self, value: cp.Encoder, now: float) -> None:
         slot = self._encoder_slot.get(value.node)
         if slot is not None:
             j, stream = slot
-            self._q[j] = value.angle_rad
-            self._dq[j] = value.velocity_rad_s
+            self.q[j] = value.angle_rad
+            self.dq[j] = value.velocity_rad_s
             self._enc_new = True
             self._last_seen[stream] = now
 
     def _take_fix(self, value: cp.PositionFix, now: float) -> None:
-        if value.node == self.bus.localizer:
+        if value.node == self._bus.localizer:
             self._fixes.append((value.x_m, value.y_m, cp.fix_std_m(value.quality),
                                 now - value.age_s))
 
     def _take_step(self, value: cp.Step, now: float) -> None:
-        if value.node == self.bus.bench:
+        if value.node == self._bench:
             self._pending_step = (value.step_index, value.virtual_time_us * 1e-6)
 
-    def _take_setpoint(self, value: cp.Setpoint, now: float) -> None:
-        # velocity setpoints drive a [reference] kind = "setpoint" law while running only
-        # (the law's clock starts at the release); other modes are reserved
-        gen = getattr(self.law, "setpoints", None)
-        if (gen is not None and value.node == self.bus.controller and value.mode == 0
-                and self.sup.state == "running"):
-            gen.command(now - self._t_run0, value.vx, value.vy)
-
-    def _take_target(self, value: cp.TargetPoint, now: float) -> None:
-        # a target point for the same law, while running only (a destination: no timeout)
-        gen = getattr(self.law, "setpoints", None)
-        if gen is not None and value.node == self.bus.controller and self.sup.state == "running":
-            gen.target(now - self._t_run0, value.x_m, value.y_m, value.speed)
-
     def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
-        if value.node == self.bus.controller:
+        if value.node == self._bus.controller:
             self._command(value.command, now)
 
     def _take_estop(self, value: cp.EStop, now: float) -> None:
-        if value.node != self.bus.controller:
-            self.sup.estop()
-            self._events.extend(self.drives.estop_frames(now))
+        if value.node != self._bus.controller:
+            self._estop(now)
 
     def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
         if value.node in self._motor_seen:
             self._motor_seen[value.node] = now
-            if value.state in _DRIVE_DOWN and self.sup.state in ("armed", "running"):
+            if value.state in _DRIVE_DOWN and self._sup.state in ("armed", "running"):
                 self._fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
-                            detail=value.node)
-
-    def _command(self, command: cp.ArmCommand, now: float) -> None:
-        if command == cp.ArmCommand.ARM:
-            latched = getattr(self.estimator, "fault_reason", None)
-            if latched and self.sup.state != "estop":
-                # arming would fault on the first running tick: say so now instead
-                log.warning("arm refused: estimator fault %s latched (restart the "
-                            "controller to re-initialise the estimator)", latched)
-            elif self.drives.may_arm(now) and self.sup.arm(now):
-                self._to_motors(cp.ArmCommand.ARM, now)
-        elif command == cp.ArmCommand.DISARM:
-            self.sup.disarm()
-            self._to_motors(cp.ArmCommand.DISARM, now)
-        elif command == cp.ArmCommand.CLEAR_FAULT:
-            if self.sup.state == "fault":
-                self.sup.disarm()
-        elif command == cp.ArmCommand.RELEASE_ESTOP:
-            self.sup.release()
-            self._to_motors(cp.ArmCommand.RELEASE_ESTOP, now)
-
-    def _to_motors(self, command: cp.ArmCommand, now: float) -> None:
-        self._events.extend(self.drives.command(command, now))
-
-    # the drive family's calls back into the core (firmware_py.drives.base)
-    def joint_sample(self, j: int, q: float, dq: float, now: float) -> None:
-        """Joint ``j``'s angle [rad] and rate [rad/s] in the model's coordinates."""
-        self._q[j] = q
-        self._dq[j] = dq
-        self._enc_new = True
-        self._last_seen[f"encoder_{j}"] = now
-
-    def drive_fault(self, reason: str, node: int) -> None:
-        """A fault named by the drive family (zero torque from the next tick)."""
-        self._fault(reason, detail=node)
+                            value.node)

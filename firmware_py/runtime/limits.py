@@ -56,7 +56,7 @@ class TorqueLimiter:
         self.slew = float(slew)
         self._n = n
         #: the previous output (n,), updated in place by :func:`limit_kernel`; the core's
-        #: compiled period (``runtime.period``) limits into it too
+        #: law's compiled period (``control.ball_robot_period``) limits into it too
         self.prev = np.zeros(n)
 
     def reset(self) -> None:

@@ -79,9 +79,6 @@ class Supervisor:
         limit = self.stale_s
         return [s for s in self.streams if now - seen[s] > limit]
 
-    def all_fresh(self, now: float) -> bool:
-        return not self.stale_streams(now)
-
     # -- commands -----------------------------------------------------------------------
     def arm(self, now: float) -> bool:
         """Explicit arm command; returns whether it was accepted."""

@@ -1,5 +1,5 @@
-"""The controller's receive path by id (``FrameIntake.handle`` / ``handle_all`` through
-``Receiver.routes``) against the receiver's general path: the same frames out, the same
+"""The controller's receive path by id (the intake's ``can_protocol.Router``: ``handle`` /
+``handle_all`` through ``Receiver.routes``) against the receiver's general path: the same frames out, the same
 rejections, the same state, also for corrupted, repeated and foreign frames."""
 
 from __future__ import annotations
@@ -46,10 +46,12 @@ def _mutated(frames: list[can.Message], step_id: int, seed: int) -> list[can.Mes
 
 
 def _snapshot(core: ControllerCore) -> tuple:
+    intake = core.intake
     return (core.state, core.fault_reason, core.rx.accepted, core.rx.rejections,
-            core._q.tolist(), core._dq.tolist(), core._gyro_buf.tolist(),
-            core._accel_buf.tolist(), dict(core.sup.last_seen), core._pending_step,
-            core._last_rejected_function)
+            intake.q.tolist(), intake.dq.tolist(),
+            None if intake.gyro is None else intake.gyro.tolist(),
+            None if intake.accel is None else intake.accel.tolist(),
+            dict(core.sup.last_seen), core.pending_step, intake.last_rejected_function)
 
 
 def test_the_routed_receive_path_is_the_general_one() -> None:
@@ -65,7 +67,7 @@ def test_the_routed_receive_path_is_the_general_one() -> None:
     frames = _mutated([m for m in res.frames if m.arbitration_id in to_controller], step_id, seed=5)
     routed = ControllerCore(scenario.controller)
     general = ControllerCore(scenario.controller)
-    general._routes = {}                   # every frame through the receiver's decode
+    general.intake.router.routes.clear()   # every frame through the receiver's decode
     server = LockstepServer(routed)        # handle_all per step
     steps = 0
     pending: list[can.Message] = []

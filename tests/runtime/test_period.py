@@ -1,4 +1,5 @@
-"""The compiled control period (runtime.period) against the calls it replaces."""
+"""The ball robot law's compiled control period (control.ball_robot_period) against the
+calls it replaces."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pytest
 from firmware_py.control.ball_robot import BALL_ROBOT_DIAG
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.limits import TorqueLimiter
-from firmware_py.runtime.period import (
+from firmware_py.control.ball_robot_period import (
     STAGE_LAW,
     STAGE_LIMITED,
     STAGE_MEASURED,
