@@ -147,6 +147,16 @@ class ControllerCore:
         return period_step(law, self.estimator, self.limiter, self.dt, self.meas,
                            self._fault, advance)
 
+    @property
+    def diag(self) -> np.ndarray:
+        """The law's diagnostics of the last step (``law.diag_names``)."""
+        return self._period.diag
+
+    @property
+    def z(self) -> np.ndarray:
+        """The law's state."""
+        return self._period.z
+
     # -- read-only views ----------------------------------------------------------------
     @property
     def state(self) -> str:

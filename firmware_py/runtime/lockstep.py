@@ -47,7 +47,7 @@ class LockstepServer:
         # a frame with another id is no step frame: it is queued without the core's
         # step_of call (most frames of a period)
         self._step_id = getattr(core, "step_frame_id", None)
-        # a core that takes a period's frames in one call (FrameIntake.handle_all)
+        # a core that takes a period's frames in one call (its intake's Router.handle_all)
         self._handle_all = getattr(core, "handle_all", None)
 
     def feed(self, msg: can.Message) -> list[can.Message] | None:
