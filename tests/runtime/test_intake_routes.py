@@ -1,7 +1,7 @@
 """The controller's receive path by id (the intake's ``can_protocol.Router``: ``handle``
 and ``handle_all`` through ``Receiver.routes``) against the receiver's general path: the
-same frames out, the same
-rejections, the same state, also for corrupted, repeated and foreign frames."""
+same frames out, the same rejections, the same state, also for corrupted, repeated and
+foreign frames."""
 
 from __future__ import annotations
 

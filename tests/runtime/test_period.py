@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from firmware_py.control.ball_robot import BALL_ROBOT_DIAG
-from firmware_py.runtime.core import ControllerCore
-from firmware_py.runtime.limits import TorqueLimiter
 from firmware_py.control.ball_robot_period import (
     STAGE_LAW,
     STAGE_LIMITED,
     STAGE_MEASURED,
     ball_robot_period,
 )
+from firmware_py.runtime.core import ControllerCore
+from firmware_py.runtime.limits import TorqueLimiter
 from hil_bench.hil.setup import scenario_with
 
 
