@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import can_protocol as cp
-from firmware_py.control.ball_robot_period import BallRobotPeriod
+from firmware_py.control.ball_robot_period import BallRobotPeriod, ball_robot_period
 from firmware_py.control.interface import SampledPeriod, period_step
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.intake import STREAMS, FrameIntake
@@ -81,6 +81,8 @@ def test_period_step_takes_the_law_s_own_or_the_sampled_one(core_config) -> None
     other = PassThroughEstimator(0.2, (1.0, 0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0))
     assert type(period_step(law, other, lim, core.dt, meas, fault)) is SampledPeriod
     assert type(period_step(FakeLaw(law), est, lim, core.dt, meas, fault)) is SampledPeriod
+    # the build's warm-up ran the law's own period: its kernel is compiled (or loaded)
+    assert ball_robot_period.signatures
 
 
 def test_the_compiled_and_the_sampled_period_agree_bit_for_bit(core_config) -> None:
