@@ -90,6 +90,7 @@ class Router:
         """Route each of ``msgs`` in order, all at ``now`` (the tables looked up once)."""
         raw_ids, raw_ext, raw = self._raw_ids, self._raw_ext, self._raw
         get, slow = self.routes.get, self._checked
+        # handle's steps written out in the loop: a frame of the batch costs no call of its own
         for msg in msgs:
             fid = msg.arbitration_id
             if fid in raw_ids and msg.is_extended_id == raw_ext:

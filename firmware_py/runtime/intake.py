@@ -89,10 +89,10 @@ class FrameIntake:
     """
 
     def __init__(self, bus: cp.BusConfig, rx: cp.Receiver, sup: Supervisor, drives: Any,
-                 fault: Callable[[str, int], None], command: Callable[[cp.ArmCommand, float],
-                                                                       None],
+                 fault: Callable[[str, int], None],
+                 command: Callable[[cp.ArmCommand, float], None],
                  estop: Callable[[float], None],
-                 handlers: Mapping[type, Callable[[Any, float], None]] = ()) -> None:
+                 handlers: Mapping[type, Callable[[Any, float], None]] | None = None) -> None:
         self._bus = bus
         self._sup = sup
         self._fault = fault
@@ -122,7 +122,7 @@ class FrameIntake:
                  cp.Encoder: self._take_encoder, cp.Step: self._take_step,
                  cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
                  cp.MotorStatus: self._take_motor_status, cp.PositionFix: self._take_fix}
-        table.update(handlers)
+        table.update(handlers or {})
         if not drives.native:
             # the contract's motor frames are not the drives' language: not consumed
             del table[cp.Encoder], table[cp.MotorStatus]
