@@ -5,12 +5,14 @@ handler, any other through the receiver's general path, integrity rejections to
 
 from __future__ import annotations
 
+import doctest
 import random
 
 import can
 import pytest
 
 import can_protocol as cp
+from can_protocol import routing
 
 CFG = cp.BusConfig()
 
@@ -114,3 +116,8 @@ def test_handle_handle_all_and_the_general_path_agree() -> None:
     assert {s[0] for s in one.seen} == {"gyro", "arm", "reject"}
     assert one.rx.rejections == general.rx.rejections == many.rx.rejections
     assert one.rx.accepted == general.rx.accepted == many.rx.accepted > 200
+
+
+def test_module_doctest() -> None:
+    failed, attempted = doctest.testmod(routing)
+    assert attempted > 0 and failed == 0
