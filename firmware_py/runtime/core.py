@@ -290,11 +290,13 @@ class ControllerCore:
             frames.extend(self.drives.torque_frames(tau.tolist(), False, now))
         if rep.due(now):
             frames.extend(rep.status(now, self.loop, self.overruns))
-        pending = self.intake.take_step()
+        intake = self.intake
+        pending = intake.pending_step
         if pending is not None:
             faulted = sup.state in ("fault", "estop")
             status = _STEP_FAULT if faulted else _STEP_OK
             frames.append(self.tx.step_done(pending[0], status=status, timestamp=now))
+            intake.pending_step = None
         return frames
 
     def _period_error(self, where: str, exc: Exception) -> None:

@@ -84,7 +84,7 @@ class FrameIntake:
     handlers : further handlers by frame type (the live setpoints').
 
     :attr:`handle` and :attr:`handle_all` take frames (the router's bound methods);
-    :meth:`feed` hands the period's samples to the estimator; :meth:`take_step` the
+    :meth:`feed` hands the period's samples to the estimator; :attr:`pending_step` is the
     period's lock-step frame; :meth:`joint_sample` is the drive family's way in.
     """
 
@@ -115,7 +115,9 @@ class FrameIntake:
         self._motor_seen: dict[int, float] = getattr(drives, "seen", {})
         #: the function code of the last integrity rejection (a fault's detail)
         self.last_rejected_function = 0
-        self._pending_step: tuple[int, float] | None = None
+        #: (step index, virtual time [s]) of the lock-step frame taken since the last
+        #: tick, or None; the tick that answers it sets it back to None
+        self.pending_step: tuple[int, float] | None = None
         # position fixes since the last feed: (x, y, std, capture time on the core's clock)
         self._fixes: list[tuple[float, float, float, float]] = []
         table = {cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
@@ -138,18 +140,6 @@ class FrameIntake:
     def step_frame_id(self) -> int:
         """Identifier of the bench's lock-step frame (the only id :meth:`step_of` accepts)."""
         return self._step_id
-
-    @property
-    def pending_step(self) -> tuple[int, float] | None:
-        """(step index, virtual time [s]) of the lock-step frame taken since the last
-        :meth:`take_step`, or None."""
-        return self._pending_step
-
-    def take_step(self) -> tuple[int, float] | None:
-        """:attr:`pending_step`, cleared (the tick answers it)."""
-        pending = self._pending_step
-        self._pending_step = None
-        return pending
 
     def step_of(self, msg: can.Message) -> tuple[int, float] | None:
         """(step index, virtual time [s]) if ``msg`` is a valid lock-step frame, else None.
@@ -231,7 +221,7 @@ class FrameIntake:
 
     def _take_step(self, value: cp.Step, now: float) -> None:
         if value.node == self._bench:
-            self._pending_step = (value.step_index, value.virtual_time_us * 1e-6)
+            self.pending_step = (value.step_index, value.virtual_time_us * 1e-6)
 
     def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
         if value.node == self._bus.controller:

@@ -193,7 +193,7 @@ def test_the_intake_hands_commands_on_and_counts_rejections() -> None:
     assert seen["command"] == [(cp.ArmCommand.ARM, 0.1)] and seen["estop"] == [0.2]
     assert sup.rejections_total == 1
     assert intake.last_rejected_function == int(cp.Function.IMU_GYRO)
-    assert intake.take_step() == (7, 0.04) and intake.take_step() is None
+    assert intake.pending_step == (7, 0.04)
 
 
 # -- the status/setpoint reporter ----------------------------------------------------------
