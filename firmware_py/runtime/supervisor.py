@@ -114,9 +114,6 @@ class Supervisor:
                 total += end - max(end - length, since)
         return total
 
-    def all_fresh(self, now: float) -> bool:
-        return not self.stale_streams(now)
-
     # -- commands -----------------------------------------------------------------------
     def arm(self, now: float) -> bool:
         """Explicit arm command; returns whether it was accepted."""
