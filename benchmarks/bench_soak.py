@@ -16,7 +16,9 @@ default priority) and the collector policy (``[runtime] collector``). Per run on
 line: the torque-frame intervals of the controller's trace (p50, p99, p99.9, max and a
 histogram), overruns and pauses its status frames and log reported, the collector's
 passes while RUNNING and the longest, the controller's faults, and its resident memory
-sampled every second with the slope of a straight-line fit after the first 30 s [MB/h].
+sampled every second with the slope of a straight-line fit after the first 30 s [MB/h],
+and each torque-frame gap over 8 ms set against the hypervisor's steal (as ``demo
+--steal`` below).
 
 ``demo``: ``hil-bench demo --realtime`` ``--runs`` times (controller and emulator in one
 process), at the default scheduler and (``--schedule fifo``) with the scenario's
@@ -113,13 +115,18 @@ def rss_mb(pid: int) -> float | None:
     return None
 
 
-def torque_intervals_ms(trace: Path) -> np.ndarray:
-    """Intervals between the controller's torque frames to motor 0, as it recorded them."""
+def torque_stamps(trace: Path) -> np.ndarray:
+    """Wall-clock stamps [s] of the controller's torque frames to motor 0, as it recorded
+    them."""
     cfg = cp.BusConfig()
     torque_id = cp.frame_id(cfg, cp.Function.TORQUE_CMD, cfg.motors[0])
-    stamps = [m.timestamp for m in can.LogReader(str(trace))
-              if not m.is_rx and m.arbitration_id == torque_id]
-    return np.diff(np.array(stamps)) * 1e3
+    return np.array([m.timestamp for m in can.LogReader(str(trace))
+                     if not m.is_rx and m.arbitration_id == torque_id])
+
+
+def torque_intervals_ms(trace: Path) -> np.ndarray:
+    """Intervals between the controller's torque frames to motor 0, as it recorded them."""
+    return np.diff(torque_stamps(trace)) * 1e3
 
 
 def histogram(dt_ms: np.ndarray) -> dict[str, int]:
@@ -162,6 +169,7 @@ def pair_run(config: Path, seconds: float, schedule: str, neighbour: bool,
                                 str(seconds + 120.0)], stdout=emu_out,
                                stderr=subprocess.STDOUT)
         samples: list[tuple[float, float]] = []
+        sampler = steal_sampler(seconds + 120.0)
         try:
             ctl = subprocess.Popen([str(_BIN / "firmware-py"), "-v", "run", "--config",
                                     str(config), "--realtime", *bus, "--duration",
@@ -179,6 +187,8 @@ def pair_run(config: Path, seconds: float, schedule: str, neighbour: bool,
             if spinner is not None:
                 spinner.kill()
                 spinner.wait()
+            sampler.terminate()
+            moves = np.array([float(x) for x in sampler.communicate()[0].split()])
     text = ctl_log.read_text()
     row: dict = {"controller_rc": rc,
                  "controller_faults": re.findall(r"fault: (\S+) \(state (\w+)\)", text)}
@@ -200,7 +210,11 @@ def pair_run(config: Path, seconds: float, schedule: str, neighbour: bool,
     figures = controller_figures(trace)
     row |= {k: figures.get(k) for k in ("final_state", "final_fault", "ran", "overruns",
                                          "fault_after_last_rx_s", "status_jitter_max_us_max")}
-    dt = torque_intervals_ms(trace)
+    stamps = torque_stamps(trace)
+    dt = np.diff(stamps) * 1e3
+    if len(dt) > 1:
+        row["steal_moves"] = int(len(moves))
+        row["torque_gaps_over_8ms"] = gaps_against_steal(stamps, moves)
     if len(dt):
         row |= {"torque_frames": int(len(dt) + 1),
                 "torque_interval_ms_p50": round(float(np.percentile(dt, 50)), 3),
