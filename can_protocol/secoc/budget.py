@@ -33,7 +33,7 @@ from can_protocol.budget import (
     fd_frame_time_s,
     schedule,
 )
-from can_protocol.ids import BusConfig, Function, split_frame_id
+from can_protocol.ids import BusConfig, split_frame_id
 from can_protocol.secoc.contract import AUTH_FUNCTIONS, Scheme, auth_table, window_periods
 
 __all__ = [
