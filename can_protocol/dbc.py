@@ -166,6 +166,8 @@ def render_dbc(config: BusConfig) -> str:
         msg.frame_id = frame_id(config, function, new_node)
         did = data_id(function, new_node)
         msg.dbc.attributes["E2EDataID"].value = did
+        if "SecOCDataID" in msg.dbc.attributes:  # the function-major id, in any layout
+            msg.dbc.attributes["SecOCDataID"].value = int(function) << 6 | new_node
         msg.comment = re.sub(r"node id \d+, E2E data ID 0x[0-9A-F]{2}",
                              f"node id {new_node}, E2E data ID 0x{did:02X}", msg.comment)
     return db.as_dbc_string()

@@ -90,16 +90,18 @@ class RxFreshness:
     with message counter 0 is the first one accepted.
     """
 
-    __slots__ = ("latest", "window")
+    __slots__ = ("latest", "trip", "window")
 
     def __init__(self, window: int = 16) -> None:
         if window < 1:
             raise ValueError("the acceptance window is at least 1")
         self.latest: int | None = None
+        self.trip = 0
         self.window = window
 
     def start_trip(self, trip: int) -> None:
         """Accept the sender's new trip: its message counters from 0."""
+        self.trip = trip
         self.latest = full_fv(trip, 0) - 1
 
     def candidate(self, low: int, bits: int) -> int | None:
@@ -108,7 +110,7 @@ class RxFreshness:
         if self.latest is None:
             return None
         fv = reconstruct(self.latest, low, bits)
-        if fv - self.latest > self.window or trip_of(fv) != trip_of(self.latest + 1):
+        if fv - self.latest > self.window or trip_of(fv) != self.trip:
             return None
         return fv
 
