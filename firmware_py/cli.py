@@ -11,6 +11,7 @@
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
     firmware-py precompile [--config F ...] [--cache-dir D]
+    firmware-py keys {generate --out FILE,next --file FILE,promote --file FILE,retire --file FILE}
 
 The runtime (and with it every numba kernel) is imported only once the kernel cache is
 configured (``--cache-dir``, :mod:`firmware_py.kernel_cache`): numba picks a kernel's
@@ -36,6 +37,7 @@ def _build_parser() -> argparse.ArgumentParser:
     from can_protocol.outputs import output_file_argument
     from can_protocol.recording import size_argument
     from firmware_py.foxglove.cli import add_bridge_parser
+    from firmware_py.keys_cli import add_keys_parser
     from firmware_py.monitor.cli import add_monitor_parser
     from firmware_py.runtime.bus import add_bus_arguments
     from firmware_py.runtime.operator import COMMANDS
@@ -118,6 +120,7 @@ def _build_parser() -> argparse.ArgumentParser:
     pre.add_argument("--no-verify", dest="verify", action="store_false",
                      help="skip the check that a fresh process loads every kernel")
     pre.set_defaults(func=_do_precompile)
+    add_keys_parser(sub)
     return parser
 
 

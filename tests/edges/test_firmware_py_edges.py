@@ -125,6 +125,18 @@ CASES: list[Case] = [
     fw("precompile", "--config", "random.toml", "--no-verify", why="random bytes as config"),
     fw("precompile", "--cache-dir", "notadir/cache", "--no-verify",
        why="cache folder under a file"),
+    # keys
+    fw("keys", "generate", "--out", "nodir/bus.key", why="key file into a missing folder"),
+    fw("keys", "generate", "--out", "notadir/bus.key", why="key file under a file"),
+    fw("keys", "generate", "--out", "empty.toml", why="key file over an existing file"),
+    fw("keys", "generate", "--out", "bus.key", "--key-id", "16", why="key id beyond 15"),
+    fw("keys", "generate", "--out", "bus.key", "--key-id", "one", why="key id not a number"),
+    fw("keys", "generate", why="no --out"),
+    fw("keys", "next", "--file", "missing.key", why="missing key file"),
+    fw("keys", "next", "--file", "random.toml", why="a key file readable by others"),
+    fw("keys", "promote", "--file", ".", why="a folder as key file"),
+    fw("keys", "retire", "--file", "notadir/bus.key", why="key file under a file"),
+    fw("keys", why="no action"),
 ]
 
 
