@@ -107,10 +107,17 @@ class RxFreshness:
     def candidate(self, low: int, bits: int) -> int | None:
         """The full FV the low bits stand for, or None when it lies beyond the window
         (or the stream has no sync yet)."""
-        if self.latest is None:
+        latest = self.latest
+        if latest is None:
             return None
-        fv = reconstruct(self.latest, low, bits)
-        if fv - self.latest > self.window or trip_of(fv) != self.trip:
+        if bits:
+            step = 1 << bits
+            fv = (latest & -step) | (low & (step - 1))
+            if fv <= latest:
+                fv += step
+        else:
+            fv = latest + 1
+        if fv - latest > self.window or fv >> COUNTER_BITS != self.trip:
             return None
         return fv
 

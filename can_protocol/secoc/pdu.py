@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from can_protocol.budget import FD_DLC_SIZES
 from can_protocol.secoc.freshness import RxFreshness, TxFreshness
-from can_protocol.secoc.mac import MacEngine, authenticator_input
+from can_protocol.secoc.mac import MacEngine
 from can_protocol.secoc.status import AuthStatus, Verified
 
 __all__ = ["HeldPdu", "RxStream", "TxStream", "secured_length"]
@@ -27,21 +27,29 @@ def secured_length(dlc: int, mac_bits: int, fv_bits: int, fd: bool) -> int:
     return next(s for s in FD_DLC_SIZES if s >= n) if fd else n
 
 
+_UNAUTHENTICATED = Verified(AuthStatus.UNAUTHENTICATED)
+_STALE = Verified(AuthStatus.STALE)
+_BAD_MAC = Verified(AuthStatus.BAD_MAC)
+
+
 class TxStream:
     """The sender of one authenticated message (one data ID)."""
 
-    __slots__ = ("data_id", "fd", "freshness", "fv_bits", "mac_bits")
+    __slots__ = ("_prefix", "data_id", "fd", "freshness", "fv_bits", "mac_bits")
 
     def __init__(self, data_id: int, mac_bits: int, fv_bits: int, fd: bool = False) -> None:
+        if mac_bits % 8 or fv_bits % 8:
+            raise ValueError("in-frame MAC and FV are whole bytes")
         self.data_id, self.mac_bits, self.fv_bits, self.fd = data_id, mac_bits, fv_bits, fd
+        self._prefix = data_id.to_bytes(2, "big")
         self.freshness = TxFreshness()
 
     def trailer(self, engine: MacEngine, payload: bytes) -> bytes:
         """FV low bits || MAC for the next frame with ``payload`` (and count it)."""
         fv = self.freshness.next()
-        mac = engine.mac(authenticator_input(self.data_id, payload, fv), self.mac_bits)
-        value = (fv & ((1 << self.fv_bits) - 1)) << self.mac_bits | mac
-        return value.to_bytes((self.fv_bits + self.mac_bits + 7) // 8, "big")
+        tag = engine.tag(self._prefix + payload + fv.to_bytes(8, "big"))
+        low = (fv & ((1 << self.fv_bits) - 1)).to_bytes(self.fv_bits // 8, "big")
+        return low + tag[:self.mac_bits // 8]
 
     def secure(self, engine: MacEngine, payload: bytes) -> bytes:
         """The secured payload of the next frame (in-frame scheme)."""
@@ -51,48 +59,58 @@ class TxStream:
 
 
 class RxStream:
-    """The receiver of one authenticated message from one sender."""
+    """The receiver of one authenticated message from one sender (whole-byte FV and
+    MAC, as the contract's in-frame and separate schemes have)."""
 
-    __slots__ = ("data_id", "dlc", "fd", "freshness", "fv_bits", "mac_bits", "size")
+    __slots__ = ("_end", "_fv_bytes", "_mac_bytes", "_prefix", "data_id", "dlc", "fd",
+                 "freshness", "fv_bits", "mac_bits", "size")
 
     def __init__(self, data_id: int, dlc: int, mac_bits: int, fv_bits: int,
                  fd: bool = False, window: int = 16) -> None:
+        if mac_bits % 8 or fv_bits % 8:
+            raise ValueError("in-frame MAC and FV are whole bytes")
         self.data_id, self.dlc, self.mac_bits, self.fv_bits = data_id, dlc, mac_bits, fv_bits
         self.fd = fd
         self.size = secured_length(dlc, mac_bits, fv_bits, fd)
+        self._fv_bytes, self._mac_bytes = fv_bits // 8, mac_bits // 8
+        self._end = dlc + self._fv_bytes + self._mac_bytes
+        self._prefix = data_id.to_bytes(2, "big")
         self.freshness = RxFreshness(window)
 
     def verify(self, engine: MacEngine | None, data: bytes) -> Verified:
         """Check an in-frame secured payload; the authentic payload when OK."""
         if engine is None or len(data) != self.size:
-            return Verified(AuthStatus.UNAUTHENTICATED)
-        nbytes = (self.mac_bits + self.fv_bits + 7) // 8
-        payload = bytes(data[:self.dlc])
-        if any(data[self.dlc + nbytes:]):
-            return Verified(AuthStatus.UNAUTHENTICATED)  # padding must be zeros
-        return self.check(engine, payload, bytes(data[self.dlc:self.dlc + nbytes]))
+            return _UNAUTHENTICATED
+        dlc, end = self.dlc, self._end
+        if end != self.size and any(data[end:]):
+            return _UNAUTHENTICATED  # padding must be zeros
+        cut = dlc + self._fv_bytes
+        return self._check(engine, bytes(data[:dlc]), data[dlc:cut], bytes(data[cut:end]))
 
     def check(self, engine: MacEngine | None, payload: bytes, trailer: bytes) -> Verified:
         """Check ``payload`` against its trailer (FV low bits || MAC)."""
-        nbytes = (self.mac_bits + self.fv_bits + 7) // 8
-        if engine is None or len(trailer) != nbytes or len(payload) != self.dlc:
-            return Verified(AuthStatus.UNAUTHENTICATED)
-        value = int.from_bytes(trailer, "big")
-        mac = value & ((1 << self.mac_bits) - 1)
-        low = value >> self.mac_bits
+        if (engine is None or len(trailer) != self._fv_bytes + self._mac_bytes
+                or len(payload) != self.dlc):
+            return _UNAUTHENTICATED
+        cut = self._fv_bytes
+        return self._check(engine, bytes(payload), trailer[:cut], bytes(trailer[cut:]))
+
+    def _check(self, engine: MacEngine, payload: bytes, low: bytes, mac: bytes) -> Verified:
         rx = self.freshness
-        fv = rx.candidate(low, self.fv_bits)
+        if rx.latest is None:
+            return _UNAUTHENTICATED
+        fv = rx.candidate(int.from_bytes(low, "big"), self.fv_bits)
         if fv is None:
-            return Verified(AuthStatus.STALE if rx.latest is not None
-                            else AuthStatus.UNAUTHENTICATED)
-        if engine.mac(authenticator_input(self.data_id, payload, fv), self.mac_bits) == mac:
-            rx.accept(fv)
+            return _STALE
+        prefix = self._prefix
+        if engine.tag(prefix + payload + fv.to_bytes(8, "big"))[:self._mac_bytes] == mac:
+            rx.latest = fv
             return Verified(AuthStatus.OK, payload, fv)
         older = fv - (1 << self.fv_bits)
-        if self.fv_bits and older >= 0 and engine.mac(
-                authenticator_input(self.data_id, payload, older), self.mac_bits) == mac:
+        if self.fv_bits and older >= 0 and engine.tag(
+                prefix + payload + older.to_bytes(8, "big"))[:self._mac_bytes] == mac:
             return Verified(AuthStatus.STALE, None, older)  # a genuine frame, replayed
-        return Verified(AuthStatus.BAD_MAC)
+        return _BAD_MAC
 
 
 class HeldPdu:

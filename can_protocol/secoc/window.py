@@ -42,40 +42,31 @@ class WindowResult(NamedTuple):
 
 
 class _Window:
-    """The frames of the open window, per covered stream (data ID -> bytes, count)."""
+    """The frames of the open window, per covered stream (data ID -> payloads)."""
 
-    __slots__ = ("auth_id", "counts", "data", "frames", "streams")
+    __slots__ = ("auth_id", "data", "frames", "streams")
 
     def __init__(self, auth_id: int, streams: tuple[int, ...]) -> None:
         self.auth_id = auth_id
         self.streams = tuple(sorted(streams))
-        self.data = {s: bytearray() for s in self.streams}
-        self.counts = dict.fromkeys(self.streams, 0)
+        self.data: dict[int, list[bytes]] = {s: [] for s in self.streams}
         self.frames = 0
-
-    def add(self, data_id: int, payload: bytes) -> bool:
-        buf = self.data.get(data_id)
-        if buf is None:
-            return False
-        buf.append(len(payload))
-        buf += payload
-        self.counts[data_id] += 1
-        self.frames += 1
-        return True
 
     def message(self, fv: int) -> bytes:
         out = bytearray(self.auth_id.to_bytes(2, "big"))
         for s in self.streams:
+            frames = self.data[s]
             out += s.to_bytes(2, "big")
-            out += self.counts[s].to_bytes(2, "big")
-            out += self.data[s]
+            out += len(frames).to_bytes(2, "big")
+            for payload in frames:
+                out.append(len(payload))
+                out += payload
         out += fv.to_bytes(8, "big")
         return bytes(out)
 
     def clear(self) -> None:
         for s in self.streams:
             self.data[s].clear()
-            self.counts[s] = 0
         self.frames = 0
 
 
@@ -94,7 +85,11 @@ class WindowSender:
 
     def cover(self, data_id: int, payload: bytes) -> None:
         """Add a frame the node sends (ignored when its message is not covered)."""
-        self._window.add(data_id, payload)
+        window = self._window
+        frames = window.data.get(data_id)
+        if frames is not None:
+            frames.append(bytes(payload))
+            window.frames += 1
 
     @property
     def frames(self) -> int:
@@ -134,10 +129,13 @@ class WindowReceiver:
     def observe(self, data_id: int, payload: bytes) -> AuthStatus:
         """A covered frame arrived: PENDING until the authenticator; UNAUTHENTICATED
         without a sync, for a message the node does not send, or past the bound."""
-        if self.freshness.latest is None or self._window.frames >= self.max_frames:
+        window = self._window
+        frames = window.data.get(data_id)
+        if (frames is None or window.frames >= self.max_frames
+                or self.freshness.latest is None):
             return AuthStatus.UNAUTHENTICATED
-        if not self._window.add(data_id, bytes(payload)):
-            return AuthStatus.UNAUTHENTICATED
+        frames.append(bytes(payload))
+        window.frames += 1
         return AuthStatus.PENDING
 
     def start_trip(self, trip: int) -> int:
