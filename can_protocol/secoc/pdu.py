@@ -14,7 +14,7 @@ their state (a forged frame cannot move the freshness value on).
 from __future__ import annotations
 
 from can_protocol.budget import FD_DLC_SIZES
-from can_protocol.secoc.freshness import RxFreshness, TxFreshness
+from can_protocol.secoc.freshness import COUNTER_BITS, RxFreshness, TxFreshness
 from can_protocol.secoc.mac import MacEngine
 from can_protocol.secoc.status import AuthStatus, Verified
 
@@ -27,6 +27,8 @@ def secured_length(dlc: int, mac_bits: int, fv_bits: int, fd: bool) -> int:
     return next(s for s in FD_DLC_SIZES if s >= n) if fd else n
 
 
+_new = tuple.__new__  # a NamedTuple without its constructor's argument handling
+_OK = AuthStatus.OK
 _UNAUTHENTICATED = Verified(AuthStatus.UNAUTHENTICATED)
 _STALE = Verified(AuthStatus.STALE)
 _BAD_MAC = Verified(AuthStatus.BAD_MAC)
@@ -85,7 +87,8 @@ class RxStream:
         if end != self.size and any(data[end:]):
             return _UNAUTHENTICATED  # padding must be zeros
         cut = dlc + self._fv_bytes
-        return self._check(engine, bytes(data[:dlc]), data[dlc:cut], bytes(data[cut:end]))
+        low = data[dlc] if cut - dlc == 1 else int.from_bytes(data[dlc:cut], "big")
+        return self._check(engine, data[:dlc], low, data[cut:end])
 
     def check(self, engine: MacEngine | None, payload: bytes, trailer: bytes) -> Verified:
         """Check ``payload`` against its trailer (FV low bits || MAC)."""
@@ -93,23 +96,32 @@ class RxStream:
                 or len(payload) != self.dlc):
             return _UNAUTHENTICATED
         cut = self._fv_bytes
-        return self._check(engine, bytes(payload), trailer[:cut], bytes(trailer[cut:]))
+        return self._check(engine, payload, int.from_bytes(trailer[:cut], "big"),
+                           trailer[cut:])
 
-    def _check(self, engine: MacEngine, payload: bytes, low: bytes, mac: bytes) -> Verified:
+    def _check(self, engine: MacEngine, payload: bytes, low: int, mac: bytes) -> Verified:
         rx = self.freshness
-        if rx.latest is None:
+        latest = rx.latest
+        if latest is None:
             return _UNAUTHENTICATED
-        fv = rx.candidate(int.from_bytes(low, "big"), self.fv_bits)
-        if fv is None:
+        bits = self.fv_bits
+        if bits:  # reconstruct (freshness.reconstruct), inline on the hot path
+            step = 1 << bits
+            fv = (latest & -step) | low
+            if fv <= latest:
+                fv += step
+        else:
+            fv = latest + 1
+        if fv - latest > rx.window or fv >> COUNTER_BITS != rx.trip:
             return _STALE
         prefix = self._prefix
         if engine.tag(prefix + payload + fv.to_bytes(8, "big"))[:self._mac_bytes] == mac:
             rx.latest = fv
-            return Verified(AuthStatus.OK, payload, fv)
-        older = fv - (1 << self.fv_bits)
-        if self.fv_bits and older >= 0 and engine.tag(
+            return _new(Verified, (_OK, bytes(payload), fv))
+        older = fv - (1 << bits)
+        if bits and older >= 0 and engine.tag(
                 prefix + payload + older.to_bytes(8, "big"))[:self._mac_bytes] == mac:
-            return Verified(AuthStatus.STALE, None, older)  # a genuine frame, replayed
+            return _new(Verified, (AuthStatus.STALE, None, older))  # a genuine frame, replayed
         return _BAD_MAC
 
 

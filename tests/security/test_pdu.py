@@ -103,3 +103,12 @@ def test_a_separate_pdu_releases_only_the_verified_frame(engine) -> None:
     held.hold(payload)
     result = held.release(engine, crypto)
     assert result.status is AuthStatus.OK and result.payload == payload
+
+
+def test_frames_as_python_can_holds_them(engine) -> None:
+    """``can.Message.data`` is a bytearray: verified the same, the payload returned as bytes."""
+    tx, rx = _pair(fd=True, mac_bits=64, dlc=8)
+    data = bytearray(tx.secure(engine, bytes(range(8))))
+    result = rx.verify(engine, data)
+    assert result.status is AuthStatus.OK and type(result.payload) is bytes
+    assert result.payload == bytes(range(8))
