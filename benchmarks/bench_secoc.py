@@ -143,7 +143,7 @@ def _cases(engine: MacEngine, batch: int) -> dict[str, tuple[Callable[[], None],
     cryptos = [bytes((13,)) + tx_s.trailer(engine, setpoint) for _ in range(batch)]
 
     def release():
-        held = HeldPdu(RxStream(0x341, 6, 24, 8))
+        held = HeldPdu(RxStream(0x341, 6, 24, 8), link=13)
         held.stream.freshness.start_trip(1)
         for crypto in cryptos:
             held.hold(setpoint)

@@ -129,10 +129,10 @@ class HeldPdu:
     """The receiver of a ``Separate`` message: holds the latest authentic frame until
     its cryptographic PDU verifies it; nothing is released unverified."""
 
-    __slots__ = ("held", "stream")
+    __slots__ = ("held", "link", "stream")
 
-    def __init__(self, stream: RxStream) -> None:
-        self.stream = stream
+    def __init__(self, stream: RxStream, link: int) -> None:
+        self.stream, self.link = stream, link
         self.held: bytes | None = None
 
     def hold(self, payload: bytes) -> AuthStatus:
@@ -141,9 +141,10 @@ class HeldPdu:
         return AuthStatus.PENDING
 
     def release(self, engine: MacEngine | None, crypto_pdu: bytes) -> Verified:
-        """Check the cryptographic PDU (``link || trailer``) against the held frame;
-        the held frame is consumed whatever the outcome."""
+        """Check the cryptographic PDU (``link || trailer``: the link is the held
+        message's function code) against the held frame; the held frame is consumed
+        whatever the outcome."""
         held, self.held = self.held, None
-        if held is None or len(crypto_pdu) < 1:
-            return Verified(AuthStatus.UNAUTHENTICATED)
+        if held is None or len(crypto_pdu) < 1 or crypto_pdu[0] != self.link:
+            return _UNAUTHENTICATED
         return self.stream.check(engine, held, bytes(crypto_pdu[1:]))

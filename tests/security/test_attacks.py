@@ -94,16 +94,16 @@ def test_replayed_commands_are_stale_even_on_the_second_try(key_path, tmp_path) 
 def test_forged_setpoints_and_position_fixes_are_never_released(key_path, tmp_path) -> None:
     bench, ctrl, _, _ = _nodes(key_path, tmp_path)
     attacker = cp.Sender(CFG, own_node=BENCH)
-    held = HeldPdu(ctrl.add_rx(BENCH, _rx("Setpoint")))
+    held = HeldPdu(ctrl.add_rx(BENCH, _rx("Setpoint")), cp.Function.SETPOINT)
     rng = random.Random(1)
     for _ in range(40):                            # 40 forged 0.5 m/s setpoints
         held.hold(_forged_e2e(attacker.setpoint(CTRL, 0.5, 0.0)))
         crypto = bytes((cp.Function.SETPOINT,)) + rng.randbytes(4)
         assert held.release(ctrl.engine_for(BENCH), crypto).status is not AuthStatus.OK
-    fixes = HeldPdu(ctrl.add_rx(CFG.localizer, _rx("PositionFix")))
+    fixes = HeldPdu(ctrl.add_rx(CFG.localizer, _rx("PositionFix")), cp.Function.POSITION_FIX)
     fix = cp.Sender(CFG, own_node=CFG.localizer).position_fix(5.0, -3.0, 0.001, 0.0)
     assert fixes.hold(_forged_e2e(fix)) is AuthStatus.PENDING
-    assert fixes.release(ctrl.engine_for(CFG.localizer), bytes(5)).status is \
+    assert fixes.release(ctrl.engine_for(CFG.localizer), bytes((12, 0, 0, 0, 0))).status is \
         AuthStatus.UNAUTHENTICATED                  # the localizer never synchronised
 
 
@@ -218,7 +218,7 @@ def test_a_flood_of_bad_frames_never_raises_and_moves_no_state(key_path, tmp_pat
     bench, ctrl, arm_tx, arm_rx = _nodes(key_path, tmp_path)
     (tmp_path / "imu").mkdir()
     _, ctrl2, _, wrx = _imu_window(key_path, tmp_path / "imu")
-    held = HeldPdu(ctrl.add_rx(BENCH, _rx("Setpoint")))
+    held = HeldPdu(ctrl.add_rx(BENCH, _rx("Setpoint")), cp.Function.SETPOINT)
     engines = engines_of(load_key_file(key_path))
     rng = random.Random(77)
     latest = arm_rx.freshness.latest

@@ -93,7 +93,7 @@ def test_random_bytes_never_raise_and_are_never_accepted(engine) -> None:
 
 def test_a_separate_pdu_releases_only_the_verified_frame(engine) -> None:
     tx, rx = _pair(dlc=6)
-    held = HeldPdu(rx)
+    held = HeldPdu(rx, link=13)
     payload = b"\x11\x22\x33\x44\x55\x66"
     crypto = bytes((13,)) + tx.trailer(engine, payload)
     assert len(crypto) == 5
@@ -112,3 +112,14 @@ def test_frames_as_python_can_holds_them(engine) -> None:
     result = rx.verify(engine, data)
     assert result.status is AuthStatus.OK and type(result.payload) is bytes
     assert result.payload == bytes(range(8))
+
+
+def test_a_cryptographic_pdu_for_another_message_releases_nothing(engine) -> None:
+    tx, rx = _pair(dlc=6)
+    held = HeldPdu(rx, link=13)
+    payload = bytes(6)
+    trailer = tx.trailer(engine, payload)
+    held.hold(payload)
+    assert held.release(engine, bytes((14,)) + trailer).status is AuthStatus.UNAUTHENTICATED
+    held.hold(payload)
+    assert held.release(engine, bytes((13,)) + trailer).status is AuthStatus.OK
