@@ -196,14 +196,3 @@ def authenticated_busload(rate_hz: float = 500.0, kind: Schedule = "hil", fd: bo
                     "wcrt_s": round(wcrt[f.name], 7)} for f in frames],
     }
 
-
-if __name__ == "__main__":
-    import json
-    import sys
-
-    for fd in (False, True):
-        for kind in ("hil", "robot"):
-            r = authenticated_busload(float(sys.argv[1]) if len(sys.argv) > 1 else 500.0,
-                                      kind, fd)
-            r.pop("frames")
-            print(json.dumps(r))
