@@ -19,6 +19,8 @@ import stat
 from pathlib import Path
 from typing import NamedTuple
 
+from can_protocol.secoc.private_file import write_private
+
 __all__ = [
     "FORMAT",
     "KEY_ID_MAX",
@@ -80,19 +82,7 @@ class KeyRing(NamedTuple):
 
 
 def _write_private(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON to a new file created with mode 0600 (never wider)."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    try:
-        with os.fdopen(fd, "w") as out:
-            json.dump(data, out, indent=1, sort_keys=True)
-            out.write("\n")
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_private(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 def generate_key_file(path: str | Path, key_id: int = 1) -> KeyRing:

@@ -12,9 +12,10 @@ a node that forgot its state would accept an old trip again.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from can_protocol.secoc.private_file import write_private
 
 __all__ = ["FORMAT", "FreshnessState", "FreshnessStateError", "load_state", "save_state"]
 
@@ -61,22 +62,6 @@ def load_state(path: str | Path, create: bool = False) -> FreshnessState:
 
 def save_state(path: str | Path, state: FreshnessState) -> None:
     """Write the state atomically (it is either the old or the new file after a crash)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     body = json.dumps({"format": FORMAT, "own_trip": state.own_trip,
                        "accepted": {str(k): v for k, v in sorted(state.accepted.items())}})
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    try:
-        with os.fdopen(fd, "w") as out:
-            out.write(body + "\n")
-            out.flush()
-            os.fsync(out.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    folder = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(folder)
-    finally:
-        os.close(folder)
+    write_private(path, body + "\n")
