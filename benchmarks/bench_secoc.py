@@ -3,17 +3,21 @@ classic-CAN stream authenticator, the separate cryptographic PDU and the sync.
 
 Lines (``us_p50``/``us_p99`` per frame, thread CPU time):
 
+* ``cmac_floor``: one AES-128-CMAC of 20 bytes (``MacEngine.tag``: copy of the prepared
+  context, update, finalize), what every line below pays at least once.
 * ``secure_inframe_classic`` / ``verify_inframe_classic``: ArmCmd (2 bytes) with an
   8-bit FV and a 24-bit MAC (``TxStream.secure``, ``RxStream.verify``: FV
   reconstruction, CMAC, compare, accept).
 * ``secure_inframe_fd`` / ``verify_inframe_fd``: ImuGyro (8 bytes) with an 8-bit FV and
   a 64-bit MAC, padded to 20 bytes.
-* ``verify_bad_mac_classic``: a forged ArmCmd (its MAC and, for the replay test, a
-  second CMAC at the older FV): the cost a flood of forged frames imposes.
+* ``verify_bad_mac_classic``: a forged ArmCmd with the next FV bits and a wrong MAC (two
+  CMACs: at the FV and, for the replay test, one wrap below): the cost of a flood.
 * ``window_observe``: one covered frame at a receiver (append, PENDING);
-  ``window_check_per_frame``: the authenticator's check divided by the frames it covers
-  (the IMU's window: gyro and accel for 6 periods and one magnetometer frame, 13
-  frames); ``window_cover`` / ``window_authenticator_per_frame``: the sender's side.
+  ``window_check_per_frame``: a whole window at the receiver (every covered frame
+  observed, then the authenticator checked) divided by its frames (the IMU's window:
+  gyro and accel for 6 periods and one magnetometer frame, 13 frames), the scheme's
+  whole cost per frame; ``window_cover`` / ``window_authenticator_per_frame``: the same
+  at the sender.
 * ``separate_release``: a held Setpoint verified by its cryptographic PDU.
 * ``sync_verify``: one freshness sync.
 
@@ -91,7 +95,7 @@ def _cases(engine: MacEngine, batch: int) -> dict[str, tuple[Callable[[], None],
         for data in frames_f:
             rx.verify(engine, data)
 
-    forged = [bytes(f[:3]) + bytes(3) for f in frames_c]
+    forged = [bytes(f[:2]) + bytes(4) for f in frames_c]  # the next FV, a wrong MAC
 
     def verify_bad():
         rx = RxStream(0x81, 2, 24, 8)
@@ -156,10 +160,17 @@ def _cases(engine: MacEngine, batch: int) -> dict[str, tuple[Callable[[], None],
         for data in syncs:
             verify_sync(engines, 4, data, 0)
 
+    message = bytes(20)  # data ID, an 8-byte payload, the FV: what one frame's MAC covers
+
+    def floor():
+        for _ in range(batch):
+            engine.tag(message)
+
     n = len(window_frames)
     # window_check and window_authenticator include observe/cover of every covered frame;
     # per frame they are the whole receiver (or sender) cost of the scheme
     return {
+        "cmac_floor": (floor, batch),
         "secure_inframe_classic": (secure_classic, batch),
         "verify_inframe_classic": (verify_classic, batch),
         "secure_inframe_fd": (secure_fd, batch),

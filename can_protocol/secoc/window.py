@@ -6,8 +6,8 @@ periods, an ``AuthWindow`` frame: the low 8 bits of its window counter and the l
 24 bits of
 
     CMAC(K, data ID of the authenticator || for each covered stream, by data ID:
-            data ID || frame count || (length || payload) per frame, in arrival order
-         || full FV of the window)
+            data ID || frame count || the frames' lengths || their payloads, in
+            arrival order || full FV of the window)
 
 over every frame of the node's covered messages since its previous authenticator. A
 node's frames reach the bus in the order it queues them (a FIFO transmit queue), and
@@ -53,16 +53,13 @@ class _Window:
         self.frames = 0
 
     def message(self, fv: int) -> bytes:
-        out = bytearray(self.auth_id.to_bytes(2, "big"))
+        parts = [self.auth_id.to_bytes(2, "big")]
         for s in self.streams:
             frames = self.data[s]
-            out += s.to_bytes(2, "big")
-            out += len(frames).to_bytes(2, "big")
-            for payload in frames:
-                out.append(len(payload))
-                out += payload
-        out += fv.to_bytes(8, "big")
-        return bytes(out)
+            parts += (s.to_bytes(2, "big"), len(frames).to_bytes(2, "big"),
+                      bytes(map(len, frames)), b"".join(frames))
+        parts.append(fv.to_bytes(8, "big"))
+        return b"".join(parts)
 
     def clear(self) -> None:
         for s in self.streams:
