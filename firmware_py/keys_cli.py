@@ -5,8 +5,8 @@
     firmware-py keys promote --file FILE    (sign with the newest key, accept the others)
     firmware-py keys retire --file FILE     (keep only the current key)
 
-The file is written with mode 0600; no command prints a key. docs/deploy.md gives the
-rotation procedure.
+The file is written with mode 0600; no command prints a key. docs/protocol.md ("Keys")
+gives the rotation procedure.
 """
 
 from __future__ import annotations

@@ -52,8 +52,11 @@ SYNC_ALLOWANCE_HZ = 1.0
 AUTH_WINDOW_DLC = 4
 AUTH_PDU_DLC = 5
 SYNC_DLC = 8
-_NODE_OF = {"Controller": 1, "MotorCtrl0": 2, "MotorCtrl1": 3, "Imu": 4, "Bench": 5,
-            "Localizer": 6}
+_DEFAULT = BusConfig()
+#: the DBC's node names at the default node ids (the ids of sphere.dbc)
+_NODE_OF = {"Controller": _DEFAULT.controller, "MotorCtrl0": _DEFAULT.motors[0],
+            "MotorCtrl1": _DEFAULT.motors[1], "Imu": _DEFAULT.imu, "Bench": _DEFAULT.bench,
+            "Localizer": _DEFAULT.localizer}
 
 
 class ScheduledFrame(NamedTuple):

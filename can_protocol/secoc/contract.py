@@ -19,6 +19,8 @@ from typing import NamedTuple
 
 import cantools
 
+from can_protocol.dbc import DBC_PATH, load_database
+
 __all__ = [
     "AUTH_FUNCTIONS",
     "AuthSpec",
@@ -29,8 +31,7 @@ __all__ = [
     "window_periods",
 ]
 
-SECOC_DBC_PATH = Path(__file__).resolve().parents[1] / "sphere_secoc.dbc"
-_MAIN_DBC_PATH = Path(__file__).resolve().parents[1] / "sphere.dbc"
+SECOC_DBC_PATH = DBC_PATH.with_name("sphere_secoc.dbc")
 
 #: function codes of the frames authentication adds (below every frame of the contract)
 AUTH_FUNCTIONS = {"AuthWindow": 15, "AuthPdu": 16, "FreshnessSync": 17}
@@ -103,8 +104,7 @@ def auth_table(db: cantools.database.can.Database | None = None,
     Checks what the schemes need: a MAC of 16..128 bits on every authenticated message,
     in-frame trailers that fit the variant (8 bytes classic, 64 FD), and unique data IDs.
     """
-    db = cantools.database.load_file(str(_MAIN_DBC_PATH), database_format="dbc",
-                                     strict=True) if db is None else db
+    db = load_database() if db is None else db
     suffix = "FD" if fd else ""
     scheme_attr = "SecOCFD" if fd else "SecOCClassic"
     table: dict[int, AuthSpec] = {}
@@ -131,6 +131,5 @@ def auth_table(db: cantools.database.can.Database | None = None,
 
 def window_periods(db: cantools.database.can.Database | None = None) -> int:
     """Control periods per stream authenticator on classic CAN (``SecOCWindowPeriods``)."""
-    db = cantools.database.load_file(str(_MAIN_DBC_PATH), database_format="dbc",
-                                     strict=True) if db is None else db
+    db = load_database() if db is None else db
     return int(db.dbc.attributes["SecOCWindowPeriods"].value)

@@ -4,7 +4,7 @@ A key file is JSON, readable by its owner only (mode 0600)::
 
     {"format": "sphere-secoc-keys/1", "current": 1, "keys": {"1": "<32 hex digits>"}}
 
-It may hold a second key (rotation, docs/deploy.md): receivers accept frames under any
+It may hold a second key (rotation, docs/protocol.md "Keys"): receivers accept frames under any
 key of the file whose id a sender's freshness sync names; senders use ``current``.
 :class:`SecretKey` keeps the bytes out of ``repr``, ``str``, pickling and every error
 message, so a key cannot reach a log, a trace, a report or an exception text by accident.
@@ -106,7 +106,7 @@ def add_next_key(path: str | Path) -> KeyRing:
     """Add a new random key (the next id, mod 16) to the key file, keeping ``current``.
 
     Installed on every node, the next key is accepted everywhere before any sender
-    switches to it (docs/deploy.md, rotation).
+    switches to it (docs/protocol.md, "Keys").
     """
     ring = load_key_file(path)
     new_id = (ring.current.key_id + len(ring.keys)) % (KEY_ID_MAX + 1)

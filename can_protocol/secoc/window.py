@@ -11,7 +11,7 @@ periods, an ``AuthWindow`` frame: the low 8 bits of its window counter and the l
 
 over every frame of the node's covered messages since its previous authenticator. A
 node's frames reach the bus in the order it queues them (a FIFO transmit queue), and
-the authenticator has the lowest priority of the contract, so every receiver sees the
+the authenticator ranks below every frame of the contract, so every receiver sees the
 same frames in each window. Receivers use the covered frames at once (they are
 PENDING) and learn at the authenticator whether all of them were genuine: a forged,
 replayed, lost or extra frame makes the window BAD_MAC; a window that grows past its
