@@ -49,6 +49,8 @@ class FreshnessManager:
         self._tx: list[TxStream | WindowSender] = []
         self._rx: dict[int, list[RxStream | WindowReceiver]] = {}
         self._rx_key: dict[int, int] = {}
+        #: the trip begun by this process (0: none yet; the persisted one is never reused)
+        self.current_trip = 0
 
     def begin_trip(self, request: bool = False) -> bytes:
         """Start a new trip of this node (persisted first) and return its sync payload;
@@ -58,6 +60,7 @@ class FreshnessManager:
             raise RuntimeError("the trip counter is exhausted: install a new key")
         self.state.own_trip = trip
         save_state(self.state_path, self.state)
+        self.current_trip = trip
         for stream in self._tx:
             _start(stream, trip)
         return build_sync(self.tx_engine, self.own_node, trip, request)
@@ -82,10 +85,11 @@ class FreshnessManager:
         return None if key_id is None else self.engines.get(key_id)
 
     def add_tx(self, stream: TxStream | WindowSender) -> TxStream | WindowSender:
-        """Register a stream this node sends (it follows this node's trips)."""
+        """Register a stream this node sends (it follows this node's trips; before the
+        first :meth:`begin_trip` of the process it is in trip 0, which no receiver takes)."""
         self._tx.append(stream)
-        if self.state.own_trip:
-            _start(stream, self.state.own_trip)
+        if self.current_trip:
+            _start(stream, self.current_trip)
         return stream
 
     def add_rx(self, node: int,

@@ -60,6 +60,9 @@ def test_sender_restart_starts_a_new_trip_from_its_persisted_counter(key_path, t
     # the IMU restarts: a new process, the same state file
     again = make_node(SENDER, key_path, tmp_path, create=False)
     tx2 = again.add_tx(TxStream(DATA_ID, 24, 8))
+    assert tx2.freshness.trip == 0              # the last run's trip is never reused
+    assert _check(rx_node, rx, _send(again, tx2, 0)) is not AuthStatus.OK
+    tx2.freshness.start_trip(0)
     sync = again.begin_trip(request=True)
     result = rx_node.on_sync(SENDER, sync)
     assert result.status is AuthStatus.OK and result.trip == 2 and result.request
