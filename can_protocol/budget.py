@@ -22,12 +22,17 @@ allowance of ``EVENT_ALLOWANCE_HZ`` per instance.
 
 from __future__ import annotations
 
+import argparse
 from typing import Any, Literal
 
 from can_protocol.codecs import CODECS
 from can_protocol.ids import BusConfig, Function, id_table
 
 __all__ = [
+    "SCHEDULE",
+    "STANDARD_BITRATES",
+    "ContractSchedule",
+    "lowest_standard_bitrate",
     "EVENT_ALLOWANCE_HZ",
     "FD_DLC_SIZES",
     "FIXED_RATE_HZ",
@@ -157,3 +162,32 @@ def busload(rate_hz: float = 500.0, kind: Schedule = "hil", config: BusConfig | 
         "bitrate_needed_for_budget": None if fd else round(busy * bitrate / BUDGET),
         "frames": frames,
     }
+
+
+#: The classic CAN bit rates of a robot's bus [bit/s].
+STANDARD_BITRATES = (125_000, 250_000, 500_000, 1_000_000)
+
+
+def lowest_standard_bitrate(bits_per_s: float, budget: float = BUDGET) -> int | None:
+    """The lowest classic CAN bit rate at which ``bits_per_s`` stays within ``budget``."""
+    return next((b for b in STANDARD_BITRATES if bits_per_s <= budget * b), None)
+
+
+class ContractSchedule:
+    """``can-protocol busload --drives sphere``: the contract's own frames
+    (:class:`can_protocol.families.BusLoadSchedule`)."""
+
+    def add_arguments(self, group: argparse._ArgumentGroup) -> None:
+        return None
+
+    def busload(self, args: argparse.Namespace) -> dict[str, Any]:
+        config = BusConfig(bitrate=args.bitrate)
+        result = busload(args.rate, args.schedule, config, fd=args.fd,
+                         data_bitrate=args.data_bitrate)
+        if not args.fd:
+            result["lowest_standard_bitrate"] = lowest_standard_bitrate(
+                result["worst_case_bits_per_s"])
+        return result
+
+
+SCHEDULE = ContractSchedule()

@@ -35,6 +35,7 @@ For 11-bit frames the formula gives the same durations as
 
 from __future__ import annotations
 
+import argparse
 from typing import Any, Literal
 
 from can_protocol.budget import BUDGET, EVENT_ALLOWANCE_HZ, FIXED_RATE_HZ, classic_frame_bits
@@ -42,7 +43,7 @@ from can_protocol.codecs import CODECS
 from can_protocol.ids import Function
 from can_protocol.moteus import QUERY, REPLY_SIZE, STOP, TorqueCommand, fd_length
 
-__all__ = ["fd_frame_bits", "fd_frame_time_s", "moteus_busload"]
+__all__ = ["fd_frame_bits", "fd_frame_time_s", "moteus_busload", "SCHEDULE"]
 
 
 def fd_frame_bits(data_bytes: int, extended: bool = True) -> tuple[int, int]:
@@ -125,3 +126,19 @@ def moteus_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hil"
         "max_rate_hz_within_budget": round((BUDGET - fixed) / per_hz, 1),
         "frames": frames,
     }
+
+
+class MoteusSchedule:
+    """``can-protocol busload --drives moteus`` (:class:`can_protocol.families.BusLoadSchedule`):
+    the servos' frames on CAN FD at ``--data-bitrate`` (default 5e6), the contract's as
+    CAN FD with ``--fd``."""
+
+    def add_arguments(self, group: argparse._ArgumentGroup) -> None:
+        return None
+
+    def busload(self, args: argparse.Namespace) -> dict[str, Any]:
+        return moteus_busload(args.rate, args.schedule, args.bitrate,
+                              int(args.data_bitrate or 5_000_000), contract_fd=args.fd)
+
+
+SCHEDULE = MoteusSchedule()

@@ -13,22 +13,24 @@ Clear_Errors DLC 1, Set_Axis_State DLC 4, Estop DLC 0, per drive).
 
 from __future__ import annotations
 
+import argparse
 from typing import Any, Literal
 
-from can_protocol.budget import BUDGET, EVENT_ALLOWANCE_HZ, FIXED_RATE_HZ, classic_frame_bits
+from can_protocol.argtypes import number
+from can_protocol.budget import (
+    BUDGET,
+    EVENT_ALLOWANCE_HZ,
+    FIXED_RATE_HZ,
+    STANDARD_BITRATES,
+    classic_frame_bits,
+    lowest_standard_bitrate,
+)
 from can_protocol.codecs import CODECS
 from can_protocol.ids import Function
 from can_protocol.odrive import CODECS as OD_CODECS
 from can_protocol.odrive import Cmd
 
-__all__ = ["odrive_busload", "STANDARD_BITRATES", "lowest_standard_bitrate"]
-
-STANDARD_BITRATES = (125_000, 250_000, 500_000, 1_000_000)
-
-
-def lowest_standard_bitrate(bits_per_s: float, budget: float = BUDGET) -> int | None:
-    """The lowest classic CAN bit rate at which ``bits_per_s`` stays within ``budget``."""
-    return next((b for b in STANDARD_BITRATES if bits_per_s <= budget * b), None)
+__all__ = ["odrive_busload", "STANDARD_BITRATES", "lowest_standard_bitrate", "SCHEDULE"]
 
 
 def odrive_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hil",
@@ -86,3 +88,25 @@ def odrive_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hil"
         "lowest_standard_bitrate": lowest_standard_bitrate(busy * bitrate),
         "frames": frames,
     }
+
+
+class ODriveSchedule:
+    """``can-protocol busload --drives odrive`` (:class:`can_protocol.families.BusLoadSchedule`)."""
+
+    def add_arguments(self, group: argparse._ArgumentGroup) -> None:
+        group.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
+                           help="ODrive firmware line (with --drives odrive)")
+        group.add_argument("--encoder-hz", type=number(minimum=0), default=None,
+                           help="ODrive encoder-estimate rate (default: the control rate)")
+        group.add_argument("--heartbeat-hz", type=number(minimum=0), default=200.0,
+                           help="ODrive heartbeat rate (default 200: the shipped 5 ms "
+                                "heartbeat)")
+
+    def busload(self, args: argparse.Namespace) -> dict[str, Any]:
+        if args.fd:
+            raise ValueError("CANSimple drives are classic CAN (no --fd)")
+        return odrive_busload(args.rate, args.schedule, args.bitrate, firmware=args.firmware,
+                              encoder_hz=args.encoder_hz, heartbeat_hz=args.heartbeat_hz)
+
+
+SCHEDULE = ODriveSchedule()

@@ -1,4 +1,9 @@
-"""``can-protocol busload``: worst-case bus load of the contract as JSON."""
+"""``can-protocol busload``: worst-case bus load of the contract as JSON.
+
+``--drives`` names the drive family on the bus (:mod:`can_protocol.families`); the
+family's bus-load schedule computes the result and adds its own options (a group of
+``--help`` per family).
+"""
 
 from __future__ import annotations
 
@@ -6,41 +11,30 @@ import argparse
 import json
 import sys
 
+from can_protocol import families
 from can_protocol.argtypes import number
-from can_protocol.budget import busload
-from can_protocol.ids import BusConfig
-from can_protocol.moteus_budget import moteus_busload
-from can_protocol.odrive_budget import lowest_standard_bitrate, odrive_busload
 
 #: The nominal bit rates :class:`BusConfig` accepts; the data phase of CAN FD is no slower.
 _BITRATE = number(minimum=10_000, maximum=1_000_000, integer=True)
 _DATA_BITRATE = number(minimum=10_000, maximum=20_000_000)
 
 
+def _error(text: str) -> int:
+    print(f"can-protocol busload: error: {text}", file=sys.stderr)
+    return 2
+
+
 def _do_busload(args: argparse.Namespace) -> int:
     if args.data_bitrate is not None and args.data_bitrate < args.bitrate:
-        print(f"can-protocol busload: error: argument --data-bitrate: {args.data_bitrate:g} is "
-              f"below the nominal --bitrate {args.bitrate}; the data phase is no slower",
-              file=sys.stderr)
-        return 2
-    if args.drives == "moteus":
-        result = moteus_busload(args.rate, args.schedule, args.bitrate,
-                                int(args.data_bitrate or 5_000_000), contract_fd=args.fd)
-    elif args.drives == "odrive":
-        if args.fd:
-            print("can-protocol busload: error: CANSimple drives are classic CAN (no --fd)",
-                  file=sys.stderr)
-            return 2
-        result = odrive_busload(args.rate, args.schedule, args.bitrate,
-                                firmware=args.firmware, encoder_hz=args.encoder_hz,
-                                heartbeat_hz=args.heartbeat_hz)
-    else:
-        config = BusConfig(bitrate=args.bitrate)
-        result = busload(args.rate, args.schedule, config, fd=args.fd,
-                         data_bitrate=args.data_bitrate)
-        if not args.fd:
-            result["lowest_standard_bitrate"] = lowest_standard_bitrate(
-                result["worst_case_bits_per_s"])
+        return _error(f"argument --data-bitrate: {args.data_bitrate:g} is below the nominal "
+                      f"--bitrate {args.bitrate}; the data phase is no slower")
+    try:
+        schedule = families.entry(args.drives).load("budget")
+        result = schedule.busload(args)
+    except families.UnknownFamily as exc:
+        return _error(f"argument --drives: {exc}")
+    except ValueError as exc:
+        return _error(str(exc))
     if not args.frames:
         result.pop("frames")
     print(json.dumps(result, indent=args.indent))
@@ -64,16 +58,14 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="the CAN FD variant (same payloads, bit-rate switch)")
     parser.add_argument("--data-bitrate", type=_DATA_BITRATE, default=None,
                         help="CAN FD data-phase bit rate, from --bitrate to 2e7 (default 5e6)")
-    parser.add_argument("--drives", choices=("sphere", "odrive", "moteus"), default="sphere",
+    names = families.names()
+    parser.add_argument("--drives", choices=names, default="sphere",
                         help="drive family on the bus (default sphere, the contract's)")
-    parser.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
-                        help="ODrive firmware line (with --drives odrive)")
-    parser.add_argument("--encoder-hz", type=number(minimum=0), default=None,
-                        help="ODrive encoder-estimate rate (default: the control rate)")
-    parser.add_argument("--heartbeat-hz", type=number(minimum=0), default=200.0,
-                        help="ODrive heartbeat rate (default 200: the shipped 5 ms heartbeat)")
     parser.add_argument("--frames", action="store_true", help="include the per-frame table")
     parser.add_argument("--check", action="store_true",
                         help="exit status 1 when the load exceeds the 0.5 budget")
     parser.add_argument("--indent", type=int, default=None, help="pretty-print JSON")
+    for name in names:
+        group = parser.add_argument_group(f"--drives {name}")
+        families.entry(name).load("budget").add_arguments(group)
     parser.set_defaults(func=_do_busload)

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from can_protocol.ids import BusConfig
-from firmware_py.config.drives import DrivesConfig
+from firmware_py.config.drives import DrivesConfig, build_drives
 from firmware_py.config.localizer import LocalizerParams
 from firmware_py.config.overrides import override_mapping
 from firmware_py.config.runtime import RuntimeConfig
@@ -205,6 +205,7 @@ Special = dict[str, Callable[[Any, str, str], Any]]
 SPECIAL: Special = {
     "model": lambda data, where, system: build(params_class(system), data, where),
     "law": _build_law,
+    "drives": build_drives,
 }
 
 

@@ -1,55 +1,40 @@
 """Motor-drive families: how the controller talks to its two joint drives.
 
-A family is a class behind the small interface :class:`~firmware_py.drives.base.DriveFamily`;
-the controller core calls it at fixed points (a frame of the family's own framing
-arrives, a period's torques go out, arm/disarm/E-stop, supervision) and knows nothing
-else of it. Families are registered by name as ``"module:Class"`` strings and imported
-only when chosen, the way python-can registers its interfaces, so a new family (moteus)
-is a new module and one line in :data:`FAMILIES`, not a change to the core. A third
-party can also register one at run time with :func:`register`.
+A family is one folder, ``firmware_py/drives/<name>/``: ``family.py`` (the class behind
+:class:`~firmware_py.drives.base.DriveFamily`, which the controller core calls at fixed
+points and knows nothing else of), ``config.py`` (its ``[drives]`` schema) and
+``panel.py`` (the console's drive panel). Its emulated drives are the bench's
+``hil_bench/emulator/<name>/``. The registry :mod:`can_protocol.families` names all of
+them, lazily, by family name: a new family is its folders and one entry (in
+:data:`can_protocol.families.BUILTIN`, an entry point, or
+:func:`can_protocol.families.register`), not a change to the core (docs/drives.md,
+"Adding a drive family").
 
-``[drives] kind`` picks the family (``firmware_py.config.drives.DrivesConfig``).
+``[drives] kind`` picks the family (:func:`firmware_py.config.drives.build_drives`).
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
+from can_protocol import families
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.typed import ConfigError
+from firmware_py.drives.base import DriveFamily, DriveHost
 
-__all__ = ["FAMILIES", "register", "family_class", "make_drives"]
-
-#: Family name -> ``"module:Class"`` (imported lazily).
-FAMILIES: dict[str, str] = {
-    "sphere": "firmware_py.drives.sphere:SphereDrives",
-    "odrive": "firmware_py.drives.odrive:ODriveDrives",
-    "moteus": "firmware_py.drives.moteus:MoteusDrives",
-}
+__all__ = ["family_class", "make_drives"]
 
 
-def register(name: str, target: str) -> None:
-    """Register a drive family ``name`` implemented by ``"module:Class"``."""
-    if ":" not in target:
-        raise ValueError(f"drive family {name!r}: expected 'module:Class', got {target!r}")
-    FAMILIES[name] = target
-
-
-def family_class(kind: str) -> type:
-    """The class of family ``kind`` (imported now); unknown names are a ConfigError."""
-    if kind not in FAMILIES:
-        raise ConfigError(f"drives.kind: {kind!r} is not one of {sorted(FAMILIES)}")
-    module_name, _, cls_name = FAMILIES[kind].partition(":")
+def family_class(kind: str) -> type[DriveFamily]:
+    """The controller-side class of family ``kind`` (imported now); an unknown name or a
+    family that cannot be imported is a ConfigError naming ``drives.kind``."""
     try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError(f"drives.kind: family {kind!r} cannot be imported "
-                          f"({module_name}): {exc}") from None
-    return getattr(module, cls_name)
+        return families.entry(kind).load("controller")
+    except families.UnknownFamily as exc:
+        raise ConfigError(f"drives.kind: {exc}") from None
 
 
-def make_drives(config: Any, host: Any) -> Any:
+def make_drives(config: Any, host: DriveHost) -> DriveFamily:
     """The drive family of ``config.drives`` (``sphere`` when absent) bound to ``host``
     (the controller core)."""
     drives = getattr(config, "drives", None) or DrivesConfig()

@@ -1,12 +1,12 @@
 """The interface between the controller core and a drive family.
 
-The core (the *host*) offers the family three things: ``host.state`` (the supervisor's
-state), ``host.joint_sample(j, q, dq, now)`` (a joint angle [rad] and rate [rad/s] in the
-model's coordinates, for the estimator) and ``host.drive_fault(reason, node)`` (a fault
-named by the drive). The family answers the calls below; every ``*_frames`` method and
-:meth:`command` return the frames to send, the core puts them on the bus in order. A
-family may never raise torque on its own: torque leaves only in
-:meth:`torque_frames` and only with ``running`` true.
+The core (the *host*) offers a family exactly :class:`DriveHost`: the supervisor's state,
+a joint sample for the estimator, a fault named by the drive, a stream of the family's
+own marked fresh, and the core's sender of the sphere contract (for a family whose frames
+are the contract's). The family answers the calls of :class:`DriveFamily`; every
+``*_frames`` method and :meth:`DriveFamily.command` return the frames to send, the core
+puts them on the bus in order. A family may never raise torque on its own: torque leaves
+only in :meth:`DriveFamily.torque_frames` and only with ``running`` true.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -22,7 +22,30 @@ import can_protocol as cp
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.typed import ConfigError
 
-__all__ = ["CommandFrame", "DriveFamily", "check_two_joints"]
+__all__ = ["CommandFrame", "DriveHost", "DriveFamily", "check_two_joints"]
+
+
+class DriveHost(Protocol):
+    """What a drive family may call on the controller core, and nothing else."""
+
+    @property
+    def state(self) -> str:
+        """The supervisor's state (``"init"``, ``"ready"``, ``"armed"``, ``"running"``,
+        ``"fault"``, ``"estop"``)."""
+
+    def joint_sample(self, j: int, q: float, dq: float, now: float) -> None:
+        """Joint ``j``'s angle [rad] and rate [rad/s] in the model's coordinates, received
+        at ``now`` [s] (the estimator's next sample; stream ``encoder_<j>`` fresh)."""
+
+    def drive_fault(self, reason: str, node: int) -> None:
+        """A fault named by the drive (``<what>:<node>:<detail>``): zero torque from the
+        next tick."""
+
+    def stream_fresh(self, stream: str, now: float) -> None:
+        """Mark one of the family's own :attr:`DriveFamily.streams` fresh at ``now``."""
+
+    def contract_sender(self) -> cp.Sender:
+        """The core's sender of the sphere contract (its alive counters are the core's)."""
 
 
 def check_two_joints(drives: DrivesConfig) -> None:
@@ -46,9 +69,6 @@ class CommandFrame:
 class DriveFamily(ABC):
     """One drive family bound to one controller core."""
 
-    #: True when the family's frames are the sphere contract's (decoded by the core's
-    #: E2E receiver and handed over by :meth:`contract_handlers`).
-    native: bool = False
     #: Arbitration ids the core hands to :meth:`handle_raw` before its own receiver.
     raw_ids: frozenset[int] = frozenset()
     #: Whether :attr:`raw_ids` are 29-bit (extended) ids; an 11-bit frame with the same
@@ -56,11 +76,11 @@ class DriveFamily(ABC):
     raw_extended: bool = False
     #: Whether the family's frames are CAN FD (the bus is then opened FD capable).
     fd: bool = False
-    #: Extra supervisor streams the family keeps fresh (``host.sup.last_seen``): the
-    #: controller is ``ready`` (armable) only while they are.
+    #: Extra supervisor streams the family keeps fresh (:meth:`DriveHost.stream_fresh`):
+    #: the controller is ``ready`` (armable) only while they are.
     streams: tuple[str, ...] = ()
 
-    def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
+    def __init__(self, drives: DrivesConfig, config: Any, host: DriveHost) -> None:
         self.drives = drives
         self.config = config
         self.host = host
@@ -73,7 +93,8 @@ class DriveFamily(ABC):
         return None
 
     def contract_handlers(self) -> dict[type, Callable[[Any, float], None]]:
-        """Handlers for frame types of the sphere contract this family consumes."""
+        """Handlers for frame types of the sphere contract this family consumes (bound
+        once, when the core builds its routes)."""
         return {}
 
     def handle_raw(self, msg: can.Message, now: float) -> None:

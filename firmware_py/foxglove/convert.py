@@ -39,7 +39,8 @@ from firmware_py.foxglove.scene import (
     scene,
     stamp,
 )
-from firmware_py.monitor.drives import _moteus_command, make_adapter
+from firmware_py.drives.moteus.panel import moteus_command
+from firmware_py.monitor.drives import make_adapter
 from firmware_py.monitor.model import fault_text
 
 __all__ = ["Out", "ChannelSpec", "BusChannels", "WELL_KNOWN", "ns"]
@@ -343,7 +344,7 @@ class BusChannels:
         j = ad.reply_of.get(fid)
         if j is None:
             j = ad.command_of[fid]
-            text, ff = _moteus_command(data)
+            text, ff = moteus_command(data)
             self._pending.append(Out(f"{tp.MOTEUS}{j}/command", {
                 "t": t, "kind": "command", "command": text, "feedforward_torque": ff}, ns(t)))
             return

@@ -36,10 +36,6 @@ log = logging.getLogger("firmware_py.runtime.core")
 # the stateless Step decoder (step_of), without the public wrapper's extra call
 _decode_step = CODECS[cp.Function.STEP].decode
 
-# a drive's states that fault the controller, looked up once (an enum member access is a
-# descriptor call in Python 3.11, and every heartbeat tests them)
-_DRIVE_DOWN = (cp.MotorState.FAULT, cp.MotorState.ESTOP)
-
 #: Sensor streams that must all be fresh to arm and to keep running.
 STREAMS: tuple[str, ...] = ("imu_gyro", "imu_accel", "encoder_0", "encoder_1")
 #: The function code of each stream (the status frame's fault detail of a stale stream).
@@ -94,17 +90,14 @@ class FrameIntake:
         self._gyro_buf = np.zeros(3)
         self._accel_buf = np.zeros(3)
         self._last_seen = self.sup.last_seen
-        self._encoder_slot = {n: (j, f"encoder_{j}") for j, n in enumerate(self.motors)}
+        self._encoder_streams = tuple(f"encoder_{j}" for j in range(len(self.motors)))
         handlers = {cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
-                    cp.Encoder: self._take_encoder, cp.Step: self._take_step,
+                    cp.Step: self._take_step,
                     cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
-                    cp.MotorStatus: self._take_motor_status,
                     cp.Setpoint: self._take_setpoint, cp.PositionFix: self._take_fix,
                     cp.TargetPoint: self._take_target}
+        # the contract's motor frames are consumed only by a family that speaks them
         drives = self.drives
-        if not drives.native:
-            # the contract's motor frames are not the drives' language: not consumed
-            del handlers[cp.Encoder], handlers[cp.MotorStatus]
         handlers.update(drives.contract_handlers())
         dispatcher = cp.Dispatcher(handlers)
         self._dispatch = dispatcher.route
@@ -121,7 +114,6 @@ class FrameIntake:
         self._q = np.zeros(2)
         self._dq = np.zeros(2)
         self._enc_new = False
-        self._motor_seen: dict[int, float] = getattr(self.drives, "seen", {})
         self._last_rejected_function = 0
         self._pending_step: tuple[int, float] | None = None
         # position fixes since the last tick: (x, y, std, capture time on the core's clock)
@@ -206,15 +198,6 @@ class FrameIntake:
         self._accel = a
         self._last_seen["imu_accel"] = now
 
-    def _take_encoder(self, value: cp.Encoder, now: float) -> None:
-        slot = self._encoder_slot.get(value.node)
-        if slot is not None:
-            j, stream = slot
-            self._q[j] = value.angle_rad
-            self._dq[j] = value.velocity_rad_s
-            self._enc_new = True
-            self._last_seen[stream] = now
-
     def _take_fix(self, value: cp.PositionFix, now: float) -> None:
         if value.node == self.bus.localizer:
             self._fixes.append((value.x_m, value.y_m, cp.fix_std_m(value.quality),
@@ -247,13 +230,6 @@ class FrameIntake:
             self.sup.estop()
             self._events.extend(self.drives.estop_frames(now))
 
-    def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
-        if value.node in self._motor_seen:
-            self._motor_seen[value.node] = now
-            if value.state in _DRIVE_DOWN and self.sup.state in ("armed", "running"):
-                self._fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
-                            detail=value.node)
-
     def _command(self, command: cp.ArmCommand, now: float) -> None:
         if command == cp.ArmCommand.ARM:
             latched = getattr(self.estimator, "fault_reason", None)
@@ -276,14 +252,22 @@ class FrameIntake:
     def _to_motors(self, command: cp.ArmCommand, now: float) -> None:
         self._events.extend(self.drives.command(command, now))
 
-    # the drive family's calls back into the core (firmware_py.drives.base)
+    # the drive family's calls back into the core (firmware_py.drives.base.DriveHost)
     def joint_sample(self, j: int, q: float, dq: float, now: float) -> None:
         """Joint ``j``'s angle [rad] and rate [rad/s] in the model's coordinates."""
         self._q[j] = q
         self._dq[j] = dq
         self._enc_new = True
-        self._last_seen[f"encoder_{j}"] = now
+        self._last_seen[self._encoder_streams[j]] = now
 
     def drive_fault(self, reason: str, node: int) -> None:
         """A fault named by the drive family (zero torque from the next tick)."""
         self._fault(reason, detail=node)
+
+    def stream_fresh(self, stream: str, now: float) -> None:
+        """One of the drive family's own supervisor streams, fresh at ``now`` [s]."""
+        self._last_seen[stream] = now
+
+    def contract_sender(self) -> cp.Sender:
+        """The core's sender of the sphere contract."""
+        return self.tx

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from can_protocol import families
 from can_protocol.argtypes import number, output_file
 from can_protocol.recording import size_argument
 from hil_bench.buses import add_bus_arguments
@@ -36,12 +37,15 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help="KIND[:TARGET[:START[:DURATION[:VALUE]]]], repeatable "
                         "(e.g. drop_stream:imu:2.0)")
-    p.add_argument("--odrive-fault", action="append", default=[], metavar="SPEC",
-                   help="ODrive drives: KIND:NODE[:START[:DURATION]] in plant time, "
-                        "repeatable (e.g. drv_fault:1:2.0; docs/drives.md)")
-    p.add_argument("--moteus-fault", action="append", default=[], metavar="SPEC",
-                   help="moteus drives: KIND:NODE[:START[:DURATION]] in plant time, "
-                        "repeatable (e.g. motor_driver_fault:1:2.0; docs/drives.md)")
+    p.add_argument("--drive-fault", dest="drive_faults", action="append", default=[],
+                   type=lambda spec: (None, spec), metavar="SPEC",
+                   help="a fault of the scenario's drives: KIND:NODE[:START[:DURATION]] in "
+                        "plant time, repeatable (KIND one of the family's, docs/drives.md)")
+    for name in families.names():
+        # --<family>-fault: the same, and the scenario's drives must be of that family
+        p.add_argument(f"--{name}-fault", dest="drive_faults", action="append",
+                       type=lambda spec, name=name: (name, spec), metavar="SPEC",
+                       help=f"as --drive-fault, for {name} drives")
     p.add_argument("--no-noise", dest="noise", action="store_false",
                    help="ideal sensors (quantised, no noise or bias)")
     p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
@@ -69,11 +73,10 @@ def _do_emulate(args: argparse.Namespace) -> int:
     from hil_bench.emulator.config import parse_fault_spec
     from hil_bench.emulator.factory import (
         emulator_receive_filters,
-        with_moteus_faults,
-        with_odrive_faults,
+        parse_drive_faults,
+        require_family,
+        with_drive_faults,
     )
-    from hil_bench.emulator.moteus.config import parse_moteus_fault
-    from hil_bench.emulator.odrive.config import parse_odrive_fault
     from hil_bench.hil.emulate import run_emulator
     from hil_bench.scenario import load_scenario
 
@@ -84,18 +87,15 @@ def _do_emulate(args: argparse.Namespace) -> int:
     try:
         scenario = load_scenario(args.config)
         faults = tuple(parse_fault_spec(s) for s in args.fault)
-        if args.odrive_fault:
-            scenario = with_odrive_faults(scenario, [parse_odrive_fault(s)
-                                                     for s in args.odrive_fault])
-        if args.moteus_fault:
-            scenario = with_moteus_faults(scenario, [parse_moteus_fault(s)
-                                                     for s in args.moteus_fault])
-        filters = emulator_receive_filters(scenario, getattr(scenario, "bus", None)
-                                           or BusConfig()) \
-            if args.kernel_filters else None
         drives = getattr(scenario, "drives", None)
-        fd = (getattr(scenario, "bus", None) or BusConfig()).fd or (
-            drives is not None and drives.kind == "moteus")   # moteus: CAN FD frames
+        family = drives.kind if drives is not None else "sphere"
+        for name, spec in args.drive_faults:
+            option = f"--{name}-fault" if name is not None else "--drive-fault"
+            require_family(scenario, name or family, option)
+            scenario = with_drive_faults(scenario, name or family,
+                                         parse_drive_faults(scenario, [spec], option), option)
+        filters = emulator_receive_filters(scenario) if args.kernel_filters else None
+        fd = (getattr(scenario, "bus", None) or BusConfig()).fd or families.entry(family).fd
         try:
             bus = make_bus(args.interface, args.channel, can_filters=filters, fd=fd)
         except OSError as exc:

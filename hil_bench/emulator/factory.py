@@ -1,64 +1,60 @@
-"""The emulator of a scenario's drive family: the native core, the ODrive or the moteus one."""
+"""The emulator of a scenario, its receive filters and its drive faults, for any family."""
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 from firmware_py.config.typed import ConfigError
-from hil_bench.emulator.core import EmulatorCore, receive_filters
+from hil_bench.emulator.core import EmulatorCore, drives_class
+from hil_bench.emulator.drive_faults import DriveFault
 
-__all__ = ["make_emulator", "emulator_receive_filters", "with_odrive_faults",
-           "with_moteus_faults"]
+__all__ = ["make_emulator", "emulator_receive_filters", "parse_drive_faults",
+           "require_family", "with_drive_faults"]
 
 
 def make_emulator(scenario: Any, **kwargs: Any) -> EmulatorCore:
-    """``EmulatorCore`` for ``[drives] kind = "sphere"`` (or none), ``ODriveEmulatorCore``
-    for ``"odrive"``; keyword arguments are the cores'."""
-    drives = getattr(scenario, "drives", None)
-    if drives is not None and drives.kind == "odrive":
-        from hil_bench.emulator.odrive.core import ODriveEmulatorCore
-        return ODriveEmulatorCore(scenario, **kwargs)
-    if drives is not None and drives.kind == "moteus":
-        from hil_bench.emulator.moteus.core import MoteusEmulatorCore
-        return MoteusEmulatorCore(scenario, **kwargs)
+    """The emulator of ``scenario`` (its drives those of its ``[drives]`` family);
+    keyword arguments are :class:`EmulatorCore`'s."""
     return EmulatorCore(scenario, **kwargs)
 
 
-def emulator_receive_filters(scenario: Any, bus: Any) -> list[dict[str, int]]:
+def emulator_receive_filters(scenario: Any) -> list[dict[str, int]]:
     """Kernel receive filters of the scenario's emulator."""
-    drives = getattr(scenario, "drives", None)
-    if drives is not None and drives.kind == "odrive":
-        from hil_bench.emulator.odrive.core import odrive_receive_filters
-        return odrive_receive_filters(scenario)
-    if drives is not None and drives.kind == "moteus":
-        from hil_bench.emulator.moteus.core import moteus_receive_filters
-        return moteus_receive_filters(scenario)
-    return receive_filters(bus)
+    return drives_class(scenario).receive_filters(scenario)
 
 
-def _with_drive_faults(scenario: Any, faults: list[Any], kind: str, table: str,
-                       default: Any, option: str, what: str) -> Any:
-    """``scenario`` with ``faults`` added to its ``[<table>] faults`` (the emulator table of
-    drive family ``kind``; ``default`` when the scenario has none)."""
+def _family(scenario: Any) -> str:
     drives = getattr(scenario, "drives", None)
-    if drives is None or drives.kind != kind:
-        raise ConfigError(f"{option}: the scenario's drives are not {what} "
-                          f"([drives] kind = \"{kind}\")")
-    cfg = getattr(scenario, table, None) or default
+    return drives.kind if drives is not None else "sphere"
+
+
+def require_family(scenario: Any, family: str, option: str) -> None:
+    """A ConfigError naming ``option`` unless the scenario's drives are of ``family``."""
+    if _family(scenario) != family:
+        raise ConfigError(f"{option}: the scenario's drives are not {family} "
+                          f"([drives] kind = \"{family}\")")
+
+
+def parse_drive_faults(scenario: Any, specs: Sequence[str], option: str) -> list[DriveFault]:
+    """``KIND:NODE[:START[:DURATION]]`` specs of the scenario's drive family's faults."""
+    cls = drives_class(scenario)
+    if cls.fault_type is None:
+        raise ConfigError(f"{option}: the {_family(scenario)} drives have no drive faults to "
+                          f"inject (--fault acts on their frames)")
+    return [cls.fault_type.parse(s, option) for s in specs]
+
+
+def with_drive_faults(scenario: Any, family: str, faults: Sequence[DriveFault],
+                      option: str = "--drive-fault") -> Any:
+    """``scenario`` with ``faults`` added to its ``[<family>_emulator] faults`` (the
+    family's emulator table; its defaults when the scenario has none); a ConfigError
+    unless the scenario's drives are of ``family``."""
+    require_family(scenario, family, option)
+    cls = drives_class(scenario)
+    if cls.table is None or cls.config_type is None:
+        raise ConfigError(f"{option}: the {family} drives have no drive faults to inject")
+    cfg = getattr(scenario, cls.table, None) or cls.config_type()
     cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
-    return dataclasses.replace(scenario, **{table: cfg})
-
-
-def with_odrive_faults(scenario: Any, faults: list[Any]) -> Any:
-    """``scenario`` with ``faults`` added to ``[odrive_emulator] faults``."""
-    from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
-    return _with_drive_faults(scenario, faults, "odrive", "odrive_emulator",
-                              ODriveEmulatorConfig(), "--odrive-fault", "ODrives")
-
-
-def with_moteus_faults(scenario: Any, faults: list[Any]) -> Any:
-    """``scenario`` with ``faults`` added to ``[moteus_emulator] faults``."""
-    from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
-    return _with_drive_faults(scenario, faults, "moteus", "moteus_emulator",
-                              MoteusEmulatorConfig(), "--moteus-fault", "moteus servos")
+    return dataclasses.replace(scenario, **{cls.table: cfg})

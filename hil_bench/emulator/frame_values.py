@@ -8,8 +8,7 @@ readings of :func:`hil_bench.emulator.sensors._encoder_kernel`, clipped to the e
 frame's ranges. Why compiled: per sample the plant call, the sensor call, their array
 arguments and the clipping cost more in Python than the arithmetic; these are the same
 operations in the same order as the separate calls they replace
-(:meth:`hil_bench.emulator.core.EmulatorCore._imu_frames` keeps them for a slipping
-contact).
+(:class:`hil_bench.emulator.imu_frames.ImuFrames` keeps them for a slipping contact).
 """
 
 from __future__ import annotations
@@ -20,7 +19,11 @@ from numba import njit
 from hil_bench.emulator.sensors import _encoder_kernel, _imu_kernel
 from hil_bench.plant.ball import ball_plant_accel
 
-__all__ = ["imu_values", "encoder_values"]
+__all__ = ["imu_values", "encoder_values", "FRAME_LIMITS"]
+
+#: The frames' ranges the readings are clipped to: gyro [rad/s], accel [m/s^2], encoder
+#: angle [rad] and rate [rad/s].
+FRAME_LIMITS = np.array([15.99, 156.8, 12.5, 60.0])
 
 
 @njit(cache=True, error_model="numpy")

@@ -124,11 +124,24 @@ class MotorDrive:
         """Torque currently acting [N m] (held over the next integration step)."""
         return self.torque if self.state == "closed_loop" else 0.0
 
+    def first_pending(self, t: float) -> float:
+        """Effective time of the first queued command not yet due at ``t`` [s] (inf:
+        none)."""
+        for effective, _ in self._queue:
+            if effective > t:
+                return effective
+        return math.inf
+
+    def take_due(self, t: float) -> float:
+        """Take the commands due by ``t`` into the current loop's target, as the first
+        step after ``t`` does; the target [N m]."""
+        queue = self._queue
+        while queue and queue[0][0] <= t:
+            self._target = queue.popleft()[1]
+        return self._target
+
     def _zero(self) -> None:
         self.torque = 0.0
         self._target = 0.0
         self._queue.clear()
 
-    @property
-    def fault_code(self) -> int:
-        return FAULT_CODES[self.fault]

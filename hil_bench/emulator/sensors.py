@@ -161,6 +161,16 @@ class ImuModel:
         self._par = np.array([self.R, self.g, self._wg, self._wa, self._sg, self._sa,
                               spec.mag_noise_std, spec.gyro_lsb, spec.accel_lsb,
                               spec.gyro_range, spec.accel_range], dtype=float)
+        #: the compiled sample's arguments (:func:`hil_bench.emulator.frame_values.imu_values`):
+        #: mount and lever geometry (15,), parameters (11,), magnetometer on, biases (6,)
+        self.geom, self.par, self.has_mag, self.bias = (self._geom, self._par, self._has_mag,
+                                                        self._bias)
+        #: the draws of a sample without noise (zeros, never written)
+        self.no_draws = self._no_draws
+
+    def draws(self) -> np.ndarray:
+        """The normal draws of the next sample (zeros without noise)."""
+        return self._z.take() if self.noise else self._no_draws
 
     def measure(self, quat: np.ndarray, omega: np.ndarray, alpha: np.ndarray,
                 centre_accel: np.ndarray | None = None) -> ImuSample:
@@ -273,6 +283,14 @@ class EncoderModel:
         self._rng = np.random.default_rng(seed)
         self._z = NormalBlocks(self._rng, 2)
         self._no_draws = np.zeros(2)
+        #: whether a sample draws rate noise
+        self.noisy = noise and spec.rate_noise_std > 0.0
+        #: the draws of a sample without noise (zeros, never written)
+        self.no_draws = self._no_draws
+
+    def draws(self) -> np.ndarray:
+        """The normal draws of the next sample (zeros without rate noise)."""
+        return self._z.take() if self.noisy else self._no_draws
 
     def measure(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, dq) (2,) true -> (q_meas, dq_meas) (2,) [rad, rad/s]."""

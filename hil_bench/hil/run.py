@@ -107,7 +107,7 @@ class _Sampler:
         # the drives' torques as a list (emu.applied_torque's values; one array for all
         # rows is built in result())
         self.rows.append((t, emu.true_state, ref, ctrl.meas.copy(), ctrl.tau.copy(),
-                          [d.applied() for d in emu.drives], ctrl.state))
+                          [d.applied() for d in emu.drives.models], ctrl.state))
 
     def result(self, ctrl: ControllerCore, steps: int, wall: float, mode: str,
                frames: list[can.Message]) -> HilResult:
@@ -200,7 +200,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     wall = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
     res = sampler.result(ctrl, steps, wall, "realtime" if realtime else "lockstep", frames)
-    res.watchdog = [(d.last_command, d.tripped_at) for d in emu.drives]
+    res.watchdog = [(d.last_command, d.tripped_at) for d in emu.drives.models]
     res.loop = ctrl.loop
     res.step_wall_s = np.array(sampler.step_wall)
     res.parts_s = dict(sampler.parts)

@@ -7,27 +7,18 @@ The servo ids, CAN prefixes, gearboxes, directions and zero offsets are the robo
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
-from firmware_py.config.typed import ConfigError, require
+from firmware_py.config.typed import require
+from hil_bench.emulator.drive_faults import DriveFault
 
 __all__ = ["MoteusFault", "MoteusEmulatorConfig", "MOTEUS_FAULT_KINDS", "FAULT_CODES",
            "parse_moteus_fault"]
 
-MoteusFaultKind = Literal["motor_driver_fault", "under_voltage", "over_temperature",
-                          "encoder_fault", "watchdog_starve", "reply_stop"]
-MOTEUS_FAULT_KINDS: tuple[str, ...] = ("motor_driver_fault", "under_voltage",
-                                       "over_temperature", "encoder_fault", "watchdog_starve",
-                                       "reply_stop")
-#: the fault code (register 0x00f) each latched injection sets (moteus ``fw/error.h``)
-FAULT_CODES = {"motor_driver_fault": 33, "under_voltage": 40, "over_temperature": 38,
-               "encoder_fault": 35}
-
 
 @dataclass(frozen=True)
-class MoteusFault:
+class MoteusFault(DriveFault):
     """One injected fault on servo ``node`` from plant time ``start_s`` for
     ``duration_s`` (None: to the end; the fault codes latch anyway).
 
@@ -36,19 +27,16 @@ class MoteusFault:
     lost, so its watchdog expires (mode 11); reply_stop : the servo does not answer.
     """
 
-    kind: MoteusFaultKind
-    node: int
-    start_s: float = 0.0
-    duration_s: float | None = None
+    KINDS: ClassVar[tuple[str, ...]] = ("motor_driver_fault", "under_voltage",
+                                       "over_temperature", "encoder_fault", "watchdog_starve",
+                                       "reply_stop")
 
-    def __post_init__(self) -> None:
-        require(self.start_s >= 0.0, "start_s", f"must be >= 0, got {self.start_s!r}")
-        require(self.duration_s is None or self.duration_s > 0.0, "duration_s",
-                f"must be > 0, got {self.duration_s!r}")
 
-    def active(self, t: float) -> bool:
-        end = math.inf if self.duration_s is None else self.start_s + self.duration_s
-        return self.start_s <= t < end
+MOTEUS_FAULT_KINDS: tuple[str, ...] = MoteusFault.KINDS
+
+#: the fault code (register 0x00f) each latched injection sets (moteus ``fw/error.h``)
+FAULT_CODES = {"motor_driver_fault": 33, "under_voltage": 40, "over_temperature": 38,
+               "encoder_fault": 35}
 
 
 @dataclass(frozen=True)
@@ -89,13 +77,4 @@ class MoteusEmulatorConfig:
 
 def parse_moteus_fault(spec: str) -> MoteusFault:
     """``KIND:NODE[:START[:DURATION]]`` from the command line."""
-    parts = spec.split(":")
-    if parts[0] not in MOTEUS_FAULT_KINDS or len(parts) < 2:
-        raise ConfigError(f"--moteus-fault {spec!r}: expected KIND:NODE[:START[:DURATION]] "
-                          f"with KIND one of {list(MOTEUS_FAULT_KINDS)}")
-    try:
-        return MoteusFault(kind=parts[0], node=int(parts[1]),  # type: ignore[arg-type]
-                           start_s=float(parts[2]) if len(parts) > 2 and parts[2] else 0.0,
-                           duration_s=float(parts[3]) if len(parts) > 3 and parts[3] else None)
-    except ValueError as exc:
-        raise ConfigError(f"--moteus-fault {spec!r}: {exc}") from None
+    return MoteusFault.parse(spec, "--moteus-fault")

@@ -75,6 +75,11 @@ class ODriveAxis:
     def last_command(self) -> float:
         return self._last_feed
 
+    @property
+    def calibration_done_at(self) -> float:
+        """When the running calibration sequence ends [s] (inf: none running)."""
+        return self._cal_done_at
+
     def applied(self) -> float:
         """Joint torque now [N m]."""
         if self.axis_state != od.AxisState.CLOSED_LOOP_CONTROL:

@@ -8,22 +8,17 @@ is configured to do and the faults to inject. Names follow the ODrive's own sett
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
-from firmware_py.config.typed import ConfigError, require
+from firmware_py.config.typed import require
+from hil_bench.emulator.drive_faults import DriveFault
 
 __all__ = ["ODriveFault", "ODriveEmulatorConfig", "ODRIVE_FAULT_KINDS", "parse_odrive_fault"]
 
-ODriveFaultKind = Literal["drv_fault", "undervoltage", "motor_over_temp", "watchdog_starve",
-                          "heartbeat_stop", "duplicate_node"]
-ODRIVE_FAULT_KINDS: tuple[str, ...] = ("drv_fault", "undervoltage", "motor_over_temp",
-                                       "watchdog_starve", "heartbeat_stop", "duplicate_node")
-
 
 @dataclass(frozen=True)
-class ODriveFault:
+class ODriveFault(DriveFault):
     """One injected drive fault on the axis with node id ``node``, from plant time
     ``start_s`` for ``duration_s`` (None: to the end; the error faults latch anyway).
 
@@ -33,19 +28,11 @@ class ODriveFault:
     duplicate_node : a second device with the same node id sends heartbeats too.
     """
 
-    kind: ODriveFaultKind
-    node: int
-    start_s: float = 0.0
-    duration_s: float | None = None
+    KINDS: ClassVar[tuple[str, ...]] = ("drv_fault", "undervoltage", "motor_over_temp",
+                                       "watchdog_starve", "heartbeat_stop", "duplicate_node")
 
-    def __post_init__(self) -> None:
-        require(self.start_s >= 0.0, "start_s", f"must be >= 0, got {self.start_s!r}")
-        require(self.duration_s is None or self.duration_s > 0.0, "duration_s",
-                f"must be > 0, got {self.duration_s!r}")
 
-    def active(self, t: float) -> bool:
-        end = math.inf if self.duration_s is None else self.start_s + self.duration_s
-        return self.start_s <= t < end
+ODRIVE_FAULT_KINDS: tuple[str, ...] = ODriveFault.KINDS
 
 
 @dataclass(frozen=True)
@@ -94,13 +81,4 @@ class ODriveEmulatorConfig:
 
 def parse_odrive_fault(spec: str) -> ODriveFault:
     """``KIND:NODE[:START[:DURATION]]`` from the command line."""
-    parts = spec.split(":")
-    if parts[0] not in ODRIVE_FAULT_KINDS or len(parts) < 2:
-        raise ConfigError(f"--odrive-fault {spec!r}: expected KIND:NODE[:START[:DURATION]] "
-                          f"with KIND one of {list(ODRIVE_FAULT_KINDS)}")
-    try:
-        return ODriveFault(kind=parts[0], node=int(parts[1]),  # type: ignore[arg-type]
-                           start_s=float(parts[2]) if len(parts) > 2 and parts[2] else 0.0,
-                           duration_s=float(parts[3]) if len(parts) > 3 and parts[3] else None)
-    except ValueError as exc:
-        raise ConfigError(f"--odrive-fault {spec!r}: {exc}") from None
+    return ODriveFault.parse(spec, "--odrive-fault")

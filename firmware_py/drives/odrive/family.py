@@ -34,10 +34,11 @@ import can
 
 import can_protocol as cp
 import can_protocol.odrive as od
-from firmware_py.config.drives import DrivesConfig, JointDrive
+from firmware_py.config.drives import JointDrive
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
-from firmware_py.drives.base import CommandFrame, DriveFamily, check_two_joints
+from firmware_py.drives.base import CommandFrame, DriveFamily, DriveHost, check_two_joints
+from firmware_py.drives.odrive.config import ODriveDrivesConfig
 
 __all__ = ["ODriveDrives", "check_id_overlap"]
 
@@ -62,7 +63,7 @@ class _Axis:
     confirmed: bool = False
 
 
-def check_id_overlap(drives: DrivesConfig, bus: cp.BusConfig) -> None:
+def check_id_overlap(drives: ODriveDrivesConfig, bus: cp.BusConfig) -> None:
     """ConfigError if a drive's 32 CANSimple ids hold an id the sphere contract uses for
     the controller, the IMU or the bench (the motor frames of the contract are unused)."""
     motors = set(bus.motors)
@@ -84,16 +85,15 @@ def check_id_overlap(drives: DrivesConfig, bus: cp.BusConfig) -> None:
 class ODriveDrives(DriveFamily):
     """Two ODrive axes on CANSimple."""
 
-    native = False
     #: fresh once the start checks have passed: until then the controller is not ready
     streams = ("drives_started",)
 
     @classmethod
-    def check_config(cls, drives: DrivesConfig, config: Any) -> None:
+    def check_config(cls, drives: ODriveDrivesConfig, config: Any) -> None:
         check_two_joints(drives)
         check_id_overlap(drives, getattr(config, "bus", None) or cp.BusConfig())
 
-    def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
+    def __init__(self, drives: ODriveDrivesConfig, config: Any, host: DriveHost) -> None:
         super().__init__(drives, config, host)
         self.check_config(drives, config)
         rt = getattr(config, "runtime", None) or RuntimeConfig()
@@ -234,7 +234,7 @@ class ODriveDrives(DriveFamily):
     # -- supervision --------------------------------------------------------------------
     def check_streams(self, now: float, state: str) -> None:
         if self._started(now):
-            self.host.sup.last_seen["drives_started"] = now
+            self.host.stream_fresh("drives_started", now)
         if self._t_start is not None and not self._version_ok and not self._version_fault \
                 and now - self._t_start > self.drives.version_timeout_s:
             missing = [ax.joint.node for ax in self.axes if ax.version is None]
@@ -291,13 +291,13 @@ class ODriveDrives(DriveFamily):
         return self.torque_frames([0.0, 0.0], False, now) + self._idle(now)
 
     @classmethod
-    def command_frames(cls, drives: DrivesConfig) -> tuple[CommandFrame, ...]:
+    def command_frames(cls, drives: ODriveDrivesConfig) -> tuple[CommandFrame, ...]:
         return tuple(CommandFrame(f"odrive_{j.node}.{_pascal(cmd.name)}",
                                   od.odrive_frame_id(j.node, cmd), False)
                      for cmd in od.HOST_COMMANDS for j in drives.joints)
 
     @classmethod
-    def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:
+    def receive_ids(cls, drives: ODriveDrivesConfig, bus: cp.BusConfig) -> list[int]:
         cmds = (od.Cmd.GET_VERSION, od.Cmd.HEARTBEAT, od.Cmd.GET_ENCODER_ESTIMATES)
         return [od.odrive_frame_id(j.node, c) for j in drives.joints for c in cmds]
 

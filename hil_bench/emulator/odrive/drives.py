@@ -1,8 +1,8 @@
-"""The emulated robot with two ODrive axes on CANSimple instead of sphere-contract drives.
+"""The emulated drives of the ODrive family: two ODrive axes on CANSimple.
 
-Same plant, IMU, lock-step and operator as :class:`hil_bench.emulator.core.EmulatorCore`
-(it is a subclass: only the drives and their frames differ). On the bus it answers as
-the ODrive does (docs/drives.md, DRIVES.md §3): ids ``node << 5 | cmd``, the DBC's
+The emulator core (:class:`hil_bench.emulator.core.EmulatorCore`) holds them instead of
+sphere-contract drives; plant, IMU, lock-step and operator are the same. On the bus they
+answer as the ODrive does (docs/drives.md, DRIVES.md §3): ids ``node << 5 | cmd``, the DBC's
 layouts, short frames read with missing bytes as 0, an RTR frame or a data frame of DLC 0
 on a ``Get_*`` id answered with that message (Get_Version only on 0.6), heartbeat and
 encoder estimates every ``heartbeat_msg_rate_ms`` / ``encoder_msg_rate_ms``, the axis
@@ -16,23 +16,21 @@ Injected drive faults (``[odrive_emulator] faults``) start at plant time ``start
 
 from __future__ import annotations
 
-import dataclasses
-import logging
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import can
 import numpy as np
 
 import can_protocol as cp
 import can_protocol.odrive as od
-from firmware_py.config.typed import ConfigError
-from hil_bench.emulator.core import EmulatorCore
+from hil_bench.emulator.drive_faults import DriveFault
+from hil_bench.emulator.drives import EmulatedDrives, EmulatorHost, FineRows
 from hil_bench.emulator.odrive.axis import ERROR_BITS, ODriveAxis
 from hil_bench.emulator.odrive.config import ODriveEmulatorConfig, ODriveFault
 
-__all__ = ["ODriveEmulatorCore", "odrive_receive_filters"]
-
-log = logging.getLogger(__name__)
+__all__ = ["ODriveEmulatedDrives", "odrive_receive_filters"]
 
 _GET = {"0.6": (od.Cmd.GET_VERSION, od.Cmd.HEARTBEAT, od.Cmd.GET_ERROR,
                 od.Cmd.GET_ENCODER_ESTIMATES, od.Cmd.GET_IQ, od.Cmd.GET_TEMPERATURE,
@@ -46,7 +44,7 @@ _CLOSED_LOOP = od.AxisState.CLOSED_LOOP_CONTROL
 _TORQUE_CONTROL = od.ControlMode.TORQUE_CONTROL
 
 
-def odrive_receive_filters(scenario) -> list[dict[str, int]]:
+def odrive_receive_filters(scenario: Any) -> list[dict[str, int]]:
     """Kernel filters for the ODrive bench: every id of its nodes, and the controller's
     status, step-done and E-stop frames of the contract."""
     bus = getattr(scenario, "bus", None) or cp.BusConfig()
@@ -58,62 +56,58 @@ def odrive_receive_filters(scenario) -> list[dict[str, int]]:
     return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(ids)]
 
 
-class ODriveEmulatorCore(EmulatorCore):
-    """The emulated robot, its drives two ODrive axes (``[drives]`` as wired,
-    ``[odrive_emulator]`` as configured on the drives)."""
+class ODriveEmulatedDrives(EmulatedDrives):
+    """Two ODrive axes (``[drives]`` as wired, ``[odrive_emulator]`` as configured on the
+    drives)."""
 
-    def __init__(self, scenario, **kwargs) -> None:
-        drives = getattr(scenario, "drives", None)
-        if drives is None or drives.kind != "odrive" or len(drives.joints) != 2:
-            raise ConfigError("drives: the ODrive emulator needs [drives] kind = \"odrive\" "
-                              "with two [[drives.joints]]")
-        super().__init__(scenario, **kwargs)
-        self.ocfg: ODriveEmulatorConfig = (getattr(scenario, "odrive_emulator", None)
+    fault_type = ODriveFault
+    label = "ODrive node"
+    table = "odrive_emulator"
+    config_type = ODriveEmulatorConfig
+
+    def __init__(self, scenario: Any, host: EmulatorHost, **_: Any) -> None:
+        super().__init__(scenario, host)
+        drives = self.two_joints(scenario, "odrive")
+        self.ocfg: ODriveEmulatorConfig = (getattr(scenario, self.table, None)
                                            or ODriveEmulatorConfig())
         cfg = self.ocfg
         self.fw = cfg.firmware
         self.codecs = od.CODECS[self.fw]
         self.axes = [ODriveAxis(cfg, j) for j in drives.joints]
-        self.drives = self.axes                       # the plant integration's drives
+        self.models = self.axes
         self.nodes = tuple(j.node for j in drives.joints)
         self.by_node = dict(zip(self.nodes, self.axes, strict=True))
         self._ids = frozenset(i for n in self.nodes for i in od.node_ids(n))
-        self._held = cfg.current_lag_s == 0.0
-        # the compiled fine steps (EmulatorCore._fine_steps): an axis' torque is motor
-        # side, the joint's direction * gear ratio times it (ODriveAxis.applied)
-        self._fs_drv[3] = cfg.torque_limit_nm
-        self._fs_drv[4] = [j.direction * j.gear_ratio for j in drives.joints]
-        self._fs_par[1] = cfg.current_lag_s
-        self.enc_period = (cfg.encoder_msg_rate_ms * 1e-3 if cfg.encoder_msg_rate_ms
-                           else math.inf)
-        hb = cfg.heartbeat_msg_rate_ms * 1e-3 if cfg.heartbeat_msg_rate_ms else 1e9
-        self.motors_cfg = dataclasses.replace(self.motors_cfg, status_period_s=hb)
+        self.held = cfg.current_lag_s == 0.0
+        self._factor = [j.direction * j.gear_ratio for j in drives.joints]
+        self.encoder_period = (cfg.encoder_msg_rate_ms * 1e-3 if cfg.encoder_msg_rate_ms
+                               else math.inf)
+        self.status_period = cfg.heartbeat_msg_rate_ms * 1e-3 if cfg.heartbeat_msg_rate_ms \
+            else 1e9
         self._rng = np.random.default_rng(cfg.seed)
         self._answers: list[tuple[int, int]] = []
-        self._applied: set[int] = set()
-        self.injected_at: dict[int, float] = {}
-        for f in cfg.faults:
-            if f.node not in self.by_node:
-                raise ConfigError(f"odrive_emulator.faults: node {f.node} is none of the "
-                                  f"drives' nodes {list(self.nodes)}")
+        self.set_faults(cfg.faults, "odrive_emulator", "the drives' nodes")
 
     # -- frames in ----------------------------------------------------------------------
-    def handle(self, msg: can.Message, now: float) -> None:
+    def raw_handler(self) -> Callable[[can.Message, float], bool] | None:
+        return self._handle
+
+    def _handle(self, msg: can.Message, now: float) -> bool:
         if msg.arbitration_id in self._ids and not msg.is_extended_id:
             self._handle_odrive(msg, now)
-        else:
-            super().handle(msg, now)
+            return True
+        return False
 
     def _handle_odrive(self, msg: can.Message, now: float) -> None:
         node, cmd = od.split_id(msg.arbitration_id)
         ax = self.by_node[node]
-        if self.faults.silent(now):
+        if self.host.silent(now):
             return
         if msg.is_remote_frame or (msg.dlc == 0 and cmd in _GET[self.fw]):
             if cmd in _GET[self.fw]:
                 self._answers.append((node, cmd))
             return
-        if cmd in _FEEDS_06 and self._active("watchdog_starve", node):
+        if cmd in _FEEDS_06 and self.fault_active("watchdog_starve", node):
             return                     # lost in the host's full transmit queue
         if self.fw == "0.5":
             ax.feed(now)               # 0.5: every frame addressed to the node feeds
@@ -123,12 +117,12 @@ class ODriveEmulatorCore(EmulatorCore):
         data = bytes(msg.data)
         if cmd == od.Cmd.SET_INPUT_TORQUE:
             ax.set_input_torque(codec.decode(data).input_torque, now)
-            self.commands += 1
+            self.host.command_taken()
         elif cmd in (od.Cmd.SET_INPUT_POS, od.Cmd.SET_INPUT_VEL):
             ax.feed(now)
         elif cmd == od.Cmd.SET_AXIS_STATE:
             ax.set_axis_state(codec.decode(data).axis_requested_state, now)
-            self._maybe_release(now)
+            self.host.maybe_release(now)
         elif cmd == od.Cmd.SET_CONTROLLER_MODE:
             v = codec.decode(data)
             ax.set_controller_mode(v.control_mode, v.input_mode)
@@ -137,72 +131,45 @@ class ODriveEmulatorCore(EmulatorCore):
         elif cmd == od.Cmd.ESTOP:
             ax.estop(now)
 
-    # the contract's motor frames are not the ODrive's language
-    def _take_torque(self, value: cp.TorqueCmd, now: float) -> None:
-        return None
-
-    def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
-        return None
-
-    def _take_estop(self, value: cp.EStop, now: float) -> None:
-        return None
-
     # -- plant integration --------------------------------------------------------------
-    def _fine_rows(self, t: float, t_end: float) -> bool:
+    def fine_limits(self) -> tuple[Sequence[float] | float, Sequence[float] | float, float]:
+        # an axis' torque is motor side, the joint's direction * gear ratio times it
+        # (ODriveAxis.applied)
+        return self.ocfg.torque_limit_nm, self._factor, self.ocfg.current_lag_s
+
+    def fine_rows(self, t: float, t_end: float, rows: FineRows) -> bool:
         """The axes' rows for the compiled fine steps: none finishing a calibration within
         the span, each in closed loop with its watchdog not due within it
-        (ODriveAxis.step's tests) or in another state (no torque); a slipping plant takes
-        the general loop."""
-        if self.plant.slips:
-            return False
-        torque, target, armed = self._fs_rows[:3]
-        cfg = self.ocfg
+        (ODriveAxis.step's tests) or in another state (no torque)."""
+        torque, target, armed = rows[0], rows[1], rows[2]
         for j, ax in enumerate(self.axes):
-            if not t_end < ax._cal_done_at:
+            if not t_end < ax.calibration_done_at:
                 return False
             if ax.axis_state != _CLOSED_LOOP:
                 armed[j] = 0.0
                 continue
-            if cfg.enable_watchdog and not t_end < (
-                    ax._last_feed + cfg.watchdog_timeout_s) - 1e-12:
+            if not t_end < ax.watchdog_deadline - 1e-12:
                 return False
             torque[j] = ax.torque_motor
             target[j] = ax.input_torque if ax.control_mode == _TORQUE_CONTROL else 0.0
             armed[j] = 1.0
         return True
 
-    def _fine_done(self) -> None:
-        reached = self._fs_drv[0].tolist()
+    def fine_done(self, reached: list[float]) -> None:
         for j, ax in enumerate(self.axes):
             if ax.axis_state == _CLOSED_LOOP:
                 ax.torque_motor = reached[j]
 
     # -- faults -------------------------------------------------------------------------
-    def _active(self, kind: str, node: int) -> bool:
-        if self.t_release is None:
-            return False
-        t = self.t - self.t_release
-        return any(f.kind == kind and f.node == node and f.active(t) for f in self.ocfg.faults)
-
-    def _inject(self, now: float) -> None:
-        if self.t_release is None:
-            return
-        t = now - self.t_release        # plant time at ``now`` (the plant is not there yet)
-        for k, f in enumerate(self.ocfg.faults):
-            if k in self._applied or not f.start_s <= t + 1e-9:
-                continue
-            self._applied.add(k)
-            self.injected_at[f.node] = now
-            if f.kind in _LATCHED:
-                self.by_node[f.node].error(ERROR_BITS[self.fw][f.kind], now)
-            log.info("injected %s on ODrive node %d at plant time %.4f s", f.kind, f.node, t)
+    def start_fault(self, fault: DriveFault, now: float) -> None:
+        if fault.kind in _LATCHED:
+            self.by_node[fault.node].error(ERROR_BITS[self.fw][fault.kind], now)
 
     # -- frames out ---------------------------------------------------------------------
-    def advance(self, now: float) -> list[can.Message]:
-        self._inject(now)
+    def before_advance(self, now: float) -> list[can.Message]:
+        self.inject(now)
         out = [self._answer(node, cmd, now) for node, cmd in self._answers]
         self._answers.clear()
-        out += super().advance(now)
         return out
 
     def _answer(self, node: int, cmd: int, t: float) -> can.Message:
@@ -239,7 +206,7 @@ class ODriveEmulatorCore(EmulatorCore):
 
     def _estimates(self, ax: ODriveAxis) -> tuple[float, float]:
         j = self.axes.index(ax)
-        y = self.plant.y
+        y = self.host.plant_y
         jd = ax.joint
         k = jd.direction * jd.gear_ratio / _TWO_PI
         cpr = self.ocfg.cpr
@@ -249,27 +216,24 @@ class ODriveEmulatorCore(EmulatorCore):
             vel += self.ocfg.vel_noise_turns_s * float(self._rng.standard_normal())
         return pos, vel
 
-    def _encoder_frames(self, t: float, out: list[can.Message]) -> None:
+    def encoder_frames(self, t: float, out: list[can.Message]) -> None:
         encode = self.codecs[od.Cmd.GET_ENCODER_ESTIMATES].encode
         for node, ax in zip(self.nodes, self.axes, strict=True):
             out.append(od.message(node, od.Cmd.GET_ENCODER_ESTIMATES,
                                   encode(*self._estimates(ax)), timestamp=t))
 
-    def _status_frames(self, t: float, out: list[can.Message]) -> None:
+    def status_frames(self, t: float, out: list[can.Message]) -> None:
         for node, ax in zip(self.nodes, self.axes, strict=True):
-            if self._active("heartbeat_stop", node):
+            if self.fault_active("heartbeat_stop", node):
                 continue
             out.append(od.message(node, od.Cmd.HEARTBEAT, self._heartbeat_data(ax),
                                   timestamp=t))
-            if self._active("duplicate_node", node):
+            if self.fault_active("duplicate_node", node):
                 # a second device configured with the same node id, idle and healthy
                 twin = self.codecs[od.Cmd.HEARTBEAT].encode(
                     *([0, od.AxisState.IDLE] + [0] * (len(self.codecs[1].fields) - 2)))
                 out.append(od.message(node, od.Cmd.HEARTBEAT, twin, timestamp=t))
 
-
-def fault_of(kind: str, node: int, start_s: float, duration_s: float | None = None
-             ) -> ODriveFault:
-    """An :class:`ODriveFault` (a shorthand for tests and the command line)."""
-    return ODriveFault(kind=kind, node=node, start_s=start_s,  # type: ignore[arg-type]
-                       duration_s=duration_s)
+    @classmethod
+    def receive_filters(cls, scenario: Any) -> list[dict[str, int]]:
+        return odrive_receive_filters(scenario)

@@ -1,9 +1,10 @@
-"""The emulated robot with two moteus servos on CAN FD instead of sphere-contract drives.
+"""The emulated drives of the moteus family: two moteus servos on CAN FD.
 
-Same plant, IMU, lock-step and operator as :class:`hil_bench.emulator.core.EmulatorCore`
-(a subclass: only the drives and their frames differ). On the bus it answers as a moteus
-does (docs/drives.md, DRIVES.md §2-3): 29-bit ids ``prefix << 16 | source << 8 | 0x8000 *
-reply | destination`` (destination 0x7F is every servo), the register subframes of
+The emulator core (:class:`hil_bench.emulator.core.EmulatorCore`) holds them instead of
+sphere-contract drives; plant, IMU, lock-step and operator are the same. On the bus they
+answer as a moteus does (docs/drives.md, DRIVES.md §2-3): 29-bit ids ``prefix << 16 |
+source << 8 | 0x8000 * reply | destination`` (destination 0x7F is every servo), the
+register subframes of
 :mod:`can_protocol.moteus` (counts in the low bits or as a varuint, every resolution and
 its scaling), a write or read error subframe for a register it does not have, replies
 only when the frame asks for one (the reply bit and at least one read), on ``prefix <<
@@ -19,21 +20,22 @@ Injected faults (``[moteus_emulator] faults``) start at plant time ``start_s``.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import can
 import numpy as np
 
 import can_protocol as cp
 import can_protocol.moteus as mo
-from firmware_py.config.typed import ConfigError
-from hil_bench.emulator.core import EmulatorCore
-from hil_bench.emulator.moteus.config import FAULT_CODES, MoteusEmulatorConfig
+from hil_bench.emulator.drive_faults import DriveFault
+from hil_bench.emulator.drives import EmulatedDrives, EmulatorHost, FineRows
+from hil_bench.emulator.moteus.config import FAULT_CODES, MoteusEmulatorConfig, MoteusFault
 from hil_bench.emulator.moteus.servo import MoteusServo
 
-__all__ = ["MoteusEmulatorCore", "moteus_receive_filters"]
+__all__ = ["MoteusEmulatedDrives", "moteus_receive_filters"]
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +55,7 @@ UNKNOWN_REGISTER = 1
 _TORQUE_CONSTANT = 0.1
 
 
-def moteus_receive_filters(scenario) -> list[dict[str, int]]:
+def moteus_receive_filters(scenario: Any) -> list[dict[str, int]]:
     """Kernel filters of the moteus bench: every frame to one of its servos (or to the
     broadcast id) with their prefixes, and the controller's status, step-done and E-stop
     frames of the contract."""
@@ -69,62 +71,61 @@ def moteus_receive_filters(scenario) -> list[dict[str, int]]:
     return out
 
 
-class MoteusEmulatorCore(EmulatorCore):
-    """The emulated robot, its drives two moteus servos (``[drives]`` as wired,
-    ``[moteus_emulator]`` as configured on the servos)."""
+class MoteusEmulatedDrives(EmulatedDrives):
+    """Two moteus servos (``[drives]`` as wired, ``[moteus_emulator]`` as configured on the
+    servos)."""
 
-    def __init__(self, scenario, **kwargs) -> None:
-        drives = getattr(scenario, "drives", None)
-        if drives is None or drives.kind != "moteus" or len(drives.joints) != 2:
-            raise ConfigError("drives: the moteus emulator needs [drives] kind = \"moteus\" "
-                              "with two [[drives.joints]]")
-        super().__init__(scenario, **kwargs)
-        self.mcfg: MoteusEmulatorConfig = (getattr(scenario, "moteus_emulator", None)
+    fault_type = MoteusFault
+    label = "moteus"
+    table = "moteus_emulator"
+    config_type = MoteusEmulatorConfig
+
+    def __init__(self, scenario: Any, host: EmulatorHost, **_: Any) -> None:
+        super().__init__(scenario, host)
+        drives = self.two_joints(scenario, "moteus")
+        self.mcfg: MoteusEmulatorConfig = (getattr(scenario, self.table, None)
                                            or MoteusEmulatorConfig())
         cfg = self.mcfg
         self.servos = [MoteusServo(cfg, j, self._velocity_of(k))
                        for k, j in enumerate(drives.joints)]
-        self.drives = self.servos                     # the plant integration's drives
+        self.models = self.servos
         self.nodes = tuple(j.node for j in drives.joints)
         self.by_node = dict(zip(self.nodes, self.servos, strict=True))
         self.prefix = {j.node: j.can_prefix for j in drives.joints}
-        self._held = False
-        self.enc_period = math.inf                    # replies only when asked
-        self.motors_cfg = dataclasses.replace(self.motors_cfg, status_period_s=1e9)
-        # the compiled fine steps (EmulatorCore._fine_steps): a servo's torque is motor
-        # side, the joint's direction * gear ratio times it (MoteusServo.applied)
-        self._fs_drv[4] = [j.direction * j.gear_ratio for j in drives.joints]
-        self._fs_par[1] = cfg.current_lag_s
+        self.held = False
+        # replies only when asked: no cyclic frames (encoder_period stays inf)
+        self._factor = [j.direction * j.gear_ratio for j in drives.joints]
         self._rng = np.random.default_rng(cfg.seed)
         self._answers: list[tuple[int, int, bool, bytes]] = []
-        self._applied: set[int] = set()
-        self.injected_at: dict[int, float] = {}
         self.errors_sent = 0
-        for f in cfg.faults:
-            if f.node not in self.by_node:
-                raise ConfigError(f"moteus_emulator.faults: node {f.node} is none of the "
-                                  f"servos' ids {list(self.nodes)}")
+        self.set_faults(cfg.faults, "moteus_emulator", "the servos' ids")
 
-    def _velocity_of(self, k: int):
+    def _velocity_of(self, k: int) -> Callable[[], float]:
+        jd = self.scenario.drives.joints[k]
+        factor = jd.direction * jd.gear_ratio
+        host = self.host
+
         def velocity() -> float:
-            jd = self.scenario.drives.joints[k]
-            return jd.direction * jd.gear_ratio * float(self.plant.y[11 + k]) / _TWO_PI
+            return factor * float(host.plant_y[11 + k]) / _TWO_PI
         return velocity
 
     # -- frames in ----------------------------------------------------------------------
-    def handle(self, msg: can.Message, now: float) -> None:
+    def raw_handler(self) -> Callable[[can.Message, float], bool] | None:
+        return self._handle
+
+    def _handle(self, msg: can.Message, now: float) -> bool:
         if not msg.is_extended_id:
-            super().handle(msg, now)
-            return
+            return False
         prefix, source, dest, reply = mo.split_id(msg.arbitration_id)
         targets = self.nodes if dest == mo.BROADCAST else (dest,)
         for node in targets:
             if node in self.by_node and self.prefix[node] == prefix:
                 self._take(node, source, reply, msg, now)
+        return True
 
     def _take(self, node: int, source: int, reply: bool, msg: can.Message, now: float) -> None:
         sv = self.by_node[node]
-        if self.faults.silent(now) or self._active("watchdog_starve", node):
+        if self.host.silent(now) or self.fault_active("watchdog_starve", node):
             return                     # lost (a silent bench, or the host's full queue)
         command = mo.parse_torque_command(msg.data)
         if command is not None:
@@ -156,9 +157,9 @@ class MoteusEmulatorCore(EmulatorCore):
         if mode is not None:
             sv.set_mode(mode, now)
             if mode == mo.Mode.POSITION:
-                self.commands += 1
-            self._maybe_release(now)
-        if reply and (reads or errors) and not self._active("reply_stop", node):
+                self.host.command_taken()
+            self.host.maybe_release(now)
+        if reply and (reads or errors) and not self.fault_active("reply_stop", node):
             self._answers.append((node, source, bool(msg.is_fd),
                                   self._reply(sv, reads) + errors))
             self.errors_sent += bool(errors)
@@ -172,21 +173,11 @@ class MoteusEmulatorCore(EmulatorCore):
         bytes :meth:`_reply` builds for that query)."""
         sv.torque_command(*command)
         sv.set_mode(_POSITION, now)
-        self.commands += 1
-        self._maybe_release(now)
-        if reply and not self._active("reply_stop", node):
+        self.host.command_taken()
+        self.host.maybe_release(now)
+        if reply and not self.fault_active("reply_stop", node):
             self._answers.append((node, source, bool(msg.is_fd),
                                   self._reply(sv, _QUERY_READS)))
-
-    # the contract's motor frames are not the moteus' language
-    def _take_torque(self, value: cp.TorqueCmd, now: float) -> None:
-        return None
-
-    def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
-        return None
-
-    def _take_estop(self, value: cp.EStop, now: float) -> None:
-        return None
 
     # -- replies ------------------------------------------------------------------------
     def register_value(self, sv: MoteusServo, register: int) -> float:
@@ -234,7 +225,7 @@ class MoteusEmulatorCore(EmulatorCore):
 
     def _estimates(self, sv: MoteusServo) -> tuple[float, float]:
         j = self.servos.index(sv)
-        y = self.plant.y
+        y = self.host.plant_y
         jd = sv.joint
         k = jd.direction * jd.gear_ratio / _TWO_PI
         counts = self.mcfg.encoder_counts
@@ -249,19 +240,24 @@ class MoteusEmulatorCore(EmulatorCore):
         return mo.message(fid, data, fd=fd or len(data) > 8, timestamp=t)
 
     # -- plant integration --------------------------------------------------------------
-    def _fine_rows(self, t: float, t_end: float) -> bool:
+    def fine_limits(self) -> tuple[Sequence[float] | float, Sequence[float] | float, float]:
+        # a servo's torque is motor side, the joint's direction * gear ratio times it
+        # (MoteusServo.applied); the clamp is also the command's maximum, set per span
+        return self.mcfg.torque_limit_nm, self._factor, self.mcfg.current_lag_s
+
+    def fine_rows(self, t: float, t_end: float, rows: FineRows) -> bool:
         """The servos' rows for the compiled fine steps: each in position mode with its
         watchdog not due within the span (MoteusServo.step's test), or stopped or
-        faulted (no torque); any other mode (preparing, timeout damping) and a slipping
-        plant take the general loop."""
-        if self.plant.slips or self.mcfg.current_lag_s < 0.0:
+        faulted (no torque); any other mode (preparing, timeout damping) takes the
+        general loop."""
+        if self.mcfg.current_lag_s < 0.0:
             return False
-        torque, target, armed, lim = self._fs_rows[:4]
+        torque, target, armed, lim = rows
         own_limit = self.mcfg.torque_limit_nm
         for j, sv in enumerate(self.servos):
             mode = sv.mode
             if mode == _POSITION:
-                if not t_end < sv._last_feed + sv.timeout - 1e-12:
+                if not t_end < sv.watchdog_deadline - 1e-12:
                     return False
                 torque[j] = sv.torque_motor
                 target[j] = sv.ff_torque
@@ -273,44 +269,27 @@ class MoteusEmulatorCore(EmulatorCore):
                 return False
         return True
 
-    def _fine_done(self) -> None:
-        reached = self._fs_drv[0].tolist()
+    def fine_done(self, reached: list[float]) -> None:
         for j, sv in enumerate(self.servos):
             # MoteusServo.step outside position mode: no torque
             sv.torque_motor = reached[j] if sv.mode == _POSITION else 0.0
 
     # -- faults -------------------------------------------------------------------------
-    def _active(self, kind: str, node: int) -> bool:
-        if self.t_release is None or not self.mcfg.faults:
-            return False
-        t = self.t - self.t_release
-        return any(f.kind == kind and f.node == node and f.active(t) for f in self.mcfg.faults)
-
-    def _inject(self, now: float) -> None:
-        if self.t_release is None:
-            return
-        t = now - self.t_release
-        for k, f in enumerate(self.mcfg.faults):
-            if k in self._applied or not f.start_s <= t + 1e-9:
-                continue
-            self._applied.add(k)
-            self.injected_at[f.node] = now
-            if f.kind in FAULT_CODES:
-                self.by_node[f.node].set_fault(FAULT_CODES[f.kind], now)
-            log.info("injected %s on moteus %d at plant time %.4f s", f.kind, f.node, t)
+    def start_fault(self, fault: DriveFault, now: float) -> None:
+        if fault.kind in FAULT_CODES:
+            self.by_node[fault.node].set_fault(FAULT_CODES[fault.kind], now)
 
     # -- frames out ---------------------------------------------------------------------
-    def advance(self, now: float) -> list[can.Message]:
-        self._inject(now)
+    def before_advance(self, now: float) -> list[can.Message]:
+        self.inject(now)
         out = [self._answer(node, dest, fd, data, now)
                for node, dest, fd, data in self._answers]
         self._answers.clear()
-        out += super().advance(now)
-        self._maybe_release(now)
         return out
 
-    def _encoder_frames(self, t: float, out: list[can.Message]) -> None:
-        return None
+    def after_advance(self, now: float) -> None:
+        self.host.maybe_release(now)
 
-    def _status_frames(self, t: float, out: list[can.Message]) -> None:
-        return None
+    @classmethod
+    def receive_filters(cls, scenario: Any) -> list[dict[str, int]]:
+        return moteus_receive_filters(scenario)

@@ -1,14 +1,12 @@
 """The native drive family: motor controllers that speak ``sphere.dbc``.
 
-This is the controller's original behaviour behind the drive interface, frame for frame:
-a TorqueCmd per drive every period (mode TORQUE only when running, else IDLE with zero
+A TorqueCmd per drive every period (mode TORQUE only when running, else IDLE with zero
 torque, so the drives' watchdog is fed in every state), ArmCmd for arm / disarm /
 release, the drives' MotorStatus heartbeat (FAULT or ESTOP while armed or running is
 ``motor_fault:<node>:<code>``, silence for ``[runtime] motor_heartbeat_timeout_s`` is
 ``motor_fault:<node>:heartbeat``), DISARM after a fault found by the supervision. The
-contract's encoder frames stay in the core's receiver (they carry the joint angle in
-the model's coordinates already). The drives act on the contract's EStop frame
-themselves.
+drives' Encoder frames carry the joint angle in the model's coordinates already: they are
+the joint samples as they come. The drives act on the contract's EStop frame themselves.
 """
 
 from __future__ import annotations
@@ -23,7 +21,7 @@ import can
 import can_protocol as cp
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.runtime import RuntimeConfig
-from firmware_py.drives.base import DriveFamily
+from firmware_py.drives.base import DriveFamily, DriveHost
 
 __all__ = ["SphereDrives"]
 
@@ -31,6 +29,8 @@ __all__ = ["SphereDrives"]
 # enum members of every tick, looked up once (``cp.TorqueMode.TORQUE`` is a descriptor
 # call in Python 3.11)
 _TORQUE, _IDLE = cp.TorqueMode.TORQUE, cp.TorqueMode.IDLE
+# a drive's states that fault the controller (every heartbeat tests them)
+_DRIVE_DOWN = (cp.MotorState.FAULT, cp.MotorState.ESTOP)
 
 log = logging.getLogger(__name__)
 
@@ -38,20 +38,36 @@ log = logging.getLogger(__name__)
 class SphereDrives(DriveFamily):
     """Drives on the sphere contract, node ids ``[bus] motors``."""
 
-    native = True
 
-    def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
+    def __init__(self, drives: DrivesConfig, config: Any, host: DriveHost) -> None:
         super().__init__(drives, config, host)
         self.bus = getattr(config, "bus", None) or cp.BusConfig()
         self.motors = tuple(self.bus.motors)
-        self.tx: cp.Sender = host.tx
+        self.tx: cp.Sender = host.contract_sender()
         rt = getattr(config, "runtime", None) or RuntimeConfig()
         self.heartbeat_timeout = rt.motor_heartbeat_timeout_s
-        #: last MotorStatus per node [s]; the core's MotorStatus handler writes it
+        #: last MotorStatus per node [s]
         self.seen: dict[int, float] = {n: -math.inf for n in self.motors}
+        self._joint_of = {n: j for j, n in enumerate(self.motors)}
+        # the host's calls of every frame, bound once
+        self._sample = host.joint_sample
+        self._drive_fault = host.drive_fault
 
     def contract_handlers(self) -> dict[type, Callable[[Any, float], None]]:
-        return {}   # Encoder and MotorStatus keep their handlers in the core's intake
+        return {cp.Encoder: self._take_encoder, cp.MotorStatus: self._take_motor_status}
+
+    def _take_encoder(self, value: cp.Encoder, now: float) -> None:
+        j = self._joint_of.get(value.node)
+        if j is not None:
+            self._sample(j, value.angle_rad, value.velocity_rad_s, now)
+
+    def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
+        seen = self.seen
+        if value.node in seen:
+            seen[value.node] = now
+            if value.state in _DRIVE_DOWN and self.host.state in ("armed", "running"):
+                self._drive_fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
+                                  value.node)
 
     def may_arm(self, now: float) -> bool:
         # an arm before every drive's heartbeat is heard would fault on the next tick

@@ -35,9 +35,9 @@ import can
 
 import can_protocol as cp
 import can_protocol.moteus as mo
-from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.config.runtime import RuntimeConfig
-from firmware_py.drives.base import CommandFrame, DriveFamily, check_two_joints
+from firmware_py.drives.base import CommandFrame, DriveFamily, DriveHost, check_two_joints
+from firmware_py.drives.moteus.config import MoteusDrivesConfig, MoteusJoint
 
 __all__ = ["MoteusDrives"]
 
@@ -52,7 +52,7 @@ _PREPARING = (mo.Mode.STOPPED.value, mo.Mode.ENABLING.value, mo.Mode.CALIBRATING
 
 @dataclass
 class _Servo:
-    joint: JointDrive
+    joint: MoteusJoint
     j: int
     to_joint: float                 # rad of joint per motor turn, with the direction
     command_id: int
@@ -67,15 +67,14 @@ class _Servo:
 class MoteusDrives(DriveFamily):
     """Two moteus servos on CAN FD."""
 
-    native = False
     raw_extended = True
     fd = True
 
     @classmethod
-    def check_config(cls, drives: DrivesConfig, config: Any) -> None:
+    def check_config(cls, drives: MoteusDrivesConfig, config: Any) -> None:
         check_two_joints(drives)
 
-    def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
+    def __init__(self, drives: MoteusDrivesConfig, config: Any, host: DriveHost) -> None:
         super().__init__(drives, config, host)
         self.check_config(drives, config)
         rt = getattr(config, "runtime", None) or RuntimeConfig()
@@ -186,13 +185,13 @@ class MoteusDrives(DriveFamily):
         return self._stop(now)
 
     @classmethod
-    def command_frames(cls, drives: DrivesConfig) -> tuple[CommandFrame, ...]:
+    def command_frames(cls, drives: MoteusDrivesConfig) -> tuple[CommandFrame, ...]:
         # every frame to a servo (query, torque, stop) is on its one command id
         return tuple(CommandFrame(f"moteus_{j.node}", mo.arbitration_id(
             j.node, drives.host_id, reply=True, prefix=j.can_prefix), True)
             for j in drives.joints)
 
     @classmethod
-    def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:
+    def receive_ids(cls, drives: MoteusDrivesConfig, bus: cp.BusConfig) -> list[int]:
         return [mo.arbitration_id(drives.host_id, j.node, prefix=j.can_prefix)
                 for j in drives.joints]

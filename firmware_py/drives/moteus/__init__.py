@@ -1,0 +1,1 @@
+"""The moteus drive family: two mjbots moteus servos on CAN FD."""

@@ -1,0 +1,1 @@
+"""The ODrive drive family: two ODrive axes on CANSimple."""

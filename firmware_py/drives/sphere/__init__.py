@@ -1,0 +1,1 @@
+"""The native drive family: motor controllers that speak ``sphere.dbc``."""

@@ -1,0 +1,1 @@
+"""The native family's emulated drives: motor controllers on the sphere contract."""
