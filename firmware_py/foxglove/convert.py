@@ -28,6 +28,7 @@ import can_protocol.moteus as mo
 import can_protocol.odrive as od
 from can_protocol.dbc import layouts
 from firmware_py.config.drives import DrivesConfig
+from firmware_py.drives.moteus.panel import moteus_command
 from firmware_py.foxglove import schema as sc
 from firmware_py.foxglove import topics as tp
 from firmware_py.foxglove.rows import RawRows, decoded_row
@@ -39,7 +40,6 @@ from firmware_py.foxglove.scene import (
     scene,
     stamp,
 )
-from firmware_py.drives.moteus.panel import moteus_command
 from firmware_py.monitor.drives import make_adapter
 from firmware_py.monitor.model import fault_text
 

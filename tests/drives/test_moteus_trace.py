@@ -9,9 +9,9 @@ import struct
 
 import moteus
 import pytest
+from hil_bench.emulator.moteus.core import MoteusEmulatorCore
 
 from firmware_py.drives.moteus import MoteusDrives
-from hil_bench.emulator.moteus.core import MoteusEmulatorCore
 from hil_bench.hil.run import run_hil
 from tests.drives.helpers import NODES, moteus_replies, moteus_scenario
 

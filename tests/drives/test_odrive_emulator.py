@@ -7,9 +7,9 @@ import math
 
 import can
 import pytest
+from hil_bench.emulator.odrive.core import ODriveEmulatorCore
 
 import can_protocol.odrive as od
-from hil_bench.emulator.odrive.core import ODriveEmulatorCore
 from tests.drives.helpers import odrive_scenario
 
 C = od.CODECS["0.6"]

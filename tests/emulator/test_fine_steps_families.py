@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hil_bench.emulator.moteus.core import MoteusEmulatorCore
+from hil_bench.emulator.odrive.core import ODriveEmulatorCore
 
 import can_protocol.moteus as mo
 import can_protocol.odrive as od
 from hil_bench.emulator.core import EmulatorCore
-from hil_bench.emulator.moteus.core import MoteusEmulatorCore
-from hil_bench.emulator.odrive.core import ODriveEmulatorCore
 from hil_bench.scenario import load_scenario
 
 _SCENARIOS = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"
