@@ -144,6 +144,11 @@ class EmulatorCore:
         return self.integrator.t_release
 
     @property
+    def h(self) -> float:
+        """The plant's integration step [s]."""
+        return self.integrator.h
+
+    @property
     def plant_y(self) -> np.ndarray:
         """The plant's state (13,), live."""
         return self.plant.y

@@ -36,12 +36,13 @@ def test_moteus_processes_match_the_in_process_run(tmp_path: Path) -> None:
 
 
 def test_emulate_moteus_fault_option() -> None:
-    from hil_bench.emulator.factory import with_moteus_faults, with_odrive_faults
+    from hil_bench.emulator.factory import with_drive_faults
     from hil_bench.emulator.moteus.config import parse_moteus_fault
-    sc = with_moteus_faults(load_scenario(SCENARIO), [parse_moteus_fault("under_voltage:3:1.5")])
+    sc = with_drive_faults(load_scenario(SCENARIO), "moteus",
+                           [parse_moteus_fault("under_voltage:3:1.5")])
     assert sc.moteus_emulator.faults[-1].node == 3
     assert sc.moteus_emulator.faults[-1].start_s == 1.5
     with pytest.raises(ConfigError, match="KIND"):
         parse_moteus_fault("brownout:3")
-    with pytest.raises(ConfigError, match="not ODrives"):
-        with_odrive_faults(sc, [])
+    with pytest.raises(ConfigError, match="not odrive"):
+        with_drive_faults(sc, "odrive", [])

@@ -80,7 +80,7 @@ def test_unknown_registers_get_error_subframes_and_long_counts_parse():
 
 def test_mode_sequence_watchdog_and_latched_modes():
     emu = _emu({"moteus_emulator": {"prepare_s": 0.004}})
-    sv = emu.by_node[1]
+    sv = emu.drives.by_node[1]
     cmd = mo.TorqueCommand(0.28, 0.05).data(0.1)
     emu.handle(_frame(1, cmd), 0.0)
     assert sv.mode == mo.Mode.ENABLING
@@ -106,7 +106,7 @@ def test_mode_sequence_watchdog_and_latched_modes():
 
 def test_torque_limit_of_the_servo_and_of_the_command():
     emu = _emu({"moteus_emulator": {"current_lag_s": 0.0}})
-    sv = emu.by_node[1]
+    sv = emu.drives.by_node[1]
     emu.handle(_frame(1, mo.TorqueCommand(0.1, 0.05).data(5.0)), 0.0)
     assert abs(sv.step(0.001, 0.001) - 9.0 * 0.1) < 1e-7   # the command's maximum torque
     emu.handle(_frame(1, mo.TorqueCommand(5.0, 0.05).data(5.0)), 0.001)

@@ -34,7 +34,7 @@ def test_injected_fault_zero_torque_and_stopped(kind, reason):
     assert res.final_state == "fault"
     assert res.fault_reason == reason
     emu = res.emulator
-    t_inject = emu.injected_at[1]
+    t_inject = emu.drives.injected_at[1]
     assert t_inject == pytest.approx(emu.t_release + T_FAULT, abs=T)
     replies = [(t, n, v) for t, n, v in moteus_replies(res.frames) if n == 1]
     if kind in ("reply_stop", "watchdog_starve"):
@@ -45,16 +45,16 @@ def test_injected_fault_zero_torque_and_stopped(kind, reason):
     t_zero = moteus_zero_from(res.frames)
     assert t_zero - t_detect <= 3 * T + 1e-9, (t_zero, t_detect)
     # no feed-forward torque anywhere; a servo in mode 11 only damps toward zero velocity
-    assert all(sv.mode in _STILL for sv in emu.servos)
-    assert all(sv.torque_motor == 0.0 for sv in emu.servos if sv.mode != mo.Mode.TIMEOUT)
+    assert all(sv.mode in _STILL for sv in emu.drives.servos)
+    assert all(sv.torque_motor == 0.0 for sv in emu.drives.servos if sv.mode != mo.Mode.TIMEOUT)
     if kind == "watchdog_starve":
         # the stop commands are lost too: the servo's own watchdog ends its torque
-        sv = emu.by_node[1]
+        sv = emu.drives.by_node[1]
         assert sv.mode == mo.Mode.TIMEOUT
         assert sv.tripped_at - t_inject <= sv.joint.watchdog_timeout_s + T + 1e-9
     # the controller stopped both servos: the healthy one is STOPPED
-    assert emu.servos[1].mode == mo.Mode.STOPPED
-    t_stop = emu.servos[1].stopped_at
+    assert emu.drives.servos[1].mode == mo.Mode.STOPPED
+    t_stop = emu.drives.servos[1].stopped_at
     assert t_stop - t_detect <= 3 * T + 1e-9, (t_stop, t_detect)
     done = max(t_zero, t_stop)
     print(f"{kind}: {reason}; zero torque and both servos stopped "
@@ -72,7 +72,7 @@ def test_timeout_mode_in_a_reply_is_named_timeout():
                                                           "duration_s": 0.06}]}})
     res = run_hil(sc, duration_s=T_FAULT + 0.2, keep_frames=True)
     assert res.fault_reason == "drive_fault:1:TIMEOUT"
-    sv = res.emulator.by_node[1]
+    sv = res.emulator.drives.by_node[1]
     assert sv.tripped_at is not None
     assert sv.tripped_at - sv.last_command == pytest.approx(sv.joint.watchdog_timeout_s)
 
@@ -81,7 +81,7 @@ def test_a_latched_fault_is_left_only_by_stop():
     sc = moteus_scenario({"moteus_emulator": {
         "faults": [{"kind": "motor_driver_fault", "node": 3, "start_s": 0.1}]}})
     res = run_hil(sc, duration_s=0.3)
-    sv = res.emulator.by_node[3]
+    sv = res.emulator.drives.by_node[3]
     assert res.fault_reason == "drive_fault:3:MOTOR_DRIVER_FAULT"
     # the controller's stop commands reached it, but a fault stays until stop, and stop
     # is what the controller sent: the servo is stopped with its code cleared
@@ -97,7 +97,7 @@ def test_killed_controller_servos_enter_timeout_mode():
     sc = moteus_scenario()
     res = run_hil(sc, duration_s=0.8, kill_controller_at=0.4)
     t_kill = res.emulator.t_release + 0.4
-    for sv, (last, tripped) in zip(res.emulator.servos, res.watchdog, strict=True):
+    for sv, (last, tripped) in zip(res.emulator.drives.servos, res.watchdog, strict=True):
         timeout = sv.joint.watchdog_timeout_s
         assert sv.mode == mo.Mode.TIMEOUT
         assert tripped is not None

@@ -9,9 +9,9 @@ import struct
 
 import moteus
 import pytest
-from hil_bench.emulator.moteus.core import MoteusEmulatorCore
 
-from firmware_py.drives.moteus import MoteusDrives
+from firmware_py.drives.moteus.family import MoteusDrives
+from hil_bench.emulator.moteus.drives import MoteusEmulatedDrives
 from hil_bench.hil.run import run_hil
 from tests.drives.helpers import NODES, moteus_replies, moteus_scenario
 
@@ -27,8 +27,8 @@ def recorded():
     sc = moteus_scenario()
     meant: list[tuple[list[float], bool, list]] = []
     held: list[tuple[int, int, float, float, float, float]] = []
-    torque_frames, reply = MoteusDrives.torque_frames, MoteusEmulatorCore._reply
-    estimates = MoteusEmulatorCore._estimates
+    torque_frames, reply = MoteusDrives.torque_frames, MoteusEmulatedDrives._reply
+    estimates = MoteusEmulatedDrives._estimates
     last = {}
 
     def spy_torque(self, tau, running, now):
@@ -48,8 +48,8 @@ def recorded():
 
     mp = pytest.MonkeyPatch()
     mp.setattr(MoteusDrives, "torque_frames", spy_torque)
-    mp.setattr(MoteusEmulatorCore, "_reply", spy_reply)
-    mp.setattr(MoteusEmulatorCore, "_estimates", spy_estimates)
+    mp.setattr(MoteusEmulatedDrives, "_reply", spy_reply)
+    mp.setattr(MoteusEmulatedDrives, "_estimates", spy_estimates)
     try:
         res = run_hil(sc, duration_s=0.6, keep_frames=True)
     finally:

@@ -46,9 +46,10 @@ def test_emulate_odrive_fault_option() -> None:
     import pytest
 
     from firmware_py.config.typed import ConfigError
-    from hil_bench.emulator.factory import with_odrive_faults
+    from hil_bench.emulator.factory import with_drive_faults
     from hil_bench.emulator.odrive.config import parse_odrive_fault
-    sc = with_odrive_faults(load_scenario(SCENARIO), [parse_odrive_fault("drv_fault:3:1.5")])
+    sc = with_drive_faults(load_scenario(SCENARIO), "odrive",
+                           [parse_odrive_fault("drv_fault:3:1.5")])
     assert sc.odrive_emulator.faults[-1].node == 3
     assert sc.odrive_emulator.faults[-1].start_s == 1.5
     with pytest.raises(ConfigError, match="KIND:NODE"):

@@ -3,14 +3,16 @@ errors, the family registry."""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 import pytest
 
 import can_protocol as cp
 import can_protocol.odrive as od
+from can_protocol import families
 from firmware_py.config.typed import ConfigError
-from firmware_py.drives import FAMILIES, family_class, register
+from firmware_py.drives import family_class
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.intake import receive_filters
 from hil_bench.hil.run import run_hil
@@ -66,7 +68,7 @@ def test_uncalibrated_drive_is_an_arm_timeout_with_the_reason():
     sc = odrive_scenario({"odrive_emulator": {"calibrated": False}})
     res = run_hil(sc, duration_s=0.3, keep_frames=True)
     assert res.fault_reason == "drive_state:1:IDLE:NOT_CALIBRATED"
-    assert all(ax.axis_state == od.AxisState.IDLE for ax in res.emulator.axes)
+    assert all(ax.axis_state == od.AxisState.IDLE for ax in res.emulator.drives.axes)
 
 
 def _stepper(sc):
@@ -106,7 +108,7 @@ def test_bench_estop_sends_estop_to_both_drives():
     assert {m.arbitration_id for m in out} >= {0x022, 0x062}
     assert all(C_T(m) == 0.0 for m in out if m.arbitration_id & 0x1F == 0x0E)
     step(k + 6)
-    for ax in emu.axes:
+    for ax in emu.drives.axes:
         assert ax.axis_state == od.AxisState.IDLE
         assert od.error_names(ax.active_errors) == ["ESTOP_REQUESTED"]
 
@@ -135,7 +137,7 @@ def test_rearm_after_clear_gives_torque_again():
     for j in range(k + 3, k + 30):
         out = step(j)
     assert ctrl.state == "running", ctrl.fault_reason
-    assert all(ax.axis_state == od.AxisState.CLOSED_LOOP_CONTROL for ax in emu.axes)
+    assert all(ax.axis_state == od.AxisState.CLOSED_LOOP_CONTROL for ax in emu.drives.axes)
     assert any(C_T(m) != 0.0 for m in out if m.arbitration_id & 0x1F == 0x0E)
 
 
@@ -155,18 +157,20 @@ def test_configuration_errors_are_clear(change, match):
 
 
 def test_families_are_imported_lazily_and_registrable():
-    assert FAMILIES["sphere"].endswith(":SphereDrives")
-    sys.modules.pop("firmware_py.drives.odrive", None)
+    assert families.entry("sphere").controller.endswith(":SphereDrives")
+    sys.modules.pop("firmware_py.drives.odrive.family", None)
     import firmware_py.drives as d
-    assert "firmware_py.drives.odrive" not in sys.modules or d is not None
+    assert "firmware_py.drives.odrive.family" not in sys.modules or d is not None
     assert family_class("odrive").__name__ == "ODriveDrives"
-    register("sphere_again", "firmware_py.drives.sphere:SphereDrives")
+    families.register(dataclasses.replace(families.entry("sphere"), name="sphere_again"))
     try:
         assert family_class("sphere_again").__name__ == "SphereDrives"
     finally:
-        FAMILIES.pop("sphere_again")
+        families.unregister("sphere_again")
+    with pytest.raises(ConfigError, match="is not one of"):
+        family_class("sphere_again")
     with pytest.raises(ValueError):
-        register("bad", "no_colon")
+        families.resolve("no_colon")
 
 
 def test_kernel_filters_follow_the_family():

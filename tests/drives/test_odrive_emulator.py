@@ -7,9 +7,9 @@ import math
 
 import can
 import pytest
-from hil_bench.emulator.odrive.core import ODriveEmulatorCore
 
 import can_protocol.odrive as od
+from hil_bench.emulator.core import EmulatorCore
 from tests.drives.helpers import odrive_scenario
 
 C = od.CODECS["0.6"]
@@ -17,7 +17,7 @@ C = od.CODECS["0.6"]
 
 def _emu(**changes):
     sc = odrive_scenario({"odrive_emulator": changes} if changes else None)
-    return ODriveEmulatorCore(sc, noise=False, auto_arm=False)
+    return EmulatorCore(sc, noise=False, auto_arm=False)
 
 
 def _send(emu, node, cmd, data=b"", now=0.0, rtr=False):
@@ -122,7 +122,7 @@ def test_current_loop_lag_is_first_order():
     _send(emu, 1, od.Cmd.SET_INPUT_TORQUE, C[0x0E].encode(0.2))
     _send(emu, 3, od.Cmd.SET_INPUT_TORQUE, C[0x0E].encode(0.0))
     emu.advance(0.001)
-    assert emu.axes[0].torque_motor == pytest.approx(0.2 * (1 - math.exp(-1.0)), rel=1e-6)
+    assert emu.drives.axes[0].torque_motor == pytest.approx(0.2 * (1 - math.exp(-1.0)), rel=1e-6)
 
 
 def test_encoder_estimates_motor_side_quantised():
@@ -151,7 +151,7 @@ def test_watchdog_feed_rules_06_and_expiry():
     for k in range(20, 30):
         _send(emu, 3, od.Cmd.SET_INPUT_TORQUE, C[0x0E].encode(0.0), now=k * 0.002)
         emu.advance(k * 0.002)
-    ax1, ax3 = emu.axes
+    ax1, ax3 = emu.drives.axes
     assert ax1.axis_state == od.AxisState.IDLE
     assert ax1.tripped_at == pytest.approx(0.05)
     assert ax1.active_errors == od.WATCHDOG_BIT["0.6"]
@@ -166,7 +166,7 @@ def test_watchdog_feed_rules_05_any_frame_feeds():
         for n in (1, 3):
             _send(emu, n, od.Cmd.GET_ENCODER_ESTIMATES, b"\x00" * 8, now=k * 0.002)
         emu.advance(k * 0.002)
-    assert all(ax.axis_state == od.AxisState.CLOSED_LOOP_CONTROL for ax in emu.axes)
+    assert all(ax.axis_state == od.AxisState.CLOSED_LOOP_CONTROL for ax in emu.drives.axes)
 
 
 def test_estop_latches_and_clear_errors_keeps_state():
@@ -191,6 +191,6 @@ def test_sphere_contract_frames_are_ignored():
     tx = cp.Sender(cp.BusConfig(), own_node=1)
     for n in (2, 3):
         emu.handle(tx.arm_cmd(n, cp.ArmCommand.ARM, timestamp=0.0), 0.0)
-    assert all(ax.axis_state == od.AxisState.IDLE for ax in emu.axes)
+    assert all(ax.axis_state == od.AxisState.IDLE for ax in emu.drives.axes)
     assert emu.t_release is None
     assert isinstance(emu.advance(0.002)[0], can.Message)

@@ -54,13 +54,13 @@ def test_injected_fault_zero_torque_and_idle(kind, reason, hb_ms):
     assert res.final_state == "fault"
     assert res.fault_reason == reason
     emu = res.emulator
-    t_inject = emu.injected_at[1]
+    t_inject = emu.drives.injected_at[1]
     assert t_inject == pytest.approx(emu.t_release + T_FAULT, abs=T)
     t_detect = _detected_at(kind, res, sc, t_inject)
     t_zero = zero_from(res.frames)
     assert t_zero - t_detect <= 3 * T + 1e-9, (t_zero, t_detect)
-    assert all(ax.axis_state == od.AxisState.IDLE for ax in emu.axes)
-    t_idle = max(ax.idle_at for ax in emu.axes)
+    assert all(ax.axis_state == od.AxisState.IDLE for ax in emu.drives.axes)
+    t_idle = max(ax.idle_at for ax in emu.drives.axes)
     assert t_idle - t_detect <= 3 * T + 1e-9, (t_idle, t_detect)
     done = max(t_zero, t_idle)
     print(f"{kind} hb={hb_ms} ms: {reason}; zero torque and both IDLE "
@@ -75,7 +75,7 @@ def test_killed_controller_is_disarmed_by_the_watchdog():
     res = run_hil(sc, duration_s=1.0, kill_controller_at=0.5)
     timeout = sc.odrive_emulator.watchdog_timeout_s
     t_kill = res.emulator.t_release + 0.5
-    for ax in res.emulator.axes:
+    for ax in res.emulator.drives.axes:
         assert ax.axis_state == od.AxisState.IDLE
         assert ax.active_errors & od.WATCHDOG_BIT["0.6"]
     for last, tripped in res.watchdog:
@@ -98,7 +98,7 @@ def test_error_within_three_periods_of_the_injection_at_any_heartbeat_phase(phas
     res = run_hil(sc, duration_s=start + 0.1, keep_frames=True)
     assert res.fault_reason == "drive_fault:1:DRV_FAULT"
     emu = res.emulator
-    t_inject = emu.injected_at[1]
-    done = max(zero_from(res.frames), max(ax.idle_at for ax in emu.axes))
-    assert all(ax.axis_state == od.AxisState.IDLE for ax in emu.axes)
+    t_inject = emu.drives.injected_at[1]
+    done = max(zero_from(res.frames), max(ax.idle_at for ax in emu.drives.axes))
+    assert all(ax.axis_state == od.AxisState.IDLE for ax in emu.drives.axes)
     assert done - t_inject <= 3 * T + 1e-9, (done, t_inject)

@@ -13,7 +13,7 @@ def _emulator(monkeypatch: pytest.MonkeyPatch | None, motors: dict | None = None
               ) -> EmulatorCore:
     emu = EmulatorCore(scenario_with({"motors": motors or {}}), noise=False)
     if monkeypatch is not None:
-        monkeypatch.setattr(emu, "_fine_steps", lambda t, t_end: False)
+        monkeypatch.setattr(emu.integrator, "fine_steps", lambda t, t_end: False)
     return emu
 
 
@@ -21,25 +21,25 @@ def _drive(emu: EmulatorCore, stop_commands_at: float) -> tuple[int, int]:
     """Arm at 0.01 s, command a varying torque every 2 ms until ``stop_commands_at``, run
     to 0.4 s in the emulator's 1 ms spans; (spans taken by the compiled call, spans)."""
     taken = spans = 0
-    fast = emu._fine_steps
+    fast = emu.integrator.fine_steps
     def counting(t: float, t_end: float) -> bool:
         nonlocal taken, spans
         done = fast(t, t_end)
         taken += done
         spans += 1
         return done
-    emu._fine_steps = counting
+    emu.integrator.fine_steps = counting
     t = 0.0
     for k in range(400):
         t = (k + 1) * 1e-3
         if k == 10:
-            for d in emu.drives:
+            for d in emu.drives.models:
                 d.arm(emu.t)
-            emu._maybe_release(emu.t)
+            emu.maybe_release(emu.t)
         if k % 2 == 0 and emu.t < stop_commands_at:
-            for j, d in enumerate(emu.drives):
+            for j, d in enumerate(emu.drives.models):
                 d.command((-1.0) ** j * 2.5 * np.sin(40.0 * emu.t + j), emu.t)
-        emu._integrate(t)
+        emu.integrator.integrate(t)
     return taken, spans
 
 
@@ -55,7 +55,7 @@ def test_compiled_fine_steps_equal_the_python_loop(monkeypatch: pytest.MonkeyPat
         assert taken < spans           # a delayed command inside a span: the Python loop
     np.testing.assert_allclose(fast.plant.y, slow.plant.y, rtol=1e-12, atol=1e-14)
     assert fast.plant.t == pytest.approx(slow.plant.t, abs=1e-15)
-    for a, b in zip(fast.drives, slow.drives, strict=True):
+    for a, b in zip(fast.drives.models, slow.drives.models, strict=True):
         assert (a.state, a.fault) == (b.state, b.fault) == ("fault", "watchdog")
         assert a.tripped_at == pytest.approx(b.tripped_at, abs=1e-15)
         assert a.torque == b.torque == 0.0
@@ -67,9 +67,9 @@ def test_compiled_fine_steps_track_the_lag_before_the_trip(monkeypatch: pytest.M
     fast, slow = _emulator(None), _emulator(monkeypatch)
     _drive(fast, 1.0)
     _drive(slow, 1.0)
-    for a, b in zip(fast.drives, slow.drives, strict=True):
+    for a, b in zip(fast.drives.models, slow.drives.models, strict=True):
         assert a.state == b.state == "closed_loop"
         assert a.torque == pytest.approx(b.torque, rel=1e-12, abs=1e-15)
         assert abs(a.torque) > 0.01
-    np.testing.assert_allclose(fast._tau, slow._tau, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(fast.integrator.tau, slow.integrator.tau, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(fast.plant.y, slow.plant.y, rtol=1e-12, atol=1e-14)

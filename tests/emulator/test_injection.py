@@ -108,7 +108,7 @@ def test_emulator_holds_the_robot_until_both_drives_are_armed(scenario) -> None:
     assert not np.allclose(emu.true_state, emu.y0)              # it moved
     emu.handle(cp.Sender(BUS, own_node=BUS.bench).estop(cp.FaultReason.OPERATOR), 0.2)
     emu.advance(0.21)
-    assert all(d.state == "estop" for d in emu.drives) and not emu.applied_torque.any()
+    assert all(d.state == "estop" for d in emu.drives.models) and not emu.applied_torque.any()
 
 
 def test_bench_side_initial_state_matches_the_offline_simulation() -> None:

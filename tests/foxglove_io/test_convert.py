@@ -13,7 +13,9 @@ from foxglove.messages import LogLevel
 import can_protocol as cp
 import can_protocol.moteus as mo
 import can_protocol.odrive as od
-from firmware_py.config.drives import DrivesConfig, JointDrive
+from firmware_py.config.drives import JointDrive
+from firmware_py.drives.moteus.config import MoteusDrivesConfig, MoteusJoint
+from firmware_py.drives.odrive.config import ODriveDrivesConfig
 from firmware_py.foxglove import topics as tp
 from firmware_py.foxglove.convert import BusChannels
 from tests.foxglove_io.helpers import decode_well_known
@@ -71,8 +73,8 @@ def test_a_controller_fault_is_an_error_log_with_its_reason() -> None:
 
 
 def test_odrive_frames_are_decoded_with_the_rendered_cansimple_dbc() -> None:
-    drives = DrivesConfig(kind="odrive", joints=(JointDrive(node=10, gear_ratio=9.0),
-                                                 JointDrive(node=11, gear_ratio=9.0)))
+    drives = ODriveDrivesConfig(joints=(JointDrive(node=10, gear_ratio=9.0),
+                                        JointDrive(node=11, gear_ratio=9.0)))
     ch = BusChannels(drives=drives)
     assert tp.message_topic("Axis11_Heartbeat") in ch.specs
     hb = od.CODECS["0.6"][od.Cmd.HEARTBEAT]
@@ -95,8 +97,8 @@ def test_odrive_frames_are_decoded_with_the_rendered_cansimple_dbc() -> None:
 
 
 def test_moteus_replies_by_name_on_their_joint_channel() -> None:
-    drives = DrivesConfig(kind="moteus", host_id=0, joints=(JointDrive(node=1, gear_ratio=9.0),
-                                                            JointDrive(node=3, gear_ratio=9.0)))
+    drives = MoteusDrivesConfig(host_id=0, joints=(MoteusJoint(node=1, gear_ratio=9.0),
+                                                   MoteusJoint(node=3, gear_ratio=9.0)))
     ch = BusChannels(drives=drives)
     reply = mo.message(mo.arbitration_id(0, 3), mo.reply_data(mo.State(
         mo.Mode.FAULT, 0.5, 1.5, 0.2, 38)), timestamp=0.0)

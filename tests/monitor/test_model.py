@@ -11,6 +11,7 @@ import can_protocol as cp
 import can_protocol.odrive as od
 from can_protocol.budget import classic_frame_bits
 from firmware_py.config.drives import DrivesConfig, JointDrive
+from firmware_py.drives.odrive.config import ODriveDrivesConfig
 from firmware_py.monitor.model import BusModel, fault_text
 from firmware_py.monitor.render import STATE_STYLE, controller_panel
 
@@ -155,9 +156,8 @@ def test_sphere_drive_states_and_errors_by_name() -> None:
 
 
 def test_odrive_adapter_names_axis_state_and_error_bits() -> None:
-    drives = DrivesConfig(kind="odrive", joints=(JointDrive(node=10, gear_ratio=9.0),
-                                                 JointDrive(node=11, gear_ratio=9.0,
-                                                            direction=-1)))
+    drives = ODriveDrivesConfig(joints=(JointDrive(node=10, gear_ratio=9.0),
+                                        JointDrive(node=11, gear_ratio=9.0, direction=-1)))
     m = BusModel(drives=drives)
     hb = od.CODECS["0.6"][od.Cmd.HEARTBEAT]
     enc = od.CODECS["0.6"][od.Cmd.GET_ENCODER_ESTIMATES]
@@ -182,6 +182,6 @@ def test_odrive_adapter_names_axis_state_and_error_bits() -> None:
 
 def test_odrive_panel_needs_the_drives_table() -> None:
     with pytest.raises(ValueError, match=r"\[drives\]"):
-        BusModel(drives=DrivesConfig(kind="odrive"))
+        BusModel(drives=ODriveDrivesConfig())
     with pytest.raises(ValueError, match="no drive panel"):
         BusModel(drives=DrivesConfig(kind="stepper"))

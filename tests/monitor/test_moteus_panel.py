@@ -10,13 +10,13 @@ import pytest
 
 import can_protocol.moteus as mo
 from can_protocol.budget import fd_frame_time_s
-from firmware_py.config.drives import DrivesConfig, JointDrive
+from firmware_py.drives.moteus.config import MoteusDrivesConfig, MoteusJoint
 from firmware_py.monitor import render
 from firmware_py.monitor.model import BusModel
 
-DRIVES = DrivesConfig(kind="moteus", host_id=0, joints=(
-    JointDrive(node=1, gear_ratio=9.0, direction=1, zero_offset_turns=0.25),
-    JointDrive(node=3, gear_ratio=9.0, direction=-1)))
+DRIVES = MoteusDrivesConfig(host_id=0, joints=(
+    MoteusJoint(node=1, gear_ratio=9.0, direction=1, zero_offset_turns=0.25),
+    MoteusJoint(node=3, gear_ratio=9.0, direction=-1)))
 REPLY = [mo.arbitration_id(0, 1), mo.arbitration_id(0, 3)]
 COMMAND = [mo.arbitration_id(1, 0, reply=True), mo.arbitration_id(3, 0, reply=True)]
 
@@ -93,4 +93,4 @@ def test_fd_frames_count_at_their_fd_duration() -> None:
 
 def test_the_moteus_panel_needs_the_drives_table() -> None:
     with pytest.raises(ValueError, match="needs the \\[drives\\] table"):
-        BusModel(drives=DrivesConfig(kind="moteus"))
+        BusModel(drives=MoteusDrivesConfig())
