@@ -46,6 +46,14 @@ class DriveModel(Protocol):
     def watchdog_deadline(self) -> float:
         """When its watchdog stops the torque unless a command comes [s] (inf: never)."""
 
+    @property
+    def last_command(self) -> float:
+        """When its last torque command (or feed) came [s]."""
+
+    @property
+    def tripped_at(self) -> float | None:
+        """When its watchdog last stopped the torque [s] (None: never)."""
+
     def step(self, now: float, dt: float) -> float:
         """Advance over ``[now - dt, now]``; the joint torque [N m]."""
 
