@@ -17,18 +17,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import can
 import cantools
 from foxglove.messages import Log, LogLevel
 
 import can_protocol as cp
-import can_protocol.moteus as mo
-import can_protocol.odrive as od
+from can_protocol import families
 from can_protocol.dbc import layouts
 from firmware_py.config.drives import DrivesConfig
-from firmware_py.drives.moteus.panel import moteus_command
 from firmware_py.foxglove import schema as sc
 from firmware_py.foxglove import topics as tp
 from firmware_py.foxglove.rows import RawRows, decoded_row
@@ -43,7 +41,8 @@ from firmware_py.foxglove.scene import (
 from firmware_py.monitor.drives import make_adapter
 from firmware_py.monitor.model import fault_text
 
-__all__ = ["Out", "ChannelSpec", "BusChannels", "WELL_KNOWN", "ns"]
+__all__ = ["Out", "ChannelSpec", "DriveChannels", "BusChannels", "WELL_KNOWN", "ns",
+           "decoded_frame", "finite_or_none"]
 
 #: the Foxglove well-known schemas written here, by topic
 WELL_KNOWN: dict[str, str] = {tp.LOG: "foxglove.Log", tp.TF: "foxglove.FrameTransform",
@@ -79,6 +78,17 @@ def ns(t: float) -> int:
     return max(int(round(t * 1e9)), 0)
 
 
+class DriveChannels(Protocol):
+    """A drive family's own channels (the target a panel names in
+    :attr:`firmware_py.monitor.drives.DriveAdapter.foxglove`, built with the panel)."""
+
+    def specs(self) -> dict[str, ChannelSpec]:
+        """The family's channels by topic."""
+
+    def rows(self, msg: can.Message, t: float) -> list[Out]:
+        """The messages of one of the family's raw frames at bus time ``t`` [s]."""
+
+
 def _log(t: float, level: LogLevel, name: str, text: str) -> Out:
     return Out(tp.LOG, Log(timestamp=stamp(t), level=level, message=text, name=name,
                            file="", line=0), ns(t))
@@ -109,11 +119,9 @@ class BusChannels:
         self._raw = RawRows()
         self._lt = 0            # the log time of the frame being fed
         self._messages = self._contract_messages()
-        self._drive_messages: dict[int, cantools.database.can.Message] = {}
-        if self.adapter.family == "odrive":
-            nodes = [jd.node for jd in self.adapter.joints]
-            db = cantools.database.load_string(od.render_odrive_dbc(nodes, self.adapter.fw))
-            self._drive_messages = {m.frame_id: m for m in db.messages}
+        target = self.adapter.foxglove
+        self._drive_channels: DriveChannels | None = (
+            families.resolve(target)(self.adapter) if target is not None else None)
         self.specs: dict[str, ChannelSpec] = self._specs()
         self._q = [math.nan, math.nan]
         self._tau_cmd = [math.nan, math.nan]
@@ -162,16 +170,8 @@ class BusChannels:
         for message, topic, _row in self._messages.values():
             specs[topic] = ChannelSpec(topic, sc.schema_name(message.name),
                                        sc.dbc_message_schema(message))
-        for message in self._drive_messages.values():
-            topic = tp.message_topic(message.name)
-            specs[topic] = ChannelSpec(topic, sc.schema_name(message.name, "odrive"),
-                                       sc.dbc_message_schema(message, "odrive"))
-        if self.adapter.family == "moteus":
-            for j in range(len(self.adapter.joints)):
-                for kind in ("reply", "command"):
-                    topic = f"{tp.MOTEUS}{j}/{kind}"
-                    specs[topic] = ChannelSpec(topic, sc.MOTEUS_SCHEMA["title"],
-                                               sc.MOTEUS_SCHEMA)
+        if self._drive_channels is not None:
+            specs.update(self._drive_channels.specs())
         return specs
 
     # -- the drive adapter's sink (JointSink) -----------------------------------------
@@ -189,7 +189,7 @@ class BusChannels:
         self._tau_cmd[joint] = torque_nm
 
     def event(self, t: float, text: str, fault: bool = False) -> None:
-        if self.adapter.family == "sphere":
+        if not self.adapter.logs_events:
             return      # the contract's motor controllers are logged from MotorStatus here
         faulted = fault or any(w in text for w in ("FAULT", "ERROR", "ESTOP", "TIMEOUT"))
         self._pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info, "drives",
@@ -197,9 +197,10 @@ class BusChannels:
 
     def _joints(self, t: float) -> None:
         q, c, a = self._q, self._tau_cmd, self._tau_applied
+        num = finite_or_none
         self._pending.append(Out(tp.JOINTS, {
-            "t": t, "q1": _num(q[0]), "q2": _num(q[1]), "tau_cmd1": _num(c[0]),
-            "tau_cmd2": _num(c[1]), "tau_applied1": _num(a[0]), "tau_applied2": _num(a[1])},
+            "t": t, "q1": num(q[0]), "q2": num(q[1]), "tau_cmd1": num(c[0]),
+            "tau_cmd2": num(c[1]), "tau_applied1": num(a[0]), "tau_applied2": num(a[1])},
             ns(t)))
 
     # -- frames in ---------------------------------------------------------------------
@@ -228,7 +229,7 @@ class BusChannels:
             if row is not None:
                 out.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx), lt)))
             elif topic is not None:
-                out.append(Out(topic, _decoded(self._messages[fid][0], msg, t, "ok"), lt))
+                out.append(Out(topic, decoded_frame(self._messages[fid][0], msg, t, "ok"), lt))
             handler(frame, t)
         return out
 
@@ -247,13 +248,13 @@ class BusChannels:
             integrity = exc.reason.value
             self._rejected(msg.arbitration_id, integrity, t, entry)
             if entry is not None:
-                self._pending.append(Out(entry[1], _decoded(entry[0], msg, t, integrity),
+                self._pending.append(Out(entry[1], decoded_frame(entry[0], msg, t, integrity),
                                          self._lt))
             return
         if entry is not None:
             message, topic, row = entry
             self._pending.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx) if row
-                                            else _decoded(message, msg, t, "ok"), self._lt)))
+                                            else decoded_frame(message, msg, t, "ok"), self._lt)))
         self._handlers.get(type(frame), self._on_frame)(frame, t)
 
     def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
@@ -327,37 +328,9 @@ class BusChannels:
                                       "motors", text))
 
     def _drive_frame(self, msg: can.Message, t: float) -> None:
-        if msg.is_remote_frame:
+        if msg.is_remote_frame or self._drive_channels is None:
             return
-        data = bytes(msg.data)
-        if self.adapter.family == "odrive":
-            message = self._drive_messages.get(msg.arbitration_id)
-            if message is not None:
-                integrity = "ok" if len(data) == message.length else "dlc"
-                self._pending.append(Out(tp.message_topic(message.name),
-                                         _decoded(message, msg, t, integrity), ns(t)))
-        elif self.adapter.family == "moteus":
-            self._moteus(msg.arbitration_id, data, t)
-
-    def _moteus(self, fid: int, data: bytes, t: float) -> None:
-        ad = self.adapter
-        j = ad.reply_of.get(fid)
-        if j is None:
-            j = ad.command_of[fid]
-            text, ff = moteus_command(data)
-            self._pending.append(Out(f"{tp.MOTEUS}{j}/command", {
-                "t": t, "kind": "command", "command": text, "feedforward_torque": ff}, ns(t)))
-            return
-        try:
-            st = mo.parse_state(data)
-        except ValueError:
-            st = None
-        row: dict[str, Any] = {"t": t, "kind": "reply"}
-        if st is not None:
-            row.update(mode=mo.mode_name(st.mode), fault=mo.fault_name(st.fault) if st.fault
-                       else "", position=_num(st.position), velocity=_num(st.velocity),
-                       torque=_num(st.torque))
-        self._pending.append(Out(f"{tp.MOTEUS}{j}/reply", row, ns(t)))
+        self._pending.extend(self._drive_channels.rows(msg, t))
 
 
 def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
@@ -367,13 +340,14 @@ def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
     return dict(pairs + list(zip(default.motors, bus.motors, strict=True)))
 
 
-def _num(value: float) -> float | None:
+def finite_or_none(value: float) -> float | None:
     """JSON has no NaN: a value not known yet is null."""
     return float(value) if math.isfinite(value) else None
 
 
-def _decoded(message: cantools.database.can.Message, msg: can.Message, t: float,
-             integrity: str) -> dict[str, Any]:
+def decoded_frame(message: cantools.database.can.Message, msg: can.Message, t: float,
+                  integrity: str) -> dict[str, Any]:
+    """The row of ``msg`` decoded as DBC ``message`` (values, choice names, integrity)."""
     row: dict[str, Any] = {"t": t, "integrity": integrity, "accepted": integrity == "ok",
                            "direction": _DIRECTION[msg.is_rx]}
     try:

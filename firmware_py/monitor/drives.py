@@ -88,6 +88,16 @@ class DriveAdapter(ABC):
     raw_extended: bool = False
     #: whether the family's frames are CAN FD (the console opens its bus FD capable)
     fd: bool = False
+    #: the drive table's columns on the console: ``"power"`` (state, torque, current,
+    #: bus voltage) or ``"servo"`` (mode, position, velocity, torque, last command)
+    layout: str = "power"
+    #: whether the drives' state changes go to the recorder's log (a family whose states
+    #: the contract's frames already log says no)
+    logs_events: bool = True
+    #: ``"module:Class"`` of the family's own Foxglove channels
+    #: (:class:`firmware_py.foxglove.convert.DriveChannels`, built with the panel); None:
+    #: none beyond the joints
+    foxglove: str | None = None
 
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         self.bus = bus

@@ -95,6 +95,7 @@ class Snapshot:
     angle: tuple[tuple[float, ...], tuple[float, ...]]
     shell_rate: tuple[float, ...]
     target: tuple[float, float, float, float] | None = None   # x, y [m], speed [m/s], age [s]
+    drives_layout: str = "power"    # the drive table's columns (DriveAdapter.layout)
 
 
 def _name(function: cp.Function, node: int, bus: cp.BusConfig) -> str:
@@ -351,6 +352,7 @@ class BusModel:
             streams=tuple(s.row(now, self.window_s) for s in self._stream_of.values()
                           if s.frames or s.rejected),
             other_ids=self.other_ids, drives_family=self.adapter.family,
+            drives_layout=self.adapter.layout,
             drives=tuple(self.adapter.rows(now)), history=tuple(self.history),
             faults=tuple(self.faults), command=self.command,
             estimator=self._estimator(now), fix=fix, fix_velocity=self._fix_velocity(),

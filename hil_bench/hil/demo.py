@@ -230,7 +230,8 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
         m["operator"] = {"file": str(operator), "frames_sent": op.sent}
     drives = getattr(scenario, "drives", None)
     m["drives"] = drives.kind if drives is not None else "sphere"
-    if drives is not None and drives.kind != "sphere" and res.t.size:
+    # a [drives] table names a family: the native profile on the same seed beside it
+    if drives is not None and res.t.size:
         m.update(native_comparison(scenario, m, duration_s=res.t[-1], noise=noise, seed=seed))
     m["figures"] = _figures(res, sim, out)
     m["trace"] = "trace.log"

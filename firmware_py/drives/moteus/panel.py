@@ -35,6 +35,8 @@ class MoteusPanel(DriveAdapter):
     gear_ratio * torque``; the panel shows the servo's own (motor-side) values."""
 
     family = "moteus"
+    layout = "servo"
+    foxglove = "firmware_py.drives.moteus.foxglove:MoteusChannels"
     raw_extended = True
     fd = True
 

@@ -19,6 +19,7 @@ class ODrivePanel(DriveAdapter):
     torques, bus voltage and current."""
 
     family = "odrive"
+    foxglove = "firmware_py.drives.odrive.foxglove:ODriveChannels"
 
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         super().__init__(bus, drives, sink)

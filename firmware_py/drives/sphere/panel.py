@@ -17,6 +17,7 @@ class SpherePanel(DriveAdapter):
     """The contract's own motor controllers: Encoder and MotorStatus frames."""
 
     family = "sphere"
+    logs_events = False
 
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         super().__init__(bus, drives, sink)
