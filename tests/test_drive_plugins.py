@@ -353,3 +353,33 @@ def test_emulate_takes_its_drive_faults(dummy, tmp_path: Path) -> None:
                                "--interface", "virtual", "--channel", "x",
                                "--dummy-fault", "trip:5"])
     assert code == 2 and "not dummy" in err.getvalue()
+
+
+def test_an_entry_point_adds_a_family(monkeypatch: pytest.MonkeyPatch) -> None:
+    from importlib.metadata import EntryPoint
+
+    from firmware_py.drives import family_class
+    ep = EntryPoint("dummy", "tests.test_drive_plugins:ENTRY", families.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(families, "entry_points",
+                        lambda group: [ep] if group == families.ENTRY_POINT_GROUP else [])
+    monkeypatch.setattr(families, "_plugins", None)
+    assert "dummy" in families.names()
+    assert family_class("dummy").__name__ == "DummyDrives"
+    bad = EntryPoint("dummy", "tests.test_drive_plugins:DRIVES_TABLE", families.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(families, "entry_points", lambda group: [bad])
+    monkeypatch.setattr(families, "_plugins", None)
+    with pytest.raises(families.UnknownFamily, match="not a FamilyEntry"):
+        families.names()
+    monkeypatch.setattr(families, "_plugins", None)
+
+
+@pytest.mark.parametrize("name", sorted(families.BUILTIN))
+def test_every_part_of_a_shipped_family_resolves_and_agrees_on_fd(name: str) -> None:
+    entry = families.entry(name)
+    controller, panel = entry.load("controller"), entry.load("panel")
+    assert issubclass(controller, DriveFamily) and issubclass(panel, DriveAdapter)
+    assert issubclass(entry.load("config"), DrivesConfig)
+    assert issubclass(entry.load("emulator"), EmulatedDrives)
+    assert callable(entry.load("budget").busload)
+    assert controller.fd == panel.fd == entry.fd
+    assert entry.load("config")().kind == name
