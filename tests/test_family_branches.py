@@ -5,7 +5,9 @@ A family is its registry entry (:mod:`can_protocol.families`) and its folders
 drive family"). Everywhere else the code asks the family's parts, never which family it
 has: a comparison of a family's kind or name (``drives.kind``, ``adapter.family``,
 ``drives_family`` or a variable ``kind`` / ``family``) with a family's name is found on the
-source here, as tests/test_architecture.py finds the layers' imports.
+source here, as tests/test_architecture.py finds the layers' imports. And a family calls
+on its host only the host's interface: ``DriveHost`` on the controller's side,
+``EmulatorHost`` on the emulator's.
 """
 
 from __future__ import annotations
@@ -83,3 +85,40 @@ def test_the_check_finds_a_branch(source: str) -> None:
 def test_the_check_leaves_other_kinds_alone() -> None:
     assert family_branches('if ref.kind == "lemniscate": pass\nif f.kind == "drv_fault": pass'
                            '\nif drives.kind != kind: pass') == []
+
+
+def _host_calls(source: str) -> set[str]:
+    """The attributes read on ``host`` / ``self.host`` in ``source``."""
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute):
+            v = node.value
+            if (isinstance(v, ast.Name) and v.id == "host") or (
+                    isinstance(v, ast.Attribute) and v.attr == "host"
+                    and isinstance(v.value, ast.Name) and v.value.id == "self"):
+                out.add(node.attr)
+    return out
+
+
+def _protocol_members(cls: type) -> set[str]:
+    return {n for n in vars(cls) if not n.startswith("_")}
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "firmware_py" / "drives").rglob("*.py")),
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_a_family_calls_only_the_controller_host_interface(path: Path) -> None:
+    from firmware_py.drives.base import DriveHost
+    assert _host_calls(path.read_text()) <= _protocol_members(DriveHost)
+
+
+@pytest.mark.parametrize(
+    "path", sorted([ROOT / "hil_bench" / "emulator" / "drives.py"]
+                   + [p for name in NAMES for p in (ROOT / "hil_bench" / "emulator" / name)
+                      .rglob("*.py")]), ids=lambda p: str(p.relative_to(ROOT)))
+def test_emulated_drives_call_only_the_emulator_host_interface(path: Path) -> None:
+    from hil_bench.emulator.drives import EmulatorHost
+    assert _host_calls(path.read_text()) <= _protocol_members(EmulatorHost)
+
+
+def test_the_host_check_sees_a_call_outside_the_interface() -> None:
+    assert _host_calls("self.host.sup.last_seen['x'] = 1\nhost.tx.send(m)") == {"sup", "tx"}
