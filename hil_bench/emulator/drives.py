@@ -133,6 +133,12 @@ class EmulatedDrives(ABC):
                               f"\"{kind}\" with two [[drives.joints]]")
         return drives
 
+    def own_config(self) -> Any:
+        """The scenario's :attr:`table` (the emulated drives' own settings), or the
+        defaults of :attr:`config_type` when the scenario has none."""
+        assert self.table is not None and self.config_type is not None
+        return getattr(self.scenario, self.table, None) or self.config_type()
+
     def set_faults(self, faults: Sequence[DriveFault], table: str, what: str) -> None:
         """The injected faults of the family's emulator table ``table``."""
         self.schedule = DriveFaultSchedule(faults, self.nodes, table, what)

@@ -83,9 +83,7 @@ class MoteusEmulatedDrives(EmulatedDrives):
     def __init__(self, scenario: Any, host: EmulatorHost, **_: Any) -> None:
         super().__init__(scenario, host)
         drives = self.two_joints(scenario, "moteus")
-        self.mcfg: MoteusEmulatorConfig = (getattr(scenario, self.table, None)
-                                           or MoteusEmulatorConfig())
-        cfg = self.mcfg
+        cfg = self.mcfg = self.own_config()
         self.servos = [MoteusServo(cfg, j, self._velocity_of(k))
                        for k, j in enumerate(drives.joints)]
         self.models = self.servos

@@ -68,9 +68,7 @@ class ODriveEmulatedDrives(EmulatedDrives):
     def __init__(self, scenario: Any, host: EmulatorHost, **_: Any) -> None:
         super().__init__(scenario, host)
         drives = self.two_joints(scenario, "odrive")
-        self.ocfg: ODriveEmulatorConfig = (getattr(scenario, self.table, None)
-                                           or ODriveEmulatorConfig())
-        cfg = self.ocfg
+        cfg = self.ocfg = self.own_config()
         self.fw = cfg.firmware
         self.codecs = od.CODECS[self.fw]
         self.axes = [ODriveAxis(cfg, j) for j in drives.joints]
