@@ -115,8 +115,12 @@ class EmulatorCore:
         self._arm_sent = False
         # the drives' calls of every period, bound once
         self._raw = self.drives.raw_handler()
-        self._before = self.drives.before_advance
-        self._after = self.drives.after_advance
+        # a family without the period hooks costs no call per period
+        cls = type(self.drives)
+        self._before = (self.drives.before_advance
+                        if cls.before_advance is not EmulatedDrives.before_advance else None)
+        self._after = (self.drives.after_advance
+                       if cls.after_advance is not EmulatedDrives.after_advance else None)
         self._encoder_frames = self.drives.encoder_frames
         self._status_frames = self.drives.status_frames
         self._decode = self.rx.decode
@@ -243,7 +247,8 @@ class EmulatorCore:
 
     def advance(self, now: float) -> list[can.Message]:
         """Integrate to ``now`` [s]; return the frames due by then, in order."""
-        out = self._before(now)
+        before = self._before
+        out = before(now) if before is not None else []
         imu = self.imu
         imu_period = imu.period
         enc_period = self.drives.encoder_period
@@ -287,7 +292,9 @@ class EmulatorCore:
             integrator.t = now    # what integrate does with a span shorter than EPS
         if self._faults_on:
             out.extend(self.faults.due(now))
-        self._after(now)
+        after = self._after
+        if after is not None:
+            after(now)
         return out
 
     def _fix_frames(self, t: float, out: list[can.Message]) -> None:

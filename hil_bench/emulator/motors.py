@@ -124,13 +124,16 @@ class MotorDrive:
         """Torque currently acting [N m] (held over the next integration step)."""
         return self.torque if self.state == "closed_loop" else 0.0
 
-    def first_pending(self, t: float) -> float:
-        """Effective time of the first queued command not yet due at ``t`` [s] (inf:
-        none)."""
+    def quiet_through(self, t: float, t_end: float) -> bool:
+        """In closed loop: whether neither the watchdog nor a delayed command not yet due at
+        ``t`` acts before ``t_end`` (:meth:`step`'s tests, false for every step of the
+        span)."""
+        if not t_end < self._last_cmd + self.cfg.watchdog_s - 1e-12:
+            return False
         for effective, _ in self._queue:
             if effective > t:
-                return effective
-        return math.inf
+                return effective > t_end + 1e-12
+        return True
 
     def take_due(self, t: float) -> float:
         """Take the commands due by ``t`` into the current loop's target, as the first

@@ -69,6 +69,10 @@ class SphereEmulatedDrives(EmulatedDrives):
         self.encoder_period = 1.0 / enc_spec.rate_hz
         self.status_period = self.cfg.status_period_s
         self.tx = host.contract_sender()
+        # the host's calls of every frame, bound once
+        self._silent = host.silent
+        self._taken = host.command_taken
+        self._emit = host.emit
         self._values = np.empty(4)
         spec = self.enc.spec
         self._enc_args = (spec.angle_lsb, spec.rate_noise_std, spec.rate_range)
@@ -84,9 +88,9 @@ class SphereEmulatedDrives(EmulatedDrives):
 
     def _take_torque(self, value: cp.TorqueCmd, now: float) -> None:
         drive = self._drive_of.get(value.node)
-        if drive is not None and not self.host.silent(now):
+        if drive is not None and not self._silent(now):
             drive.command(value.torque_nm if value.mode == _TORQUE else 0.0, now)
-            self.host.command_taken()
+            self._taken()
 
     def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
         if value.node in self.nodes and not self.host.silent(now):
@@ -115,12 +119,12 @@ class SphereEmulatedDrives(EmulatedDrives):
         a0, a1, r0, r1 = values.tolist()
         encoder = self.tx.encoder
         n0, n1 = self.nodes
-        emit = self.host.emit
+        emit = self._emit
         emit(out, "encoder", encoder(n0, a0, r0, t), t)
         emit(out, "encoder", encoder(n1, a1, r1, t), t)
 
     def status_frames(self, t: float, out: list[can.Message]) -> None:
-        emit = self.host.emit
+        emit = self._emit
         for node, drive in zip(self.nodes, self.drives, strict=True):
             torque = _clip(drive.applied(), 30.0)
             current = _clip(torque / _TORQUE_CONSTANT, 40.0)
@@ -138,11 +142,8 @@ class SphereEmulatedDrives(EmulatedDrives):
         loop (no torque)."""
         drives = self.drives
         for d in drives:
-            if d.state == "closed_loop":
-                if not t_end < d.watchdog_deadline - 1e-12:
-                    return False
-                if not d.first_pending(t) > t_end + 1e-12:
-                    return False
+            if d.state == "closed_loop" and not d.quiet_through(t, t_end):
+                return False
         torque, target, armed = rows[0], rows[1], rows[2]
         for j, d in enumerate(drives):
             if d.state != "closed_loop":
