@@ -71,8 +71,9 @@ class ControllerCore:
 
     Frames come in through :attr:`handle` / :attr:`handle_all` (the intake's routed
     receive, bound here so that a frame costs one call) and go out of :meth:`tick`. The
-    drive family calls back :attr:`joint_sample`, :meth:`drive_fault`, :attr:`state`,
-    :attr:`sup` and :attr:`tx` (``firmware_py.drives.base``).
+    drive family calls back only what :class:`firmware_py.drives.base.DriveHost` names:
+    :attr:`state`, :attr:`joint_sample`, :meth:`drive_fault`, :meth:`stream_fresh` and
+    :meth:`contract_sender`.
     """
 
     def __init__(self, config: ControllerConfig) -> None:
@@ -193,6 +194,14 @@ class ControllerCore:
     def drive_fault(self, reason: str, node: int) -> None:
         """A fault named by the drive family (zero torque from the next tick)."""
         self._fault(reason, detail=node)
+
+    def stream_fresh(self, stream: str, now: float) -> None:
+        """One of the drive family's own supervisor streams, fresh at ``now`` [s]."""
+        self.sup.last_seen[stream] = now
+
+    def contract_sender(self) -> cp.Sender:
+        """The core's sender of the sphere contract (its alive counters are the core's)."""
+        return self.tx
 
     def _command(self, command: cp.ArmCommand, now: float) -> None:
         # an operator's ArmCmd: the state machine at once, the drives' frames next tick

@@ -36,10 +36,6 @@ log = logging.getLogger("firmware_py.runtime.core")
 # the stateless Step decoder (step_of), without the public wrapper's extra call
 _decode_step = CODECS[cp.Function.STEP].decode
 
-# a drive's states that fault the controller, looked up once (an enum member access is a
-# descriptor call in Python 3.11, and every heartbeat tests them)
-_DRIVE_DOWN = (cp.MotorState.FAULT, cp.MotorState.ESTOP)
-
 #: Sensor streams that must all be fresh to arm and to keep running.
 STREAMS: tuple[str, ...] = ("imu_gyro", "imu_accel", "encoder_0", "encoder_1")
 #: The function code of each stream (the status frame's fault detail of a stale stream).
@@ -106,13 +102,12 @@ class FrameIntake:
         self._gyro_buf = np.zeros(3)
         self._accel_buf = np.zeros(3)
         self._last_seen = sup.last_seen
-        self._encoder_slot = {n: (j, f"encoder_{j}") for j, n in enumerate(bus.motors)}
+        self._encoder_streams = tuple(f"encoder_{j}" for j in range(len(bus.motors)))
         # the joint samples (model coordinates) and the new-sample flags, cleared by feed
         self.q = np.zeros(2)
         self.dq = np.zeros(2)
         self._imu_new = False
         self._enc_new = False
-        self._motor_seen: dict[int, float] = getattr(drives, "seen", {})
         #: the function code of the last integrity rejection (a fault's detail)
         self.last_rejected_function = 0
         #: (step index, virtual time [s]) of the lock-step frame taken since the last
@@ -121,13 +116,10 @@ class FrameIntake:
         # position fixes since the last feed: (x, y, std, capture time on the core's clock)
         self._fixes: list[tuple[float, float, float, float]] = []
         table = {cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
-                 cp.Encoder: self._take_encoder, cp.Step: self._take_step,
-                 cp.ArmCmd: self._take_arm, cp.EStop: self._take_estop,
-                 cp.MotorStatus: self._take_motor_status, cp.PositionFix: self._take_fix}
+                 cp.Step: self._take_step, cp.ArmCmd: self._take_arm,
+                 cp.EStop: self._take_estop, cp.PositionFix: self._take_fix}
         table.update(handlers or {})
-        if not drives.native:
-            # the contract's motor frames are not the drives' language: not consumed
-            del table[cp.Encoder], table[cp.MotorStatus]
+        # the contract's motor frames are consumed only by a family that speaks them
         table.update(drives.contract_handlers())
         #: the routed receive (can_protocol.routing): the family's own ids first
         self.router = cp.Router(rx, table, self._rejected, raw_ids=drives.raw_ids,
@@ -178,7 +170,7 @@ class FrameIntake:
         self.q[j] = q
         self.dq[j] = dq
         self._enc_new = True
-        self._last_seen[f"encoder_{j}"] = now
+        self._last_seen[self._encoder_streams[j]] = now
 
     # -- the router's rejections and the per-type handlers ------------------------------
     def _rejected(self, exc: cp.FrameRejected, now: float) -> None:
@@ -205,15 +197,6 @@ class FrameIntake:
         self.accel = a
         self._last_seen["imu_accel"] = now
 
-    def _take_encoder(self, value: cp.Encoder, now: float) -> None:
-        slot = self._encoder_slot.get(value.node)
-        if slot is not None:
-            j, stream = slot
-            self.q[j] = value.angle_rad
-            self.dq[j] = value.velocity_rad_s
-            self._enc_new = True
-            self._last_seen[stream] = now
-
     def _take_fix(self, value: cp.PositionFix, now: float) -> None:
         if value.node == self._bus.localizer:
             self._fixes.append((value.x_m, value.y_m, cp.fix_std_m(value.quality),
@@ -230,10 +213,3 @@ class FrameIntake:
     def _take_estop(self, value: cp.EStop, now: float) -> None:
         if value.node != self._bus.controller:
             self._estop(now)
-
-    def _take_motor_status(self, value: cp.MotorStatus, now: float) -> None:
-        if value.node in self._motor_seen:
-            self._motor_seen[value.node] = now
-            if value.state in _DRIVE_DOWN and self._sup.state in ("armed", "running"):
-                self._fault(f"motor_fault:{value.node}:{value.fault.name.lower()}",
-                            value.node)

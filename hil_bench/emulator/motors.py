@@ -124,11 +124,27 @@ class MotorDrive:
         """Torque currently acting [N m] (held over the next integration step)."""
         return self.torque if self.state == "closed_loop" else 0.0
 
+    def quiet_through(self, t: float, t_end: float) -> bool:
+        """In closed loop: whether neither the watchdog nor a delayed command not yet due at
+        ``t`` acts before ``t_end`` (:meth:`step`'s tests, false for every step of the
+        span)."""
+        if not t_end < self._last_cmd + self.cfg.watchdog_s - 1e-12:
+            return False
+        for effective, _ in self._queue:
+            if effective > t:
+                return effective > t_end + 1e-12
+        return True
+
+    def take_due(self, t: float) -> float:
+        """Take the commands due by ``t`` into the current loop's target, as the first
+        step after ``t`` does; the target [N m]."""
+        queue = self._queue
+        while queue and queue[0][0] <= t:
+            self._target = queue.popleft()[1]
+        return self._target
+
     def _zero(self) -> None:
         self.torque = 0.0
         self._target = 0.0
         self._queue.clear()
 
-    @property
-    def fault_code(self) -> int:
-        return FAULT_CODES[self.fault]
