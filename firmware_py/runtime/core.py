@@ -39,11 +39,12 @@ import numpy as np
 
 import can_protocol as cp
 from firmware_py.config.controller import ControllerConfig
+from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
 from firmware_py.control import registry
 from firmware_py.control.interface import PeriodStep, period_step
-from firmware_py.drives import make_drives
+from firmware_py.drives import family_class, make_drives
 from firmware_py.model.kinematics import contact_to_quat
 from firmware_py.runtime.build import make_estimator, warm_up
 from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
@@ -98,21 +99,24 @@ class ControllerCore:
             log.warning("estimator: pass-through (gyro integrated, no filtering)")
         warm_up(law, config, self.rt, self.dt, x0)
         # the motor-drive family ([drives] kind, firmware_py.drives): torques, arming,
-        # the drives' own frames and faults, and streams of its own (start checks)
-        self.drives = make_drives(config, self)
-        self.sup = Supervisor(STREAMS + self.drives.streams, self.dt, self.rt.stale_periods,
+        # the drives' own frames and faults, and streams of its own (start checks); built
+        # after the intake, whose joint_sample it binds
+        family = family_class((getattr(config, "drives", None) or DrivesConfig()).kind)
+        self.sup = Supervisor(STREAMS + family.streams, self.dt, self.rt.stale_periods,
                               self.rt.e2e_reject_limit, self.rt.e2e_window_periods,
                               self.rt.overrun_limit)
         self.reporter = StatusReporter(self.rt.status_period_s, self.tx, self.rx, self.sup,
                                        self.bus.controller, getattr(law, "setpoints", None),
                                        self.estimator)
-        self.intake = FrameIntake(self.bus, self.rx, self.sup, self.drives, self._fault,
+        self.intake = FrameIntake(self.bus, self.rx, self.sup, self._fault,
                                   self._command, self._estop, self.reporter.handlers())
         intake = self.intake
+        self.joint_sample = intake.joint_sample
+        self.drives = make_drives(config, self)
+        intake.connect(self.drives)
         self.handle = intake.handle
         self.handle_all = intake.handle_all
         self.step_of = intake.step_of
-        self.joint_sample = intake.joint_sample
         # commands to the drives queued between ticks; the next tick sends them first
         self._events: list[can.Message] = []
         self._last_tick: float | None = None

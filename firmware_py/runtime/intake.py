@@ -73,18 +73,20 @@ class FrameIntake:
     bus : the bus's node numbers.
     rx : the controller's E2E receiver.
     sup : the supervisor: its freshness table (``last_seen``), ``rejected``, ``state``.
-    drives : the drive family (its contract handlers, raw ids and frames, ``seen``).
     fault : ``fault(reason, detail)``, a fault found in a frame.
     command : ``command(arm_command, now)``, an operator's ArmCmd addressed to us.
     estop : ``estop(now)``, an E-stop from another node.
     handlers : further handlers by frame type (the live setpoints').
 
-    :attr:`handle` and :attr:`handle_all` take frames (the router's bound methods);
+    :meth:`connect` routes to the drive family as well (its contract handlers, raw ids
+    and frames): the family is built after the intake, since it binds
+    :meth:`joint_sample` when it is made. Then :attr:`handle` and :attr:`handle_all` take
+    frames (the router's bound methods);
     :meth:`feed` hands the period's samples to the estimator; :attr:`pending_step` is the
     period's lock-step frame; :meth:`joint_sample` is the drive family's way in.
     """
 
-    def __init__(self, bus: cp.BusConfig, rx: cp.Receiver, sup: Supervisor, drives: Any,
+    def __init__(self, bus: cp.BusConfig, rx: cp.Receiver, sup: Supervisor,
                  fault: Callable[[str, int], None],
                  command: Callable[[cp.ArmCommand, float], None],
                  estop: Callable[[float], None],
@@ -119,10 +121,16 @@ class FrameIntake:
                  cp.Step: self._take_step, cp.ArmCmd: self._take_arm,
                  cp.EStop: self._take_estop, cp.PositionFix: self._take_fix}
         table.update(handlers or {})
-        # the contract's motor frames are consumed only by a family that speaks them
+        self._rx = rx
+        self._table = table
+
+    def connect(self, drives: Any) -> None:
+        """Route to the drive family too: its contract handlers (the contract's motor
+        frames are consumed only by a family that speaks them) and its own ids first."""
+        table = dict(self._table)
         table.update(drives.contract_handlers())
-        #: the routed receive (can_protocol.routing): the family's own ids first
-        self.router = cp.Router(rx, table, self._rejected, raw_ids=drives.raw_ids,
+        #: the routed receive (can_protocol.routing)
+        self.router = cp.Router(self._rx, table, self._rejected, raw_ids=drives.raw_ids,
                                 raw_extended=drives.raw_extended, raw=drives.handle_raw)
         self.handle = self.router.handle
         self.handle_all = self.router.handle_all

@@ -120,15 +120,20 @@ def test_the_core_s_source_names_no_law() -> None:
 
 # -- the intake on its declared collaborators --------------------------------------------
 class _Drives:
-    """The native family's side the intake reads: nothing of its own framing."""
+    """A family on the contract's own motor frames, as the native one: its encoder frames
+    become the intake's joint samples."""
 
-    native, raw_ids, raw_extended = True, frozenset(), False
+    raw_ids, raw_extended = frozenset(), False
 
-    def __init__(self) -> None:
-        self.seen = {n: -math.inf for n in BUS.motors}
+    def __init__(self, intake) -> None:
+        self._sample = intake.joint_sample
+        self._joint_of = {n: j for j, n in enumerate(BUS.motors)}
 
     def contract_handlers(self):
-        return {}
+        return {cp.Encoder: self._take_encoder}
+
+    def _take_encoder(self, value, now):
+        self._sample(self._joint_of[value.node], value.angle_rad, value.velocity_rad_s, now)
 
     def handle_raw(self, msg, now):  # pragma: no cover - no raw ids
         raise AssertionError
@@ -151,10 +156,11 @@ class _Estimator:
 def _intake():
     sup = Supervisor(STREAMS, 0.002)
     seen: dict[str, list] = {"fault": [], "command": [], "estop": []}
-    intake = FrameIntake(BUS, cp.Receiver(BUS), sup, _Drives(),
+    intake = FrameIntake(BUS, cp.Receiver(BUS), sup,
                          lambda reason, detail: seen["fault"].append((reason, detail)),
                          lambda command, now: seen["command"].append((command, now)),
                          lambda now: seen["estop"].append(now))
+    intake.connect(_Drives(intake))
     return intake, sup, seen
 
 
