@@ -1,11 +1,11 @@
 """Friction-limited rolling of the ball plant: stick, slip and creep at the contact.
 
-The rolling plant (``hil_bench.plant.ball``) imposes ``a_c = alpha x r`` and takes
+The rolling plant (``hil_bench.plant.ball_kernels``) imposes ``a_c = alpha x r`` and takes
 whatever contact force ``F`` the motion needs. Here the contact has Coulomb friction
 ``mu``: the extended state ``[y (13), s (2)]`` carries the horizontal slip velocity of the
 contact point, ``s = v_c - omega x r`` (``v_c`` the shell centre's velocity).
 
-* **Stick** (``s = 0``): the rolling solution of ``ball._accel_into``; its contact force
+* **Stick** (``s = 0``): the rolling solution of ``ball_kernels._accel_into``; its contact force
   ``F = m a_c + P``, ``P = mp (a_c + rho'' - g_vec)``, normal load ``N = F_z``. If
   ``|F_h| <= mu N`` the shell rolls (``s' = 0``), else it starts to slip with the friction
   force along the force it needed.
@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from hil_bench.plant.ball import _accel_into, _cross, _rates_into, energy_with_slip
+from hil_bench.plant.ball_kernels import _accel_into, _cross, _rates_into, energy_with_slip
 from hil_bench.plant.effects import disturbance_at
 
 __all__ = ["SLIP_EPS", "slip_rk4", "slip_deriv", "contact_force", "slip_energy"]
@@ -47,7 +47,8 @@ SLIP_EPS = 1e-6
 
 @njit(cache=True, error_model="numpy")
 def _rho_ddot(geo, be0, be1):
-    """``rho''`` at pendulum accelerations ``q''`` (geo as ``ball._accel_into`` fills it)."""
+    """``rho''`` at pendulum accelerations ``q''`` (``geo`` as ``ball_kernels._accel_into``
+    fills it)."""
     rh0, rh1, rh2 = geo[0], geo[1], geo[2]
     wd0 = geo[3] * be1 + geo[8]
     wd1 = be0
