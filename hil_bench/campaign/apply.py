@@ -1,8 +1,8 @@
 """A draw applied to the base scenario: the scenario (and faults) of one run.
 
-Plain keys set one value of the base scenario's TOML tables (``plant.params.mp``,
-``initial.q[0]``). Derived keys: ``floor.slope_deg`` / ``floor.slope_dir_deg`` set the
-shell's external torque of a floor slope (the downhill force
+Plain keys set one value of the base scenario's TOML tables
+(:mod:`hil_bench.campaign.keys`). Derived keys: ``floor.slope_deg`` /
+``floor.slope_dir_deg`` set the shell's external torque of a floor slope (the downhill force
 ``F = (m + mp) g sin(slope) (cos dir, sin dir)`` at the centre, ``tau = R (-F_y, F_x, 0)``
 about the contact, with the drawn true masses and radius); ``fault`` injects one emulator
 fault over the ``[faults]`` window (HIL only: offline there is no bus to fault). In HIL
@@ -14,61 +14,19 @@ from __future__ import annotations
 
 import copy
 import math
-import re
 import tomllib
 from typing import Any
 
-from firmware_py.config.typed import ConfigError
-from hil_bench.campaign.spec import NO_FAULT, CampaignSpec
+from hil_bench.campaign.keys import DERIVED_KEYS, NO_FAULT, set_key
+from hil_bench.campaign.spec import CampaignSpec
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
 from hil_bench.scenario import Scenario, scenario_from_mapping
 
-__all__ = ["base_mapping", "check_key", "scenario_for", "faults_for"]
-
-_INDEX = re.compile(r"^(.*)\[(\d+)\]$")
-
+__all__ = ["base_mapping", "scenario_for", "faults_for"]
 
 def base_mapping(spec: CampaignSpec) -> dict[str, Any]:
     """The base scenario's tables as parsed (a fresh copy)."""
     return tomllib.loads(spec.base_text)
-
-
-def _locate(raw: dict[str, Any], key: str) -> tuple[dict[str, Any], str, int | None]:
-    """(table, leaf, index) of ``key`` in ``raw``, creating tables the base leaves out (the
-    scenario's own validation then judges the key)."""
-    m = _INDEX.match(key)
-    path, index = (m.group(1), int(m.group(2))) if m else (key, None)
-    *tables, leaf = path.split(".")
-    target = raw
-    for t in tables:
-        nxt = target.setdefault(t, {})
-        if not isinstance(nxt, dict):
-            raise ConfigError(f"{key!r}: {t} is not a table in the base scenario")
-        target = nxt
-    return target, leaf, index
-
-
-def check_key(raw: dict[str, Any], key: str, value: float | str) -> None:
-    """Raise :class:`ConfigError` unless setting ``key`` to ``value`` gives a valid scenario
-    (an element ``[i]`` must exist in the base; a plain key may be one it leaves out)."""
-    raw = copy.deepcopy(raw)
-    target, leaf, index = _locate(raw, key)
-    if index is not None:
-        current = target.get(leaf)
-        if not isinstance(current, list) or index >= len(current):
-            raise ConfigError(f"{key!r}: the base scenario's {leaf} has no element {index}")
-    _set(raw, key, value)
-    scenario_from_mapping(raw)
-
-
-def _set(raw: dict[str, Any], key: str, value: float | str) -> None:
-    target, leaf, index = _locate(raw, key)
-    value = value if isinstance(value, str) else float(value)
-    if index is None:
-        target[leaf] = value
-    else:
-        target[leaf] = list(target[leaf])
-        target[leaf][index] = value
 
 
 def _slope_torque(raw: dict[str, Any], slope_deg: float, dir_deg: float) -> list[float]:
@@ -83,8 +41,8 @@ def scenario_for(spec: CampaignSpec, values: dict[str, Any], mode: str) -> Scena
     raw = copy.deepcopy(base_mapping(spec))
     applies = {i.key for i in spec.inputs if mode in i.modes}
     for key, value in values.items():
-        if key in applies and key not in ("floor.slope_deg", "floor.slope_dir_deg", "fault"):
-            _set(raw, key, value)
+        if key in applies and key not in DERIVED_KEYS:
+            set_key(raw, key, value)
     if "floor.slope_deg" in applies:
         dir_deg = values.get("floor.slope_dir_deg", 0.0)
         effects = raw["plant"].setdefault("effects", {})

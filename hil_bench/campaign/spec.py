@@ -19,12 +19,15 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-from dataclasses import dataclass, field
+import tomllib
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 from firmware_py.config.typed import ConfigError, build, load_toml, require
+from hil_bench.campaign.keys import DERIVED_KEYS, NO_FAULT, check_key, is_plain_key
 from hil_bench.emulator.config import FAULT_KINDS, FaultEvent
+from hil_bench.scenario import scenario_path
 
 __all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "InputSpec",
            "CampaignSpec", "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "NO_FAULT"]
@@ -32,9 +35,6 @@ __all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "
 #: the shipped specs (package data; ``campaigns/`` at the repository root links here)
 SPEC_DIR = Path(__file__).parent / "specs"
 LAWS: tuple[str, ...] = ("adaptive", "nonadaptive")
-DERIVED_KEYS: tuple[str, ...] = ("floor.slope_deg", "floor.slope_dir_deg", "fault")
-NO_FAULT = "none"
-_KEY = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)+(\[\d+\])?$")
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class InputSpec:
     name: str = ""
 
     def __post_init__(self) -> None:
-        require(self.key in DERIVED_KEYS or _KEY.match(self.key) is not None, "key",
+        require(self.key in DERIVED_KEYS or is_plain_key(self.key), "key",
                 f"expected 'table.key', 'table.key[i]' or one of {list(DERIVED_KEYS)}, "
                 f"got {self.key!r}")
         for m in self.modes:
@@ -191,8 +191,6 @@ class CampaignSpec:
         """The same draws with input ``key`` drawn but not applied in any mode (e.g. the
         bus runs without their injected faults): the design keeps its dimension, so every
         other input keeps its values."""
-        from dataclasses import replace
-
         if key not in {i.key for i in self.inputs}:
             raise ConfigError(f"--without {key!r}: no such input in the spec")
         inputs = tuple(replace(i, modes=()) if i.key == key else i for i in self.inputs)
@@ -200,13 +198,10 @@ class CampaignSpec:
 
     def with_mode(self, mode: str) -> CampaignSpec:
         """The same spec and draws in another run mode."""
-        from dataclasses import replace
         return replace(self, campaign=replace(self.campaign, mode=mode))
 
 
 def _resolve_base(base: str, spec_dir: Path) -> Path:
-    from hil_bench.scenario import scenario_path
-
     if base.endswith(".toml"):
         p = Path(base)
         return p if p.is_absolute() else (spec_dir / p).resolve()
@@ -239,9 +234,7 @@ def spec_from_mapping(raw: dict[str, Any], spec_dir: Path, text: str = "",
 def _check_against_base(spec: CampaignSpec) -> None:
     """Every input key must exist in the base scenario (or be derived): a typo is an error
     here, not a campaign of identical runs."""
-    from hil_bench.campaign.apply import base_mapping, check_key
-
-    raw = base_mapping(spec)
+    raw = tomllib.loads(spec.base_text)
     for i, inp in enumerate(spec.inputs):
         if inp.key not in DERIVED_KEYS:
             try:
@@ -254,8 +247,6 @@ def _check_against_base(spec: CampaignSpec) -> None:
 
 def spec_from_text(text: str, spec_dir: Path, path: Path | None = None) -> CampaignSpec:
     """A spec from its TOML text (the workers' way: the text travels, not the file)."""
-    import tomllib
-
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
