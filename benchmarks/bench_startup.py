@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "hil_bench" / "scenarios" / "hil_demo.toml"
 
 CHILD = """import json, sys
-from firmware_py.config.controller import load_controller_config
+from firmware_py.control.registry import load_controller_config
 from firmware_py.runtime.startup import build_timed
 core, report = build_timed(load_controller_config(sys.argv[1]))
 print(json.dumps({"build_s": report.seconds, "process_s": report.process_age_s,

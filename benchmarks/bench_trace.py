@@ -34,7 +34,7 @@ import numpy as np
 
 import can_protocol as cp
 from can_protocol.recording import open_recorder
-from firmware_py.config.controller import load_controller_config
+from firmware_py.control.registry import load_controller_config
 from firmware_py.runtime.core import ControllerCore
 from hil_bench.scenario import scenario_path
 from hil_bench.trace.decode import decode_trace, load_dbc

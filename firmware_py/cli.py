@@ -133,7 +133,7 @@ def _do_run(args: argparse.Namespace) -> int:
         print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
         return 2
     from can_protocol import BusConfig
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
     from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.core import receive_filters
     from firmware_py.runtime.process import run_controller
@@ -236,7 +236,7 @@ def _do_teleop(args: argparse.Namespace) -> int:
 
 def _do_calibrate(args: argparse.Namespace) -> int:
     from can_protocol.tracefile import TraceFileError
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
     from firmware_py.estimation.calibration import CalibrationError
     from firmware_py.runtime.calibrate import calibrate_from_trace
 

@@ -29,6 +29,7 @@ from firmware_py.config.localizer import LocalizerParams
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
+from firmware_py.control.registry import check_config
 from firmware_py.model.params import BallParams, HoopParams
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
 from hil_bench.emulator.localizer import LocalizerSimConfig
@@ -155,8 +156,9 @@ SCENARIO_SPECIAL = {**SPECIAL, "plant": _build_plant, "initial": _build_initial}
 
 def scenario_from_mapping(raw: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
     """:class:`Scenario` from an already parsed mapping (tables as in the TOML file);
-    ``base_dir`` is where a relative ``[reference] file`` is read from."""
-    return check_loaded(build_composite(Scenario, raw, SCENARIO_SPECIAL), base_dir)
+    ``base_dir`` is where a relative ``[reference] file`` is read from. The law's tables
+    are checked as the controller's loader checks them (firmware_py.control.registry)."""
+    return check_config(check_loaded(build_composite(Scenario, raw, SCENARIO_SPECIAL), base_dir))
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -14,63 +14,15 @@ All kernels are ``numba.njit`` so the law hot paths can call them.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numba import njit
 
-from firmware_py.config.typed import require
+from firmware_py.config.law import BASIS_CODES, BasisConfig
 
 __all__ = ["BASIS_CODES", "BasisConfig", "basis_eval", "fourier_phase_eval", "n_basis",
            "basis_values"]
-
-BASIS_CODES: dict[str, int] = {"polynomial": 0, "chebyshev": 1, "fourier": 2}
-DEFAULT_WINDOW_S = 10.0
-
-
-@dataclass(frozen=True)
-class BasisConfig:
-    """``[law.basis]``: kind, order N, and the time parameter of the family.
-
-    window_s : chebyshev half-period / fourier period [s] (``None``: what the law derives
-    from its reference, :meth:`with_window`; 10 s for laws that do not); time_clip_s :
-    polynomial clip [s] (``None`` = the paper's unbounded t^i).
-    """
-
-    kind: Literal["polynomial", "chebyshev", "fourier"] = "polynomial"
-    order: int = 2
-    window_s: float | None = None
-    time_clip_s: float | None = None
-
-    def __post_init__(self) -> None:
-        require(0 <= self.order <= 12, "order", f"must be in 0..12, got {self.order!r}")
-        require(self.window_s is None or self.window_s > 0.0, "window_s",
-                f"must be > 0, got {self.window_s!r}")
-        require(self.time_clip_s is None or self.time_clip_s > 0.0, "time_clip_s",
-                f"must be > 0, got {self.time_clip_s!r}")
-
-    @property
-    def code(self) -> int:
-        return BASIS_CODES[self.kind]
-
-    @property
-    def param(self) -> float:
-        if self.kind == "polynomial":
-            return math.inf if self.time_clip_s is None else float(self.time_clip_s)
-        return DEFAULT_WINDOW_S if self.window_s is None else float(self.window_s)
-
-    def with_window(self, window_s: float) -> BasisConfig:
-        """This basis with ``window_s`` filled in where the file left it out."""
-        if self.window_s is not None:
-            return self
-        return dataclasses.replace(self, window_s=float(window_s))
-
-    @property
-    def size(self) -> int:
-        return n_basis(self.code, self.order)
 
 
 @njit(cache=True)

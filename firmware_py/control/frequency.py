@@ -41,13 +41,11 @@ State (``FREQ_STATE``): v, q, u_prev, w, m, s2, locked, w_b, theta, m_d. Pure an
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numba import njit
 
-from firmware_py.config.typed import require
+from firmware_py.config.law import FrequencyConfig
 
 __all__ = ["FrequencyConfig", "FREQ_STATE", "FREQ_DIAG", "N_FREQ", "freq_params", "freq_init",
            "freq_step", "FrequencyEstimator", "SIGNAL_CODES"]
@@ -59,49 +57,6 @@ FREQ_DIAG = ("w_hat", "w_basis", "locked", "freq_amp")
 SIGNAL_CODES: dict[str, int] = {"e_w": 0, "e": 1, "disturbance": 2}
 # indices into the parameter vector of freq_step
 _K, _G, _AMIN, _RATE, _A, _STD, _WMIN, _WMAX, _WFIX = range(9)
-
-
-@dataclass(frozen=True)
-class FrequencyConfig:
-    """``[law.frequency]``: the learnt frequency of a Fourier basis (off by default: the basis
-    keeps the fixed fundamental ``2 pi / window_s``).
-
-    w_min, w_max : range of the estimate [rad/s]; w_init : initial estimate [rad/s] (None: the
-    basis' fixed fundamental); k : SOGI damping (band-pass width ``k w``); gain : FLL rate
-    ``gamma`` [1/s]; amp_min : amplitude below which the estimate is frozen (units of the
-    signal); rate_max : largest rate of the basis frequency [rad/s^2]; guard_window_s, guard_std
-    [rad/s] : the convergence guard; signal : what is estimated on, ``e_w`` (the error of the
-    Step-2 update), ``e`` (the tracking error of the Step-1 update) or ``disturbance`` (the
-    lumped disturbance of the Step-2 error dynamics that the update compensates, which does not
-    fade as the compensation converges; the law's docstring).
-    """
-
-    enabled: bool = False
-    w_min: float = 2.0
-    w_max: float = 30.0
-    w_init: float | None = None
-    k: float = 1.0
-    gain: float = 0.5
-    amp_min: float = 1e-4
-    rate_max: float = 1.0
-    guard_window_s: float = 5.0
-    guard_std: float = 0.05
-    signal: Literal["e_w", "e", "disturbance"] = "e_w"
-
-    def __post_init__(self) -> None:
-        require(self.w_min > 0.0, "w_min", f"must be > 0, got {self.w_min!r}")
-        require(self.w_max > self.w_min, "w_max",
-                f"must be > w_min = {self.w_min!r}, got {self.w_max!r}")
-        require(self.w_init is None or self.w_min <= self.w_init <= self.w_max, "w_init",
-                f"must be in [w_min, w_max] = [{self.w_min!r}, {self.w_max!r}], "
-                f"got {self.w_init!r}")
-        require(0.1 <= self.k <= 4.0, "k", f"must be in [0.1, 4], got {self.k!r}")
-        require(self.gain > 0.0, "gain", f"must be > 0, got {self.gain!r}")
-        require(self.amp_min > 0.0, "amp_min", f"must be > 0, got {self.amp_min!r}")
-        require(self.rate_max > 0.0, "rate_max", f"must be > 0, got {self.rate_max!r}")
-        require(self.guard_window_s > 0.0, "guard_window_s",
-                f"must be > 0, got {self.guard_window_s!r}")
-        require(self.guard_std > 0.0, "guard_std", f"must be > 0, got {self.guard_std!r}")
 
 
 def freq_params(cfg: FrequencyConfig, w_fix: float, dt: float) -> np.ndarray:

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from firmware_py.config.reference import PathLimits
 from firmware_py.config.typed import ConfigError, require
 from firmware_py.control.path_kernels import pieces_eval
 
@@ -20,27 +21,6 @@ __all__ = ["PathLimits", "ResolvedLimits", "robot_limits", "resolve_limits",
 
 BLEND_DEV = 0.09375          # integral of (3 s^2 - 2 s^3) over s in [0, 1/2]
 DEFAULT_SPEED_MAX = 1.0      # m/s: a lab default, not a limit of the pendulum (docs)
-
-
-
-
-@dataclass(frozen=True)
-class PathLimits:
-    """``[reference.limits]``: speed [m/s], acceleration [m/s^2] and jerk [m/s^3] limits of
-    a path; None derives them from the model (:func:`robot_limits`) with ``acc_share``, the
-    fraction of the pendulum's acceleration at ``tilt_max`` (and of its jerk at ``dq_max``)
-    a path may use; the rest is left to the feedback, slopes and disturbances."""
-
-    speed_max: float | None = None
-    acc_max: float | None = None
-    jerk_max: float | None = None
-    acc_share: float = 0.5
-
-    def __post_init__(self) -> None:
-        for name in ("speed_max", "acc_max", "jerk_max"):
-            value = getattr(self, name)
-            require(value is None or value > 0, name, f"must be > 0, got {value!r}")
-        require(0 < self.acc_share <= 1, "acc_share", f"must be in (0, 1], got {self.acc_share!r}")
 
 
 @dataclass(frozen=True)

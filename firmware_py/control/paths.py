@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from firmware_py.config.reference import PATH_KINDS
 from firmware_py.config.typed import ConfigError, require
 from firmware_py.control.path_kernels import N_PIECE_COLS, lemniscate_eval, pieces_eval
 from firmware_py.control.path_plan import (
@@ -45,7 +46,6 @@ __all__ = ["PathLimits", "PATH_KINDS", "ResolvedLimits", "robot_limits", "resolv
            "PathReference", "plan_waypoints", "spline_pieces", "read_path_csv",
            "path_from_config", "REF_CIRCLE", "REF_LEMNISCATE", "REF_PIECES"]
 
-PATH_KINDS = ("line", "lemniscate", "waypoints", "path_file", "setpoint")
 REF_CIRCLE, REF_LEMNISCATE, REF_PIECES = 0, 1, 2
 
 

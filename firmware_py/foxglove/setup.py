@@ -39,7 +39,7 @@ def load_setup(config_path: str | os.PathLike[str] | None) -> Setup:
     """
     if config_path is None:
         return Setup()
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
 
     config = load_controller_config(config_path)
     return Setup(getattr(config, "bus", None), getattr(config, "drives", None),

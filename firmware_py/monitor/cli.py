@@ -64,7 +64,7 @@ def build_model(config_path: str | None, bitrate: float = 1e6,
 
     if config_path is None:
         return BusModel(bitrate=bitrate, data_bitrate=data_bitrate)
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
 
     config = load_controller_config(config_path)
     return BusModel(getattr(config, "bus", None) or cp.BusConfig(),

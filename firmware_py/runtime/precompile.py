@@ -21,7 +21,7 @@ import tomllib
 from pathlib import Path
 from typing import TextIO
 
-from firmware_py.config.controller import load_controller_config
+from firmware_py.control.registry import load_controller_config
 from firmware_py.kernel_cache import CacheInfo
 from firmware_py.runtime.startup import KernelCensus, build_timed
 

@@ -73,7 +73,7 @@ def load_core_factory(config_path: str | os.PathLike[str],
         ``firmware_py.runtime.core`` or the configuration loader is missing.
     """
     try:
-        loader = importlib.import_module("firmware_py.config.controller")
+        loader = importlib.import_module("firmware_py.control.registry")
         core_module = importlib.import_module("firmware_py.runtime.core")
     except ImportError as exc:
         raise CoreUnavailable(f"the controller core cannot be imported: {exc}") from exc

@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 
 from can_protocol.codecs import signal_range
 from can_protocol.ids import Function
-from firmware_py.config.controller import load_controller_config
 from firmware_py.config.overrides import override_mapping, parse_override
 from firmware_py.config.typed import ConfigError
+from firmware_py.control.registry import load_controller_config
 from hil_bench.scenario import load_scenario, scenario_path
 
 DEMO = scenario_path("hil_demo")

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_py.config.controller import controller_config_from_mapping, load_controller_config
 from firmware_py.config.typed import ConfigError, load_toml
 from firmware_py.control import registry
 from firmware_py.control.ball_robot import BallRobotLaw, Gains, make_law
 from firmware_py.control.ball_robot_kernels import circle_position_eval, sigma_min_2x2
 from firmware_py.control.interface import FAULT_NONE, FAULT_SINGULAR_GAIN
+from firmware_py.control.registry import controller_config_from_mapping, load_controller_config
 
 SCENARIO = Path(__file__).parents[2] / "hil_bench" / "scenarios" / "ball_robot.toml"
 DT = 0.002

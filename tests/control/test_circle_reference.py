@@ -9,10 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_py.config.controller import load_controller_config
 from firmware_py.control.circle import CircleReference, circle_rotation
 from firmware_py.control.reference import RollingReference
-from firmware_py.control.registry import make_law
+from firmware_py.control.registry import load_controller_config, make_law
 from firmware_py.model.kinematics import chart_to_matrix, wrap_angle
 from firmware_py.model.rotations import hat
 

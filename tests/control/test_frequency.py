@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_py.config.controller import controller_config_from_mapping, load_controller_config
 from firmware_py.config.typed import ConfigError, load_toml
 from firmware_py.control import registry
 from firmware_py.control.basis import basis_eval, fourier_phase_eval
 from firmware_py.control.frequency import FREQ_DIAG, FrequencyConfig, FrequencyEstimator
+from firmware_py.control.registry import controller_config_from_mapping, load_controller_config
 
 DT = 0.002
 SCEN = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"

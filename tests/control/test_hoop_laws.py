@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_py.config.controller import load_controller_config
 from firmware_py.control import registry
 from firmware_py.control.basis import BasisConfig, basis_values
 from firmware_py.control.hoop_paper import Gains as PaperGains
@@ -18,6 +17,7 @@ from firmware_py.control.hoop_robot import Gains as RobotGains
 from firmware_py.control.hoop_robot import HoopRobotLaw
 from firmware_py.control.interface import FAULT_SINGULAR_GAIN
 from firmware_py.control.reference import QuinticRestToRest
+from firmware_py.control.registry import load_controller_config
 from firmware_py.model.hoop import hoop_accelerations, hoop_param_vector
 from firmware_py.model.params import HoopParams
 

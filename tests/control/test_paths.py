@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_py.config.controller import controller_config_from_mapping
 from firmware_py.config.typed import ConfigError
 from firmware_py.control import registry
 from firmware_py.control.ball_robot import Gains
@@ -25,6 +24,7 @@ from firmware_py.control.paths import (
     resolve_limits,
     robot_limits,
 )
+from firmware_py.control.registry import controller_config_from_mapping
 from firmware_py.model.params import BallParams
 
 SCEN = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"
@@ -198,7 +198,7 @@ def _file_scenario(tmp_path: Path, text: str) -> Path:
 
 
 def test_path_files_load_relative_to_the_scenario(tmp_path):
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
 
     f = _file_scenario(tmp_path, "# a square\nx,y\n0,0\n0.5,0\n0.5,0.5\n0,0.5\n")
     law = registry.make_law(load_controller_config(f), 0.002)
@@ -225,7 +225,7 @@ def test_path_files_load_relative_to_the_scenario(tmp_path):
     ("x,y\n", r"needs at least 2 rows"),
 ])
 def test_malformed_and_infeasible_files_are_refused_with_the_reason(tmp_path, text, match):
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
 
     f = _file_scenario(tmp_path, text)
     with pytest.raises(ConfigError, match=match):

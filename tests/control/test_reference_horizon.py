@@ -7,10 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_py.config.controller import load_controller_config
 from firmware_py.control.interface import FAULT_NONFINITE
 from firmware_py.control.reference import RollingReference
-from firmware_py.control.registry import make_law
+from firmware_py.control.registry import load_controller_config, make_law
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"
 

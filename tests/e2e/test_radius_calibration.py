@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from can_protocol.recording import open_recorder
-from firmware_py.config.controller import load_controller_config
+from firmware_py.control.registry import load_controller_config
 from firmware_py.runtime.calibrate import calibrate_from_trace
 from hil_bench.hil.run import run_hil
 from hil_bench.scenario import load_scenario, scenario_path

@@ -78,7 +78,7 @@ def test_the_benchmarks_fifo_scenario_loads_with_the_deployments_priority(tmp_pa
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
     from bench_monitor import _with_fifo
 
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
     from hil_bench.hil.setup import DEFAULT_SCENARIO_PATH
 
     path = tmp_path / "fifo.toml"

@@ -120,7 +120,7 @@ def test_fd_variant_round_trip_and_classic_receiver_refuses_fd():
 def test_bus_table_of_a_scenario_reaches_both_composites(tmp_path):
     from pathlib import Path
 
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
     from hil_bench.scenario import load_scenario
 
     folder = Path(__file__).parents[2] / "hil_bench" / "scenarios"

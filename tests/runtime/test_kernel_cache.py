@@ -160,7 +160,7 @@ def test_precompile_fills_the_cache_a_fresh_process_loads(tmp_path: Path) -> Non
 
 def test_precompile_without_config_takes_only_what_the_controller_runs() -> None:
     # the default of `firmware-py precompile`: every shipped robot scenario, no hoop one
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
     from firmware_py.runtime.precompile import shipped_configs
     configs = shipped_configs()
     names = {p.name for p in configs}

@@ -13,7 +13,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"
 
 _PROBE = """
 import json, sys
-from firmware_py.config.controller import load_controller_config
+from firmware_py.control.registry import load_controller_config
 from firmware_py.estimation.fix_replay import replay_kernel
 from firmware_py.estimation.reacquire import gyro_reacquire_kernel
 from firmware_py.runtime.core import ControllerCore

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from firmware_py.config.controller import ControllerConfig, load_controller_config
+from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.typed import ConfigError
+from firmware_py.control.registry import load_controller_config
 from hil_bench.scenario import Scenario, load_scenario, scenario_path
 
 SCEN = Path(__file__).parents[2] / "hil_bench" / "scenarios"

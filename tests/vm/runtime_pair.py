@@ -16,7 +16,7 @@ from pathlib import Path
 import can
 
 import can_protocol as cp
-from firmware_py.config.controller import load_controller_config
+from firmware_py.control.registry import load_controller_config
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.lockstep import LockstepServer
 from firmware_py.runtime.loop import send_frames
