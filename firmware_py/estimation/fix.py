@@ -44,7 +44,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -53,6 +52,7 @@ from scipy.stats import chi2
 from firmware_py.config.localizer import LocalizerParams
 from firmware_py.estimation import fix_kernels as FK
 from firmware_py.estimation.estimator import ShellEstimator
+from firmware_py.estimation.fix_alignment import fit_alignment, procrustes_2d
 from firmware_py.estimation.fix_history import History
 from firmware_py.estimation.fix_replay import SCALE_MAX, SCALE_MIN, replay_kernel
 from firmware_py.estimation.kernels import (
@@ -61,50 +61,11 @@ from firmware_py.estimation.kernels import (
     ST_GYRO_ACCEPTED,
     ST_GYRO_GATED,
 )
-from firmware_py.estimation.types import Estimate, Health
+from firmware_py.estimation.types import Estimate, FixStatus, Health
 
 __all__ = ["FixStatus", "PositionFixFilter", "procrustes_2d"]
 
 _POS = slice(15, 17)
-
-
-@dataclass(frozen=True)
-class FixStatus:
-    """Counters and flags of the fix fusion.
-
-    accepted, rejected_gate (outside the gate; a fix that opens the covariance, see
-    ``reacquire_after``, and then fits counts as accepted), late (older than ``max_age_s``
-    or than the history),
-    invalid (non-finite, negative std, capture in the future), aligning (collected for
-    the alignment, not applied), reacquired (covariance inflations); degraded: no
-    accepted fix for ``degraded_after_s``; since_fix_s: time since the last accepted
-    fix's capture (since the start if none); radius_scale and its std.
-    """
-
-    accepted: int
-    rejected_gate: int
-    late: int
-    invalid: int
-    aligning: int
-    reacquired: int
-    degraded: bool
-    aligned: bool
-    since_fix_s: float
-    radius_scale: float
-    radius_scale_std: float
-    alignment_origin: tuple[float, float]
-    alignment_heading: float
-
-
-def procrustes_2d(p: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, float]:
-    """Least-squares ``(o, phi)`` of ``z_i = o + Rz(phi) p_i`` for (N, 2) point pairs."""
-    pm, zm = p.mean(axis=0), z.mean(axis=0)
-    pc, zc = p - pm, z - zm
-    cross = float(np.sum(pc[:, 0] * zc[:, 1] - pc[:, 1] * zc[:, 0]))
-    dot = float(np.sum(pc[:, 0] * zc[:, 0] + pc[:, 1] * zc[:, 1]))
-    phi = math.atan2(cross, dot)
-    c, s = math.cos(phi), math.sin(phi)
-    return zm - np.array([c * pm[0] - s * pm[1], s * pm[0] + c * pm[1]]), phi
 
 
 class PositionFixFilter:
@@ -423,12 +384,9 @@ class PositionFixFilter:
         self._align_pairs.append((self._contact(nom, s, tc - float(h.t[sl])), z_loc))
         if len(self._align_pairs) < self.cfg.align_fixes:
             return
-        ps = np.array([a for a, _ in self._align_pairs])
-        zs = np.array([b for _, b in self._align_pairs])
-        spread = math.sqrt(float(np.mean(np.sum((ps - ps.mean(axis=0)) ** 2, axis=1))))
-        if spread >= self.cfg.align_min_span_m:
-            origin, phi = procrustes_2d(ps, zs)
-            self._set_alignment(origin, phi, True)
+        fit = fit_alignment(self._align_pairs, self.cfg.align_min_span_m)
+        if fit is not None:
+            self._set_alignment(*fit, True)
 
     # -- supervision -----------------------------------------------------------------------
     def _supervise(self) -> None:

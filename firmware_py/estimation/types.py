@@ -1,4 +1,5 @@
-"""Outputs of the shell estimator: ``Estimate`` snapshots and their ``Health``."""
+"""Outputs of the shell estimator: ``Estimate`` snapshots and their ``Health``, and the
+position fixes' ``FixStatus``."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["Estimate", "Health"]
+__all__ = ["Estimate", "Health", "FixStatus"]
 
 _T = TypeVar("_T")
 
@@ -78,3 +79,31 @@ class Estimate:
     tilt_std: float
     yaw_std: float
     health: Health
+
+
+@dataclass(frozen=True)
+class FixStatus:
+    """Counters and flags of the fix fusion.
+
+    accepted, rejected_gate (outside the gate; a fix that opens the covariance, see
+    ``reacquire_after``, and then fits counts as accepted), late (older than ``max_age_s``
+    or than the history),
+    invalid (non-finite, negative std, capture in the future), aligning (collected for
+    the alignment, not applied), reacquired (covariance inflations); degraded: no
+    accepted fix for ``degraded_after_s``; since_fix_s: time since the last accepted
+    fix's capture (since the start if none); radius_scale and its std.
+    """
+
+    accepted: int
+    rejected_gate: int
+    late: int
+    invalid: int
+    aligning: int
+    reacquired: int
+    degraded: bool
+    aligned: bool
+    since_fix_s: float
+    radius_scale: float
+    radius_scale_std: float
+    alignment_origin: tuple[float, float]
+    alignment_heading: float
