@@ -37,7 +37,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import can
@@ -47,13 +47,20 @@ import numpy as np
 from firmware_py.runtime.lockstep import LockstepServer
 from hil_bench.trace.decode import load_dbc
 from hil_bench.trace.frames import FLAG_ERROR, FLAG_EXTENDED, FLAG_REMOTE, Trace
+from hil_bench.trace.replay_result import (
+    Divergence,
+    FrameSide,
+    ReplayResult,
+    frame_side,
+    signals_equal,
+    track_diff,
+)
 
 __all__ = ["CoreLike", "FrameSide", "Divergence", "ReplayResult", "replay_into_controller",
            "DEFAULT_COMPARE", "family_command_frames"]
 
 #: Messages compared by default: the torque commands to the two motor controllers.
 DEFAULT_COMPARE: tuple[str, ...] = ("TorqueCmd_M0", "TorqueCmd_M1")
-_E2E_SIGNALS = frozenset(("E2E_CRC", "E2E_Counter"))
 #: added to a 29-bit id in the tables below: an 11-bit and a 29-bit id of the same number
 #: are different frames
 _EXT = 1 << 29
@@ -103,98 +110,6 @@ class CoreLike(Protocol):
     def tick(self, now: float) -> list[can.Message]: ...
 
 
-@dataclass(frozen=True)
-class FrameSide:
-    """One side (recorded or produced) of a compared frame."""
-
-    arbitration_id: int
-    data_hex: str
-    signals: dict[str, float | str]
-
-
-@dataclass(frozen=True)
-class Divergence:
-    """The first compared frame that differs.
-
-    Attributes
-    ----------
-    message : str
-        DBC name of the frame.
-    ordinal : int
-        Index of this frame among the recorded frames of ``message`` (0-based).
-    trace_index : int
-        Row of the recorded frame in the trace (0-based, file order).
-    time_s : float
-        Its timestamp in the file [s].
-    tick_time_s : float
-        Time the replayed core ticked at when it produced the frame (virtual time
-        in lock-step) [s].
-    step_index : int or None
-        Lock-step step index of that tick.
-    recorded, produced : FrameSide or None
-        Both sides decoded; ``produced`` is None if the core sent nothing.
-    state, fault_reason : str, str or None
-        The replayed controller's state right after that tick.
-    matched_before : int
-        Compared frames that were equal before this one.
-    """
-
-    message: str
-    ordinal: int
-    trace_index: int
-    time_s: float
-    tick_time_s: float
-    step_index: int | None
-    recorded: FrameSide
-    produced: FrameSide | None
-    state: str
-    fault_reason: str | None
-    matched_before: int
-
-
-@dataclass
-class ReplayResult:
-    """Outcome of :func:`replay_into_controller` (``bit_exact`` is the verdict).
-
-    ``extra`` counts produced frames with no recorded counterpart; those of the last
-    tick are counted in ``cut_at_end`` instead (the recording may stop mid-tick).
-    """
-
-    mode: str
-    ticks: int = 0
-    inputs: int = 0
-    compared: int = 0
-    matched: int = 0
-    mismatched: int = 0
-    missing: int = 0
-    extra: int = 0
-    cut_at_end: int = 0
-    per_message: dict[str, dict[str, int]] = field(default_factory=dict)
-    max_abs_diff: dict[str, float] = field(default_factory=dict)
-    first: Divergence | None = None
-    last_mismatch_time_s: float | None = None
-    final_state: str = ""
-    final_fault_reason: str | None = None
-    wall_s: float = 0.0
-    span_s: float = 0.0
-
-    @property
-    def recorded(self) -> int:
-        """Frames of the compared messages in the trace (0: nothing to compare)."""
-        return self.compared + self.missing
-
-    @property
-    def bit_exact(self) -> bool:
-        """Every compared frame identical and none missing or extra."""
-        return (self.compared > 0 and self.mismatched == 0 and self.missing == 0
-                and self.extra == 0)
-
-    @property
-    def speed(self) -> float:
-        """Replayed time span per wall-clock second (multiple of real time)."""
-        return self.span_s / self.wall_s if self.wall_s > 0 else float("inf")
-
-
 class _Pairing:
     """FIFO pairing of produced and recorded frames of one compared message."""
 
@@ -202,18 +117,6 @@ class _Pairing:
         self.produced: deque[tuple[can.Message, float, int | None, str, str | None]] = deque()
         self.recorded: deque[tuple[int, int]] = deque()  # (trace row, ordinal)
         self.count = 0
-
-
-def _side(db_msg: cantools.database.can.Message | None, arb: int, data: bytes) -> FrameSide:
-    signals: dict[str, float | str] = {}
-    if db_msg is not None:
-        try:
-            decoded = db_msg.decode(data, decode_choices=True, scaling=True)
-            signals = {k: (v if isinstance(v, int | float) else str(v))
-                       for k, v in decoded.items()}
-        except Exception as exc:  # a corrupt frame is still worth showing raw
-            signals = {"<undecodable>": str(exc)}
-    return FrameSide(arb, data.hex().upper(), signals)
 
 
 class _WithStepOf:
@@ -359,7 +262,7 @@ def replay_into_controller(
         if compare_e2e or raw:
             same = rec == got
         else:
-            same = _signals_equal(db_msg, rec, got)
+            same = signals_equal(db_msg, rec, got)
         if same:
             result.matched += 1
             return
@@ -367,13 +270,14 @@ def replay_into_controller(
         stats["mismatched"] += 1
         result.last_mismatch_time_s = float(trace.t[row])
         if not raw:
-            _track_diff(result, db_msg, rec, got)
+            track_diff(result, db_msg, rec, got)
         dbm = None if raw else db_msg
         if result.first is None:
             result.first = Divergence(
                 message=db_msg.name, ordinal=ordinal, trace_index=row,
                 time_s=float(trace.t[row]), tick_time_s=now, step_index=k,
-                recorded=_side(dbm, arb & ~_EXT, rec), produced=_side(dbm, arb & ~_EXT, got),
+                recorded=frame_side(dbm, arb & ~_EXT, rec),
+                produced=frame_side(dbm, arb & ~_EXT, got),
                 state=state, fault_reason=reason, matched_before=result.matched)
 
     wall0 = time.perf_counter()
@@ -424,8 +328,9 @@ def replay_into_controller(
             result.first = Divergence(
                 message=name, ordinal=ordinal, trace_index=row, time_s=float(trace.t[row]),
                 tick_time_s=tick_info[0], step_index=tick_info[1],
-                recorded=_side(None if isinstance(cmp_msgs[arb], _RawMessage) else cmp_msgs[arb],
-                               arb & ~_EXT, trace.payload(row)), produced=None,
+                recorded=frame_side(None if isinstance(cmp_msgs[arb], _RawMessage)
+                                    else cmp_msgs[arb], arb & ~_EXT, trace.payload(row)),
+                produced=None,
                 state=core.state, fault_reason=core.fault_reason,
                 matched_before=result.matched)
     result.final_state, result.final_fault_reason = core.state, core.fault_reason
@@ -434,29 +339,3 @@ def replay_into_controller(
     if t_first is not None and t_last is not None and t_last == t_last:
         result.span_s = t_last - t_first
     return result
-
-
-def _values(db_msg: cantools.database.can.Message, data: bytes) -> dict[str, Any]:
-    try:
-        return dict(db_msg.decode(data, decode_choices=False, scaling=True))
-    except Exception:
-        return {}
-
-
-def _signals_equal(db_msg: cantools.database.can.Message, a: bytes, b: bytes) -> bool:
-    va, vb = _values(db_msg, a), _values(db_msg, b)
-    if not va or not vb:
-        return a == b
-    return all(va[k] == vb.get(k) for k in va if k not in _E2E_SIGNALS)
-
-
-def _track_diff(result: ReplayResult, db_msg: cantools.database.can.Message, rec: bytes,
-                got: bytes) -> None:
-    va, vb = _values(db_msg, rec), _values(db_msg, got)
-    for name, value in va.items():
-        if name in _E2E_SIGNALS or name not in vb:
-            continue
-        key = f"{db_msg.name}.{name}"
-        diff = abs(float(value) - float(vb[name]))
-        if diff > result.max_abs_diff.get(key, -1.0):
-            result.max_abs_diff[key] = diff

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hil_bench.trace.replay import FrameSide, ReplayResult
+from hil_bench.trace.replay_result import FrameSide, ReplayResult
 
 __all__ = ["format_replay"]
 
