@@ -30,21 +30,34 @@ the checked encode of the stream's next counter returning the ``can.Message`` it
 frame the full path would reject.
 
 The generated source is kept on the codec (``Codec.decode_source``, ``encode_source``,
-``message_source``, ``stream_source``) for review.
+``message_source``, ``stream_source``) for review. The expressions it is written from and
+the value tables are :mod:`can_protocol.codegen_expr`'s.
 """
 
 from __future__ import annotations
 
-import functools
-import itertools
 import math
 import struct
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import can
-import numpy as np
 
+from can_protocol.codegen_expr import (
+    TABLE_BITS,
+    bound,
+    byte_item,
+    crc_terms,
+    gather_expr,
+    identity,
+    payload_items,
+    phys_expr,
+    range_is_vacuous,
+    raw_span,
+    scatter_expr,
+    shared_value_table,
+    signed_expr,
+)
 from can_protocol.dbc import MessageLayout, SignalLayout
 from can_protocol.e2e import crc_byte_table, crc_head_table, crc_word_table
 from can_protocol.errors import EncodeError, FrameRejected, RejectReason
@@ -53,8 +66,6 @@ from can_protocol.ids import Function, data_id
 
 __all__ = ["Codec", "build_codec"]
 
-# Signals up to this many bits get a decode value table (2**16 entries at most).
-_TABLE_BITS = 16
 # The alive counter (low nibble) of every value of payload byte 1: a lookup is cheaper
 # than ``b1 & 15`` in CPython 3.11 (subscripts are specialised, bit operations not).
 _COUNTER_OF_BYTE1 = tuple(b & 0x0F for b in range(256))
@@ -77,53 +88,6 @@ class Codec(NamedTuple):
     stream_source: str = ""
 
 
-class _Item(NamedTuple):
-    """One unpacked item of the payload: variable name, bit span ``[lo, hi)``."""
-
-    var: str
-    lo: int
-    hi: int
-
-
-def _raw_span(sig: SignalLayout) -> tuple[int, int]:
-    if sig.signed:
-        return -(1 << (sig.length - 1)), (1 << (sig.length - 1)) - 1
-    return 0, (1 << sig.length) - 1
-
-
-def _identity(sig: SignalLayout) -> bool:
-    return sig.scale == 1 and sig.offset == 0 and not sig.is_float
-
-
-def _phys_expr(sig: SignalLayout, raw: str) -> str:
-    if _identity(sig):
-        return raw
-    expr = f"{raw} * {sig.scale!r}"
-    return f"{expr} + {sig.offset!r}" if sig.offset != 0 else expr
-
-
-def _physical(sig: SignalLayout, raw: int) -> float:
-    """The decoder's physical value of a signed/unsigned raw value (same operations as
-    :func:`_phys_expr`)."""
-    if _identity(sig):
-        return raw
-    return raw * sig.scale + sig.offset if sig.offset != 0 else raw * sig.scale
-
-
-def _range_is_vacuous(sig: SignalLayout) -> bool:
-    phys = [_physical(sig, r) for r in _raw_span(sig)]
-    return sig.minimum <= min(phys) and sig.maximum >= max(phys)
-
-
-def _bound(sig: SignalLayout, value: float) -> str:
-    """Literal of a range end for a comparison against a physical value. Scaled values
-    are floats, and a float literal keeps the comparison float-to-float (faster than
-    float-to-int, same result because the end is converted exactly)."""
-    if not _identity(sig) and isinstance(value, int) and float(value) == value:
-        return repr(float(value))
-    return repr(value)
-
-
 def _reject(reason: RejectReason, function: Function) -> Callable[..., FrameRejected]:
     def make(node: int, detail: str) -> FrameRejected:
         return FrameRejected(reason, -1, detail, function, node)
@@ -144,127 +108,9 @@ def _clip_raw(value: Any, sig: SignalLayout) -> int:
         raise EncodeError(f"{sig.name}: not a number: {value!r}") from None
     if not math.isfinite(value):
         raise EncodeError(f"{sig.name}: {value!r} cannot be encoded (integer signal)")
-    lo, hi = _raw_span(sig)
-    raw = round(value) if _identity(sig) else round((value - sig.offset) / sig.scale)
+    lo, hi = raw_span(sig)
+    raw = round(value) if identity(sig) else round((value - sig.offset) / sig.scale)
     return min(max(raw, lo), hi)
-
-
-def _items(layout: MessageLayout) -> tuple[str, list[_Item]]:
-    """How the payload is unpacked with one ``struct`` call: CRC byte, byte 1, then
-    unsigned little-endian words from byte 2 on (32-bit where a 32-bit signal starts on
-    the word, so it needs no shift or or, else 16-bit) and a last single byte if one is
-    left. Returns the format and the items after the CRC byte."""
-    n = layout.dlc
-    fmt, items = "<BB", [_Item("b1", 8, 16)]
-    starts32 = {s.start for s in layout.signals if s.length == 32 and s.start % 8 == 0}
-    i = 2
-    while i + 1 <= n - 1:
-        if 8 * i in starts32 and i + 4 <= n:
-            fmt += "I"
-            items.append(_Item(f"v{i}", 8 * i, 8 * i + 32))
-            i += 4
-            continue
-        fmt += "H"
-        items.append(_Item(f"w{i}", 8 * i, 8 * i + 16))
-        i += 2
-    if i == n - 1:
-        fmt += "B"
-        items.append(_Item(f"b{i}", 8 * i, 8 * i + 8))
-    return fmt, items
-
-
-def _crc_terms(n: int, items: list[_Item], values: dict[str, str]) -> str:
-    """``crc_head_table ^ contributions of bytes 2..n-1`` for an ``n``-byte payload;
-    ``values[var]`` is the expression of each item's value."""
-    terms = [f"k[{values['b1']}]"]
-    for item in items[1:]:
-        first, value, width = item.lo // 8, values[item.var], item.hi - item.lo
-        if width == 32:  # two word lookups: a 2**32-entry table is out of the question
-            terms += [f"_W{n - first - 1}[{value} & 0xffff]", f"_W{n - first - 3}[{value} >> 16]"]
-        else:
-            table = f"_B{n - first}" if width == 8 else f"_W{n - first - 1}"
-            terms.append(f"{table}[{value}]")
-    return " ^ ".join(terms)
-
-
-def _gather(items: list[_Item], start: int, length: int) -> str:
-    """Expression of the unsigned raw bits ``[start, start + length)`` from the items."""
-    end, pieces = start + length, []
-    for item in items:
-        a, b = max(start, item.lo), min(end, item.hi)
-        if a >= b:
-            continue
-        expr = item.var if a == item.lo else f"{item.var} >> {a - item.lo}"
-        if b < item.hi:
-            expr = f"{expr} & {(1 << (b - a)) - 1:#x}"
-        if a > start:
-            expr = f"({expr}) << {a - start}"
-        pieces.append(expr)
-    if len(pieces) == 1:
-        return pieces[0]
-    return " | ".join(p if p.startswith("(") else f"({p})" for p in pieces)
-
-
-def _scatter(item: _Item, fields: list[tuple[str, int, int]]) -> str:
-    """Expression of one item's unsigned value from the raw values ``(name, start,
-    length)`` of the fields overlapping it (two's complement bits for signed raws)."""
-    pieces = []
-    for name, start, length in fields:
-        a, b = max(start, item.lo), min(start + length, item.hi)
-        if a >= b:
-            continue
-        expr = name if a == start else f"{name} >> {a - start}"
-        expr = f"{expr} & {(1 << (b - a)) - 1:#x}"
-        if a > item.lo:
-            expr = f"({expr}) << {a - item.lo}"
-        pieces.append(expr)
-    if not pieces:
-        return "0"
-    if len(pieces) == 1:
-        return pieces[0]
-    return " | ".join(p if p.startswith("(") else f"({p})" for p in pieces)
-
-
-def _signed_expr(sig: SignalLayout, raw: str) -> str:
-    if not sig.signed:
-        return raw
-    sign = 1 << (sig.length - 1)
-    return f"(({raw}) ^ {sign:#x}) - {sign:#x}"
-
-
-def _value_table(sig: SignalLayout, members: dict[int, Any] | None) -> tuple[Any, ...]:
-    """Physical value (or enum member) of every unsigned raw bit pattern, None where
-    the decoder must reject (outside the DBC range, undefined code)."""
-    n = 1 << sig.length
-    if members is not None:
-        raws = itertools.chain(range(n >> 1), range(-(n >> 1), 0)) if sig.signed else range(n)
-        return tuple([members.get(r) for r in raws])
-    # numpy, not a Python loop: the 16-bit tables are built at import, in every process
-    # (the guest under software emulation, a cold start on the robot). The arithmetic is
-    # the Python expression's, element by element: float(raw) * scale (+ offset), each an
-    # IEEE-754 double operation rounded once, and the same range comparisons.
-    raws = (np.concatenate([np.arange(n >> 1), np.arange(-(n >> 1), 0)]) if sig.signed
-            else np.arange(n))
-    lo, hi = sig.minimum, sig.maximum
-    if _identity(sig):
-        values, inside = raws.tolist(), (raws >= lo) & (raws <= hi)
-    else:
-        phys = raws.astype(np.float64) * float(sig.scale)
-        if sig.offset != 0:
-            phys = phys + float(sig.offset)
-        values, inside = phys.tolist(), (phys >= lo) & (phys <= hi)
-    for k in np.flatnonzero(~inside).tolist():
-        values[k] = None
-    return tuple(values)
-
-
-def _byte_item(items: list[_Item], sig: SignalLayout) -> _Item | None:
-    """The single-byte item holding all of ``sig``, if any: its value table is then
-    indexed by the whole byte (256 entries), which saves the shift and mask."""
-    for item in items:
-        if item.hi - item.lo == 8 and item.lo <= sig.start and sig.start + sig.length <= item.hi:
-            return item
-    return None
 
 
 def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
@@ -281,7 +127,7 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
     None and changes nothing (the receiver's full path then finds and counts the
     rejection)."""
     n = layout.dlc
-    fmt, items = _items(layout)
+    fmt, items = payload_items(layout)
     names = ", ".join(["c"] + [item.var for item in items])
     if stream:
         pad = "    "
@@ -304,33 +150,33 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
         f"{pad}    except (_StructError, TypeError):",
         fail(f"_DLC(node, f'{{data!r}} is not {n} bytes') from None"),
         *([] if stream else _HEAD),
-        f"{pad}    if {_crc_terms(n, items, {i.var: i.var for i in items})} != c:",
+        f"{pad}    if {crc_terms(n, items, {i.var: i.var for i in items})} != c:",
         fail("_CRC(node, 'crc mismatch')"),
     ]
     out = ["node", "counter" if stream else "_CTR[b1]"]
     for i, sig in enumerate(layout.signals):
-        raw = _gather(items, sig.start, sig.length)
+        raw = gather_expr(items, sig.start, sig.length)
         if i in tables and not tables[i][1]:  # every raw pattern is valid: no check
             out.append(f"_G{i}[{tables[i][0]}]")
         elif i in tables:
             lines += [f"{pad}    p{i} = _G{i}[{tables[i][0]}]",
                       f"{pad}    if p{i} is None:"]
-            shown = _signed_expr(sig, raw)
+            shown = signed_expr(sig, raw)
             if sig.choices is None:
-                shown = _phys_expr(sig, f"({shown})")
+                shown = phys_expr(sig, f"({shown})")
             lines.append(fail(f"_BAD({sig.name!r}, {shown}, node)"))
             out.append(f"p{i}")
-        elif sig.choices is None and _identity(sig) and not sig.signed \
-                and _range_is_vacuous(sig):
+        elif sig.choices is None and identity(sig) and not sig.signed \
+                and range_is_vacuous(sig):
             out.append(raw if raw.isidentifier() else f"({raw})")
         else:  # wider than a value table: scale and check inline
             if sig.choices is not None:
-                raise ValueError(f"{sig.name}: value tables wider than {_TABLE_BITS} bits "
+                raise ValueError(f"{sig.name}: value tables wider than {TABLE_BITS} bits "
                                  "are not supported")
-            lines.append(f"{pad}    p{i} = {_phys_expr(sig, f'({_signed_expr(sig, raw)})')}")
-            if not _range_is_vacuous(sig):
-                lines += [f"{pad}    if not ({_bound(sig, sig.minimum)} <= p{i} <= "
-                          f"{_bound(sig, sig.maximum)}):",
+            lines.append(f"{pad}    p{i} = {phys_expr(sig, f'({signed_expr(sig, raw)})')}")
+            if not range_is_vacuous(sig):
+                lines += [f"{pad}    if not ({bound(sig, sig.minimum)} <= p{i} <= "
+                          f"{bound(sig, sig.maximum)}):",
                           fail(f"_BAD({sig.name!r}, p{i}, node)")]
             out.append(f"p{i}")
     if stream:
@@ -358,13 +204,13 @@ def _encode_source(layout: MessageLayout) -> str:
                       "        except KeyError:",
                       f"            raise _ENC({sig.name!r}, p{i}) from None"]
         else:
-            lines += [f"        if not ({_bound(sig, sig.minimum)} <= p{i} <= "
-                      f"{_bound(sig, sig.maximum)}):",
+            lines += [f"        if not ({bound(sig, sig.minimum)} <= p{i} <= "
+                      f"{bound(sig, sig.maximum)}):",
                       f"            raise _ENC({sig.name!r}, p{i})"]
     for i, sig in enumerate(layout.signals):
         if sig.choices is not None:
             continue                                   # looked up with its check
-        if _identity(sig):
+        if identity(sig):
             lines.append(f"        r{i} = round(p{i})")
         elif sig.offset != 0:
             lines.append(f"        r{i} = round((p{i} - {sig.offset!r}) / {sig.scale!r})")
@@ -375,12 +221,12 @@ def _encode_source(layout: MessageLayout) -> str:
               "    else:"]
     for i in range(len(layout.signals)):
         lines.append(f"        r{i} = _clip(p{i}, _S{i})")
-    fmt, items = _items(layout)
+    fmt, items = payload_items(layout)
     fields = [("counter", 8, 4)] + [(f"r{i}", s.start, s.length)
                                     for i, s in enumerate(layout.signals)]
     for item in items:
-        lines.append(f"    {item.var} = {_scatter(item, fields)}")
-    crc = _crc_terms(n, items, {i.var: i.var for i in items})
+        lines.append(f"    {item.var} = {scatter_expr(item, fields)}")
+    crc = crc_terms(n, items, {i.var: i.var for i in items})
     lines += [*_HEAD, f"    return _pack({crc}, {', '.join(i.var for i in items)})"]
     return "\n".join(lines) + "\n"
 
@@ -462,7 +308,7 @@ def build_codec(layout: MessageLayout) -> Codec:
         "_ENC": _encode_error,
         "_clip": _clip_raw,
     }
-    fmt, items = _items(layout)
+    fmt, items = payload_items(layout)
     tables: dict[int, tuple[str, bool]] = {}
     for i, ((_, _, enum_cls), sig) in enumerate(zip(FIELDS[function], layout.signals,
                                                     strict=True)):
@@ -472,14 +318,14 @@ def build_codec(layout: MessageLayout) -> Codec:
             members = {code: (enum_cls(code) if enum_cls is not None else code)
                        for code, _ in sig.choices}
             namespace[f"_R{i}"] = {code: int(code) for code in members}
-        needs_check = sig.choices is not None or not _range_is_vacuous(sig)
-        byte = _byte_item(items, sig)
-        if sig.length <= _TABLE_BITS and (needs_check or sig.signed or not _identity(sig)
+        needs_check = sig.choices is not None or not range_is_vacuous(sig)
+        byte = byte_item(items, sig)
+        if sig.length <= TABLE_BITS and (needs_check or sig.signed or not identity(sig)
                                           or byte is not None):
             shift, bits = (sig.start - byte.lo, 8) if byte is not None else (0, 0)
-            table = namespace[f"_G{i}"] = _shared_value_table(
+            table = namespace[f"_G{i}"] = shared_value_table(
                 sig._replace(name="", start=0), enum_cls, shift, bits)
-            index = byte.var if byte is not None else _gather(items, sig.start, sig.length)
+            index = byte.var if byte is not None else gather_expr(items, sig.start, sig.length)
             tables[i] = (index, None in table)
     namespace["_unpack"] = struct.Struct(fmt).unpack
     namespace["_pack"] = struct.Struct(fmt).pack
@@ -504,19 +350,3 @@ def build_codec(layout: MessageLayout) -> Codec:
     return Codec(function, layout.dlc, namespace["decode"], namespace["encode"], dec_src,
                  enc_src, namespace["message"], msg_src, namespace["stream_decoder"],
                  stream_src)
-
-
-@functools.cache
-def _shared_value_table(sig: SignalLayout, enum_cls: type | None, shift: int,
-                        item_bits: int) -> tuple[Any, ...]:
-    """The value table of ``sig`` (given with name and start cleared, so equal
-    definitions share one: TorqueCmd and MotorStatus the torque table, the three gyro
-    axes one), indexed by its raw bits, or (``item_bits`` > 0) by the whole unpacked
-    byte the signal lies in at bit offset ``shift``."""
-    members = None if sig.choices is None else {
-        code: (enum_cls(code) if enum_cls is not None else code) for code, _ in sig.choices}
-    table = _value_table(sig, members)
-    if item_bits:
-        mask = (1 << sig.length) - 1
-        table = tuple(table[v >> shift & mask] for v in range(1 << item_bits))
-    return table

@@ -12,7 +12,7 @@ from cantools.autosar.end_to_end import compute_profile2_crc
 
 import can_protocol as cp
 from can_protocol.codecs import CODECS
-from can_protocol.codegen import _TABLE_BITS, _value_table
+from can_protocol.codegen_expr import TABLE_BITS, value_table
 from can_protocol.e2e import crc_byte_table, crc_head_table, crc_word_table
 from can_protocol.frames import FIELDS
 
@@ -37,7 +37,7 @@ def _table_signals():
         for (_, name, enum_cls), sig in zip(FIELDS[function], layout.signals, strict=True):
             key = (sig.length, sig.signed, sig.scale, sig.offset, sig.minimum, sig.maximum,
                    sig.choices, enum_cls)
-            if sig.length <= _TABLE_BITS and key not in seen:
+            if sig.length <= TABLE_BITS and key not in seen:
                 seen.add(key)
                 yield pytest.param(function, name, id=f"{function.name}.{name}")
 
@@ -53,7 +53,7 @@ def test_value_table_is_exact_for_every_raw_pattern(db, function, name):
     enum_cls = FIELDS[function][index][2]
     members = None if sig.choices is None else {
         c: (enum_cls(c) if enum_cls is not None else c) for c, _ in sig.choices}
-    table = _value_table(sig, members)
+    table = value_table(sig, members)
     n = 1 << sig.length
     assert len(table) == n
     choices = {int(k) for k in dbc_sig.choices} if dbc_sig.choices else None
