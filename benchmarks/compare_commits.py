@@ -17,7 +17,7 @@ every case's frames, logs and run arrays are bit-identical, and, apart, the larg
 difference of the bench's reference samples where those differ (``reference_max_abs_diff``:
 reported, not a failure; see frame_digest.py).
 
-Usage: ``python benchmarks/compare_commits.py --base cc79697 [--rounds 5]
+Usage: ``python benchmarks/compare_commits.py --base COMMIT [--rounds 5]
 [--worktree DIR] [--base-python PY] [--no-digests]``. Exit status 1 if a digest differs.
 """
 
@@ -156,7 +156,8 @@ def digest_verdict(base_d: dict[str, dict], head_d: dict[str, dict], base_arrays
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base", default="cc79697", help="commit to compare against")
+    parser.add_argument("--base", required=True,
+                        help="commit to compare against (a hash, tag or branch)")
     parser.add_argument("--worktree", type=Path, default=None, help="where its worktree is")
     parser.add_argument("--base-python", default=sys.executable,
                         help="interpreter of the base side (default: this one)")

@@ -65,7 +65,7 @@ step (above 1: this checkout executes fewer). It is slow: 12 valgrind runs (2 si
 the counted part about 50x native), plus the native warm-ups: 18 minutes in all on this
 2-core machine, the base's first warm-up compiling its kernels for valgrind's CPU.
 
-Usage: ``python benchmarks/instructions.py --base cc79697 [--worktree DIR] [--periods N]
+Usage: ``python benchmarks/instructions.py --base COMMIT [--worktree DIR] [--periods N]
 [--steps N]``. Exit status 2 if valgrind is missing.
 """
 
@@ -279,7 +279,8 @@ def _units(row: dict) -> int:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base", default="cc79697", help="commit to compare against")
+    parser.add_argument("--base", required=True,
+                        help="commit to compare against (a hash, tag or branch)")
     parser.add_argument("--worktree", type=Path, default=None, help="where its worktree is")
     parser.add_argument("--periods", type=int, default=1000,
                         help="N: control periods of the shorter replay (the longer: 2N)")

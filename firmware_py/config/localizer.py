@@ -1,9 +1,9 @@
 """``[localizer]``: how the controller fuses absolute position fixes (docs/estimation.md,
 "Position fixes").
 
-The table's presence turns the fusion on; without it the estimator dead-reckons as it
-always did. The localizer itself (motion capture, UWB, a camera) is not modelled here;
-the bench's stand-in is ``[localizer_sim]`` (``hil_bench.emulator.localizer``).
+The table's presence turns the fusion on; without it the estimator dead-reckons (the
+fix filter is not built). The localizer itself (motion capture, UWB, a camera) is not
+modelled here; the bench's stand-in is ``[localizer_sim]`` (``hil_bench.emulator.localizer``).
 """
 
 from __future__ import annotations

@@ -72,7 +72,7 @@ def metrics(res: HilResult, sim: Any | None, scenario: Scenario) -> dict[str, An
         sim_rms = out["offline_sim"].get("rms_e_tail")
         if n and sim_rms:
             # the estimator's cost to the loop: the law fed by the EKF over the bus versus
-            # fed by the true state offline (issue goal: within 2x)
+            # fed by the true state offline (the goal: within 2x)
             out["rms_e_tail_ratio_vs_true_state"] = float(out["rms_e_tail"] / sim_rms)
     return out
 
@@ -92,7 +92,8 @@ def _localizer_metrics(res: HilResult, est: np.ndarray) -> dict[str, Any]:
         "estimate_error_rms_tail_m": float(np.sqrt(np.mean(est[tail] ** 2))) if n else None,
         "estimate_error_max_after_3s_m": (float(est[res.t >= 3.0].max())
                                           if n and res.t[-1] >= 3.0 else None),
-        # the issue's must-show: a start error corrected within 3 s, true error <= 2 cm after
+        # what a localizer run is judged by: a start error corrected within 3 s, the true
+        # error <= 2 cm from then on
         "true_error_at_3s_m": (float(res.pos_err[np.searchsorted(res.t, 3.0)])
                                if n and res.t[-1] >= 3.0 else None),
         "true_error_max_after_3s_m": (float(res.pos_err[res.t >= 3.0].max())

@@ -10,7 +10,7 @@ from typing import Any
 from hil_bench.reproduce.figures import ablation_figure, scenario_figure
 from hil_bench.reproduce.runner import UNKNOWN_FREQUENCY_KEYS, ScenarioRun
 
-__all__ = ["write_metrics", "write_figures", "write_report", "must_show"]
+__all__ = ["write_metrics", "write_figures", "write_report", "claim_checks"]
 
 
 def _f(x: Any, fmt: str = ".3g") -> str:
@@ -42,8 +42,9 @@ def _ratio(m: dict[str, Any]) -> float:
     return n / a
 
 
-def must_show(metrics: dict[str, Any]) -> list[tuple[str, bool | None, str]]:
-    """The issue's "must show" checks that a reproduction can decide: (claim, holds, numbers)."""
+def claim_checks(metrics: dict[str, Any]) -> list[tuple[str, bool | None, str]]:
+    """The paper's and the project's claims that a reproduction can decide: (claim, holds,
+    numbers)."""
     out: list[tuple[str, bool | None, str]] = []
     if "hoop" in metrics:
         m = metrics["hoop"]
@@ -281,7 +282,7 @@ def write_report(runs: list[ScenarioRun], metrics: dict[str, Any],
     lines += ["", "## Claims checked", ""]
     if quick:
         lines += ["(quick mode: shortened runs, the verdicts below are not meaningful)", ""]
-    for claim, ok, nums in must_show(metrics):
+    for claim, ok, nums in claim_checks(metrics):
         verdict = "not decided" if ok is None else ("holds" if ok else "DOES NOT hold")
         lines.append(f"- {claim}: **{verdict}** ({nums})")
     lines.append("")

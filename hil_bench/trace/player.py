@@ -1,4 +1,4 @@
-"""Put a recorded trace back on a bus with its original timing, like ``canplayer``.
+"""Put a recorded trace back on a bus with its recorded timing, like ``canplayer``.
 
 Frame ``i`` of loop ``j`` is due at ``start + (j L + t_i - t_0) / speed`` on the
 player's clock, with ``L`` the trace span plus one median frame interval (so the

@@ -63,7 +63,8 @@ __all__ = ["read_trace", "read_traces", "rotated_parts", "require_frames", "Trac
 _PYTHON_CAN_SUFFIXES = (".blf", ".trc", ".mf4")
 
 
-#: The file cannot be read as a trace at all (the shared reader's error, by its old name).
+#: The file cannot be read as a trace at all: the shared reader's error, under the name
+#: the bench's callers catch it by.
 TraceFormatError = TraceFileError
 
 

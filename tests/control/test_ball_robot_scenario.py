@@ -11,7 +11,7 @@ from hil_bench.scenario import load_scenario
 from hil_bench.sim import simulate_scenario
 
 SCENARIO = Path(__file__).parents[2] / "hil_bench" / "scenarios" / "ball_robot.toml"
-E_TAIL_MAX = 0.05          # m, rms position error over the last quarter (issue 2, ball_robot)
+E_TAIL_MAX = 0.05          # m, rms position error over the last quarter (ball_robot's goal)
 
 
 @pytest.fixture(scope="module")

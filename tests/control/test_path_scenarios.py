@@ -1,5 +1,5 @@
 """Closed-loop runs of the path scenarios (hil_bench/scenarios/{figure8,waypoints}.toml),
-offline with the true state: the must-show figures of docs/ball-robot.md §10."""
+offline with the true state: the figures docs/ball-robot.md §10 states."""
 
 from __future__ import annotations
 

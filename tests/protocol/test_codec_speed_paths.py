@@ -159,7 +159,8 @@ def _valid_values(function) -> tuple:
 
 
 def test_data_id_uses_the_low_node_nibble_for_any_node():
-    """The data ID takes ``node & 15`` (also for node ids outside 0..63, as before):
+    """The data ID takes ``node & 15`` (also for node ids outside 0..63, whose row
+    the codec finds by ``node & 15`` rather than by the node id):
     nodes equal in the low 4 bits share it, nodes differing in any of them do not."""
     for node in [*range(64), 66, 2 + 16 * 100]:
         data = cp.encode_encoder(node, 0.25, -1.0, 3)

@@ -29,7 +29,7 @@ def test_a_route_decodes_as_decode_and_leaves_a_rejection_to_it() -> None:
     assert decoder(gyro) == plain.decode(gyro)
     assert routed.accepted == plain.accepted == 1
     # a repeated counter, a corrupted CRC, a remote and an extended frame: None, nothing
-    # changed, and the full path then finds the rejection it always did
+    # changed, so that the full path finds and counts the rejection itself
     bad_crc = can.Message(arbitration_id=fid, data=bytes([gyro.data[0] ^ 1]) + gyro.data[1:],
                           is_extended_id=False)
     remote = can.Message(arbitration_id=fid, is_remote_frame=True, dlc=8, is_extended_id=False)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hil_bench.reproduce.report import _frequency_md, must_show
+from hil_bench.reproduce.report import _frequency_md, claim_checks
 from hil_bench.reproduce.runner import SCENARIO_KEYS, UNKNOWN_FREQUENCY_KEYS
 
 
@@ -16,7 +16,7 @@ def _run(a: float, n: float, done: bool = True, **extra: object) -> dict:
 
 
 def _claim(metrics: dict, key: str) -> tuple[str, bool | None, str]:
-    return next(c for c in must_show(metrics) if c[0].startswith(key + ":"))
+    return next(c for c in claim_checks(metrics) if c[0].startswith(key + ":"))
 
 
 def test_the_unknown_frequency_scenarios_are_reproduced() -> None:

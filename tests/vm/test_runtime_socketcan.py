@@ -160,12 +160,12 @@ def test_delayed_imu_frames_trip_the_stale_sensor_fault_and_rearm(vm_case) -> No
 # -- real time: one wall-clock time base in each process's recording -----------------------
 
 
-#: what the real-time pair did in the software-emulated guest (issue 11 part 6)
+#: why the real-time pair in the software-emulated guest is not held to a verdict
 REALTIME_UNDER_TCG = (
     "real-time pair under TCG (software-emulated guest, 50 Hz): the guest's speed decides "
-    "whether the controller arms before the emulator's start-up deadline (in one earlier run "
-    "it missed its single arm; the operator now repeats it) and whether the loop keeps time; "
-    "the recording's order no longer depends on it (drained watermark)")
+    "whether the controller arms before the emulator's start-up deadline (the operator "
+    "repeats a missed arm) and whether the loop keeps time; the recording's order does not "
+    "depend on it (drained watermark)")
 
 
 @pytest.fixture
