@@ -42,7 +42,7 @@ class ReferenceConfig:
     """``[reference]``.
 
     kind "quintic" (hoop): rest-to-rest ``s_r`` from ``start`` to ``stop`` [m] in
-    ``duration_s``, then held. kind "circle" (ball; "rolling" is its old name):
+    ``duration_s``, then held. kind "circle" (ball; "rolling" names the same reference):
     ``x_r' = A(x_r) omega_r`` with ``omega_r = omega_amp (cos(omega_rate t), -sin(omega_rate t),
     0)`` from ``x0`` (Figs 5-6). Planar paths of the ball robot law, from ``x0[0:2]``
     (firmware_py.control.paths, docs/ball-robot.md "Paths"): "line" (``length`` [m] at
