@@ -156,8 +156,8 @@ def digest_verdict(base_d: dict[str, dict], head_d: dict[str, dict], base_arrays
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base", required=True,
-                        help="commit to compare against (a hash, tag or branch)")
+    parser.add_argument("--base", help="commit to compare against (a hash, tag or branch; "
+                        "required)")
     parser.add_argument("--worktree", type=Path, default=None, help="where its worktree is")
     parser.add_argument("--base-python", default=sys.executable,
                         help="interpreter of the base side (default: this one)")
@@ -174,7 +174,8 @@ def main() -> None:
     if args.worker:
         worker_main(args)
         return
-
+    if args.base is None:
+        parser.error("--base is required: the commit to compare against")
     base_root = ensure_worktree(args.base, args.worktree)
     sides = {"base": Worker(args.base_python, base_root, args),
              "head": Worker(sys.executable, ROOT, args)}

@@ -279,8 +279,8 @@ def _units(row: dict) -> int:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--base", required=True,
-                        help="commit to compare against (a hash, tag or branch)")
+    parser.add_argument("--base", help="commit to compare against (a hash, tag or branch; "
+                        "required)")
     parser.add_argument("--worktree", type=Path, default=None, help="where its worktree is")
     parser.add_argument("--periods", type=int, default=1000,
                         help="N: control periods of the shorter replay (the longer: 2N)")
@@ -297,6 +297,8 @@ def main() -> None:
     if args.worker:
         worker_main(args.worker, args.count, args.frames)
         return
+    if args.base is None:
+        parser.error("--base is required: the commit to compare against")
     if args.periods < 1 or args.steps < 1:
         parser.error("--periods and --steps must be at least 1")
     valgrind = shutil.which("valgrind")
