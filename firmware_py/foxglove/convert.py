@@ -16,6 +16,7 @@ bridge (``firmware-py bridge``), so a layout made for one works on the other.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -104,7 +105,7 @@ class BusChannels:
         self.scene_period_s = scene_period_s
         self.rx = cp.Receiver(self.bus)
         self.adapter = make_adapter(self.bus, drives, self)
-        self._pending: list[Out] = []
+        self.pending: list[Out] = []
         self._raw = RawRows()
         self._lt = 0            # the log time of the frame being fed
         self._messages = self._contract_messages()
@@ -131,7 +132,8 @@ class BusChannels:
             fid: (decode, handler, *(self._messages[fid][1:] if fid in self._messages
                                      else (None, None)))
             for fid, (decode, handler) in self.rx.routes(
-                lambda kind: self._handlers.get(kind, self._on_frame)).items()}
+                lambda kind: _none_if_ignored(self._handlers.get(kind, self._on_frame))
+            ).items()}
 
     # -- channels ----------------------------------------------------------------------
     def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str, Any]]:
@@ -178,7 +180,7 @@ class BusChannels:
         self._q[joint] = angle_rad
         if joint == 1:      # once per period, when both angles are new
             self._joints(t)
-            self._pending.append(Out(tp.TF, pendulum_transform(
+            self.pending.append(Out(tp.TF, pendulum_transform(
                 t, tp.SHELL, tp.PENDULUM, self._q[0], self._q[1]), ns(t)))
 
     def torque_applied(self, joint: int, torque_nm: float, t: float) -> None:
@@ -191,45 +193,72 @@ class BusChannels:
         if self.adapter.family == "sphere":
             return      # the contract's motor controllers are logged from MotorStatus here
         faulted = fault or any(w in text for w in ("FAULT", "ERROR", "ESTOP", "TIMEOUT"))
-        self._pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info, "drives",
+        self.pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info, "drives",
                                   text))
 
     def _joints(self, t: float) -> None:
-        q, c, a = self._q, self._tau_cmd, self._tau_applied
-        self._pending.append(Out(tp.JOINTS, {
-            "t": t, "q1": _num(q[0]), "q2": _num(q[1]), "tau_cmd1": _num(c[0]),
-            "tau_cmd2": _num(c[1]), "tau_applied1": _num(a[0]), "tau_applied2": _num(a[1])},
-            ns(t)))
+        # once per control period: formatted as the JSON encoder writes the dict
+        # {"t", "q1", "q2", "tau_cmd1", "tau_cmd2", "tau_applied1", "tau_applied2"}
+        (q1, q2), (c1, c2), (a1, a2) = self._q, self._tau_cmd, self._tau_applied
+        row = (f'{{"t":{t!r},"q1":{q1!r},"q2":{q2!r},"tau_cmd1":{c1!r},"tau_cmd2":{c2!r},'
+               f'"tau_applied1":{a1!r},"tau_applied2":{a2!r}}}')
+        if "nan" in row or "inf" in row:    # a value not known yet: JSON's null
+            row = (f'{{"t":{t!r},"q1":{_json(q1)},"q2":{_json(q2)},"tau_cmd1":{_json(c1)},'
+                   f'"tau_cmd2":{_json(c2)},"tau_applied1":{_json(a1)},'
+                   f'"tau_applied2":{_json(a2)}}}')
+        self.pending.append(_new(Out, (tp.JOINTS, row.encode(), ns(t))))
 
     # -- frames in ---------------------------------------------------------------------
     def feed(self, msg: can.Message) -> list[Out]:
         """The messages of every channel that ``msg`` feeds (the raw channel always)."""
         t = msg.timestamp
-        lt = self._lt = ns(t)
-        out = self._pending = [_new(Out, (tp.RAW, self._raw(msg), lt))]
+        lt = ns(t)
+        out = self.pending = [_new(Out, (tp.RAW, self._raw(msg), lt))]
+        row = self.feed_frame(msg, t, lt)
+        if row is not None:
+            out.append(_new(Out, (row[0], row[1], lt)))
+        return out
+
+    def feed_frame(self, msg: can.Message, t: float, lt: int) -> tuple[str, bytes] | None:
+        """:meth:`feed` without the raw row, for a caller that makes the raw rows of many
+        frames at once (:meth:`raw_rows`): ``msg`` stamped ``t`` [s], log time ``lt``
+        [ns]. Returns the decoded row of an accepted frame of the contract as (topic,
+        JSON bytes); every other message the frame feeds is appended to :attr:`pending`,
+        which the caller empties."""
+        self._lt = lt
         if t >= self._next_scene:
             self._next_scene = t + self.scene_period_s
-            out.append(Out(tp.ROBOT, self._robot_scene(t), lt))
+            self.pending.append(Out(tp.ROBOT, self._robot_scene(t), lt))
         if msg.is_error_frame:
-            out.append(_log(t, LogLevel.Warning, "bus", "error frame"))
-            return out
+            self.pending.append(_log(t, LogLevel.Warning, "bus", "error frame"))
+            return None
         fid = msg.arbitration_id
         if fid in self._raw_ids and msg.is_extended_id == self._raw_extended:
             self._drive_frame(msg, t)
             self.adapter.on_raw(msg, t)
-        elif not msg.is_extended_id and not msg.is_remote_frame:
-            route = self._routes.get(fid)
-            frame = route[0](msg) if route is not None else None
-            if frame is None:       # not accepted at once: the receiver's full path
-                self._contract_frame(msg, t)
-                return out
-            _, handler, topic, row = route
-            if row is not None:
-                out.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx), lt)))
-            elif topic is not None:
-                out.append(Out(topic, _decoded(self._messages[fid][0], msg, t, "ok"), lt))
+            return None
+        if msg.is_extended_id or msg.is_remote_frame:
+            return None
+        route = self._routes.get(fid)
+        frame = route[0](msg) if route is not None else None
+        if frame is None:       # not accepted at once: the receiver's full path
+            self._contract_frame(msg, t)
+            return None
+        _, handler, topic, row = route
+        if row is not None:
+            decoded = (topic, row(t, msg.data, frame, msg.is_rx))
+            if handler is not None:
+                handler(frame, t)
+            return decoded
+        if topic is not None:
+            self.pending.append(Out(topic, _decoded(self._messages[fid][0], msg, t, "ok"), lt))
+        if handler is not None:
             handler(frame, t)
-        return out
+        return None
+
+    def raw_rows(self, frames: Sequence[Any]) -> list[bytes]:
+        """The ``/can/raw`` rows of ``frames`` (what :meth:`feed` makes one at a time)."""
+        return self._raw.rows(frames)
 
     def _robot_scene(self, t: float) -> Any:
         entities = robot_entities(t, self.geometry, tp.SHELL, tp.PENDULUM, "")
@@ -246,12 +275,12 @@ class BusChannels:
             integrity = exc.reason.value
             self._rejected(msg.arbitration_id, integrity, t, entry)
             if entry is not None:
-                self._pending.append(Out(entry[1], _decoded(entry[0], msg, t, integrity),
+                self.pending.append(Out(entry[1], _decoded(entry[0], msg, t, integrity),
                                          self._lt))
             return
         if entry is not None:
             message, topic, row = entry
-            self._pending.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx) if row
+            self.pending.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx) if row
                                             else _decoded(message, msg, t, "ok"), self._lt)))
         self._handlers.get(type(frame), self._on_frame)(frame, t)
 
@@ -263,7 +292,7 @@ class BusChannels:
             return
         self._rejected_at[key] = t
         name = entry[0].name if entry else f"0x{fid:03X}"
-        self._pending.append(_log(t, LogLevel.Warning, "receiver",
+        self.pending.append(_log(t, LogLevel.Warning, "receiver",
                                   f"{name} rejected: {reason}"))
 
     def _dispatch(self) -> dict[type, Any]:
@@ -277,29 +306,44 @@ class BusChannels:
             self._motor_status(frame, t)
             self.adapter.on_frame(frame, t)
 
-        return {cp.TorqueCmd: torque, cp.ControllerStatus: self._status,
-                cp.EStop: self._estop, cp.ArmCmd: self._arm, cp.PositionFix: self._fix,
-                cp.MotorStatus: motor_status}
+        handlers = {cp.TorqueCmd: torque, cp.ControllerStatus: self._status,
+                    cp.EStop: self._estop, cp.ArmCmd: self._arm, cp.PositionFix: self._fix,
+                    cp.MotorStatus: motor_status}
+        if self.adapter.family == "sphere":
+            # the contract's motor controllers: of the frames left, only the encoders feed
+            # the joints (what the sphere adapter's on_frame does with them, without its
+            # type tests); the other types feed nothing
+            joint = dict(self.adapter.joint_of)
+
+            def encoder(frame: cp.Encoder, t: float) -> None:
+                j = joint.get(frame.node)
+                if j is not None:
+                    self.joint_angle(j, frame.angle_rad, t)
+
+            handlers[cp.Encoder] = encoder
+            handlers.update({kind: _ignore for kind in cp.FRAME_TYPES.values()
+                             if kind not in handlers})
+        return handlers
 
     def _estop(self, frame: cp.EStop, t: float) -> None:
         who = "controller" if frame.node == self.bus.controller else f"node {frame.node}"
-        self._pending.append(_log(t, LogLevel.Error, "bus",
+        self.pending.append(_log(t, LogLevel.Error, "bus",
                                   f"E-stop from {who}: {frame.reason.name}"))
 
     def _arm(self, frame: cp.ArmCmd, t: float) -> None:
         target = "the controller" if frame.node == self.bus.controller else f"node {frame.node}"
-        self._pending.append(_log(t, LogLevel.Info, "operator",
+        self.pending.append(_log(t, LogLevel.Info, "operator",
                                   f"{frame.command.name} to {target}"))
 
     def _fix(self, frame: cp.PositionFix, t: float) -> None:
         n, self._fixes = self._fixes, self._fixes + 1
-        self._pending.append(Out(tp.FIXES, scene([fix_entity(
+        self.pending.append(Out(tp.FIXES, scene([fix_entity(
             t, n % _FIXES_KEPT, frame.x_m, frame.y_m, cp.fix_std_m(frame.quality))]), ns(t)))
 
     def _status(self, frame: cp.ControllerStatus, t: float) -> None:
         fault = fault_text(frame.fault_reason, frame.fault_detail)
         now = (frame.state, fault, bool(frame.degraded))
-        self._pending.append(Out(tp.CONTROLLER, {
+        self.pending.append(Out(tp.CONTROLLER, {
             "t": t, "state": frame.state.name, "state_code": int(frame.state),
             "running": frame.state == cp.ControllerState.RUNNING, "fault": fault,
             "degraded": bool(frame.degraded), "overruns": int(frame.overruns),
@@ -308,9 +352,9 @@ class BusChannels:
         if before is None or before[:2] != now[:2]:
             level = LogLevel.Error if frame.state in _FAULTED else LogLevel.Info
             text = f"controller {frame.state.name}" + (f": {fault}" if fault else "")
-            self._pending.append(_log(t, level, "controller", text))
+            self.pending.append(_log(t, level, "controller", text))
         if before is not None and before[2] != now[2]:
-            self._pending.append(_log(t, LogLevel.Warning if now[2] else LogLevel.Info,
+            self.pending.append(_log(t, LogLevel.Warning if now[2] else LogLevel.Info,
                                       "estimator", "position estimate degraded (no fixes)"
                                       if now[2] else "position estimate fused again"))
 
@@ -322,7 +366,7 @@ class BusChannels:
             faulted = frame.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP)
             text = f"motor node {frame.node} {frame.state.name}" + (
                 f": {frame.fault.name}" if frame.fault != cp.MotorFault.NONE else "")
-            self._pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info,
+            self.pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info,
                                       "motors", text))
 
     def _drive_frame(self, msg: can.Message, t: float) -> None:
@@ -333,7 +377,7 @@ class BusChannels:
             message = self._drive_messages.get(msg.arbitration_id)
             if message is not None:
                 integrity = "ok" if len(data) == message.length else "dlc"
-                self._pending.append(Out(tp.message_topic(message.name),
+                self.pending.append(Out(tp.message_topic(message.name),
                                          _decoded(message, msg, t, integrity), ns(t)))
         elif self.adapter.family == "moteus":
             self._moteus(msg.arbitration_id, data, t)
@@ -344,7 +388,7 @@ class BusChannels:
         if j is None:
             j = ad.command_of[fid]
             text, ff = _moteus_command(data)
-            self._pending.append(Out(f"{tp.MOTEUS}{j}/command", {
+            self.pending.append(Out(f"{tp.MOTEUS}{j}/command", {
                 "t": t, "kind": "command", "command": text, "feedforward_torque": ff}, ns(t)))
             return
         try:
@@ -356,7 +400,15 @@ class BusChannels:
             row.update(mode=mo.mode_name(st.mode), fault=mo.fault_name(st.fault) if st.fault
                        else "", position=_num(st.position), velocity=_num(st.velocity),
                        torque=_num(st.torque))
-        self._pending.append(Out(f"{tp.MOTEUS}{j}/reply", row, ns(t)))
+        self.pending.append(Out(f"{tp.MOTEUS}{j}/reply", row, ns(t)))
+
+
+def _ignore(_frame: Any, _t: float) -> None:
+    """The handler of a frame type that feeds no channel but its own."""
+
+
+def _none_if_ignored(handler: Any) -> Any:
+    return None if handler is _ignore else handler
 
 
 def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
@@ -369,6 +421,11 @@ def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
 def _num(value: float) -> float | None:
     """JSON has no NaN: a value not known yet is null."""
     return float(value) if math.isfinite(value) else None
+
+
+def _json(value: float) -> str:
+    """:func:`_num` as JSON text (``repr``, as the JSON encoder writes a float)."""
+    return repr(float(value)) if math.isfinite(value) else "null"
 
 
 def _decoded(message: cantools.database.can.Message, msg: can.Message, t: float,

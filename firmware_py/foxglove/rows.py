@@ -22,7 +22,8 @@ accept finite values only, so there is no NaN to write.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+import operator
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import can
@@ -33,6 +34,9 @@ from can_protocol.dbc import MessageLayout
 __all__ = ["RawRows", "decoded_row"]
 
 _BOOL = ("false", "true")
+#: what a raw row's text depends on besides the stamp and the payload
+_KEY = operator.attrgetter("arbitration_id", "is_extended_id", "is_remote_frame",
+                           "is_error_frame", "is_fd", "dlc", "is_rx", "channel")
 _DIRECTION = ("tx", "rx")
 
 
@@ -44,13 +48,21 @@ class RawRows:
         self._parts: dict[tuple[Any, ...], tuple[str, str]] = {}
 
     def __call__(self, msg: can.Message) -> bytes:
-        key = (msg.arbitration_id, msg.is_extended_id, msg.is_remote_frame,
-               msg.is_error_frame, msg.is_fd, msg.dlc, msg.is_rx, msg.channel)
+        key = _KEY(msg)
         parts = self._parts.get(key)
         if parts is None:
             parts = self._parts[key] = _raw_parts(*key)
         mid, tail = parts
         return f'{{"t":{float(msg.timestamp)!r}{mid}{msg.data.hex().upper()}{tail}'.encode()
+
+    def rows(self, frames: Sequence[Any]) -> list[bytes]:
+        """The rows of ``frames`` (one :meth:`__call__` each, without a call per frame)."""
+        parts, make = self._parts, _raw_parts
+        keys = list(map(_KEY, frames))
+        for key in set(keys).difference(parts):
+            parts[key] = make(*key)
+        return [f'{{"t":{float(m.timestamp)!r}{p[0]}{m.data.hex().upper()}{p[1]}'.encode()
+                for m, p in zip(frames, map(parts.__getitem__, keys), strict=True)]
 
 
 def _raw_parts(fid: int, ext: bool, remote: bool, error: bool, fd: bool, dlc: int, rx: bool,

@@ -66,15 +66,19 @@ class ChannelSink:
         """Log each message at its own log time (dicts as JSON; bytes are JSON already)."""
         logs, counts = self._logs, self.counts
         for topic, msg, log_time in outs:
-            log = logs.get(topic) or self._log_of(topic)
+            log = logs.get(topic) or self.log_of(topic)
             if type(msg) is dict:
                 msg = _ENCODE(msg).encode()
             log(msg, log_time)
             counts[topic] += 1
 
-    def _log_of(self, topic: str) -> Callable[[Any, int], None]:
-        """The channel's own log call: the SDK's native one for JSON channels (its
-        Python wrapper checks the message's type again on every call)."""
+    def log_of(self, topic: str) -> Callable[[Any, int], None]:
+        """The channel's own log call, ``log(message, log_time)`` (not counted in
+        :attr:`counts`): the SDK's native one for JSON channels (its Python wrapper checks
+        the message's type again on every call)."""
+        log = self._logs.get(topic)
+        if log is not None:
+            return log
         ch: Any = self.channel(topic)
         if isinstance(ch, foxglove.Channel):
             log = ch.base.log

@@ -17,8 +17,9 @@ against ``hil-bench trace decode``'s own numpy decoder.
 
 from __future__ import annotations
 
+import itertools
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ import can
 import foxglove
 import numpy as np
 
+from firmware_py.foxglove import topics as tp
 from firmware_py.foxglove.convert import BusChannels
 from firmware_py.foxglove.robot import RobotStates
 from firmware_py.foxglove.setup import Setup, geometry_of, load_setup
@@ -115,14 +117,30 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
     t_last = 0.0
     frames = 0
     try:
-        feed, write = channels.feed, sink.write
-        for frames, msg in enumerate(  # noqa: B007 - the count is the result's
-                trace_frames(trace) if isinstance(trace, Trace) else trace, start=1):
-            t_last = msg.timestamp
-            while k < n and st[k] <= t_last:
-                write(_sample(robot, samples, k))
-                k += 1
-            write(feed(msg))
+        write, log_of, counts = sink.write, sink.log_of, sink.counts
+        feed, pending = channels.feed_frame, channels.pending
+        log_raw = log_of(tp.RAW)
+        for block in _blocks(trace_frames(trace) if isinstance(trace, Trace) else trace):
+            # the raw rows and log times of a block at once; the rest frame by frame, as
+            # the receiver's and the controller's state go
+            stamps = [m.timestamp for m in block]
+            for msg, t, lt, raw in zip(block, stamps, _log_times(stamps),
+                                       channels.raw_rows(block), strict=True):
+                while k < n and st[k] <= t:
+                    write(_sample(robot, samples, k))
+                    k += 1
+                log_raw(raw, lt)
+                decoded = feed(msg, t, lt)
+                if decoded is not None:
+                    topic, row = decoded
+                    log_of(topic)(row, lt)
+                    counts[topic] += 1
+                if pending:
+                    write(pending)
+                    pending.clear()
+            frames += len(block)
+            counts[tp.RAW] += len(block)
+            t_last = stamps[-1]
         while k < n:
             write(_sample(robot, samples, k))
             t_last = max(t_last, st[k])
@@ -131,6 +149,19 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
     finally:
         writer.close()
     return ExportResult(path, frames, dict(sink.counts), n)
+
+
+def _blocks(frames: Iterable[Any], size: int = 4096) -> Iterator[list[Any]]:
+    """``frames`` in lists of ``size`` (the last one shorter)."""
+    it = iter(frames)
+    while block := list(itertools.islice(it, size)):
+        yield block
+
+
+def _log_times(stamps: list[float]) -> list[int]:
+    """:func:`~firmware_py.foxglove.convert.ns` of every stamp (the same rounding)."""
+    return np.maximum(np.rint(np.asarray(stamps, dtype=float) * 1e9), 0.0).astype(
+        np.int64).tolist()
 
 
 def _sample(robot: RobotStates, s: RobotSamples, k: int) -> list[Any]:
