@@ -27,7 +27,6 @@ from firmware_py.foxglove.scene import (
     scene,
     shell_transform,
 )
-from firmware_py.model.kinematics import contact_to_quat
 
 __all__ = ["RobotStates", "PATH_POINTS"]
 
@@ -80,6 +79,10 @@ class RobotStates:
         r = self.geometry.radius
         est_q = true_q = None
         if estimate is not None:
+            # imported here: the model's kernels (numba) are needed only for an estimate,
+            # not to export a plain trace
+            from firmware_py.model.kinematics import contact_to_quat
+
             e = np.asarray(estimate, dtype=float)
             est_q = contact_to_quat(e[:5])
             out.append(Out(tp.TF, shell_transform(t, tp.SHELL, e[0], e[1], r, est_q), when))

@@ -39,7 +39,8 @@ class ChannelSink:
         self.specs = dict(specs)
         self.channels: dict[str, object] = {}
         self.counts: defaultdict[str, int] = defaultdict(int)
-        self._logs: dict[str, Callable[[Any, int], None]] = {}
+        #: topic -> its log call, for the topics logged so far (:meth:`log_of`)
+        self.logs: dict[str, Callable[[Any, int], None]] = {}
 
     def channel(self, topic: str) -> object:
         """The channel of ``topic`` (created on first use)."""
@@ -64,7 +65,7 @@ class ChannelSink:
 
     def write(self, outs: Iterable[Out]) -> None:
         """Log each message at its own log time (dicts as JSON; bytes are JSON already)."""
-        logs, counts = self._logs, self.counts
+        logs, counts = self.logs, self.counts
         for topic, msg, log_time in outs:
             log = logs.get(topic) or self.log_of(topic)
             if type(msg) is dict:
@@ -76,7 +77,7 @@ class ChannelSink:
         """The channel's own log call, ``log(message, log_time)`` (not counted in
         :attr:`counts`): the SDK's native one for JSON channels (its Python wrapper checks
         the message's type again on every call)."""
-        log = self._logs.get(topic)
+        log = self.logs.get(topic)
         if log is not None:
             return log
         ch: Any = self.channel(topic)
@@ -85,7 +86,7 @@ class ChannelSink:
         else:
             def log(msg: Any, log_time: int, _log: Any = ch.log) -> None:
                 _log(msg, log_time=log_time)
-        self._logs[topic] = log
+        self.logs[topic] = log
         return log
 
     def close(self) -> None:

@@ -26,6 +26,7 @@ from typing import Any
 
 import can
 import foxglove
+from foxglove.mcap import MCAPWriteOptions
 import numpy as np
 
 from firmware_py.foxglove import topics as tp
@@ -107,7 +108,10 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
     context = foxglove.Context()
     path = Path(out)
     try:
-        writer = foxglove.open_mcap(path, allow_overwrite=True, context=context)
+        # zstd chunks compressed on the writing thread: helper threads only add their
+        # overhead to the CPU time on a machine whose cores are busy anyway
+        writer = foxglove.open_mcap(path, allow_overwrite=True, context=context,
+                                    writer_options=MCAPWriteOptions(compression_threads=0))
     except Exception as exc:  # the SDK raises its own error types for the file system
         raise OSError(f"cannot write {path}: {exc}") from exc
     sink = ChannelSink(context, channels.specs)
@@ -117,7 +121,7 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
     t_last = 0.0
     frames = 0
     try:
-        write, log_of, counts = sink.write, sink.log_of, sink.counts
+        write, log_of, counts, logs = sink.write, sink.log_of, sink.counts, sink.logs
         feed, pending = channels.feed_frame, channels.pending
         log_raw = log_of(tp.RAW)
         for block in _blocks(trace_frames(trace) if isinstance(trace, Trace) else trace):
@@ -133,7 +137,7 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
                 decoded = feed(msg, t, lt)
                 if decoded is not None:
                     topic, row = decoded
-                    log_of(topic)(row, lt)
+                    (logs.get(topic) or log_of(topic))(row, lt)
                     counts[topic] += 1
                 if pending:
                     write(pending)
