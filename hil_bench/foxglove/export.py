@@ -26,8 +26,8 @@ from typing import Any
 
 import can
 import foxglove
-from foxglove.mcap import MCAPWriteOptions
 import numpy as np
+from foxglove.mcap import MCAPWriteOptions
 
 from firmware_py.foxglove import topics as tp
 from firmware_py.foxglove.convert import BusChannels
