@@ -214,17 +214,19 @@ class BusChannels:
         t = msg.timestamp
         lt = ns(t)
         out = self.pending = [_new(Out, (tp.RAW, self._raw(msg), lt))]
-        row = self.feed_frame(msg, t, lt)
+        row = self.feed_frame(msg, t, lt, repr(float(t)))
         if row is not None:
             out.append(_new(Out, (row[0], row[1], lt)))
         return out
 
-    def feed_frame(self, msg: can.Message, t: float, lt: int) -> tuple[str, bytes] | None:
+    def feed_frame(self, msg: can.Message, t: float, lt: int, t_text: str
+                   ) -> tuple[str, bytes] | None:
         """:meth:`feed` without the raw row, for a caller that makes the raw rows of many
         frames at once (:meth:`raw_rows`): ``msg`` stamped ``t`` [s], log time ``lt``
-        [ns]. Returns the decoded row of an accepted frame of the contract as (topic,
-        JSON bytes); every other message the frame feeds is appended to :attr:`pending`,
-        which the caller empties."""
+        [ns], ``t_text`` the stamp as JSON text (:func:`~.rows.stamp_texts`). Returns the
+        decoded row of an accepted frame of the contract as (topic, JSON bytes); every
+        other message the frame feeds is appended to :attr:`pending`, which the caller
+        empties."""
         self._lt = lt
         if t >= self._next_scene:
             self._next_scene = t + self.scene_period_s
@@ -246,7 +248,7 @@ class BusChannels:
             return None
         _, handler, topic, row = route
         if row is not None:
-            decoded = (topic, row(t, msg.data, frame, msg.is_rx))
+            decoded = (topic, row(t_text, msg.data, frame, msg.is_rx))
             if handler is not None:
                 handler(frame, t)
             return decoded
@@ -256,9 +258,10 @@ class BusChannels:
             handler(frame, t)
         return None
 
-    def raw_rows(self, frames: Sequence[Any]) -> list[bytes]:
-        """The ``/can/raw`` rows of ``frames`` (what :meth:`feed` makes one at a time)."""
-        return self._raw.rows(frames)
+    def raw_rows(self, frames: Sequence[Any], t_texts: Sequence[str]) -> list[bytes]:
+        """The ``/can/raw`` rows of ``frames`` (what :meth:`feed` makes one at a time),
+        their stamps as JSON text ``t_texts``."""
+        return self._raw.rows(frames, t_texts)
 
     def _robot_scene(self, t: float) -> Any:
         entities = robot_entities(t, self.geometry, tp.SHELL, tp.PENDULUM, "")
@@ -280,7 +283,8 @@ class BusChannels:
             return
         if entry is not None:
             message, topic, row = entry
-            self.pending.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx) if row
+            self.pending.append(_new(Out, (topic, row(repr(float(t)), msg.data, frame,
+                                                      msg.is_rx) if row
                                             else _decoded(message, msg, t, "ok"), self._lt)))
         self._handlers.get(type(frame), self._on_frame)(frame, t)
 

@@ -6,12 +6,13 @@ encoder per frame:
 
 * :class:`RawRows`: the raw row's text around the stamp and the payload bytes depends
   only on the frame's id, flags, DLC, direction and channel; it is made once per such
-  key and kept.
+  key and kept. The stamp's text is made once for both rows of a frame.
 * :func:`decoded_row`: per message of ``sphere.dbc`` a function generated at start-up
   (as :mod:`can_protocol.codegen` generates the codecs) that formats an accepted frame's
   decoded message from the frame tuple the project's receiver returned: the values are
   the generated codec's, ``raw * scale + offset`` computed as cantools computes them
-  (so bit-identical to a cantools decode), ``E2E_CRC`` the payload's first byte. The
+  (so bit-identical to a cantools decode), ``E2E_CRC`` the payload's first byte (the
+  text of a byte, and of a value-table code with its name, from a table). The
   keys and their order are those of :func:`firmware_py.foxglove.convert._decoded`,
   which still decodes every rejected frame with cantools.
 
@@ -31,7 +32,7 @@ import cantools
 
 from can_protocol.dbc import MessageLayout
 
-__all__ = ["RawRows", "decoded_row"]
+__all__ = ["RawRows", "decoded_row", "stamp_texts"]
 
 _BOOL = ("false", "true")
 #: what a raw row's text depends on besides the stamp and the payload
@@ -55,14 +56,20 @@ class RawRows:
         mid, tail = parts
         return f'{{"t":{float(msg.timestamp)!r}{mid}{msg.data.hex().upper()}{tail}'.encode()
 
-    def rows(self, frames: Sequence[Any]) -> list[bytes]:
-        """The rows of ``frames`` (one :meth:`__call__` each, without a call per frame)."""
+    def rows(self, frames: Sequence[Any], stamps: Sequence[str]) -> list[bytes]:
+        """The rows of ``frames`` (one :meth:`__call__` each, without a call per frame),
+        given their stamps as JSON text (:func:`stamp_texts`)."""
         parts, make = self._parts, _raw_parts
         keys = list(map(_KEY, frames))
         for key in set(keys).difference(parts):
             parts[key] = make(*key)
-        return [f'{{"t":{float(m.timestamp)!r}{p[0]}{m.data.hex().upper()}{p[1]}'.encode()
-                for m, p in zip(frames, map(parts.__getitem__, keys), strict=True)]
+        return [f'{{"t":{t}{p[0]}{m.data.hex().upper()}{p[1]}'.encode()
+                for m, t, p in zip(frames, stamps, map(parts.__getitem__, keys), strict=True)]
+
+
+def stamp_texts(stamps: Sequence[float]) -> list[str]:
+    """Stamps [s] as the JSON encoder writes them (``repr`` of the float)."""
+    return list(map(repr, map(float, stamps)))
 
 
 def _raw_parts(fid: int, ext: bool, remote: bool, error: bool, fd: bool, dlc: int, rx: bool,
@@ -87,32 +94,55 @@ class _Names(dict):
         return json.dumps(str(int(code)))
 
 
+class _Coded(dict):
+    """Value-table code -> the JSON text of its value and its name,
+    ``<float>,"<Signal>_name":<name>`` (an undefined code named by its number)."""
+
+    def __init__(self, signal: str, names: dict[int, str]) -> None:
+        super().__init__()
+        self._key = f',{json.dumps(signal + "_name")}:'
+        self._names = _Names(names)
+        for code in names:
+            self[code] = self.__missing__(code)
+
+    def __missing__(self, code: Any) -> str:
+        return f"{float(code)!r}{self._key}{self._names[code]}"
+
+
+#: the JSON text of the byte values as floats (the CRC byte, the alive counter)
+_BYTE = tuple(repr(float(b)) for b in range(256))
+
+
 def decoded_row(message: cantools.database.can.Message, layout: MessageLayout
-                ) -> Callable[[float, Any, tuple[Any, ...], bool], bytes] | None:
-    """``row(t, data, frame, is_rx) -> bytes``: the decoded message of an accepted frame
-    of ``message`` (its layout ``layout``); None when a signal of the DBC is not one of
-    the layout's or of the E2E header (then the caller decodes with cantools)."""
+                ) -> Callable[[str, Any, tuple[Any, ...], bool], bytes] | None:
+    """``row(t_text, data, frame, is_rx) -> bytes``: the decoded message of an accepted
+    frame of ``message`` (its layout ``layout``), ``t_text`` its stamp as JSON text; None
+    when a signal of the DBC is not one of the layout's or of the E2E header (then the
+    caller decodes with cantools)."""
     index = {s.name: 2 + k for k, s in enumerate(layout.signals)}   # after node, counter
-    env: dict[str, Any] = {"_D": _DIRECTION}
-    text = [_lit('{"t":'), "{t!r}", _lit(',"integrity":"ok","accepted":true,"direction":"'),
+    env: dict[str, Any] = {"_D": _DIRECTION, "_B": _BYTE}
+    text = [_lit('{"t":'), "{t}", _lit(',"integrity":"ok","accepted":true,"direction":"'),
             "{_D[rx]}", _lit('"')]
     for sig in message.signals:
         if sig.name == "E2E_CRC" and (sig.start, sig.length) == (0, 8):
-            value = "data[0]"
+            value, small = "data[0]", True
         elif sig.name == "E2E_Counter" and (sig.start, sig.length) == (8, 4):
-            value = "f[1]"
+            value, small = "f[1]", True
         elif sig.name in index:
-            value = f"f[{index[sig.name]}]"
+            value, small = f"f[{index[sig.name]}]", False
         else:
             return None
-        text += [_lit(f",{json.dumps(sig.name)}:"), f"{{float({value})!r}}"]
+        text.append(_lit(f",{json.dumps(sig.name)}:"))
         if sig.choices:
-            table = f"_N{len(env)}"
-            env[table] = _Names({int(k): json.dumps(str(v)) for k, v in sig.choices.items()})
-            text += [_lit(f",{json.dumps(sig.name + '_name')}:"), f"{{{table}[{value}]}}"]
+            table = f"_C{len(env)}"
+            env[table] = _Coded(sig.name, {int(k): json.dumps(str(v))
+                                           for k, v in sig.choices.items()})
+            text.append(f"{{{table}[{value}]}}")
+        else:
+            text.append(f"{{_B[{value}]}}" if small else f"{{float({value})!r}}")
     text = "".join([*text, _lit("}")])
     source = f"def row(t, data, f, rx):\n    return f'{text}'.encode()\n"
     exec(compile(source, f"<row {message.name}>", "exec"), env)   # noqa: S102 - our own text
-    row: Callable[[float, Any, tuple[Any, ...], bool], bytes] = env["row"]
+    row: Callable[[str, Any, tuple[Any, ...], bool], bytes] = env["row"]
     row.source = source        # type: ignore[attr-defined]
     return row

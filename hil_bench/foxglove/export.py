@@ -32,6 +32,7 @@ from foxglove.mcap import MCAPWriteOptions
 from firmware_py.foxglove import topics as tp
 from firmware_py.foxglove.convert import BusChannels
 from firmware_py.foxglove.robot import RobotStates
+from firmware_py.foxglove.rows import stamp_texts
 from firmware_py.foxglove.setup import Setup, geometry_of, load_setup
 from firmware_py.foxglove.sink import ChannelSink
 from hil_bench.foxglove.stream import trace_frames
@@ -128,13 +129,14 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
             # the raw rows and log times of a block at once; the rest frame by frame, as
             # the receiver's and the controller's state go
             stamps = [m.timestamp for m in block]
-            for msg, t, lt, raw in zip(block, stamps, _log_times(stamps),
-                                       channels.raw_rows(block), strict=True):
+            texts = stamp_texts(stamps)
+            for msg, t, lt, text, raw in zip(block, stamps, _log_times(stamps), texts,
+                                             channels.raw_rows(block, texts), strict=True):
                 while k < n and st[k] <= t:
                     write(_sample(robot, samples, k))
                     k += 1
                 log_raw(raw, lt)
-                decoded = feed(msg, t, lt)
+                decoded = feed(msg, t, lt, text)
                 if decoded is not None:
                     topic, row = decoded
                     (logs.get(topic) or log_of(topic))(row, lt)
