@@ -3,7 +3,8 @@
 One :class:`ChannelSink` per foxglove :class:`~foxglove.Context`: whatever sinks the
 context has (an MCAP writer, a WebSocket server) receive every message. JSON channels
 carry their JSON schema (encoding ``jsonschema``), the others Foxglove's well-known
-protobuf schemas through the SDK's typed channels.
+protobuf schemas, the SDK's own (those of its typed channels); their messages are the
+SDK's message objects, encoded here, or bytes encoded already.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import foxglove
-from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
+from foxglove.messages import FrameTransform, Log, SceneUpdate
 
 from firmware_py.foxglove.convert import ChannelSpec, Out
 
@@ -22,8 +23,8 @@ __all__ = ["ChannelSink"]
 
 #: json.dumps without its per-call set-up (the exporter writes millions of messages)
 _ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
-_TYPED = {"foxglove.Log": LogChannel, "foxglove.FrameTransform": FrameTransformChannel,
-          "foxglove.SceneUpdate": SceneUpdateChannel}
+_WELL_KNOWN = {"foxglove.Log": Log, "foxglove.FrameTransform": FrameTransform,
+               "foxglove.SceneUpdate": SceneUpdate}
 
 
 class ChannelSink:
@@ -48,7 +49,8 @@ class ChannelSink:
         if ch is None:
             spec = self.specs[topic]          # KeyError: a topic without a spec is a bug
             if spec.schema is None:
-                ch = _TYPED[spec.schema_name](topic, context=self.context)
+                ch = foxglove.Channel(topic, schema=_WELL_KNOWN[spec.schema_name].get_schema(),
+                                      message_encoding="protobuf", context=self.context)
             else:
                 schema = foxglove.Schema(name=spec.schema_name, encoding="jsonschema",
                                          data=json.dumps(spec.schema).encode())
@@ -64,29 +66,28 @@ class ChannelSink:
             self.channel(topic)
 
     def write(self, outs: Iterable[Out]) -> None:
-        """Log each message at its own log time (dicts as JSON; bytes are JSON already)."""
+        """Log each message at its own log time (dicts as JSON, the SDK's message objects
+        as protobuf; bytes are encoded already)."""
         logs, counts = self.logs, self.counts
         for topic, msg, log_time in outs:
             log = logs.get(topic) or self.log_of(topic)
-            if type(msg) is dict:
+            kind = type(msg)
+            if kind is dict:
                 msg = _ENCODE(msg).encode()
+            elif kind is not bytes:
+                msg = msg.encode()
             log(msg, log_time)
             counts[topic] += 1
 
     def log_of(self, topic: str) -> Callable[[Any, int], None]:
-        """The channel's own log call, ``log(message, log_time)`` (not counted in
-        :attr:`counts`): the SDK's native one for JSON channels (its Python wrapper checks
-        the message's type again on every call)."""
+        """The channel's own log call of encoded messages, ``log(data, log_time)`` (not
+        counted in :attr:`counts`): the SDK's native one (its Python wrapper checks the
+        message's type again on every call)."""
         log = self.logs.get(topic)
         if log is not None:
             return log
         ch: Any = self.channel(topic)
-        if isinstance(ch, foxglove.Channel):
-            log = ch.base.log
-        else:
-            def log(msg: Any, log_time: int, _log: Any = ch.log) -> None:
-                _log(msg, log_time=log_time)
-        self.logs[topic] = log
+        log = self.logs[topic] = ch.base.log
         return log
 
     def close(self) -> None:

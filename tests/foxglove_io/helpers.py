@@ -67,10 +67,13 @@ _PROTOBUF = DecoderFactory()
 _DECODERS: dict[str, Any] = {}
 
 
-def decode_well_known(message: Any) -> Any:
-    """A foxglove-sdk message object (opaque in Python) decoded as the protobuf message
-    of its own schema, as a reader of the file would see it."""
-    schema = type(message).get_schema()
+def decode_well_known(message: Any, schema_name: str) -> Any:
+    """A well-known message of the conversion (a foxglove-sdk message object, opaque in
+    Python, or its encoding) decoded as the protobuf message of the SDK's schema
+    ``schema_name``, as a reader of the file would see it."""
+    import foxglove.messages as fm
+
+    schema = getattr(fm, schema_name.split(".")[1]).get_schema()
     decoder = _DECODERS.get(schema.name)
     if decoder is None:
         from mcap.records import Schema
@@ -79,7 +82,7 @@ def decode_well_known(message: Any) -> Any:
         record = Schema(id=len(_DECODERS) + 1, name=schema.name, encoding=schema.encoding,
                         data=bytes(schema.data))
         decoder = _DECODERS[schema.name] = _PROTOBUF.decoder_for("protobuf", record)
-    return decoder(message.encode())
+    return decoder(message if isinstance(message, bytes) else message.encode())
 
 
 _SUBPROTOCOL = "foxglove.sdk.v1"    # the SDK server's name of the ws-protocol

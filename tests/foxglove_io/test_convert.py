@@ -15,7 +15,7 @@ import can_protocol.moteus as mo
 import can_protocol.odrive as od
 from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.foxglove import topics as tp
-from firmware_py.foxglove.convert import BusChannels
+from firmware_py.foxglove.convert import WELL_KNOWN, BusChannels
 from tests.foxglove_io.helpers import decode_well_known
 
 
@@ -23,10 +23,10 @@ def _by_topic(outs: list) -> dict[str, list]:
     found: dict[str, list] = {}
     for out in outs:
         msg = out.message
-        if isinstance(msg, bytes):
+        if out.topic in WELL_KNOWN:
+            msg = decode_well_known(msg, WELL_KNOWN[out.topic])
+        elif isinstance(msg, bytes):
             msg = json.loads(msg)
-        elif not isinstance(msg, dict):
-            msg = decode_well_known(msg)
         found.setdefault(out.topic, []).append(msg)
     return found
 
