@@ -10,9 +10,11 @@ wall time, ``cpu_s`` its user and system CPU time, ``peak_rss_mb`` its own peak 
 memory (``wait4``), ``x_real_time`` the trace's bus time over the wall time
 (``x_real_time_cpu`` over the CPU time: what an unloaded core would give). The first
 line is the SDK's cost of one message on its own (``sdk_log_alone``), the floor under
-the exporter's per-frame cost (about 2.2 messages per frame). ``--minutes-short`` adds
-the export of a shorter tiling: the peak memory of both lengths shows what grows with
-the trace.
+the exporter's per-frame cost (about 2.2 messages per frame), written as the exporter
+writes (zstd chunks compressed on the writing thread). The next is the command line's
+start-up (``startup``): ``hil-bench --help`` and ``hil-bench trace export`` of a
+ten-frame trace, CPU time and peak memory. ``--minutes-short`` adds the export of a
+shorter tiling: the peak memory of both lengths shows what grows with the trace.
 
 Run: ``python benchmarks/bench_mcap_export.py [--minutes 10] [--minutes-short 2]
 [--repeat 1]``. The machine is shared: times are noisy.
@@ -82,10 +84,12 @@ def sdk_floor(n: int = 200_000) -> dict:
     """The SDK's own cost of one message, alone: ``n`` raw-row-sized JSON payloads logged
     on one channel into an MCAP file (CPU time of this thread per message)."""
     import foxglove
+    from foxglove.mcap import MCAPWriteOptions
 
     with tempfile.TemporaryDirectory() as tmp:
         ctx = foxglove.Context()
-        writer = foxglove.open_mcap(Path(tmp) / "floor.mcap", allow_overwrite=True, context=ctx)
+        writer = foxglove.open_mcap(Path(tmp) / "floor.mcap", allow_overwrite=True, context=ctx,
+                                    writer_options=MCAPWriteOptions(compression_threads=0))
         schema = foxglove.Schema(name="raw", encoding="jsonschema", data=b"{}")
         ch = foxglove.Channel("/raw", schema=schema, message_encoding="json", context=ctx)
         payload = (b'{"t":1700000000.123456,"id":66,"id_hex":"0x042","extended":false,'
@@ -100,6 +104,20 @@ def sdk_floor(n: int = 200_000) -> dict:
     return {"name": "sdk_log_alone", "messages": n, "cpu_us_per_message": cpu / n * 1e6}
 
 
+def startup(seed: Path, out: Path) -> list[dict]:
+    """The command line's own cost: ``hil-bench --help`` and the export of the first ten
+    frames of ``seed``."""
+    tiny = out / "tiny.log"
+    with seed.open() as f:
+        tiny.write_text("".join(f.readline() for _ in range(10)))
+    rows = []
+    for name, cmd in (("help", [str(_BIN / "hil-bench"), "--help"]),
+                      ("export_10_frames", [str(_BIN / "hil-bench"), "trace", "export",
+                                            str(tiny), "--mcap", str(out / "tiny.mcap")])):
+        rows.append({"name": "startup", "command": name, **timed(cmd)})
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
@@ -111,6 +129,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         seed_trace(d / "seed.log", args.seed_seconds)
+        for row in startup(d / "seed.log", d):
+            print(json.dumps(row), flush=True)
         lengths = [("long", args.minutes)] + (
             [("short", args.minutes_short)] if args.minutes_short else [])
         for label, minutes in lengths:
