@@ -17,7 +17,9 @@ ten-frame trace, CPU time and peak memory. ``--minutes-short`` adds the export o
 shorter tiling: the peak memory of both lengths shows what grows with the trace.
 
 Run: ``python benchmarks/bench_mcap_export.py [--minutes 10] [--minutes-short 2]
-[--repeat 1]``. The machine is shared: times are noisy.
+[--repeat 1] [--base DIR]``; ``--base DIR`` exports the long trace with another checkout
+too (e.g. ``git archive`` of an older commit unpacked in DIR), in turns with this one.
+The machine is shared: times are noisy.
 """
 
 from __future__ import annotations
@@ -67,10 +69,14 @@ def tile(seed: Path, out: Path, minutes: float) -> tuple[int, float]:
     return frames, copies * period
 
 
-def timed(cmd: list[str]) -> dict:
-    """Wall time and the child's own peak RSS."""
+def timed(cmd: list[str], pythonpath: str | None = None) -> dict:
+    """Wall time and the child's own peak RSS (``pythonpath``: another checkout first on
+    the child's ``PYTHONPATH``)."""
+    env = None
+    if pythonpath is not None:
+        env = {**os.environ, "PYTHONPATH": pythonpath}
     w0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - w0
     err = proc.stderr.read().decode() if proc.stderr else ""
@@ -124,6 +130,9 @@ def main() -> None:
     ap.add_argument("--minutes-short", type=float, default=2.0)
     ap.add_argument("--seed-seconds", type=float, default=4.0)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--base", metavar="DIR",
+                    help="also export the long trace with the checkout DIR first on "
+                         "PYTHONPATH (trace_export_base), in turns with this one")
     args = ap.parse_args()
     print(json.dumps(sdk_floor()), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
@@ -136,15 +145,19 @@ def main() -> None:
         for label, minutes in lengths:
             trace = d / f"{label}.log"
             frames, span = tile(d / "seed.log", trace, minutes)
-            cases = [("export", [str(_BIN / "hil-bench"), "trace", "export", str(trace),
-                                 "--mcap", str(d / f"{label}.mcap")])]
+            export = [str(_BIN / "hil-bench"), "trace", "export", str(trace),
+                      "--mcap", str(d / f"{label}.mcap")]
+            cases: list[tuple[str, list[str], str | None]] = [("export", export, None)]
             if label == "long":
                 cases.insert(0, ("decode", [str(_BIN / "hil-bench"), "trace", "decode",
-                                            str(trace), "--out", str(d / f"{label}.csv")]))
+                                            str(trace), "--out", str(d / f"{label}.csv")],
+                                 None))
+                if args.base:
+                    cases.insert(1, ("export_base", export, args.base))
             for k in range(args.repeat):
-                for name, cmd in cases:
-                    row = timed(cmd)
-                    out = d / (f"{label}.mcap" if name == "export" else f"{label}.csv")
+                for name, cmd, pythonpath in cases:
+                    row = timed(cmd, pythonpath)
+                    out = d / (f"{label}.csv" if name == "decode" else f"{label}.mcap")
                     print(json.dumps({
                         "name": f"trace_{name}", "trace": label, "round": k, "frames": frames,
                         "bus_s": span, **row, "x_real_time": span / row["wall_s"],
