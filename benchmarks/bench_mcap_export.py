@@ -7,8 +7,9 @@ recorder's candump format (the alive counters repeat at each seam: a few frames 
 are rejected as counter jumps, as on a bus where frames were lost). Each command runs in
 its own process, one after the other, ``--repeat`` times in turns; ``wall_s`` is its
 wall time, ``cpu_s`` its user and system CPU time, ``peak_rss_mb`` its own peak resident
-memory (``wait4``), ``x_real_time`` the trace's bus time over the wall time
-(``x_real_time_cpu`` over the CPU time: what an unloaded core would give). The first
+memory (``wait4`` in a lean parent process, see :data:`_LAUNCH`), ``x_real_time`` the
+trace's bus time over the wall time (``x_real_time_cpu`` over the CPU time: what an
+unloaded core would give). The first
 line is the SDK's cost of one message on its own (``sdk_log_alone``), the floor under
 the exporter's per-frame cost (about 2.2 messages per frame), written as the exporter
 writes (zstd chunks compressed on the writing thread). The next is the command line's
@@ -69,21 +70,37 @@ def tile(seed: Path, out: Path, minutes: float) -> tuple[int, float]:
     return frames, copies * period
 
 
+#: a lean parent for each measured command: a child's peak RSS (``ru_maxrss``) starts at
+#: the RSS of the process it was forked from, which for this script (numpy, the seed
+#: run) is larger than the command's own
+_LAUNCH = """
+import json, os, sys
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.argv[2], sys.argv[2:])
+_, status, ru = os.wait4(pid, 0)
+with open(sys.argv[1], "w") as f:
+    json.dump([os.waitstatus_to_exitcode(status), ru.ru_utime + ru.ru_stime,
+               ru.ru_maxrss], f)
+"""
+
+
 def timed(cmd: list[str], pythonpath: str | None = None) -> dict:
-    """Wall time and the child's own peak RSS (``pythonpath``: another checkout first on
-    the child's ``PYTHONPATH``)."""
+    """Wall time, the command's CPU time and its own peak RSS (``pythonpath``: another
+    checkout first on the command's ``PYTHONPATH``)."""
     env = None
     if pythonpath is not None:
         env = {**os.environ, "PYTHONPATH": pythonpath}
-    w0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - w0
-    err = proc.stderr.read().decode() if proc.stderr else ""
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime,
-            "peak_rss_mb": usage.ru_maxrss / 1024.0, "rc": proc.returncode,
-            **({"stderr": err[-300:]} if proc.returncode else {})}
+    with tempfile.NamedTemporaryFile("r", suffix=".json") as result:
+        w0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-S", "-c", _LAUNCH, result.name, *cmd],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+                              check=False)
+        wall = time.perf_counter() - w0
+        rc, cpu, maxrss_kb = json.load(result)
+    err = proc.stderr.decode()
+    return {"wall_s": wall, "cpu_s": cpu, "peak_rss_mb": maxrss_kb / 1024.0, "rc": rc,
+            **({"stderr": err[-300:]} if rc else {})}
 
 
 def sdk_floor(n: int = 200_000) -> dict:

@@ -35,7 +35,7 @@ from firmware_py.foxglove.rows import RawRows, decoded_row
 from firmware_py.foxglove.scene import (
     Geometry,
     fix_entity,
-    pendulum_transform_bytes,
+    pendulum_transform,
     robot_entities,
     scene,
     stamp,
@@ -180,7 +180,7 @@ class BusChannels:
         self._q[joint] = angle_rad
         if joint == 1:      # once per period, when both angles are new
             self._joints(t)
-            self.pending.append(_new(Out, (tp.TF, pendulum_transform_bytes(
+            self.pending.append(_new(Out, (tp.TF, pendulum_transform(
                 t, tp.SHELL, tp.PENDULUM, self._q[0], self._q[1]), ns(t))))
 
     def torque_applied(self, joint: int, torque_nm: float, t: float) -> None:

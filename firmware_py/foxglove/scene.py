@@ -9,9 +9,7 @@ state of a demo run has its own ``shell_true`` -> ``pendulum_true``.
 
 from __future__ import annotations
 
-import functools
 import math
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -31,8 +29,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-__all__ = ["Geometry", "stamp", "shell_transform", "pendulum_transform",
-           "pendulum_transform_bytes", "robot_entities",
+__all__ = ["Geometry", "stamp", "shell_transform", "pendulum_transform", "robot_entities",
            "path_entity", "fix_entity", "scene"]
 
 _IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
@@ -73,42 +70,6 @@ def pendulum_transform(t: float, parent: str, child: str, q1: float, q2: float
     return FrameTransform(timestamp=stamp(t), parent_frame_id=parent, child_frame_id=child,
                           translation=_ORIGIN,
                           rotation=Quaternion(x=c1 * s2, y=s1 * c2, z=-s1 * s2, w=c1 * c2))
-
-
-def pendulum_transform_bytes(t: float, parent: str, child: str, q1: float, q2: float
-                             ) -> bytes:
-    """:func:`pendulum_transform` encoded (the bytes the SDK's ``encode`` gives: proto3,
-    fields equal to zero left out), without building the message objects: the pendulum's
-    transform is written every control period."""
-    c1, s1 = math.cos(q1 / 2), math.sin(q1 / 2)
-    c2, s2 = math.cos(q2 / 2), math.sin(q2 / 2)
-    ns = max(int(round(t * 1e9)), 0)
-    sec, nsec = divmod(ns, 1_000_000_000)
-    ts = ((b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nsec) if nsec else b""))
-    rot = b"".join(tag + _DOUBLE(v) for tag, v in zip(
-        _QUAT_TAGS, (c1 * s2, s1 * c2, -s1 * s2, c1 * c2), strict=True) if v != 0.0)
-    return b"".join((b"\x0a", _varint(len(ts)), ts, _frames(parent, child), b"\x22\x00\x2a",
-                     _varint(len(rot)), rot))
-
-
-_DOUBLE = struct.Struct("<d").pack
-_QUAT_TAGS = (b"\x09", b"\x11", b"\x19", b"\x21")       # x, y, z, w: fixed64 fields 1-4
-
-
-def _varint(value: int) -> bytes:
-    out = bytearray()
-    while value > 0x7F:
-        out.append((value & 0x7F) | 0x80)
-        value >>= 7
-    out.append(value)
-    return bytes(out)
-
-
-@functools.cache
-def _frames(parent: str, child: str) -> bytes:
-    """FrameTransform's fields 2 and 3 (parent_frame_id, child_frame_id)."""
-    p, c = parent.encode(), child.encode()
-    return b"\x12" + _varint(len(p)) + p + b"\x1a" + _varint(len(c)) + c
 
 
 def _color(r: float, g: float, b: float, a: float) -> Color:
