@@ -200,8 +200,9 @@ class BusChannels:
         # once per control period: formatted as the JSON encoder writes the dict
         # {"t", "q1", "q2", "tau_cmd1", "tau_cmd2", "tau_applied1", "tau_applied2"}
         (q1, q2), (c1, c2), (a1, a2) = self._q, self._tau_cmd, self._tau_applied
-        row = (f'{{"t":{t!r},"q1":{q1!r},"q2":{q2!r},"tau_cmd1":{c1!r},"tau_cmd2":{c2!r},'
-               f'"tau_applied1":{a1!r},"tau_applied2":{a2!r}}}')
+        row = (f'{{"t":{t!r},"q1":{float(q1)!r},"q2":{float(q2)!r},"tau_cmd1":{float(c1)!r},'
+               f'"tau_cmd2":{float(c2)!r},"tau_applied1":{float(a1)!r},'
+               f'"tau_applied2":{float(a2)!r}}}')
         if "nan" in row or "inf" in row:    # a value not known yet: JSON's null
             row = (f'{{"t":{t!r},"q1":{_json(q1)},"q2":{_json(q2)},"tau_cmd1":{_json(c1)},'
                    f'"tau_cmd2":{_json(c2)},"tau_applied1":{_json(a1)},'
