@@ -132,8 +132,7 @@ class BusChannels:
             fid: (decode, handler, *(self._messages[fid][1:] if fid in self._messages
                                      else (None, None)))
             for fid, (decode, handler) in self.rx.routes(
-                lambda kind: _none_if_ignored(self._handlers.get(kind, self._on_frame))
-            ).items()}
+                lambda kind: self._handlers.get(kind, self._on_frame)).items()}
 
     # -- channels ----------------------------------------------------------------------
     def _contract_messages(self) -> dict[int, tuple[cantools.database.can.Message, str, Any]]:
@@ -287,7 +286,9 @@ class BusChannels:
             self.pending.append(_new(Out, (topic, row(repr(float(t)), msg.data, frame,
                                                       msg.is_rx) if row
                                             else _decoded(message, msg, t, "ok"), self._lt)))
-        self._handlers.get(type(frame), self._on_frame)(frame, t)
+        handler = self._handlers.get(type(frame), self._on_frame)
+        if handler is not None:
+            handler(frame, t)
 
     def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
         if entry is None and reason == cp.RejectReason.UNKNOWN_ID.value:
@@ -301,7 +302,8 @@ class BusChannels:
                                   f"{name} rejected: {reason}"))
 
     def _dispatch(self) -> dict[type, Any]:
-        """Frame type -> what its accepted frames feed (other types: the drive adapter)."""
+        """Frame type -> what its accepted frames feed (None: nothing but their own
+        channel; other types: the drive adapter)."""
         motor = {node: j for j, node in enumerate(self.bus.motors)}
 
         def torque(frame: cp.TorqueCmd, t: float) -> None:
@@ -326,7 +328,7 @@ class BusChannels:
                     self.joint_angle(j, frame.angle_rad, t)
 
             handlers[cp.Encoder] = encoder
-            handlers.update({kind: _ignore for kind in cp.FRAME_TYPES.values()
+            handlers.update({kind: None for kind in cp.FRAME_TYPES.values()
                              if kind not in handlers})
         return handlers
 
@@ -406,14 +408,6 @@ class BusChannels:
                        else "", position=_num(st.position), velocity=_num(st.velocity),
                        torque=_num(st.torque))
         self.pending.append(Out(f"{tp.MOTEUS}{j}/reply", row, ns(t)))
-
-
-def _ignore(_frame: Any, _t: float) -> None:
-    """The handler of a frame type that feeds no channel but its own."""
-
-
-def _none_if_ignored(handler: Any) -> Any:
-    return None if handler is _ignore else handler
 
 
 def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
