@@ -7,15 +7,20 @@ recorder's candump format (the alive counters repeat at each seam: a few frames 
 are rejected as counter jumps, as on a bus where frames were lost). Each command runs in
 its own process, one after the other, ``--repeat`` times in turns; ``wall_s`` is its
 wall time, ``cpu_s`` its user and system CPU time, ``peak_rss_mb`` its own peak resident
-memory (``wait4``), ``x_real_time`` the trace's bus time over the wall time
-(``x_real_time_cpu`` over the CPU time: what an unloaded core would give). The first
+memory (``wait4`` in a lean parent process, see :data:`_LAUNCH`), ``x_real_time`` the
+trace's bus time over the wall time (``x_real_time_cpu`` over the CPU time: what an
+unloaded core would give). The first
 line is the SDK's cost of one message on its own (``sdk_log_alone``), the floor under
-the exporter's per-frame cost (about 2.2 messages per frame). ``--minutes-short`` adds
-the export of a shorter tiling: the peak memory of both lengths shows what grows with
-the trace.
+the exporter's per-frame cost (about 2.2 messages per frame), written as the exporter
+writes (zstd chunks compressed on the writing thread). The next is the command line's
+start-up (``startup``): ``hil-bench --help`` and ``hil-bench trace export`` of a
+ten-frame trace, CPU time and peak memory. ``--minutes-short`` adds the export of a
+shorter tiling: the peak memory of both lengths shows what grows with the trace.
 
 Run: ``python benchmarks/bench_mcap_export.py [--minutes 10] [--minutes-short 2]
-[--repeat 1]``. The machine is shared: times are noisy.
+[--repeat 1] [--base DIR]``; ``--base DIR`` exports the long trace with another checkout
+too (e.g. ``git archive`` of an older commit unpacked in DIR), in turns with this one.
+The machine is shared: times are noisy.
 """
 
 from __future__ import annotations
@@ -65,27 +70,49 @@ def tile(seed: Path, out: Path, minutes: float) -> tuple[int, float]:
     return frames, copies * period
 
 
-def timed(cmd: list[str]) -> dict:
-    """Wall time and the child's own peak RSS."""
-    w0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - w0
-    err = proc.stderr.read().decode() if proc.stderr else ""
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime,
-            "peak_rss_mb": usage.ru_maxrss / 1024.0, "rc": proc.returncode,
-            **({"stderr": err[-300:]} if proc.returncode else {})}
+#: a lean parent for each measured command: a child's peak RSS (``ru_maxrss``) starts at
+#: the RSS of the process it was forked from, which for this script (numpy, the seed
+#: run) is larger than the command's own
+_LAUNCH = """
+import json, os, sys
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.argv[2], sys.argv[2:])
+_, status, ru = os.wait4(pid, 0)
+with open(sys.argv[1], "w") as f:
+    json.dump([os.waitstatus_to_exitcode(status), ru.ru_utime + ru.ru_stime,
+               ru.ru_maxrss], f)
+"""
+
+
+def timed(cmd: list[str], pythonpath: str | None = None) -> dict:
+    """Wall time, the command's CPU time and its own peak RSS (``pythonpath``: another
+    checkout first on the command's ``PYTHONPATH``)."""
+    env = None
+    if pythonpath is not None:
+        env = {**os.environ, "PYTHONPATH": pythonpath}
+    with tempfile.NamedTemporaryFile("r", suffix=".json") as result:
+        w0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-S", "-c", _LAUNCH, result.name, *cmd],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+                              check=False)
+        wall = time.perf_counter() - w0
+        rc, cpu, maxrss_kb = json.load(result)
+    err = proc.stderr.decode()
+    return {"wall_s": wall, "cpu_s": cpu, "peak_rss_mb": maxrss_kb / 1024.0, "rc": rc,
+            **({"stderr": err[-300:]} if rc else {})}
 
 
 def sdk_floor(n: int = 200_000) -> dict:
     """The SDK's own cost of one message, alone: ``n`` raw-row-sized JSON payloads logged
     on one channel into an MCAP file (CPU time of this thread per message)."""
     import foxglove
+    from foxglove.mcap import MCAPWriteOptions
 
     with tempfile.TemporaryDirectory() as tmp:
         ctx = foxglove.Context()
-        writer = foxglove.open_mcap(Path(tmp) / "floor.mcap", allow_overwrite=True, context=ctx)
+        writer = foxglove.open_mcap(Path(tmp) / "floor.mcap", allow_overwrite=True, context=ctx,
+                                    writer_options=MCAPWriteOptions(compression_threads=0))
         schema = foxglove.Schema(name="raw", encoding="jsonschema", data=b"{}")
         ch = foxglove.Channel("/raw", schema=schema, message_encoding="json", context=ctx)
         payload = (b'{"t":1700000000.123456,"id":66,"id_hex":"0x042","extended":false,'
@@ -100,31 +127,54 @@ def sdk_floor(n: int = 200_000) -> dict:
     return {"name": "sdk_log_alone", "messages": n, "cpu_us_per_message": cpu / n * 1e6}
 
 
+def startup(seed: Path, out: Path) -> list[dict]:
+    """The command line's own cost: ``hil-bench --help`` and the export of the first ten
+    frames of ``seed``."""
+    tiny = out / "tiny.log"
+    with seed.open() as f:
+        tiny.write_text("".join(f.readline() for _ in range(10)))
+    rows = []
+    for name, cmd in (("help", [str(_BIN / "hil-bench"), "--help"]),
+                      ("export_10_frames", [str(_BIN / "hil-bench"), "trace", "export",
+                                            str(tiny), "--mcap", str(out / "tiny.mcap")])):
+        rows.append({"name": "startup", "command": name, **timed(cmd)})
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--minutes-short", type=float, default=2.0)
     ap.add_argument("--seed-seconds", type=float, default=4.0)
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--base", metavar="DIR",
+                    help="also export the long trace with the checkout DIR first on "
+                         "PYTHONPATH (trace_export_base), in turns with this one")
     args = ap.parse_args()
     print(json.dumps(sdk_floor()), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         seed_trace(d / "seed.log", args.seed_seconds)
+        for row in startup(d / "seed.log", d):
+            print(json.dumps(row), flush=True)
         lengths = [("long", args.minutes)] + (
             [("short", args.minutes_short)] if args.minutes_short else [])
         for label, minutes in lengths:
             trace = d / f"{label}.log"
             frames, span = tile(d / "seed.log", trace, minutes)
-            cases = [("export", [str(_BIN / "hil-bench"), "trace", "export", str(trace),
-                                 "--mcap", str(d / f"{label}.mcap")])]
+            export = [str(_BIN / "hil-bench"), "trace", "export", str(trace),
+                      "--mcap", str(d / f"{label}.mcap")]
+            cases: list[tuple[str, list[str], str | None]] = [("export", export, None)]
             if label == "long":
                 cases.insert(0, ("decode", [str(_BIN / "hil-bench"), "trace", "decode",
-                                            str(trace), "--out", str(d / f"{label}.csv")]))
+                                            str(trace), "--out", str(d / f"{label}.csv")],
+                                 None))
+                if args.base:
+                    cases.insert(1, ("export_base", export, args.base))
             for k in range(args.repeat):
-                for name, cmd in cases:
-                    row = timed(cmd)
-                    out = d / (f"{label}.mcap" if name == "export" else f"{label}.csv")
+                for name, cmd, pythonpath in cases:
+                    row = timed(cmd, pythonpath)
+                    out = d / (f"{label}.csv" if name == "decode" else f"{label}.mcap")
                     print(json.dumps({
                         "name": f"trace_{name}", "trace": label, "round": k, "frames": frames,
                         "bus_s": span, **row, "x_real_time": span / row["wall_s"],

@@ -16,6 +16,7 @@ bridge (``firmware-py bridge``), so a layout made for one works on the other.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
@@ -115,7 +116,7 @@ class BusChannels:
         self.scene_period_s = scene_period_s
         self.rx = cp.Receiver(self.bus)
         self.adapter = make_adapter(self.bus, drives, self)
-        self._pending: list[Out] = []
+        self.pending: list[Out] = []
         self._raw = RawRows()
         self._lt = 0            # the log time of the frame being fed
         self._messages = self._contract_messages()
@@ -179,8 +180,8 @@ class BusChannels:
         self._q[joint] = angle_rad
         if joint == 1:      # once per period, when both angles are new
             self._joints(t)
-            self._pending.append(Out(tp.TF, pendulum_transform(
-                t, tp.SHELL, tp.PENDULUM, self._q[0], self._q[1]), ns(t)))
+            self.pending.append(_new(Out, (tp.TF, pendulum_transform(
+                t, tp.SHELL, tp.PENDULUM, self._q[0], self._q[1]), ns(t))))
 
     def torque_applied(self, joint: int, torque_nm: float, t: float) -> None:
         self._tau_applied[joint] = torque_nm
@@ -192,46 +193,76 @@ class BusChannels:
         if not self.adapter.logs_events:
             return      # the contract's motor controllers are logged from MotorStatus here
         faulted = fault or any(w in text for w in ("FAULT", "ERROR", "ESTOP", "TIMEOUT"))
-        self._pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info, "drives",
+        self.pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info, "drives",
                                   text))
 
     def _joints(self, t: float) -> None:
-        q, c, a = self._q, self._tau_cmd, self._tau_applied
-        num = finite_or_none
-        self._pending.append(Out(tp.JOINTS, {
-            "t": t, "q1": num(q[0]), "q2": num(q[1]), "tau_cmd1": num(c[0]),
-            "tau_cmd2": num(c[1]), "tau_applied1": num(a[0]), "tau_applied2": num(a[1])},
-            ns(t)))
+        # once per control period: formatted as the JSON encoder writes the dict
+        # {"t", "q1", "q2", "tau_cmd1", "tau_cmd2", "tau_applied1", "tau_applied2"}
+        (q1, q2), (c1, c2), (a1, a2) = self._q, self._tau_cmd, self._tau_applied
+        row = (f'{{"t":{t!r},"q1":{float(q1)!r},"q2":{float(q2)!r},"tau_cmd1":{float(c1)!r},'
+               f'"tau_cmd2":{float(c2)!r},"tau_applied1":{float(a1)!r},'
+               f'"tau_applied2":{float(a2)!r}}}')
+        if "nan" in row or "inf" in row:    # a value not known yet: JSON's null
+            row = (f'{{"t":{t!r},"q1":{_json(q1)},"q2":{_json(q2)},"tau_cmd1":{_json(c1)},'
+                   f'"tau_cmd2":{_json(c2)},"tau_applied1":{_json(a1)},'
+                   f'"tau_applied2":{_json(a2)}}}')
+        self.pending.append(_new(Out, (tp.JOINTS, row.encode(), ns(t))))
 
     # -- frames in ---------------------------------------------------------------------
     def feed(self, msg: can.Message) -> list[Out]:
         """The messages of every channel that ``msg`` feeds (the raw channel always)."""
         t = msg.timestamp
-        lt = self._lt = ns(t)
-        out = self._pending = [_new(Out, (tp.RAW, self._raw(msg), lt))]
+        lt = ns(t)
+        out = self.pending = [_new(Out, (tp.RAW, self._raw(msg), lt))]
+        row = self.feed_frame(msg, t, lt, repr(float(t)))
+        if row is not None:
+            out.append(_new(Out, (row[0], row[1], lt)))
+        return out
+
+    def feed_frame(self, msg: can.Message, t: float, lt: int, t_text: str
+                   ) -> tuple[str, bytes] | None:
+        """:meth:`feed` without the raw row, for a caller that makes the raw rows of many
+        frames at once (:meth:`raw_rows`): ``msg`` stamped ``t`` [s], log time ``lt``
+        [ns], ``t_text`` the stamp as JSON text (:func:`~.rows.stamp_texts`). Returns the
+        decoded row of an accepted frame of the contract as (topic, JSON bytes); every
+        other message the frame feeds is appended to :attr:`pending`, which the caller
+        empties."""
+        self._lt = lt
         if t >= self._next_scene:
             self._next_scene = t + self.scene_period_s
-            out.append(Out(tp.ROBOT, self._robot_scene(t), lt))
+            self.pending.append(Out(tp.ROBOT, self._robot_scene(t), lt))
         if msg.is_error_frame:
-            out.append(_log(t, LogLevel.Warning, "bus", "error frame"))
-            return out
+            self.pending.append(_log(t, LogLevel.Warning, "bus", "error frame"))
+            return None
         fid = msg.arbitration_id
         if fid in self._raw_ids and msg.is_extended_id == self._raw_extended:
             self._drive_frame(msg, t)
             self.adapter.on_raw(msg, t)
-        elif not msg.is_extended_id and not msg.is_remote_frame:
-            route = self._routes.get(fid)
-            frame = route[0](msg) if route is not None else None
-            if frame is None:       # not accepted at once: the receiver's full path
-                self._contract_frame(msg, t)
-                return out
-            _, handler, topic, row = route
-            if row is not None:
-                out.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx), lt)))
-            elif topic is not None:
-                out.append(Out(topic, decoded_frame(self._messages[fid][0], msg, t, "ok"), lt))
+            return None
+        if msg.is_extended_id or msg.is_remote_frame:
+            return None
+        route = self._routes.get(fid)
+        frame = route[0](msg) if route is not None else None
+        if frame is None:       # not accepted at once: the receiver's full path
+            self._contract_frame(msg, t)
+            return None
+        _, handler, topic, row = route
+        if row is not None:
+            decoded = (topic, row(t_text, msg.data, frame, msg.is_rx))
+            if handler is not None:
+                handler(frame, t)
+            return decoded
+        if topic is not None:
+            self.pending.append(Out(topic, decoded_frame(self._messages[fid][0], msg, t, "ok"), lt))
+        if handler is not None:
             handler(frame, t)
-        return out
+        return None
+
+    def raw_rows(self, frames: Sequence[Any], t_texts: Sequence[str]) -> list[bytes]:
+        """The ``/can/raw`` rows of ``frames`` (what :meth:`feed` makes one at a time),
+        their stamps as JSON text ``t_texts``."""
+        return self._raw.rows(frames, t_texts)
 
     def _robot_scene(self, t: float) -> Any:
         entities = robot_entities(t, self.geometry, tp.SHELL, tp.PENDULUM, "")
@@ -248,14 +279,17 @@ class BusChannels:
             integrity = exc.reason.value
             self._rejected(msg.arbitration_id, integrity, t, entry)
             if entry is not None:
-                self._pending.append(Out(entry[1], decoded_frame(entry[0], msg, t, integrity),
+                self.pending.append(Out(entry[1], decoded_frame(entry[0], msg, t, integrity),
                                          self._lt))
             return
         if entry is not None:
             message, topic, row = entry
-            self._pending.append(_new(Out, (topic, row(t, msg.data, frame, msg.is_rx) if row
+            self.pending.append(_new(Out, (topic, row(repr(float(t)), msg.data, frame,
+                                                      msg.is_rx) if row
                                             else decoded_frame(message, msg, t, "ok"), self._lt)))
-        self._handlers.get(type(frame), self._on_frame)(frame, t)
+        handler = self._handlers.get(type(frame), self._on_frame)
+        if handler is not None:
+            handler(frame, t)
 
     def _rejected(self, fid: int, reason: str, t: float, entry: Any) -> None:
         if entry is None and reason == cp.RejectReason.UNKNOWN_ID.value:
@@ -265,11 +299,12 @@ class BusChannels:
             return
         self._rejected_at[key] = t
         name = entry[0].name if entry else f"0x{fid:03X}"
-        self._pending.append(_log(t, LogLevel.Warning, "receiver",
+        self.pending.append(_log(t, LogLevel.Warning, "receiver",
                                   f"{name} rejected: {reason}"))
 
     def _dispatch(self) -> dict[type, Any]:
-        """Frame type -> what its accepted frames feed (other types: the drive adapter)."""
+        """Frame type -> what its accepted frames feed (None: nothing but their own
+        channel; other types: the drive adapter)."""
         motor = {node: j for j, node in enumerate(self.bus.motors)}
 
         def torque(frame: cp.TorqueCmd, t: float) -> None:
@@ -279,29 +314,45 @@ class BusChannels:
             self._motor_status(frame, t)
             self.adapter.on_frame(frame, t)
 
-        return {cp.TorqueCmd: torque, cp.ControllerStatus: self._status,
-                cp.EStop: self._estop, cp.ArmCmd: self._arm, cp.PositionFix: self._fix,
-                cp.MotorStatus: motor_status}
+        handlers = {cp.TorqueCmd: torque, cp.ControllerStatus: self._status,
+                    cp.EStop: self._estop, cp.ArmCmd: self._arm, cp.PositionFix: self._fix,
+                    cp.MotorStatus: motor_status}
+        contract_joints = self.adapter.contract_joints
+        if contract_joints is not None:
+            # the contract's motor controllers: of the frames left, only the encoders feed
+            # the joints (what the panel's on_frame does with them, without its type
+            # tests); the other types feed nothing
+            joint = dict(contract_joints)
+
+            def encoder(frame: cp.Encoder, t: float) -> None:
+                j = joint.get(frame.node)
+                if j is not None:
+                    self.joint_angle(j, frame.angle_rad, t)
+
+            handlers[cp.Encoder] = encoder
+            handlers.update({kind: None for kind in cp.FRAME_TYPES.values()
+                             if kind not in handlers})
+        return handlers
 
     def _estop(self, frame: cp.EStop, t: float) -> None:
         who = "controller" if frame.node == self.bus.controller else f"node {frame.node}"
-        self._pending.append(_log(t, LogLevel.Error, "bus",
+        self.pending.append(_log(t, LogLevel.Error, "bus",
                                   f"E-stop from {who}: {frame.reason.name}"))
 
     def _arm(self, frame: cp.ArmCmd, t: float) -> None:
         target = "the controller" if frame.node == self.bus.controller else f"node {frame.node}"
-        self._pending.append(_log(t, LogLevel.Info, "operator",
+        self.pending.append(_log(t, LogLevel.Info, "operator",
                                   f"{frame.command.name} to {target}"))
 
     def _fix(self, frame: cp.PositionFix, t: float) -> None:
         n, self._fixes = self._fixes, self._fixes + 1
-        self._pending.append(Out(tp.FIXES, scene([fix_entity(
+        self.pending.append(Out(tp.FIXES, scene([fix_entity(
             t, n % _FIXES_KEPT, frame.x_m, frame.y_m, cp.fix_std_m(frame.quality))]), ns(t)))
 
     def _status(self, frame: cp.ControllerStatus, t: float) -> None:
         fault = fault_text(frame.fault_reason, frame.fault_detail)
         now = (frame.state, fault, bool(frame.degraded))
-        self._pending.append(Out(tp.CONTROLLER, {
+        self.pending.append(Out(tp.CONTROLLER, {
             "t": t, "state": frame.state.name, "state_code": int(frame.state),
             "running": frame.state == cp.ControllerState.RUNNING, "fault": fault,
             "degraded": bool(frame.degraded), "overruns": int(frame.overruns),
@@ -310,9 +361,9 @@ class BusChannels:
         if before is None or before[:2] != now[:2]:
             level = LogLevel.Error if frame.state in _FAULTED else LogLevel.Info
             text = f"controller {frame.state.name}" + (f": {fault}" if fault else "")
-            self._pending.append(_log(t, level, "controller", text))
+            self.pending.append(_log(t, level, "controller", text))
         if before is not None and before[2] != now[2]:
-            self._pending.append(_log(t, LogLevel.Warning if now[2] else LogLevel.Info,
+            self.pending.append(_log(t, LogLevel.Warning if now[2] else LogLevel.Info,
                                       "estimator", "position estimate degraded (no fixes)"
                                       if now[2] else "position estimate fused again"))
 
@@ -324,13 +375,13 @@ class BusChannels:
             faulted = frame.state in (cp.MotorState.FAULT, cp.MotorState.ESTOP)
             text = f"motor node {frame.node} {frame.state.name}" + (
                 f": {frame.fault.name}" if frame.fault != cp.MotorFault.NONE else "")
-            self._pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info,
+            self.pending.append(_log(t, LogLevel.Error if faulted else LogLevel.Info,
                                       "motors", text))
 
     def _drive_frame(self, msg: can.Message, t: float) -> None:
         if msg.is_remote_frame or self._drive_channels is None:
             return
-        self._pending.extend(self._drive_channels.rows(msg, t))
+        self.pending.extend(self._drive_channels.rows(msg, t))
 
 
 def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
@@ -343,6 +394,11 @@ def _roles(default: cp.BusConfig, bus: cp.BusConfig) -> dict[int, int]:
 def finite_or_none(value: float) -> float | None:
     """JSON has no NaN: a value not known yet is null."""
     return float(value) if math.isfinite(value) else None
+
+
+def _json(value: float) -> str:
+    """:func:`_num` as JSON text (``repr``, as the JSON encoder writes a float)."""
+    return repr(float(value)) if math.isfinite(value) else "null"
 
 
 def decoded_frame(message: cantools.database.can.Message, msg: can.Message, t: float,

@@ -98,6 +98,9 @@ class DriveAdapter(ABC):
     #: (:class:`firmware_py.foxglove.convert.DriveChannels`, built with the panel); None:
     #: none beyond the joints
     foxglove: str | None = None
+    #: node -> joint, for a family whose joints are the contract's Encoder frames (the
+    #: Foxglove converter feeds those to the joints itself); None: the family's own frames
+    contract_joints: dict[int, int] | None = None
 
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         self.bus = bus

@@ -17,8 +17,9 @@ against ``hil-bench trace decode``'s own numpy decoder.
 
 from __future__ import annotations
 
+import itertools
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,9 +27,12 @@ from typing import Any
 import can
 import foxglove
 import numpy as np
+from foxglove.mcap import MCAPWriteOptions
 
+from firmware_py.foxglove import topics as tp
 from firmware_py.foxglove.convert import BusChannels
 from firmware_py.foxglove.robot import RobotStates
+from firmware_py.foxglove.rows import stamp_texts
 from firmware_py.foxglove.setup import Setup, geometry_of, load_setup
 from firmware_py.foxglove.sink import ChannelSink
 from hil_bench.foxglove.stream import trace_frames
@@ -105,7 +109,10 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
     context = foxglove.Context()
     path = Path(out)
     try:
-        writer = foxglove.open_mcap(path, allow_overwrite=True, context=context)
+        # zstd chunks compressed on the writing thread: helper threads only add their
+        # overhead to the CPU time on a machine whose cores are busy anyway
+        writer = foxglove.open_mcap(path, allow_overwrite=True, context=context,
+                                    writer_options=MCAPWriteOptions(compression_threads=0))
     except Exception as exc:  # the SDK raises its own error types for the file system
         raise OSError(f"cannot write {path}: {exc}") from exc
     sink = ChannelSink(context, channels.specs)
@@ -115,14 +122,31 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
     t_last = 0.0
     frames = 0
     try:
-        feed, write = channels.feed, sink.write
-        for frames, msg in enumerate(  # noqa: B007 - the count is the result's
-                trace_frames(trace) if isinstance(trace, Trace) else trace, start=1):
-            t_last = msg.timestamp
-            while k < n and st[k] <= t_last:
-                write(_sample(robot, samples, k))
-                k += 1
-            write(feed(msg))
+        write, log_of, counts, logs = sink.write, sink.log_of, sink.counts, sink.logs
+        feed, pending = channels.feed_frame, channels.pending
+        log_raw = log_of(tp.RAW)
+        for block in _blocks(trace_frames(trace) if isinstance(trace, Trace) else trace):
+            # the raw rows and log times of a block at once; the rest frame by frame, as
+            # the receiver's and the controller's state go
+            stamps = [m.timestamp for m in block]
+            texts = stamp_texts(stamps)
+            for msg, t, lt, text, raw in zip(block, stamps, _log_times(stamps), texts,
+                                             channels.raw_rows(block, texts), strict=True):
+                while k < n and st[k] <= t:
+                    write(_sample(robot, samples, k))
+                    k += 1
+                log_raw(raw, lt)
+                decoded = feed(msg, t, lt, text)
+                if decoded is not None:
+                    topic, row = decoded
+                    (logs.get(topic) or log_of(topic))(row, lt)
+                    counts[topic] += 1
+                if pending:
+                    write(pending)
+                    pending.clear()
+            frames += len(block)
+            counts[tp.RAW] += len(block)
+            t_last = stamps[-1]
         while k < n:
             write(_sample(robot, samples, k))
             t_last = max(t_last, st[k])
@@ -131,6 +155,19 @@ def export_mcap(trace: Trace | Iterable[can.Message], out: str | os.PathLike[str
     finally:
         writer.close()
     return ExportResult(path, frames, dict(sink.counts), n)
+
+
+def _blocks(frames: Iterable[Any], size: int = 4096) -> Iterator[list[Any]]:
+    """``frames`` in lists of ``size`` (the last one shorter)."""
+    it = iter(frames)
+    while block := list(itertools.islice(it, size)):
+        yield block
+
+
+def _log_times(stamps: list[float]) -> list[int]:
+    """:func:`~firmware_py.foxglove.convert.ns` of every stamp (the same rounding)."""
+    return np.maximum(np.rint(np.asarray(stamps, dtype=float) * 1e9), 0.0).astype(
+        np.int64).tolist()
 
 
 def _sample(robot: RobotStates, s: RobotSamples, k: int) -> list[Any]:

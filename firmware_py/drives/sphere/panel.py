@@ -22,6 +22,7 @@ class SpherePanel(DriveAdapter):
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         super().__init__(bus, drives, sink)
         self.joint_of = {node: j for j, node in enumerate(bus.motors)}
+        self.contract_joints = self.joint_of
         self.drives = [DriveState(f"motor {j} (node {n})") for j, n in enumerate(bus.motors)]
 
     def on_frame(self, frame: Any, t: float) -> None:
