@@ -32,6 +32,7 @@ from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.model.params import BallParams, HoopParams
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
 from hil_bench.emulator.localizer import LocalizerSimConfig
+from hil_bench.emulator.cubemars.config import CubeMarsEmulatorConfig
 from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
 from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
 from hil_bench.plant.effects import PlantEffects
@@ -113,6 +114,7 @@ class Scenario:
     drives: DrivesConfig | None = None
     odrive_emulator: ODriveEmulatorConfig | None = None
     moteus_emulator: MoteusEmulatorConfig | None = None
+    cubemars_emulator: CubeMarsEmulatorConfig | None = None
     localizer: LocalizerParams | None = None
     localizer_sim: LocalizerSimConfig | None = None
 

@@ -9,6 +9,7 @@ import sys
 from can_protocol.argtypes import number
 from can_protocol.budget import busload
 from can_protocol.ids import BusConfig
+from can_protocol.cubemars_budget import cubemars_busload
 from can_protocol.moteus_budget import moteus_busload
 from can_protocol.odrive_budget import lowest_standard_bitrate, odrive_busload
 
@@ -26,6 +27,12 @@ def _do_busload(args: argparse.Namespace) -> int:
     if args.drives == "moteus":
         result = moteus_busload(args.rate, args.schedule, args.bitrate,
                                 int(args.data_bitrate or 5_000_000), contract_fd=args.fd)
+    elif args.drives == "cubemars":
+        if args.fd:
+            print("can-protocol busload: error: MIT-mode drives are classic CAN (no --fd)",
+                  file=sys.stderr)
+            return 2
+        result = cubemars_busload(args.rate, args.schedule, args.bitrate)
     elif args.drives == "odrive":
         if args.fd:
             print("can-protocol busload: error: CANSimple drives are classic CAN (no --fd)",
@@ -64,7 +71,7 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="the CAN FD variant (same payloads, bit-rate switch)")
     parser.add_argument("--data-bitrate", type=_DATA_BITRATE, default=None,
                         help="CAN FD data-phase bit rate, from --bitrate to 2e7 (default 5e6)")
-    parser.add_argument("--drives", choices=("sphere", "odrive", "moteus"), default="sphere",
+    parser.add_argument("--drives", choices=("sphere", "odrive", "moteus", "cubemars"), default="sphere",
                         help="drive family on the bus (default sphere, the contract's)")
     parser.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
                         help="ODrive firmware line (with --drives odrive)")

@@ -40,7 +40,8 @@ __all__ = [
 
 # Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
 BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors",
-                                      "odrive_emulator", "moteus_emulator", "localizer_sim")
+                                      "odrive_emulator", "moteus_emulator",
+                                      "cubemars_emulator", "localizer_sim")
 
 
 @dataclass(frozen=True)

@@ -63,8 +63,10 @@ class DrivesConfig:
     heartbeat (0 = the family's default: 5 heartbeat periods, from heartbeat_period_s);
     heartbeat_period_s : the drives' configured heartbeat period [s];
     encoder_timeout_periods : encoder estimates (moteus: replies) older than this many
-    control periods are a missing stream; host_id : moteus only, the controller's own
-    source id on the bus (the destination of the servos' replies).
+    control periods are a missing stream; host_id : moteus, the controller's own
+    source id on the bus (the destination of the servos' replies); CubeMars, the drives'
+    master id (the id of their replies); actuator : CubeMars only, the AK model (its
+    MIT-mode ranges, ``can_protocol.cubemars.MODELS``).
     """
 
     kind: str = "sphere"
@@ -76,6 +78,7 @@ class DrivesConfig:
     heartbeat_timeout_s: float = 0.0
     encoder_timeout_periods: int = 3
     host_id: int = 0
+    actuator: str = "AK80-9"
 
     def __post_init__(self) -> None:
         nodes = [j.node for j in self.joints]

@@ -42,6 +42,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--moteus-fault", action="append", default=[], metavar="SPEC",
                    help="moteus drives: KIND:NODE[:START[:DURATION]] in plant time, "
                         "repeatable (e.g. motor_driver_fault:1:2.0; docs/drives.md)")
+    p.add_argument("--cubemars-fault", action="append", default=[], metavar="SPEC",
+                   help="CubeMars drives: KIND:NODE[:START[:DURATION]] in plant time, "
+                        "repeatable (e.g. over_temperature:10:2.0; docs/drives.md)")
     p.add_argument("--no-noise", dest="noise", action="store_false",
                    help="ideal sensors (quantised, no noise or bias)")
     p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
@@ -69,9 +72,11 @@ def _do_emulate(args: argparse.Namespace) -> int:
     from hil_bench.emulator.config import parse_fault_spec
     from hil_bench.emulator.factory import (
         emulator_receive_filters,
+        with_cubemars_faults,
         with_moteus_faults,
         with_odrive_faults,
     )
+    from hil_bench.emulator.cubemars.config import parse_cubemars_fault
     from hil_bench.emulator.moteus.config import parse_moteus_fault
     from hil_bench.emulator.odrive.config import parse_odrive_fault
     from hil_bench.hil.emulate import run_emulator
@@ -90,6 +95,9 @@ def _do_emulate(args: argparse.Namespace) -> int:
         if args.moteus_fault:
             scenario = with_moteus_faults(scenario, [parse_moteus_fault(s)
                                                      for s in args.moteus_fault])
+        if args.cubemars_fault:
+            scenario = with_cubemars_faults(scenario, [parse_cubemars_fault(s)
+                                                       for s in args.cubemars_fault])
         filters = emulator_receive_filters(scenario, getattr(scenario, "bus", None)
                                            or BusConfig()) \
             if args.kernel_filters else None

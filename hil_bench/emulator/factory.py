@@ -9,7 +9,7 @@ from firmware_py.config.typed import ConfigError
 from hil_bench.emulator.core import EmulatorCore, receive_filters
 
 __all__ = ["make_emulator", "emulator_receive_filters", "with_odrive_faults",
-           "with_moteus_faults"]
+           "with_moteus_faults", "with_cubemars_faults"]
 
 
 def make_emulator(scenario: Any, **kwargs: Any) -> EmulatorCore:
@@ -22,6 +22,9 @@ def make_emulator(scenario: Any, **kwargs: Any) -> EmulatorCore:
     if drives is not None and drives.kind == "moteus":
         from hil_bench.emulator.moteus.core import MoteusEmulatorCore
         return MoteusEmulatorCore(scenario, **kwargs)
+    if drives is not None and drives.kind == "cubemars":
+        from hil_bench.emulator.cubemars.core import CubeMarsEmulatorCore
+        return CubeMarsEmulatorCore(scenario, **kwargs)
     return EmulatorCore(scenario, **kwargs)
 
 
@@ -34,6 +37,9 @@ def emulator_receive_filters(scenario: Any, bus: Any) -> list[dict[str, int]]:
     if drives is not None and drives.kind == "moteus":
         from hil_bench.emulator.moteus.core import moteus_receive_filters
         return moteus_receive_filters(scenario)
+    if drives is not None and drives.kind == "cubemars":
+        from hil_bench.emulator.cubemars.core import cubemars_receive_filters
+        return cubemars_receive_filters(scenario)
     return receive_filters(bus)
 
 
@@ -62,3 +68,10 @@ def with_moteus_faults(scenario: Any, faults: list[Any]) -> Any:
     from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
     return _with_drive_faults(scenario, faults, "moteus", "moteus_emulator",
                               MoteusEmulatorConfig(), "--moteus-fault", "moteus servos")
+
+
+def with_cubemars_faults(scenario: Any, faults: list[Any]) -> Any:
+    """``scenario`` with ``faults`` added to ``[cubemars_emulator] faults``."""
+    from hil_bench.emulator.cubemars.config import CubeMarsEmulatorConfig
+    return _with_drive_faults(scenario, faults, "cubemars", "cubemars_emulator",
+                              CubeMarsEmulatorConfig(), "--cubemars-fault", "CubeMars drives")
