@@ -34,7 +34,7 @@ __all__ = [
     "Ranges", "MODELS", "ERROR_NAMES", "ENTER_MOTOR_MODE", "EXIT_MOTOR_MODE", "SET_ZERO",
     "SPECIAL", "Command", "Reply", "float_to_uint", "uint_to_float", "pack_command",
     "unpack_command", "pack_reply", "unpack_reply", "TorqueCommand", "error_name",
-    "message", "wrap_position", "KP_MAX", "KD_MAX",
+    "message", "wrap_position", "KP_MAX", "KD_MAX", "Unwrap",
 ]
 
 KP_MAX = 500.0
@@ -194,6 +194,30 @@ def wrap_position(position: float, p_max: float) -> float:
     (a period of ``2 p_max``)."""
     span = 2.0 * p_max
     return (position + p_max) % span - p_max
+
+
+class Unwrap:
+    """The multi-turn position [rad] from the replies' wrapped ones: a step of more than
+    half the range between two replies is the position passing ``+-p_max`` (at the
+    drives' velocity limits a period moves the shaft far less than that)."""
+
+    __slots__ = ("span", "raw", "wraps")
+
+    def __init__(self, p_max: float) -> None:
+        self.span = 2.0 * p_max
+        self.raw: float | None = None
+        self.wraps = 0
+
+    def __call__(self, position: float) -> float:
+        prev = self.raw
+        if prev is not None:
+            step = position - prev
+            if step > 0.5 * self.span:
+                self.wraps -= 1
+            elif step < -0.5 * self.span:
+                self.wraps += 1
+        self.raw = position
+        return position + self.wraps * self.span
 
 
 def message(arbitration_id: int, data: bytes, *, timestamp: float = 0.0) -> can.Message:

@@ -31,8 +31,8 @@ from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.model.params import BallParams, HoopParams
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
-from hil_bench.emulator.localizer import LocalizerSimConfig
 from hil_bench.emulator.cubemars.config import CubeMarsEmulatorConfig
+from hil_bench.emulator.localizer import LocalizerSimConfig
 from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
 from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
 from hil_bench.plant.effects import PlantEffects

@@ -8,8 +8,8 @@ import sys
 
 from can_protocol.argtypes import number
 from can_protocol.budget import busload
-from can_protocol.ids import BusConfig
 from can_protocol.cubemars_budget import cubemars_busload
+from can_protocol.ids import BusConfig
 from can_protocol.moteus_budget import moteus_busload
 from can_protocol.odrive_budget import lowest_standard_bitrate, odrive_busload
 
@@ -71,7 +71,8 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
                         help="the CAN FD variant (same payloads, bit-rate switch)")
     parser.add_argument("--data-bitrate", type=_DATA_BITRATE, default=None,
                         help="CAN FD data-phase bit rate, from --bitrate to 2e7 (default 5e6)")
-    parser.add_argument("--drives", choices=("sphere", "odrive", "moteus", "cubemars"), default="sphere",
+    parser.add_argument("--drives", choices=("sphere", "odrive", "moteus", "cubemars"),
+                        default="sphere",
                         help="drive family on the bus (default sphere, the contract's)")
     parser.add_argument("--firmware", choices=("0.6", "0.5"), default="0.6",
                         help="ODrive firmware line (with --drives odrive)")

@@ -50,9 +50,8 @@ class _Drive:
     j: int
     to_joint: float                 # joint rad per output-shaft rad, with the direction
     zero: float                     # output-shaft position at joint angle 0 [rad]
+    unwrap: cm.Unwrap
     seen: float = -math.inf
-    raw: float | None = None        # the last reply's position (wrapped) [rad]
-    wraps: int = 0
     error: int = 0
     confirmed: bool = False
 
@@ -98,8 +97,8 @@ class CubeMarsDrives(DriveFamily):
         self.check_config(drives, config)
         rt = getattr(config, "runtime", None) or RuntimeConfig()
         self.ranges = cm.MODELS[drives.actuator]
-        self.span = 2.0 * self.ranges.p_max
-        self.units = [_Drive(jd, j, jd.direction / jd.gear_ratio, _TWO_PI * jd.zero_offset_turns)
+        self.units = [_Drive(jd, j, jd.direction / jd.gear_ratio,
+                             _TWO_PI * jd.zero_offset_turns, cm.Unwrap(self.ranges.p_max))
                       for j, jd in enumerate(drives.joints)]
         self.by_id = {u.joint.node: u for u in self.units}
         self.raw_ids = frozenset((drives.host_id,))
@@ -118,19 +117,9 @@ class CubeMarsDrives(DriveFamily):
         if u is None:
             return                      # another drive answering on this master id
         rep = self._unpack(data, self.ranges)
-        pos = rep.position
-        prev = u.raw
-        if prev is not None:
-            # a step of more than half the range is the position passing +-p_max
-            step = pos - prev
-            if step > 0.5 * self.span:
-                u.wraps -= 1
-            elif step < -0.5 * self.span:
-                u.wraps += 1
-        u.raw = pos
         k = u.to_joint
-        self.host.joint_sample(u.j, k * (pos + u.wraps * self.span - u.zero),
-                               k * rep.velocity, now)
+        self.host.joint_sample(u.j, k * (u.unwrap(rep.position) - u.zero), k * rep.velocity,
+                               now)
         u.seen = now
         error = rep.error or 0
         u.error = error

@@ -9,6 +9,7 @@ subclass and one entry in :data:`ADAPTERS`. Pure: times come in as arguments.
 
 from __future__ import annotations
 
+import importlib
 import math
 import struct
 from abc import ABC, abstractmethod
@@ -295,8 +296,10 @@ def _moteus_command(data: bytes) -> tuple[str, float]:
     return (f"mode {mo.mode_name(int(mode))}" if mode is not None else "other"), ff
 
 
-ADAPTERS: dict[str, type[DriveAdapter]] = {"sphere": SphereDrives, "odrive": ODriveDrives,
-                                           "moteus": MoteusDrives}
+#: family -> adapter class, or ``"module:Class"`` of one imported when chosen
+ADAPTERS: dict[str, type[DriveAdapter] | str] = {
+    "sphere": SphereDrives, "odrive": ODriveDrives, "moteus": MoteusDrives,
+    "cubemars": "firmware_py.monitor.cubemars:CubeMarsDrives"}
 
 
 def make_adapter(bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink
@@ -305,4 +308,8 @@ def make_adapter(bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink
     kind = drives.kind if drives is not None else "sphere"
     if kind not in ADAPTERS:
         raise ValueError(f"drives.kind {kind!r} has no drive panel; known: {sorted(ADAPTERS)}")
-    return ADAPTERS[kind](bus, drives, sink)
+    cls = ADAPTERS[kind]
+    if isinstance(cls, str):
+        module, _, name = cls.partition(":")
+        cls = getattr(importlib.import_module(module), name)
+    return cls(bus, drives, sink)

@@ -70,8 +70,8 @@ def streams_table(s: Snapshot, lines: int = 16) -> Text:
 
 
 def drives_table(s: Snapshot) -> Text:
-    if s.drives_family == "moteus":
-        return _moteus_table(s)
+    if s.drives_family in ("moteus", "cubemars"):
+        return _servo_table(s)
     t = Text()
     t.append(f"{'drive (' + s.drives_family + ')':<18}{'state':<22}{'torque':>8}{'current':>8}"
              f"{'bus V':>6}{'age':>8}\n", "bold")
@@ -84,12 +84,12 @@ def drives_table(s: Snapshot) -> Text:
     return t
 
 
-def _moteus_table(s: Snapshot) -> Text:
-    """moteus servos: mode, motor-side torque / position / velocity, age; the fault code
-    by name and the last command sent to the servo."""
+def _servo_table(s: Snapshot) -> Text:
+    """Drives that report position and velocity (moteus, CubeMars): mode, the drive's own
+    torque / position / velocity, age; the fault by name and the last command sent."""
     t = Text()
-    t.append(f"{'drive (moteus)':<18}{'mode':<22}{'torque':>8}{'pos rev':>9}{'vel rev/s':>10}"
-             f"{'age':>8}\n", "bold")
+    t.append(f"{'drive (' + s.drives_family + ')':<18}{'mode':<22}{'torque':>8}{'pos rev':>9}"
+             f"{'vel rev/s':>10}{'age':>8}\n", "bold")
     for d in s.drives:
         t.append(f"{d.name:<18}")
         t.append(f"{d.state:<22}", "bold white on red" if d.faulted else "")

@@ -70,13 +70,13 @@ def _do_emulate(args: argparse.Namespace) -> int:
     from firmware_py.config.typed import ConfigError
     from hil_bench.buses import BusSpecError, bus_error_text, make_bus
     from hil_bench.emulator.config import parse_fault_spec
+    from hil_bench.emulator.cubemars.config import parse_cubemars_fault
     from hil_bench.emulator.factory import (
         emulator_receive_filters,
         with_cubemars_faults,
         with_moteus_faults,
         with_odrive_faults,
     )
-    from hil_bench.emulator.cubemars.config import parse_cubemars_fault
     from hil_bench.emulator.moteus.config import parse_moteus_fault
     from hil_bench.emulator.odrive.config import parse_odrive_fault
     from hil_bench.hil.emulate import run_emulator
