@@ -26,7 +26,7 @@ FAMILIES: dict[str, str] = {
     "sphere": "firmware_py.drives.sphere:SphereDrives",
     "odrive": "firmware_py.drives.odrive:ODriveDrives",
     "moteus": "firmware_py.drives.moteus:MoteusDrives",
-    "cubemars": "firmware_py.drives.cubemars:CubeMarsDrives",
+    "cubemars": "firmware_py.drives.cubemars.family:CubeMarsDrives",
 }
 
 

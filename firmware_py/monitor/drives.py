@@ -299,7 +299,7 @@ def _moteus_command(data: bytes) -> tuple[str, float]:
 #: family -> adapter class, or ``"module:Class"`` of one imported when chosen
 ADAPTERS: dict[str, type[DriveAdapter] | str] = {
     "sphere": SphereDrives, "odrive": ODriveDrives, "moteus": MoteusDrives,
-    "cubemars": "firmware_py.monitor.cubemars:CubeMarsDrives"}
+    "cubemars": "firmware_py.drives.cubemars.panel:CubeMarsDrives"}
 
 
 def make_adapter(bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink

@@ -13,7 +13,7 @@ import can_protocol.cubemars as cm
 from firmware_py.config.drives import DrivesConfig, JointDrive
 from firmware_py.config.typed import ConfigError
 from firmware_py.drives import family_class
-from firmware_py.drives.cubemars import CubeMarsDrives
+from firmware_py.drives.cubemars.family import CubeMarsDrives
 from firmware_py.runtime.intake import receive_filters
 from tests.drives.cubemars_helpers import AK80_9, NODES, T, cubemars_scenario
 
