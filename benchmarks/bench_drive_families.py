@@ -2,8 +2,8 @@
 
 The lock-step run of ``hil-bench demo`` (``run_hil`` with sensor noise, seed 1, the
 scenario's whole duration unless ``--seconds``) for each drive family's demo scenario:
-native (``hil_demo.toml``), ODrive (``hil_demo_odrive.toml``) and moteus
-(``hil_demo_moteus.toml``), alternated ``--rounds`` times in one process so that machine
+native (``hil_demo.toml``), ODrive (``hil_demo_odrive.toml``), moteus
+(``hil_demo_moteus.toml``) and CubeMars (``hil_demo_cubemars.toml``), alternated ``--rounds`` times in one process so that machine
 load hits them alike. Per run: the demo's ``realtime_factor`` (simulated seconds per wall
 second) and ``realtime_factor_cpu`` (per CPU second of this process); per round, each
 family's factors over the native one's of the same round, and at the end the median of
@@ -26,7 +26,8 @@ from hil_bench.scenario import load_scenario
 _SCENARIOS = Path(__file__).resolve().parents[1] / "hil_bench" / "scenarios"
 FAMILIES = {"native": _SCENARIOS / "hil_demo.toml",
             "odrive": _SCENARIOS / "hil_demo_odrive.toml",
-            "moteus": _SCENARIOS / "hil_demo_moteus.toml"}
+            "moteus": _SCENARIOS / "hil_demo_moteus.toml",
+            "cubemars": _SCENARIOS / "hil_demo_cubemars.toml"}
 
 
 def main() -> None:
