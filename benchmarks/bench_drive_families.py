@@ -3,13 +3,14 @@
 The lock-step run of ``hil-bench demo`` (``run_hil`` with sensor noise, seed 1, the
 scenario's whole duration unless ``--seconds``) for each drive family's demo scenario:
 native (``hil_demo.toml``), ODrive (``hil_demo_odrive.toml``), moteus
-(``hil_demo_moteus.toml``) and CubeMars (``hil_demo_cubemars.toml``), alternated ``--rounds`` times in one process so that machine
-load hits them alike. Per run: the demo's ``realtime_factor`` (simulated seconds per wall
-second) and ``realtime_factor_cpu`` (per CPU second of this process); per round, each
-family's factors over the native one's of the same round, and at the end the median of
-those ratios and the ratio of each family's best round to native's best (the rounds
-least slowed by other load). The goal: every family at least 2/3 of native. Read the
-ratios, not the digits, on a shared machine.
+(``hil_demo_moteus.toml``) and CubeMars (``hil_demo_cubemars.toml``), alternated
+``--rounds`` times in one process so that machine load hits them alike. Per run: the
+demo's ``realtime_factor`` (simulated seconds per wall second) and
+``realtime_factor_cpu`` (per CPU second of this process); per round, each family's
+factors over the native one's of the same round, and at the end the median of those
+ratios and the ratio of each family's best round to native's best (the rounds least
+slowed by other load). The goal: every family at least 2/3 of native. Read the ratios,
+not the digits, on a shared machine.
 Usage: ``python benchmarks/bench_drive_families.py [--rounds 3] [--seconds S]``.
 """
 

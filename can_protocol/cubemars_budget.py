@@ -11,6 +11,7 @@ replies. The drives send nothing of their own accord.
 
 from __future__ import annotations
 
+import argparse
 from typing import Any, Literal
 
 from can_protocol.budget import BUDGET, EVENT_ALLOWANCE_HZ, FIXED_RATE_HZ, classic_frame_bits
@@ -18,7 +19,7 @@ from can_protocol.codecs import CODECS
 from can_protocol.ids import Function
 from can_protocol.odrive_budget import lowest_standard_bitrate
 
-__all__ = ["cubemars_busload"]
+__all__ = ["cubemars_busload", "SCHEDULE"]
 
 _DLC = 8
 
@@ -71,3 +72,19 @@ def cubemars_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hi
         "lowest_standard_bitrate": lowest_standard_bitrate(busy * bitrate),
         "frames": frames,
     }
+
+
+class CubeMarsSchedule:
+    """``can-protocol busload --drives cubemars``
+    (:class:`can_protocol.families.BusLoadSchedule`)."""
+
+    def add_arguments(self, group: argparse._ArgumentGroup) -> None:
+        return None
+
+    def busload(self, args: argparse.Namespace) -> dict[str, Any]:
+        if args.fd:
+            raise ValueError("MIT-mode drives are classic CAN (no --fd)")
+        return cubemars_busload(args.rate, args.schedule, args.bitrate)
+
+
+SCHEDULE = CubeMarsSchedule()

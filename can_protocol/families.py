@@ -113,6 +113,8 @@ BUILTIN: dict[str, FamilyEntry] = {e.name: e for e in (
              "can_protocol.odrive_budget:SCHEDULE"),
     _builtin("moteus", "MoteusDrives", "MoteusEmulatedDrives",
              "can_protocol.moteus_budget:SCHEDULE", fd=True),
+    _builtin("cubemars", "CubeMarsDrives", "CubeMarsEmulatedDrives",
+             "can_protocol.cubemars_budget:SCHEDULE"),
 )}
 
 _registered: dict[str, FamilyEntry] = {}

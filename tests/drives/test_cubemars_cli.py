@@ -35,13 +35,13 @@ def test_cubemars_processes_match_the_in_process_run(tmp_path: Path) -> None:
 
 
 def test_emulate_cubemars_fault_option() -> None:
-    from hil_bench.emulator.cubemars.config import parse_cubemars_fault
-    from hil_bench.emulator.factory import with_cubemars_faults, with_moteus_faults
-    sc = with_cubemars_faults(load_scenario(SCENARIO),
-                              [parse_cubemars_fault("encoder_fault:11:1.5:0.2")])
+    from hil_bench.emulator.cubemars.config import CubeMarsFault
+    from hil_bench.emulator.factory import with_drive_faults
+    sc = with_drive_faults(load_scenario(SCENARIO), "cubemars",
+                           [CubeMarsFault.parse("encoder_fault:11:1.5:0.2", "--cubemars-fault")])
     f = sc.cubemars_emulator.faults[-1]
     assert (f.kind, f.node, f.start_s, f.duration_s) == ("encoder_fault", 11, 1.5, 0.2)
     with pytest.raises(ConfigError, match="KIND"):
-        parse_cubemars_fault("brownout:11")
-    with pytest.raises(ConfigError, match="not moteus servos"):
-        with_moteus_faults(sc, [])
+        CubeMarsFault.parse("brownout:11", "--cubemars-fault")
+    with pytest.raises(ConfigError, match="not moteus"):
+        with_drive_faults(sc, "moteus", [])

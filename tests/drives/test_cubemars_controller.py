@@ -10,14 +10,15 @@ import pytest
 
 import can_protocol as cp
 import can_protocol.cubemars as cm
-from firmware_py.config.drives import DrivesConfig, JointDrive
+from firmware_py.config.drives import JointDrive
 from firmware_py.config.typed import ConfigError
 from firmware_py.drives import family_class
+from firmware_py.drives.cubemars.config import CubeMarsDrivesConfig
 from firmware_py.drives.cubemars.family import CubeMarsDrives
 from firmware_py.runtime.intake import receive_filters
 from tests.drives.cubemars_helpers import AK80_9, NODES, T, cubemars_scenario
 
-DRIVES = DrivesConfig(kind="cubemars", host_id=0, joints=(
+DRIVES = CubeMarsDrivesConfig(host_id=0, joints=(
     JointDrive(node=10, gear_ratio=1.0, direction=1, zero_offset_turns=1.98,
                torque_limit_nm=2.5),
     JointDrive(node=11, gear_ratio=2.0, direction=-1, zero_offset_turns=0.0,
@@ -40,7 +41,7 @@ class Host:
         self.state = "fault"
 
 
-def _family(drives: DrivesConfig = DRIVES) -> tuple[CubeMarsDrives, Host]:
+def _family(drives: CubeMarsDrivesConfig = DRIVES) -> tuple[CubeMarsDrives, Host]:
     host = Host()
     config = cubemars_scenario().controller
     return CubeMarsDrives(drives, config, host), host

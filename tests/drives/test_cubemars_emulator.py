@@ -60,7 +60,7 @@ def test_wrapped_position_and_quantised_velocity() -> None:
 
 def test_motor_mode_commands_and_torque_limit() -> None:
     emu = _emu({"cubemars_emulator": {"current_lag_s": 0.0, "torque_limit_nm": 3.0}})
-    d = emu.by_node[10]
+    d = emu.drives.by_node[10]
     _send(emu, 10, cm.TorqueCommand(AK80_9).data(1.0), 0.0)
     assert not d.motor_mode and d.command.torque == 0.0    # ignored out of motor mode
     _send(emu, 10, cm.ENTER_MOTOR_MODE, 0.0)
@@ -80,7 +80,7 @@ def test_motor_mode_commands_and_torque_limit() -> None:
 
 def test_can_timeout_leaves_motor_mode() -> None:
     emu = _emu()
-    d = emu.by_node[11]
+    d = emu.drives.by_node[11]
     _send(emu, 11, cm.ENTER_MOTOR_MODE, 0.0)
     emu.advance(0.04)
     assert d.motor_mode
@@ -90,7 +90,7 @@ def test_can_timeout_leaves_motor_mode() -> None:
     none = _emu({"cubemars_emulator": {"can_timeout_s": 0.0}})
     _send(none, 11, cm.ENTER_MOTOR_MODE, 0.0)
     none.advance(1.0)
-    assert none.by_node[11].motor_mode                      # older firmware: no timeout
+    assert none.drives.by_node[11].motor_mode                      # older firmware: no timeout
 
 
 def test_set_zero_and_its_silence() -> None:
@@ -115,12 +115,12 @@ def test_error_injection_is_in_the_replies() -> None:
     (r,) = _replies(emu, 0.004)
     rep = cm.unpack_reply(bytes(r.data), AK80_9)
     assert (rep.motor_id, rep.error, rep.temperature) == (11, 1, 90)
-    assert not emu.by_node[11].motor_mode
+    assert not emu.drives.by_node[11].motor_mode
 
 
 def test_receive_filters_are_the_drives_and_the_controllers_frames() -> None:
     sc = cubemars_scenario()
-    ids = [f["can_id"] for f in emulator_receive_filters(sc, sc.bus)]
+    ids = [f["can_id"] for f in emulator_receive_filters(sc)]
     assert 10 in ids and 11 in ids and MASTER not in ids
     assert all(f["can_mask"] == 0x7FF and not f["extended"]
-               for f in emulator_receive_filters(sc, sc.bus))
+               for f in emulator_receive_filters(sc))

@@ -35,7 +35,7 @@ def test_injected_fault_zero_torque_and_motor_mode_exited(kind, reason):
     assert res.final_state == "fault"
     assert res.fault_reason == reason
     emu = res.emulator
-    t_inject = emu.injected_at[10]
+    t_inject = emu.drives.injected_at[10]
     assert t_inject == pytest.approx(emu.t_release + T_FAULT, abs=T)
     mine = [(t, r) for t, r in replies(res.frames) if r.motor_id == 10]
     if kind in ("reply_stop", "command_loss"):
@@ -49,11 +49,11 @@ def test_injected_fault_zero_torque_and_motor_mode_exited(kind, reason):
     assert sorted(exits) == [10, 11]
     assert max(exits.values()) - t_detect <= 3 * T + 1e-9, (exits, t_detect)
     # both drives out of motor mode, no torque at either
-    assert not any(d.motor_mode for d in emu.units)
-    assert all(d.torque == 0.0 for d in emu.units)
-    healthy = emu.by_node[11]
+    assert not any(d.motor_mode for d in emu.drives.units)
+    assert all(d.torque == 0.0 for d in emu.drives.units)
+    healthy = emu.drives.by_node[11]
     assert healthy.exited_at - t_detect <= 3 * T + 1e-9
-    faulted = emu.by_node[10]
+    faulted = emu.drives.by_node[10]
     if kind == "command_loss":
         # the exit frame is lost too: the drive's own CAN timeout ends its torque
         assert faulted.tripped_at - t_inject <= sc.cubemars_emulator.can_timeout_s + T + 1e-9
@@ -71,7 +71,7 @@ def test_an_error_that_ends_lets_the_drive_enter_motor_mode_again():
     sc = cubemars_scenario({"cubemars_emulator": {"faults": [
         {"kind": "under_voltage", "node": 11, "start_s": 0.1, "duration_s": 0.05}]}})
     res = run_hil(sc, duration_s=0.3)
-    drive = res.emulator.by_node[11]
+    drive = res.emulator.drives.by_node[11]
     assert res.fault_reason == "drive_fault:11:UNDER_VOLTAGE"
     assert drive.error == 0 and not drive.motor_mode
     drive.take(cm.ENTER_MOTOR_MODE, 1.0)
@@ -87,7 +87,7 @@ def test_killed_controller_drives_leave_motor_mode_by_their_can_timeout():
     res = run_hil(sc, duration_s=0.8, kill_controller_at=0.4)
     t_kill = res.emulator.t_release + 0.4
     timeout = sc.cubemars_emulator.can_timeout_s
-    for d, (last, tripped) in zip(res.emulator.units, res.watchdog, strict=True):
+    for d, (last, tripped) in zip(res.emulator.drives.units, res.watchdog, strict=True):
         assert not d.motor_mode and d.torque == 0.0
         assert tripped is not None
         assert tripped - t_kill <= timeout + T + 1e-9

@@ -10,12 +10,13 @@ import can
 import pytest
 
 import can_protocol.cubemars as cm
-from firmware_py.config.drives import DrivesConfig, JointDrive
+from firmware_py.config.drives import JointDrive
+from firmware_py.drives.cubemars.config import CubeMarsDrivesConfig
 from firmware_py.monitor import render
 from firmware_py.monitor.model import BusModel
 
 AK80_9 = cm.MODELS["AK80-9"]
-DRIVES = DrivesConfig(kind="cubemars", host_id=0, joints=(
+DRIVES = CubeMarsDrivesConfig(host_id=0, joints=(
     JointDrive(node=10, gear_ratio=1.0, direction=1, zero_offset_turns=1.98),
     JointDrive(node=11, gear_ratio=2.0, direction=-1)))
 
@@ -88,4 +89,4 @@ def test_other_ids_and_bad_replies() -> None:
     m.feed(can.Message(arbitration_id=10, is_extended_id=True, data=bytes(8)), wall=0.0)
     assert m.other_ids == 1                          # a 29-bit id is not the drives'
     with pytest.raises(ValueError, match="needs the \\[drives\\] table"):
-        BusModel(drives=DrivesConfig(kind="cubemars"))
+        BusModel(drives=CubeMarsDrivesConfig())

@@ -31,10 +31,11 @@ import can
 
 import can_protocol as cp
 import can_protocol.cubemars as cm
-from firmware_py.config.drives import DrivesConfig, JointDrive
+from firmware_py.config.drives import JointDrive
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.typed import ConfigError
-from firmware_py.drives.base import CommandFrame, DriveFamily, check_two_joints
+from firmware_py.drives.base import CommandFrame, DriveFamily, DriveHost, check_two_joints
+from firmware_py.drives.cubemars.config import CubeMarsDrivesConfig
 
 __all__ = ["CubeMarsDrives", "check_cubemars_ids"]
 
@@ -56,19 +57,10 @@ class _Drive:
     confirmed: bool = False
 
 
-def check_cubemars_ids(drives: DrivesConfig, bus: cp.BusConfig) -> None:
-    """ConfigError unless the actuator model is known, the motor ids are in 1..127 and
-    differ from the master id, and none of these ids is one the sphere contract uses
-    for the controller, the IMU or the bench (the contract's motor frames are unused)."""
-    if drives.actuator not in cm.MODELS:
-        raise ConfigError(f"drives.actuator: {drives.actuator!r} is not one of "
-                          f"{sorted(cm.MODELS)}")
+def check_cubemars_ids(drives: CubeMarsDrivesConfig, bus: cp.BusConfig) -> None:
+    """ConfigError if a motor id or the master id is one the sphere contract uses for the
+    controller, the IMU or the bench (the contract's motor frames are unused)."""
     nodes = [j.node for j in drives.joints]
-    if not all(1 <= n <= 0x7F for n in nodes):
-        raise ConfigError(f"drives.joints: CubeMars motor ids must be in 1..127, got {nodes!r}")
-    if not 0 <= drives.host_id <= 0x7FF or drives.host_id in nodes:
-        raise ConfigError(f"drives.host_id: the master id must be an 11-bit id and no "
-                          f"motor's id, got {drives.host_id!r}")
     motors = set(bus.motors)
     motor_functions = {cp.Function.TORQUE_CMD, cp.Function.ENCODER, cp.Function.MOTOR_STATUS,
                        cp.Function.ARM_CMD}
@@ -88,11 +80,11 @@ class CubeMarsDrives(DriveFamily):
     native = False
 
     @classmethod
-    def check_config(cls, drives: DrivesConfig, config: Any) -> None:
+    def check_config(cls, drives: CubeMarsDrivesConfig, config: Any) -> None:
         check_two_joints(drives)
         check_cubemars_ids(drives, getattr(config, "bus", None) or cp.BusConfig())
 
-    def __init__(self, drives: DrivesConfig, config: Any, host: Any) -> None:
+    def __init__(self, drives: CubeMarsDrivesConfig, config: Any, host: DriveHost) -> None:
         super().__init__(drives, config, host)
         self.check_config(drives, config)
         rt = getattr(config, "runtime", None) or RuntimeConfig()
@@ -205,10 +197,10 @@ class CubeMarsDrives(DriveFamily):
         return self._exit(now)
 
     @classmethod
-    def command_frames(cls, drives: DrivesConfig) -> tuple[CommandFrame, ...]:
+    def command_frames(cls, drives: CubeMarsDrivesConfig) -> tuple[CommandFrame, ...]:
         # every frame to a drive (command, enter and exit motor mode) is on its CAN id
         return tuple(CommandFrame(f"cubemars_{j.node}", j.node, False) for j in drives.joints)
 
     @classmethod
-    def receive_ids(cls, drives: DrivesConfig, bus: cp.BusConfig) -> list[int]:
+    def receive_ids(cls, drives: CubeMarsDrivesConfig, bus: cp.BusConfig) -> list[int]:
         return [drives.host_id]

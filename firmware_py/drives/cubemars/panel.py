@@ -19,9 +19,9 @@ import can
 import can_protocol as cp
 import can_protocol.cubemars as cm
 from firmware_py.config.drives import DrivesConfig
-from firmware_py.monitor.drives import DriveAdapter, JointSink, _Drive
+from firmware_py.monitor.drives import DriveAdapter, DriveState, JointSink
 
-__all__ = ["CubeMarsDrives"]
+__all__ = ["CubeMarsPanel", "PANEL"]
 
 _TWO_PI = 2.0 * math.pi
 _SPECIAL = {cm.ENTER_MOTOR_MODE: ("enter motor mode", "MOTOR_MODE"),
@@ -29,7 +29,7 @@ _SPECIAL = {cm.ENTER_MOTOR_MODE: ("enter motor mode", "MOTOR_MODE"),
             cm.SET_ZERO: ("set zero", None)}
 
 
-class CubeMarsDrives(DriveAdapter):
+class CubeMarsPanel(DriveAdapter):
     """CubeMars AK drives: replies (error by name, position, velocity, torque) and the
     controller's commands to them."""
 
@@ -43,7 +43,7 @@ class CubeMarsDrives(DriveAdapter):
         self.master_id = drives.host_id
         self.joints = list(drives.joints)
         self.joint_of = {jd.node: j for j, jd in enumerate(self.joints)}
-        self.drives = [_Drive(f"AK {j} (id {jd.node})") for j, jd in enumerate(self.joints)]
+        self.drives = [DriveState(f"AK {j} (id {jd.node})") for j, jd in enumerate(self.joints)]
         self.unwrap = [cm.Unwrap(self.ranges.p_max) for _ in self.joints]
         #: the mode each drive was last told to be in (the replies do not say)
         self.mode = ["REST"] * len(self.joints)
@@ -100,3 +100,6 @@ class CubeMarsDrives(DriveAdapter):
         d.command = f"torque {c.torque:+.4f} N m" + (
             f", kp {c.kp:.3g} kd {c.kd:.3g}" if c.kp or c.kd else "")
         self.sink.torque_commanded(j, jd.direction * jd.gear_ratio * c.torque, t)
+
+
+PANEL = CubeMarsPanel

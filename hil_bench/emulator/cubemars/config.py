@@ -7,29 +7,21 @@ settings (as set with CubeMars' configuration tool) and the faults to inject.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar
 
-from firmware_py.config.typed import ConfigError, require
+from firmware_py.config.typed import require
+from hil_bench.emulator.drive_faults import DriveFault
 
-__all__ = ["CubeMarsFault", "CubeMarsEmulatorConfig", "CUBEMARS_FAULT_KINDS", "ERROR_CODES",
-           "parse_cubemars_fault"]
+__all__ = ["CubeMarsFault", "CubeMarsEmulatorConfig", "CUBEMARS_FAULT_KINDS", "ERROR_CODES"]
 
-CubeMarsFaultKind = Literal["over_temperature", "over_current", "over_voltage",
-                            "under_voltage", "encoder_fault", "phase_current_unbalance",
-                            "reply_stop", "command_loss"]
-CUBEMARS_FAULT_KINDS: tuple[str, ...] = ("over_temperature", "over_current", "over_voltage",
-                                         "under_voltage", "encoder_fault",
-                                         "phase_current_unbalance", "reply_stop",
-                                         "command_loss")
 #: the reply's error code (byte 7) of each error injection (can_protocol.cubemars.ERROR_NAMES)
 ERROR_CODES = {"over_temperature": 1, "over_current": 2, "over_voltage": 3,
                "under_voltage": 4, "encoder_fault": 5, "phase_current_unbalance": 6}
 
 
 @dataclass(frozen=True)
-class CubeMarsFault:
+class CubeMarsFault(DriveFault):
     """One injected fault on the drive of motor id ``node`` from plant time ``start_s``
     for ``duration_s`` (None: to the end).
 
@@ -40,19 +32,10 @@ class CubeMarsFault:
     reply either; with ``can_timeout_s`` the drive leaves motor mode on its own).
     """
 
-    kind: CubeMarsFaultKind
-    node: int
-    start_s: float = 0.0
-    duration_s: float | None = None
+    KINDS: ClassVar[tuple[str, ...]] = (*ERROR_CODES, "reply_stop", "command_loss")
 
-    def __post_init__(self) -> None:
-        require(self.start_s >= 0.0, "start_s", f"must be >= 0, got {self.start_s!r}")
-        require(self.duration_s is None or self.duration_s > 0.0, "duration_s",
-                f"must be > 0, got {self.duration_s!r}")
 
-    def active(self, t: float) -> bool:
-        end = math.inf if self.duration_s is None else self.start_s + self.duration_s
-        return self.start_s <= t < end
+CUBEMARS_FAULT_KINDS: tuple[str, ...] = CubeMarsFault.KINDS
 
 
 @dataclass(frozen=True)
@@ -84,18 +67,3 @@ class CubeMarsEmulatorConfig:
         require(self.zero_silence_s >= 0.0, "zero_silence_s", "must be >= 0")
         require(self.vel_noise_rad_s >= 0.0, "vel_noise_rad_s", "must be >= 0")
         require(0 <= self.temperature_c <= 255, "temperature_c", "must be in 0..255")
-
-
-def parse_cubemars_fault(spec: str) -> CubeMarsFault:
-    """``KIND:NODE[:START[:DURATION]]`` from the command line."""
-    parts = spec.split(":")
-    if parts[0] not in CUBEMARS_FAULT_KINDS or len(parts) < 2:
-        raise ConfigError(f"--cubemars-fault {spec!r}: expected KIND:NODE[:START[:DURATION]] "
-                          f"with KIND one of {list(CUBEMARS_FAULT_KINDS)}")
-    try:
-        return CubeMarsFault(kind=parts[0], node=int(parts[1]),  # type: ignore[arg-type]
-                             start_s=float(parts[2]) if len(parts) > 2 and parts[2] else 0.0,
-                             duration_s=float(parts[3]) if len(parts) > 3 and parts[3]
-                             else None)
-    except ValueError as exc:
-        raise ConfigError(f"--cubemars-fault {spec!r}: {exc}") from None
