@@ -134,14 +134,16 @@ def digests(python: str, root: Path, seconds: float, arrays: Path) -> list[dict]
 
 def digest_verdict(base_d: dict[str, dict], head_d: dict[str, dict], base_arrays: Path,
                    head_arrays: Path) -> tuple[list[str], dict[str, float]]:
-    """The cases whose frames, logs or run arrays differ, and for those whose bench-side
-    reference samples differ, the largest difference [m, rad] (reported, not a failure:
-    the reference is what the bench samples of the law, not what the runtime puts out)."""
+    """The cases whose frames, logs or run arrays differ (a case the base has and this
+    checkout lacks among them; a case only this checkout has, a scenario the base cannot
+    load, is new, not a difference), and for those whose bench-side reference samples
+    differ, the largest difference [m, rad] (reported, not a failure: the reference is
+    what the bench samples of the law, not what the runtime puts out)."""
     def output(row: dict | None) -> dict | None:
         return None if row is None else {k: v for k, v in row.items()
                                          if k != "reference_sha256"}
 
-    names = sorted(base_d.keys() | head_d.keys())
+    names = sorted(base_d.keys())
     differ = [n for n in names if output(base_d.get(n)) != output(head_d.get(n))]
     ref_diff: dict[str, float] = {}
     for n in names:
@@ -238,6 +240,7 @@ def main() -> None:
     print(json.dumps({"name": "frame_digests", **common, "cases": len(base_d),
                       "frames": sum(r["frames"] for r in head_d.values()),
                       "identical": not differ, "differ": differ,
+                      "new": sorted(head_d.keys() - base_d.keys()),
                       "reference_max_abs_diff": ref_diff}), flush=True)
     if differ:
         sys.exit(1)

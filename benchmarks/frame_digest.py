@@ -42,6 +42,7 @@ import can
 import numpy as np
 
 import can_protocol as cp
+import hil_bench
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.lockstep import LockstepServer
 from hil_bench.emulator.config import FaultEvent, FaultsConfig
@@ -194,7 +195,9 @@ def scripted_case(periods: int = 400) -> dict:
     return row
 
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "hil_bench" / "scenarios"
+# the checkout under test's scenarios (this script also runs against other checkouts,
+# which cannot load a scenario of a drive family they do not have)
+SCENARIOS = Path(hil_bench.__file__).resolve().parent / "scenarios"
 
 
 def robot_scenarios() -> list[Path]:

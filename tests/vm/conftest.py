@@ -22,6 +22,7 @@ ROOT = HERE.parents[1]
 SCENARIO = ROOT / "hil_bench" / "scenarios" / "ball_robot.toml"
 ODRIVE_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_odrive.toml"
 MOTEUS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_moteus.toml"
+CUBEMARS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_cubemars.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
 BOOT_ALLOWANCE_S = 240  # of a batch's host timeout, kept for the boot and the results
 PAIRS_TIMEOUT_S = 2100  # the pairs batch: its cases' caps (guest_cases.py) plus the boot
@@ -91,6 +92,7 @@ def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float,
         "VMCAN_DURATION": DURATION_S,
         "VMCAN_ODRIVE_SCENARIO": str(ODRIVE_SCENARIO),
         "VMCAN_MOTEUS_SCENARIO": str(MOTEUS_SCENARIO),
+        "VMCAN_CUBEMARS_SCENARIO": str(CUBEMARS_SCENARIO),
         # the guest's own budget, under the host's timeout so the results are written: the
         # host's limit also covers the boot (a minute or two under TCG on a loaded machine)
         "VMCAN_BATCH_BUDGET_S": str(int(timeout_s - BOOT_ALLOWANCE_S)),
@@ -160,6 +162,16 @@ def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
                          interfaces=("vcan0", "vcan1", "vcan2", "vcan3@fd"))
     return {**batch, "reference": reference, "reference_odrive": reference_odrive,
             "reference_moteus": reference_moteus}
+
+
+@pytest.fixture(scope="session")
+def vm_batch_cubemars(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The CubeMars lock-step pair in a guest of its own (the pairs batch's budget is
+    taken by the other pairs), after its in-process reference run on the host."""
+    run_dir = _run_dir(tmp_path_factory, "vmcan_cubemars")
+    reference = _reference_run(run_dir, _numba_env(), CUBEMARS_SCENARIO, "reference_cubemars")
+    batch = _guest_batch(run_dir, ["lockstep_cubemars"], "cubemars", timeout_s=900)
+    return {**batch, "reference_cubemars": reference}
 
 
 def _case_of(batch: dict, name: str) -> dict:

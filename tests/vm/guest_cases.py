@@ -351,16 +351,17 @@ def _alarm(_signum, _frame):
 #: budget (``$VMCAN_BATCH_BUDGET_S``): four interpreters at once under TCG would slow
 #: every pair down. They run in a guest of their own (``vm_batch_pairs``), so the
 #: kernel and runtime cases of the first batch do not take their time.
-SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "realtime_processes")
+SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "lockstep_cubemars", "realtime_processes")
 #: each sequential case's own wall-time cap (s), on top of the batch's budget: a case that
 #: hangs (a real-time emulator that is never released) must leave the others their time
 #: and the batch its results. Seen: ODrive 141-226 s quiet, 428 s at load 4.5; moteus 202 s;
 #: the real-time controller alone took 240 s to bind its socket at load 6-7.
 SEQUENTIAL_CAP_S = {"lockstep_odrive": 660.0, "lockstep_moteus": 660.0,
-                    "realtime_processes": 480.0}
+                    "lockstep_cubemars": 660.0, "realtime_processes": 480.0}
 #: drive profile -> (scenario variable, interface): moteus speaks CAN FD on an FD-MTU vcan
 PAIRS = {"lockstep_odrive": ("VMCAN_ODRIVE_SCENARIO", "vcan2"),
-         "lockstep_moteus": ("VMCAN_MOTEUS_SCENARIO", "vcan3")}
+         "lockstep_moteus": ("VMCAN_MOTEUS_SCENARIO", "vcan3"),
+         "lockstep_cubemars": ("VMCAN_CUBEMARS_SCENARIO", "vcan2")}
 
 
 def _sequential(name: str, remaining_s: float) -> dict:
