@@ -147,8 +147,8 @@ def digest_verdict(base_d: dict[str, dict], head_d: dict[str, dict], base_arrays
     differ = [n for n in names if output(base_d.get(n)) != output(head_d.get(n))]
     ref_diff: dict[str, float] = {}
     for n in names:
-        b, h = base_d.get(n, {}), head_d.get(n, {})
-        if b.get("reference_sha256") == h.get("reference_sha256"):
+        b, h = base_d.get(n, {}), head_d.get(n)
+        if h is None or b.get("reference_sha256") == h.get("reference_sha256"):
             continue
         rb, rh = np.load(base_arrays / f"{n}_ref.npy"), np.load(head_arrays / f"{n}_ref.npy")
         ref_diff[n] = (float(np.max(np.abs(rb - rh))) if rb.shape == rh.shape

@@ -63,4 +63,6 @@ def test_verdict_fails_on_output_and_measures_a_reference_difference(compare, tm
                                            base_dir, head_dir)
         assert differ == ["demo"], key
     differ, _ = compare.digest_verdict({"demo": row}, {}, base_dir, head_dir)
-    assert differ == ["demo"]                # a case missing on one side is a difference
+    assert differ == ["demo"]                # a case this checkout lacks is a difference
+    differ, _ = compare.digest_verdict({}, {"demo": row}, base_dir, head_dir)
+    assert differ == []                      # one only it has (a new scenario) is not
