@@ -118,8 +118,11 @@ def test_replies_are_joint_samples_and_wraps_are_counted() -> None:
 def test_other_motor_ids_and_short_frames_are_not_ours() -> None:
     fam, host = _family()
     fam.handle_raw(_reply(12, 1.0), 0.0)
-    fam.handle_raw(cm.message(0, bytes(4)), 0.0)
+    for n in (0, 4, 7):
+        fam.handle_raw(cm.message(0, bytes([10]) + bytes(n - 1) if n else b""), 0.0)
     assert host.samples == []
+    fam.handle_raw(cm.message(0, cm.pack_reply(10, 0.0, 0.0, 0.0, 35, 0, AK80_9)[:6]), 0.0)
+    assert len(host.samples) == 1                # the 6-byte form: no temperature, no error
 
 
 @pytest.mark.parametrize("code", sorted(cm.ERROR_NAMES))

@@ -103,8 +103,8 @@ class CubeMarsDrives(DriveFamily):
     # -- frames in ----------------------------------------------------------------------
     def handle_raw(self, msg: can.Message, now: float) -> None:
         data = msg.data
-        if msg.is_remote_frame or len(data) < 6:
-            return
+        if msg.is_remote_frame or (len(data) != 8 and len(data) != 6):
+            return                      # not a reply
         u = self.by_id.get(data[0])
         if u is None:
             return                      # another drive answering on this master id
