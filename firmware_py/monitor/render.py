@@ -70,7 +70,7 @@ def streams_table(s: Snapshot, lines: int = 16) -> Text:
 
 
 def drives_table(s: Snapshot) -> Text:
-    if s.drives_family in ("moteus", "cubemars"):
+    if s.drives_layout == "servo":
         return _servo_table(s)
     t = Text()
     t.append(f"{'drive (' + s.drives_family + ')':<18}{'state':<22}{'torque':>8}{'current':>8}"
@@ -85,8 +85,8 @@ def drives_table(s: Snapshot) -> Text:
 
 
 def _servo_table(s: Snapshot) -> Text:
-    """Drives that report position and velocity (moteus, CubeMars): mode, the drive's own
-    torque / position / velocity, age; the fault by name and the last command sent."""
+    """Servos (moteus): mode, motor-side torque / position / velocity, age; the fault code
+    by name and the last command sent to the servo."""
     t = Text()
     t.append(f"{'drive (' + s.drives_family + ')':<18}{'mode':<22}{'torque':>8}{'pos rev':>9}"
              f"{'vel rev/s':>10}{'age':>8}\n", "bold")
