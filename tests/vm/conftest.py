@@ -93,6 +93,8 @@ def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float,
         "VMCAN_ODRIVE_SCENARIO": str(ODRIVE_SCENARIO),
         "VMCAN_MOTEUS_SCENARIO": str(MOTEUS_SCENARIO),
         "VMCAN_CUBEMARS_SCENARIO": str(CUBEMARS_SCENARIO),
+        # the checkout the host's tests import (a worktree before the editable install's)
+        **({"PYTHONPATH": os.environ["PYTHONPATH"]} if os.environ.get("PYTHONPATH") else {}),
         # the guest's own budget, under the host's timeout so the results are written: the
         # host's limit also covers the boot (a minute or two under TCG on a loaded machine)
         "VMCAN_BATCH_BUDGET_S": str(int(timeout_s - BOOT_ALLOWANCE_S)),

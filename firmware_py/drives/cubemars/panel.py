@@ -34,6 +34,7 @@ class CubeMarsPanel(DriveAdapter):
     controller's commands to them."""
 
     family = "cubemars"
+    layout = "servo"
 
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         super().__init__(bus, drives, sink)
