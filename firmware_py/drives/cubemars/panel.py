@@ -21,7 +21,7 @@ import can_protocol.cubemars as cm
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.monitor.drives import DriveAdapter, DriveState, JointSink
 
-__all__ = ["CubeMarsPanel", "PANEL"]
+__all__ = ["CubeMarsPanel", "PANEL", "describe_command"]
 
 _TWO_PI = 2.0 * math.pi
 _SPECIAL = {cm.ENTER_MOTOR_MODE: ("enter motor mode", "MOTOR_MODE"),
@@ -35,6 +35,7 @@ class CubeMarsPanel(DriveAdapter):
 
     family = "cubemars"
     layout = "servo"
+    foxglove = "firmware_py.drives.cubemars.foxglove:CubeMarsChannels"
 
     def __init__(self, bus: cp.BusConfig, drives: DrivesConfig | None, sink: JointSink) -> None:
         super().__init__(bus, drives, sink)
@@ -85,22 +86,27 @@ class CubeMarsPanel(DriveAdapter):
 
     def _command(self, j: int, data: bytes, t: float) -> None:
         d, jd = self.drives[j], self.joints[j]
-        special = _SPECIAL.get(data)
-        if special is not None:
-            d.command, mode = special
-            if mode is not None and mode != self.mode[j]:
-                self.sink.event(t, f"{d.name}: {self.mode[j]} -> {mode} (commanded)")
-                self.mode[j] = mode
-                d.state = mode
-            self.sink.torque_commanded(j, 0.0, t)
-            return
-        if len(data) != 8:
-            d.command = "unparsed"
-            return
-        c = cm.unpack_command(data, self.ranges)
-        d.command = f"torque {c.torque:+.4f} N m" + (
-            f", kp {c.kp:.3g} kd {c.kd:.3g}" if c.kp or c.kd else "")
-        self.sink.torque_commanded(j, jd.direction * jd.gear_ratio * c.torque, t)
+        d.command, ff = describe_command(data, self.ranges)
+        mode = _SPECIAL[data][1] if data in _SPECIAL else None
+        if mode is not None and mode != self.mode[j]:
+            self.sink.event(t, f"{d.name}: {self.mode[j]} -> {mode} (commanded)")
+            self.mode[j] = mode
+            d.state = mode
+        if ff == ff:
+            self.sink.torque_commanded(j, jd.direction * jd.gear_ratio * ff, t)
+
+
+def describe_command(data: bytes, ranges: cm.Ranges) -> tuple[str, float]:
+    """What a frame to a drive asks for, in a few words, and its feed-forward torque
+    [N m, output shaft] (0 for a special frame; NaN for a frame that is not 8 bytes)."""
+    special = _SPECIAL.get(data)
+    if special is not None:
+        return special[0], 0.0
+    if len(data) != 8:
+        return "unparsed", math.nan
+    c = cm.unpack_command(data, ranges)
+    return f"torque {c.torque:+.4f} N m" + (
+        f", kp {c.kp:.3g} kd {c.kd:.3g}" if c.kp or c.kd else ""), c.torque
 
 
 PANEL = CubeMarsPanel
