@@ -356,8 +356,10 @@ SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "lockstep_cubemars", "realti
 #: hangs (a real-time emulator that is never released) must leave the others their time
 #: and the batch its results. Seen: ODrive 141-226 s quiet, 428 s at load 4.5; moteus 202 s;
 #: the real-time controller alone took 240 s to bind its socket at load 6-7.
+#: A case without a cap here runs in a guest of its own (the CubeMars pair): its cap is
+#: what is left of its batch's budget.
 SEQUENTIAL_CAP_S = {"lockstep_odrive": 660.0, "lockstep_moteus": 660.0,
-                    "lockstep_cubemars": 660.0, "realtime_processes": 480.0}
+                    "realtime_processes": 480.0}
 #: drive profile -> (scenario variable, interface): moteus speaks CAN FD on an FD-MTU vcan
 PAIRS = {"lockstep_odrive": ("VMCAN_ODRIVE_SCENARIO", "vcan2"),
          "lockstep_moteus": ("VMCAN_MOTEUS_SCENARIO", "vcan3"),
@@ -418,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             left = max(30.0, budget - (start - t_batch))
             results[name] = {"ok": True, "data": _sequential(
-                name, min(left, SEQUENTIAL_CAP_S[name]))}
+                name, min(left, SEQUENTIAL_CAP_S.get(name, left)))}
         except Exception:  # noqa: BLE001
             results[name] = {"ok": False, "error": traceback.format_exc()}
         results[name]["seconds"] = round(time.monotonic() - start, 3)
