@@ -49,9 +49,7 @@ class CubeMarsEmulatedDrives(EmulatedDrives):
                  **_: Any) -> None:
         super().__init__(scenario, host)
         drives = self.two_joints(scenario, "cubemars")
-        self.ccfg: CubeMarsEmulatorConfig = (getattr(scenario, self.table, None)
-                                             or CubeMarsEmulatorConfig())
-        cfg = self.ccfg
+        cfg = self.ccfg = self.own_config()
         self.ranges = cm.MODELS[drives.actuator]
         self.master_id = drives.host_id
         self.units = [CubeMarsDrive(cfg, j, self.ranges, self._shaft_of(k))
