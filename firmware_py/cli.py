@@ -11,6 +11,7 @@
     firmware-py calibrate-radius --config F --trace T --distance M [--distance-std M]
                     [--start S] [--end S]
     firmware-py precompile [--config F ...] [--cache-dir D]
+    firmware-py keys {generate --out FILE,next --file FILE,promote --file FILE,retire --file FILE}
 
 The runtime (and with it every numba kernel) is imported only once the kernel cache is
 configured (``--cache-dir``, :mod:`firmware_py.kernel_cache`): numba picks a kernel's
@@ -36,6 +37,7 @@ def _build_parser() -> argparse.ArgumentParser:
     from can_protocol.outputs import output_file_argument
     from can_protocol.recording import size_argument
     from firmware_py.foxglove.cli import add_bridge_parser
+    from firmware_py.keys_cli import add_keys_parser
     from firmware_py.monitor.cli import add_monitor_parser
     from firmware_py.runtime.bus import add_bus_arguments
     from firmware_py.runtime.operator import COMMANDS
@@ -118,6 +120,7 @@ def _build_parser() -> argparse.ArgumentParser:
     pre.add_argument("--no-verify", dest="verify", action="store_false",
                      help="skip the check that a fresh process loads every kernel")
     pre.set_defaults(func=_do_precompile)
+    add_keys_parser(sub)
     return parser
 
 
@@ -133,7 +136,7 @@ def _do_run(args: argparse.Namespace) -> int:
         print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
         return 2
     from can_protocol import BusConfig
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
     from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.core import receive_filters
     from firmware_py.runtime.process import run_controller
@@ -236,7 +239,7 @@ def _do_teleop(args: argparse.Namespace) -> int:
 
 def _do_calibrate(args: argparse.Namespace) -> int:
     from can_protocol.tracefile import TraceFileError
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
     from firmware_py.estimation.calibration import CalibrationError
     from firmware_py.runtime.calibrate import calibrate_from_trace
 

@@ -20,8 +20,8 @@ from typing import Any
 import can
 
 import can_protocol as cp
+from can_protocol.hardening import lower_priority
 from firmware_py.runtime.bus import add_bus_arguments, make_bus
-from firmware_py.runtime.hardening import lower_priority
 
 __all__ = ["DEFAULT_NICE", "add_monitor_parser", "build_model"]
 
@@ -64,7 +64,7 @@ def build_model(config_path: str | None, bitrate: float = 1e6,
 
     if config_path is None:
         return BusModel(bitrate=bitrate, data_bitrate=data_bitrate)
-    from firmware_py.config.controller import load_controller_config
+    from firmware_py.control.registry import load_controller_config
 
     config = load_controller_config(config_path)
     return BusModel(getattr(config, "bus", None) or cp.BusConfig(),
