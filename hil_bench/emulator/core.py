@@ -123,14 +123,16 @@ class EmulatorCore:
                        if cls.after_advance is not EmulatedDrives.after_advance else None)
         self._encoder_frames = self.drives.encoder_frames
         self._status_frames = self.drives.status_frames
-        self._decode = self.rx.decode
-        dispatcher = cp.Dispatcher({cp.ControllerStatus: self._take_controller_status,
-                                    cp.StepDone: self._take_step_done,
-                                    **self.drives.contract_handlers()})
-        self._dispatch = dispatcher.route
-        # per id: the stream's accepting decoder and the handler (Receiver.routes): an
-        # accepted frame skips the receiver's look-up and the type dispatch
-        self._routes = self.rx.routes(dispatcher.handler_for)
+        # the routed receive (can_protocol.routing), as the controller's: per id the
+        # stream's accepting decoder and the handler, bound once
+        self.router = cp.Router(self.rx, {cp.ControllerStatus: self._take_controller_status,
+                                          cp.StepDone: self._take_step_done,
+                                          **self.drives.contract_handlers()},
+                                self._rejected_frame)
+        self._route = self.router.handle
+        if self._raw is None:
+            # no framing of the family's own: a frame costs the router's call alone
+            self.handle = self._route
 
     # -- state for reports and tests ------------------------------------------------------
     @property
@@ -204,26 +206,15 @@ class EmulatorCore:
 
     # -- inputs ---------------------------------------------------------------------------
     def handle(self, msg: can.Message, now: float) -> None:
-        """Take one frame from the bus at ``now`` [s]."""
-        raw = self._raw
-        if raw is not None and raw(msg, now):
+        """Take one frame from the bus at ``now`` [s]: the drive family's own framing
+        first, then the contract's routed receive."""
+        if self._raw(msg, now):
             return
-        route = self._routes.get(msg.arbitration_id)
-        if route is not None:
-            value = route[0](msg)
-            if value is not None:
-                take = route[1]
-                if take is not None:
-                    take(value, now)
-                return
-        try:
-            value = self._decode(msg)
-        except cp.FrameRejected as exc:
-            if exc.reason.integrity:
-                self.rejected += 1
-                log.debug("emulator rejected %s", exc)
-            return
-        self._dispatch(value, now)
+        self._route(msg, now)
+
+    def _rejected_frame(self, exc: cp.FrameRejected, now: float) -> None:
+        self.rejected += 1
+        log.debug("emulator rejected %s", exc)
 
     def _take_controller_status(self, value: cp.ControllerStatus, now: float) -> None:
         self.controller_state = value.state
