@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from can_protocol import families
 from can_protocol.ids import BusConfig
 from firmware_py.config.controller import (
     SPECIAL,
@@ -32,10 +33,7 @@ from firmware_py.config.typed import ConfigError, build, load_toml, require
 from firmware_py.control.registry import check_config
 from firmware_py.model.params import BallParams, HoopParams
 from hil_bench.emulator.config import FaultsConfig, MotorsConfig
-from hil_bench.emulator.cubemars.config import CubeMarsEmulatorConfig
 from hil_bench.emulator.localizer import LocalizerSimConfig
-from hil_bench.emulator.moteus.config import MoteusEmulatorConfig
-from hil_bench.emulator.odrive.config import ODriveEmulatorConfig
 from hil_bench.plant.effects import PlantEffects
 
 __all__ = ["PlantConfig", "InitialConfig", "SimConfig", "Scenario", "load_scenario",
@@ -96,7 +94,14 @@ class SimConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """All tables of one scenario file. Other areas add ONE optional field for their table."""
+    """All tables of one scenario file. Other areas add ONE optional field for their table.
+
+    A drive family's emulator table (``[<family>_emulator]``, the emulated drives' own
+    settings) is not a field: :attr:`drive_tables` holds each such table the file has, by
+    name, typed by the family's emulated drives (``EmulatedDrives.config_type``, found
+    through the registry, can_protocol.families), and ``scenario.<family>_emulator``
+    reads it (None when the file has none). A new family adds nothing here.
+    """
 
     scenario: ScenarioInfo
     model: HoopParams | BallParams
@@ -113,11 +118,23 @@ class Scenario:
     estimator: EstimatorParams | None = None
     bus: BusConfig | None = None
     drives: DrivesConfig | None = None
-    odrive_emulator: ODriveEmulatorConfig | None = None
-    moteus_emulator: MoteusEmulatorConfig | None = None
-    cubemars_emulator: CubeMarsEmulatorConfig | None = None
     localizer: LocalizerParams | None = None
     localizer_sim: LocalizerSimConfig | None = None
+    drive_tables: Mapping[str, Any] = field(default_factory=dict)
+
+    def __getattr__(self, name: str) -> Any:
+        # only for names no field has: a registered family's emulator table
+        if name.endswith(EMULATOR_TABLE) and name[:-len(EMULATOR_TABLE)] in families.names():
+            try:
+                tables = object.__getattribute__(self, "drive_tables")
+            except AttributeError:      # not built yet (copying, unpickling)
+                raise AttributeError(name) from None
+            return tables.get(name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def with_drive_table(self, name: str, table: Any) -> Scenario:
+        """This scenario with the emulator table ``name`` set to ``table``."""
+        return dataclasses.replace(self, drive_tables={**self.drive_tables, name: table})
 
     @property
     def controller(self) -> ControllerConfig:
@@ -153,14 +170,41 @@ def _build_initial(data: Any, where: str, system: str) -> InitialConfig:
     return init
 
 
+#: the name of a drive family's emulator table after the family's: ``[odrive_emulator]``
+EMULATOR_TABLE = "_emulator"
+
 SCENARIO_SPECIAL = {**SPECIAL, "plant": _build_plant, "initial": _build_initial}
+
+
+def _drive_tables(raw: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The file's tables apart from its drive families' emulator tables, and those typed
+    by each family's emulated drives."""
+    known = set(families.names())
+    rest, tables = {}, {}
+    for key, data in raw.items():
+        if key == "drive_tables":           # the field that holds them, not a table
+            raise ConfigError(f"{key}: unknown table")
+        family = key[:-len(EMULATOR_TABLE)] if key.endswith(EMULATOR_TABLE) else None
+        if family not in known:
+            rest[key] = data
+            continue
+        drives = families.entry(family).load("emulator")
+        config_type = getattr(drives, "config_type", None)
+        if config_type is None or getattr(drives, "table", None) != key:
+            raise ConfigError(f"{key}: the {family} drives have no emulator table")
+        tables[key] = build(config_type, data, key)
+    return rest, tables
 
 
 def scenario_from_mapping(raw: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
     """:class:`Scenario` from an already parsed mapping (tables as in the TOML file);
     ``base_dir`` is where a relative ``[reference] file`` is read from. The law's tables
     are checked as the controller's loader checks them (firmware_py.control.registry)."""
-    return check_config(check_loaded(build_composite(Scenario, raw, SCENARIO_SPECIAL), base_dir))
+    rest, tables = _drive_tables(raw)
+    scenario = build_composite(Scenario, rest, SCENARIO_SPECIAL)
+    if tables:
+        scenario = dataclasses.replace(scenario, drive_tables=tables)
+    return check_config(check_loaded(scenario, base_dir))
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
+from can_protocol import families
 from can_protocol.ids import BusConfig
 from firmware_py.config.drives import DrivesConfig, build_drives
 from firmware_py.config.law import AdaptationConfig, LawConfig, LimitsConfig
@@ -35,13 +36,21 @@ from firmware_py.model.params import BallParams, HoopParams
 __all__ = [
     "ScenarioInfo", "ReferenceConfig", "LimitsConfig", "AdaptationConfig", "LawConfig",
     "ControllerConfig", "read_controller_config", "parse_controller_config", "errors_named",
-    "build_composite", "BENCH_ONLY_TABLES", "params_class", "check_loaded", "check_drives",
+    "build_composite", "BENCH_ONLY_TABLES", "bench_only", "params_class", "check_loaded",
+    "check_drives",
 ]
 
-# Tables of a scenario file that only the bench reads; the controller accepts and ignores them.
+# Tables of a scenario file that only the bench reads; the controller accepts and ignores
+# them, and every registered drive family's emulator table (``[<family>_emulator]``,
+# bench_only).
 BENCH_ONLY_TABLES: tuple[str, ...] = ("plant", "initial", "sim", "faults", "motors",
-                                      "odrive_emulator", "moteus_emulator",
-                                      "cubemars_emulator", "localizer_sim")
+                                      "localizer_sim")
+
+
+def bench_only(table: str) -> bool:
+    """Whether scenario table ``table`` is the bench's alone (the controller skips it)."""
+    return table in BENCH_ONLY_TABLES or (
+        table.endswith("_emulator") and table[:-len("_emulator")] in families.names())
 
 
 @dataclass(frozen=True)
@@ -145,7 +154,7 @@ def parse_controller_config(raw: Mapping[str, Any], base_dir: Path | None = None
     :func:`firmware_py.control.registry.controller_config_from_mapping` adds the law's."""
     from_scenario = tuple(t for t in raw if t not in {f.name for f in
                                                        dataclasses.fields(ControllerConfig)})
-    ignore = tuple(t for t in from_scenario if t in BENCH_ONLY_TABLES)
+    ignore = tuple(t for t in from_scenario if bench_only(t))
     cfg = build_composite(ControllerConfig, raw, SPECIAL, ignore)
     return check_loaded(cfg, base_dir)
 

@@ -57,4 +57,4 @@ def with_drive_faults(scenario: Any, family: str, faults: Sequence[DriveFault],
         raise ConfigError(f"{option}: the {family} drives have no drive faults to inject")
     cfg = getattr(scenario, cls.table, None) or cls.config_type()
     cfg = dataclasses.replace(cfg, faults=cfg.faults + tuple(faults))
-    return dataclasses.replace(scenario, **{cls.table: cfg})
+    return scenario.with_drive_table(cls.table, cfg)
