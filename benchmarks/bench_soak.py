@@ -21,9 +21,10 @@ and each torque-frame gap over 8 ms set against the hypervisor's steal (as ``dem
 --steal`` below).
 
 ``demo``: ``hil-bench demo --realtime`` ``--runs`` times (controller and emulator in one
-process), at the default scheduler and (``--schedule fifo``) with the scenario's
-``[runtime] sched_fifo_priority = 80`` and ``mlockall``, which the demo applies to its
-controller and emulator threads while the robot is driven. Per run: whether it
+process): ``--schedule shipped`` (the default) with the shipped scenario's own
+``[runtime]`` (SCHED_FIFO 50 and ``mlockall``, which the demo applies to its controller
+and emulator threads while the robot is driven), ``default`` at the default scheduler,
+``fifo`` with ``sched_fifo_priority = 80``. Per run: whether it
 completed, its fault, rms tail error, the longest gap between torque frames in its
 trace; with ``--steal``, each gap over 8 ms in the torque or gyro stream set against the
 hypervisor's ``steal`` (a sampler process under ``chrt -f 60`` reads every CPU's steal
@@ -86,12 +87,14 @@ RELAXED_RUNTIME = ("stale_periods = 500\noverrun_limit = 1000000\ne2e_reject_lim
 
 def scenario_text(schedule: str, collector: str, relaxed: bool = False) -> str:
     """The demo scenario with the run's ``[runtime]`` settings."""
-    # the shipped demo's own hardening is replaced by the run's schedule
-    text = re.sub(r"(?m)^(sched_fifo_priority|mlockall) = .*\n", "", DEMO.read_text())
+    # the shipped demo's own hardening is replaced by the run's schedule ("shipped": kept)
+    text = DEMO.read_text()
     extra = f'collector = "{collector}"'
+    if schedule != "shipped":
+        text = re.sub(r"(?m)^(sched_fifo_priority|mlockall) = .*\n", "", text)
     if schedule == "fifo":
         extra += "\nsched_fifo_priority = 80\nmlockall = true"
-    else:
+    elif schedule == "default":
         extra += "\nsched_fifo_priority = 0\nmlockall = false"
     if relaxed:
         extra += "\n" + RELAXED_RUNTIME
@@ -412,7 +415,10 @@ def main() -> None:
     d = sub.add_parser("demo", help="hil-bench demo --realtime, repeated")
     d.add_argument("--runs", type=int, default=10)
     d.add_argument("--collector", nargs="+", choices=("frozen", "python"), default=["frozen"])
-    d.add_argument("--schedule", nargs="+", choices=("default", "fifo"), default=["default"])
+    d.add_argument("--schedule", nargs="+", choices=("shipped", "default", "fifo"),
+                   default=["shipped"],
+                   help="shipped: hil_demo.toml's own [runtime] settings (SCHED_FIFO 50, "
+                        "mlockall); default: the default scheduler; fifo: SCHED_FIFO 80")
     d.add_argument("--steal", action="store_true",
                    help="set each gap over 8 ms against the hypervisor's steal counter")
     f = sub.add_parser("floor", help="a bare Python loop's wake-up lateness at 500 Hz")
