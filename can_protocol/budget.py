@@ -37,8 +37,10 @@ __all__ = [
     "FD_DLC_SIZES",
     "FIXED_RATE_HZ",
     "PER_PERIOD",
+    "ScheduleRow",
     "busload",
     "classic_frame_bits",
+    "classic_schedule_load",
     "fd_frame_time_s",
     "schedule",
 ]
@@ -171,6 +173,42 @@ STANDARD_BITRATES = (125_000, 250_000, 500_000, 1_000_000)
 def lowest_standard_bitrate(bits_per_s: float, budget: float = BUDGET) -> int | None:
     """The lowest classic CAN bit rate at which ``bits_per_s`` stays within ``budget``."""
     return next((b for b in STANDARD_BITRATES if bits_per_s <= budget * b), None)
+
+
+#: One row of a drive family's classic-CAN schedule: name, instances, DLC, rate [Hz], and
+#: whether it is sent every control period (its rate follows the control rate).
+ScheduleRow = tuple[str, int, int, float, bool]
+
+
+def classic_schedule_load(rows: list[ScheduleRow], rate_hz: float,
+                          bitrate: int) -> dict[str, Any]:
+    """The worst-case load of ``rows`` on classic CAN at ``bitrate`` (stuffed frame bits),
+    as the JSON keys every family's ``busload`` shares, from ``"format"`` on: the load, the
+    budget, the highest control rate within it (the per-period rows scale with it, the
+    others stay) and the bit rate it needs."""
+    busy = per_hz = 0.0
+    frames = []
+    for name, count, dlc, rate, per_period in rows:
+        bits = classic_frame_bits(dlc)
+        load = count * rate * bits / bitrate
+        busy += load
+        if per_period:
+            per_hz += count * bits / bitrate
+        frames.append({"name": name, "instances": count, "dlc": dlc, "rate_hz": rate,
+                       "bits_worst": bits, "load": round(load, 6)})
+    fixed = busy - per_hz * rate_hz
+    return {
+        "format": "classic",
+        "bitrate": int(bitrate),
+        "worst_case_load": round(busy, 6),
+        "worst_case_bits_per_s": round(busy * bitrate, 1),
+        "budget": BUDGET,
+        "fits_budget": busy <= BUDGET,
+        "max_rate_hz_within_budget": round((BUDGET - fixed) / per_hz, 1),
+        "bitrate_needed_for_budget": round(busy * bitrate / BUDGET),
+        "lowest_standard_bitrate": lowest_standard_bitrate(busy * bitrate),
+        "frames": frames,
+    }
 
 
 class ContractSchedule:

@@ -14,10 +14,9 @@ from __future__ import annotations
 import argparse
 from typing import Any, Literal
 
-from can_protocol.budget import BUDGET, EVENT_ALLOWANCE_HZ, FIXED_RATE_HZ, classic_frame_bits
+from can_protocol.budget import EVENT_ALLOWANCE_HZ, FIXED_RATE_HZ, classic_schedule_load
 from can_protocol.codecs import CODECS
 from can_protocol.ids import Function
-from can_protocol.odrive_budget import lowest_standard_bitrate
 
 __all__ = ["cubemars_busload", "SCHEDULE"]
 
@@ -46,31 +45,11 @@ def cubemars_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hi
               EVENT_ALLOWANCE_HZ[Function.ARM_CMD], False),
              ("motor mode", drives, _DLC, 10.0, False),
              ("motor mode reply", drives, _DLC, 10.0, False)]
-    busy = per_hz = 0.0
-    frames = []
-    for name, count, dlc, rate, per_period in rows:
-        bits = classic_frame_bits(dlc)
-        load = count * rate * bits / bitrate
-        busy += load
-        if per_period:
-            per_hz += count * bits / bitrate
-        frames.append({"name": name, "instances": count, "dlc": dlc, "rate_hz": rate,
-                       "bits_worst": bits, "load": round(load, 6)})
-    fixed = busy - per_hz * rate_hz
     return {
         "drives": "cubemars",
         "rate_hz": float(rate_hz),
         "schedule": kind,
-        "format": "classic",
-        "bitrate": int(bitrate),
-        "worst_case_load": round(busy, 6),
-        "worst_case_bits_per_s": round(busy * bitrate, 1),
-        "budget": BUDGET,
-        "fits_budget": busy <= BUDGET,
-        "max_rate_hz_within_budget": round((BUDGET - fixed) / per_hz, 1),
-        "bitrate_needed_for_budget": round(busy * bitrate / BUDGET),
-        "lowest_standard_bitrate": lowest_standard_bitrate(busy * bitrate),
-        "frames": frames,
+        **classic_schedule_load(rows, rate_hz, bitrate),
     }
 
 

@@ -18,11 +18,10 @@ from typing import Any, Literal
 
 from can_protocol.argtypes import number
 from can_protocol.budget import (
-    BUDGET,
     EVENT_ALLOWANCE_HZ,
     FIXED_RATE_HZ,
     STANDARD_BITRATES,
-    classic_frame_bits,
+    classic_schedule_load,
     lowest_standard_bitrate,
 )
 from can_protocol.codecs import CODECS
@@ -61,32 +60,12 @@ def odrive_busload(rate_hz: float = 500.0, kind: Literal["hil", "robot"] = "hil"
               EVENT_ALLOWANCE_HZ[Function.ARM_CMD], False)]
     for cmd in (Cmd.SET_CONTROLLER_MODE, Cmd.CLEAR_ERRORS, Cmd.SET_AXIS_STATE, Cmd.ESTOP):
         rows.append((od[cmd].name, drives, od[cmd].dlc, 10.0, False))
-    busy = per_hz = 0.0
-    frames = []
-    for name, count, dlc, rate, per_period in rows:
-        bits = classic_frame_bits(dlc)
-        load = count * rate * bits / bitrate
-        busy += load
-        if per_period:
-            per_hz += count * bits / bitrate
-        frames.append({"name": name, "instances": count, "dlc": dlc, "rate_hz": rate,
-                       "bits_worst": bits, "load": round(load, 6)})
-    fixed = busy - per_hz * rate_hz
     return {
         "drives": "odrive",
         "firmware": firmware,
         "rate_hz": float(rate_hz),
         "schedule": kind,
-        "format": "classic",
-        "bitrate": int(bitrate),
-        "worst_case_load": round(busy, 6),
-        "worst_case_bits_per_s": round(busy * bitrate, 1),
-        "budget": BUDGET,
-        "fits_budget": busy <= BUDGET,
-        "max_rate_hz_within_budget": round((BUDGET - fixed) / per_hz, 1),
-        "bitrate_needed_for_budget": round(busy * bitrate / BUDGET),
-        "lowest_standard_bitrate": lowest_standard_bitrate(busy * bitrate),
-        "frames": frames,
+        **classic_schedule_load(rows, rate_hz, bitrate),
     }
 
 
