@@ -14,7 +14,7 @@ from pathlib import Path
 import can
 
 from can_protocol.collector import collector_for
-from can_protocol.hardening import harden
+from can_protocol.hardening import hardened
 from can_protocol.shell import process_shell
 from can_protocol.timebase import WallClockRecording
 from firmware_py.config.controller import ControllerConfig
@@ -89,29 +89,33 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
                 if stale:
                     log.info("controller: %d frames queued while starting, recorded, not "
                              "handled", stale)
-                applied = harden(rt.sched_fifo_priority, rt.mlockall, rt.cpu_affinity)
-                log.info("controller: real time at %.0f Hz on %s (hardening: %s)", rt.rate_hz,
-                         bus.channel_info, ", ".join(applied) or "none")
-                # after start-up, warm-up and mlockall: what is alive now is never walked
-                # again (can_protocol.collector)
-                collector = collector_for(rt.collector, rt.gc_young_limit)
-                if collector is not None:
-                    log.info("controller: collector frozen (%d objects), automatic passes "
-                             "off", collector.freeze())
-                try:
-                    stats = run_realtime(core, bus, core.dt, duration_s=duration_s,
-                                         stop=stop, listener=sink, collector=collector)
-                finally:
+                # the thread is put back as it was when the loop returns: run in-process
+                # (a test, the in-process demo), a policy left behind would be inherited
+                # by every process this one starts afterwards
+                with hardened(rt.sched_fifo_priority, rt.mlockall,
+                              rt.cpu_affinity) as applied:
+                    log.info("controller: real time at %.0f Hz on %s (hardening: %s)", rt.rate_hz,
+                             bus.channel_info, ", ".join(applied) or "none")
+                    # after start-up, warm-up and mlockall: what is alive now is never walked
+                    # again (can_protocol.collector)
+                    collector = collector_for(rt.collector, rt.gc_young_limit)
                     if collector is not None:
-                        collector.release()
-                log.info("controller: %d ticks, jitter p50/p99/max %.0f/%.0f/%.0f us, compute "
-                         "p50/p99/max %.0f/%.0f/%.0f us, overruns %d, pauses %d (max %.1f ms), "
-                         "collector passes %s (while running %d, max %.0f us)", stats.ticks,
-                         stats.jitter_p50_us, stats.jitter_p99_us, stats.jitter_max_us,
-                         stats.compute_p50_us, stats.compute_p99_us, stats.compute_max_us,
-                         stats.overruns, stats.pauses, stats.pause_max_us / 1e3,
-                         "/".join(map(str, stats.gc_passes)), stats.gc_running_passes,
-                         stats.gc_running_pause_max_us)
+                        log.info("controller: collector frozen (%d objects), automatic passes "
+                                 "off", collector.freeze())
+                    try:
+                        stats = run_realtime(core, bus, core.dt, duration_s=duration_s,
+                                             stop=stop, listener=sink, collector=collector)
+                    finally:
+                        if collector is not None:
+                            collector.release()
+                    log.info("controller: %d ticks, jitter p50/p99/max %.0f/%.0f/%.0f us, compute "
+                             "p50/p99/max %.0f/%.0f/%.0f us, overruns %d, pauses %d (max %.1f ms), "
+                             "collector passes %s (while running %d, max %.0f us)", stats.ticks,
+                             stats.jitter_p50_us, stats.jitter_p99_us, stats.jitter_max_us,
+                             stats.compute_p50_us, stats.compute_p99_us, stats.compute_max_us,
+                             stats.overruns, stats.pauses, stats.pause_max_us / 1e3,
+                             "/".join(map(str, stats.gc_passes)), stats.gc_running_passes,
+                             stats.gc_running_pause_max_us)
         finally:
             now = core.law_time
             send_frames(core, bus, core.shutdown_frames(now), now, sink)

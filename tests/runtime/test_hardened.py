@@ -60,3 +60,27 @@ def test_the_in_process_realtime_run_applies_runtime_hardening_and_undoes_it(
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
     if _fifo_permitted():
         assert "real-time demo: fifo:7 (controller and emulator threads)" in caplog.text
+
+
+def test_the_controller_run_on_the_calling_thread_puts_it_back(
+        caplog: pytest.LogCaptureFixture) -> None:
+    """``run_controller`` in real time on the caller's own thread (as a test or an embedding
+    program calls it): the policy and the memory locking end with the loop, so nothing the
+    caller starts afterwards inherits SCHED_FIFO."""
+    from firmware_py.runtime.bus import make_bus
+    from firmware_py.runtime.process import run_controller
+
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    scenario = scenario_with({"runtime": {"timing": "realtime", "sched_fifo_priority": 7,
+                                          "mlockall": True}})
+    with caplog.at_level(logging.INFO, logger="firmware_py"), \
+            make_bus("virtual", f"hardened-{id(caplog)}") as bus:
+        core = run_controller(scenario.controller, bus, lockstep=False, duration_s=0.2)
+    assert core.ticks > 20
+    said = caplog.text
+    if _fifo_permitted():
+        assert "hardening: mlockall, fifo:7" in said or "fifo:7" in said, said
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    with open("/proc/self/status") as status:
+        locked = next(int(line.split()[1]) for line in status if line.startswith("VmLck:"))
+    assert locked == 0

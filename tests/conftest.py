@@ -1,0 +1,49 @@
+"""Suite-wide guard: no test may leave the test process under a real-time policy.
+
+The controller's real-time loop hardens its thread (SCHED_FIFO, mlockall). Left behind
+in the pytest process, the policy is inherited by every process started afterwards
+(QEMU guests, demo subprocesses): on a machine without real-time throttling
+(``sched_rt_runtime_us = 1000000``) they then starve everything else, and the suite hangs
+instead of failing. The guard puts the process back and fails the test that leaked it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+
+import pytest
+
+
+def _locked_kib() -> int:
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmLck:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+@pytest.fixture(autouse=True)
+def _no_realtime_policy_left_behind():
+    before = (os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0))
+    locked_before = _locked_kib()
+    yield
+    leaked = []
+    if (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) != \
+            (before[0], before[1].sched_priority):
+        leaked.append(f"scheduling policy {os.sched_getscheduler(0)} "
+                      f"priority {os.sched_getparam(0).sched_priority}")
+        os.sched_setscheduler(0, before[0], before[1])
+    if os.sched_getaffinity(0) != before[2]:
+        leaked.append(f"CPU affinity {sorted(os.sched_getaffinity(0))}")
+        os.sched_setaffinity(0, before[2])
+    if _locked_kib() > 0 and locked_before == 0:
+        leaked.append(f"{_locked_kib()} KiB locked (mlockall)")
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").munlockall()
+    if leaked:
+        pytest.fail("the test left the test process hardened: " + "; ".join(leaked),
+                    pytrace=False)
