@@ -47,3 +47,22 @@ def _no_realtime_policy_left_behind():
     if leaked:
         pytest.fail("the test left the test process hardened: " + "; ".join(leaked),
                     pytrace=False)
+
+
+# --- distribution over pytest-xdist's workers (``-n auto --dist loadgroup``) -------------
+#
+# A test file is one unit, so its module fixtures are built once; the SocketCAN tests
+# (tests/vm) are one unit whatever their file, so each guest batch boots once, and they are
+# handed out first: they are the longest unit, and the other worker takes the rest meanwhile.
+
+VM_GROUP = "vm"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.get_closest_marker("xdist_group") is not None:
+            continue
+        in_vm = item.get_closest_marker("vm") is not None
+        group = VM_GROUP if in_vm else item.nodeid.split("::", 1)[0]
+        item.add_marker(pytest.mark.xdist_group(group))
+    items.sort(key=lambda it: it.get_closest_marker("vm") is None)    # stable: vm first

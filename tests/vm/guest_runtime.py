@@ -185,8 +185,10 @@ class LockstepProcesses:
     """``firmware-py run`` and ``hil-bench emulate`` on vcan1 with ``candump -L`` beside.
 
     Started in a thread before the other cases (they use vcan0), collected at the end:
-    the two processes take minutes to load under TCG.  The emulator starts once the
-    controller's socket is bound, so no step frame is sent before anyone listens.
+    the two processes take minutes to load under TCG.  Both start at once, one interpreter
+    loading on each virtual CPU: the emulator sends nothing before the controller's first
+    status frame (``run_emulator_lockstep`` waits for it), so no step frame is sent
+    before anyone listens.
     """
 
     def __init__(self, scenario: str | None = None, channel: str = "vcan1",
@@ -216,15 +218,11 @@ class LockstepProcesses:
                 open(self.out / (self.prefix + "emulator.txt"), "w") as emu_out:
             dump = subprocess.Popen(["candump", "-L", self.channel], stdout=sink)
             time.sleep(0.5)
-            baseline = _receivers(self.channel)
             ctl = subprocess.Popen(
                 ["firmware-py", "run", *bus_args, "--idle-timeout", "300",
                  "--record", str(self.out / (self.prefix + "controller_record.log"))],
                 stdout=ctl_out, stderr=subprocess.STDOUT)
             self.procs += [dump, ctl]
-            while ctl.poll() is None and _receivers(self.channel) <= baseline:
-                time.sleep(0.2)
-            r["controller_bound_s"] = round(time.monotonic() - t0, 1)
             emu = subprocess.Popen(
                 ["hil-bench", "emulate", *bus_args, "--duration", self.duration,
                  "--timeout", "300",
