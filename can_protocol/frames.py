@@ -159,7 +159,7 @@ class ControllerStatus(NamedTuple):
 
 
 class ControllerTiming(NamedTuple):
-    """Controller loop statistics over the last status period [us], saturating at 8191."""
+    """Controller loop statistics [us], each saturating at its field's range (sphere.dbc)."""
 
     node: int
     counter: int

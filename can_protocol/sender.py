@@ -42,7 +42,8 @@ _ESTOP, _TORQUE_CMD, _ARM_CMD, _ENCODER = (Function.ESTOP, Function.TORQUE_CMD,
 _IMU_GYRO, _IMU_ACCEL, _IMU_MAG = Function.IMU_GYRO, Function.IMU_ACCEL, Function.IMU_MAG
 _STEP, _STEP_DONE, _MOTOR_STATUS = Function.STEP, Function.STEP_DONE, Function.MOTOR_STATUS
 _CONTROLLER_STATUS, _CONTROLLER_TIMING = Function.CONTROLLER_STATUS, Function.CONTROLLER_TIMING
-_STAT_MAX = 8191
+#: ControllerTiming's saturation per field (ComputeP50, ComputeP99, ComputeMax, JitterMax)
+_TIMING_MAX = (1023, 8191, 8191, 65535)
 # the generated message builders of the frames sent every period (codegen._message_source)
 _MAKE_TORQUE, _MAKE_ENCODER = CODECS[_TORQUE_CMD].message, CODECS[_ENCODER].message
 _MAKE_GYRO, _MAKE_ACCEL = CODECS[_IMU_GYRO].message, CODECS[_IMU_ACCEL].message
@@ -244,9 +245,11 @@ class Sender:
     def controller_timing(self, compute_p50_us: float, compute_p99_us: float,
                           compute_max_us: float, jitter_max_us: float, timestamp: float = 0.0
                           ) -> can.Message:
-        """Loop statistics [us], rounded and saturated to 0..8191."""
+        """Loop statistics [us], rounded and saturated to each field's range (0..1023 for
+        the median, 0..8191 for the p99 and the maximum, 0..65535 for the jitter)."""
         raw = (compute_p50_us, compute_p99_us, compute_max_us, jitter_max_us)
         if not all(math.isfinite(v) for v in raw):
             raise EncodeError(f"loop statistics must be finite, got {raw!r}")
-        values = tuple(min(max(round(v), 0), _STAT_MAX) for v in raw)
+        values = tuple(min(max(round(v), 0), top) for v, top in zip(raw, _TIMING_MAX,
+                                                                     strict=True))
         return self._build(_CONTROLLER_TIMING, self.own_node, values, timestamp)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+from pathlib import Path
 
 import pytest
 
@@ -58,6 +59,10 @@ def test_typed_helpers_and_enums():
     assert status.state is cp.ControllerState.FAULT and status.overruns == 1
     timing = rx.decode(tx.controller_timing(120.4, 300.0, 9000.0, -2.0))
     assert timing[2:] == (120, 300, 8191, 0)
+    # a 42 ms pause of the loop keeps its length; the median and the jitter saturate
+    timing = rx.decode(tx.controller_timing(1500.0, 300.0, 800.0, 42_000.4))
+    assert timing[2:] == (1023, 300, 800, 42_000)
+    assert rx.decode(tx.controller_timing(60.0, 80.0, 90.0, 1e6))[5] == 65535
     bench = cp.Sender(CFG, own_node=CFG.bench)
     step = rx.decode(bench.step(12, 24_000))
     assert step.virtual_time_s == pytest.approx(0.024) and step.node == CFG.bench
@@ -194,3 +199,17 @@ def test_a_node_outside_the_contract_is_refused_by_every_typed_helper():
         with pytest.raises(cp.EncodeError, match="not in the contract"):
             call()
     assert set(tx._counters.values()) == {0}
+
+
+def test_the_timing_frames_saturation_is_the_dbcs_range() -> None:
+    """The sender's per-field saturation is each ControllerTiming signal's range in
+    sphere.dbc (as cantools reads it), so a value is never wrapped by the packing."""
+    import cantools
+
+    from can_protocol.sender import _TIMING_MAX
+
+    msg = cantools.database.load_file(str(Path(cp.__file__).with_name("sphere.dbc"))
+                                      ).get_message_by_name("ControllerTiming")
+    names = ("ComputeP50", "ComputeP99", "ComputeMax", "JitterMax")
+    assert _TIMING_MAX == tuple(int(msg.get_signal_by_name(n).maximum) for n in names)
+    assert _TIMING_MAX == tuple(2 ** msg.get_signal_by_name(n).length - 1 for n in names)

@@ -116,6 +116,19 @@ def test_a_pause_is_counted_logged_and_measured(caplog) -> None:
     assert length == pytest.approx(0.040, rel=1e-6)
 
 
+def test_a_pause_reaches_the_timing_frame_with_its_length() -> None:
+    """The 40 ms stall above: the loop's window holds it as the longest period error, and
+    the ControllerTiming frame built from that window carries it (up to 65.5 ms)."""
+    import can_protocol as cp
+
+    _, stats = _run(lambda k: 0.040 if k == 10 else 0.0005)
+    assert stats.jitter_max_us == pytest.approx(40000.0, rel=1e-6)
+    cfg = cp.BusConfig()
+    frame = cp.Sender(cfg, own_node=cfg.controller).controller_timing(
+        stats.compute_p50_us, stats.compute_p99_us, stats.compute_max_us, stats.jitter_max_us)
+    assert cp.Receiver(cfg).decode(frame).jitter_max_us == 40000
+
+
 def test_no_pause_without_a_stall() -> None:
     core, stats = _run(lambda k: 0.0019)               # 95 % of the period, never late
     assert stats.pauses == 0 and stats.pause_max_us == 0.0
