@@ -131,6 +131,7 @@ def run_in_guest(
     initrd.write_bytes(_initramfs(assets, run_dir, interfaces,
                                   keep_paths=guest_keep_paths(cwd)))
     cpus = cpus or int(os.environ.get("SPHERE_HIL_VM_CPUS", "2"))
+    guest_nice()                                   # a bad setting fails here, not in the child
     command = qemu_argv(assets, initrd, run_dir, cpus=cpus)
 
     lock_path = cache_dir() / "guest.lock"
@@ -160,6 +161,32 @@ def run_in_guest(
     )
 
 
+def guest_nice() -> int:
+    """The niceness QEMU runs at: ``$SPHERE_HIL_VM_NICE`` (0..19), default 0."""
+    raw = os.environ.get("SPHERE_HIL_VM_NICE", "0")
+    try:
+        nice = int(raw)
+    except ValueError:
+        raise VmError(f"SPHERE_HIL_VM_NICE must be an integer 0..19, got {raw!r}") from None
+    if not 0 <= nice <= 19:
+        raise VmError(f"SPHERE_HIL_VM_NICE must be 0..19, got {nice}")
+    return nice
+
+
+def _guest_priority() -> None:
+    """In the forked child, before QEMU starts: the default scheduler whatever the parent
+    runs under (a parent left under SCHED_FIFO would hand it to QEMU's vCPU threads, which
+    then starve every other process of a machine without real-time throttling), and the
+    niceness asked for (a test run beside other work gives the guest what is left)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pass
+    nice = guest_nice()
+    if nice:
+        os.nice(nice)
+
+
 def _boot(command: list[str], log: Path, timeout_s: float) -> tuple[str, bool, float | None]:
     """Run QEMU to completion (or kill its process group at the timeout).
 
@@ -173,7 +200,7 @@ def _boot(command: list[str], log: Path, timeout_s: float) -> tuple[str, bool, f
     tail = b""
     proc = subprocess.Popen(
         command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        start_new_session=True,
+        start_new_session=True, preexec_fn=_guest_priority,
     )
     assert proc.stdout is not None
     timed_out = False

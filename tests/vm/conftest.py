@@ -25,7 +25,15 @@ MOTEUS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_moteus.toml"
 CUBEMARS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_cubemars.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
 BOOT_ALLOWANCE_S = 240  # of a batch's host timeout, kept for the boot and the results
+GUEST_NICE = 19  # the guests and their host-side reference runs yield to the other tests
+BATCH_TIMEOUT_S = 1200  # the kernel-cases batch and the CubeMars batch
 PAIRS_TIMEOUT_S = 2100  # the pairs batch: its cases' caps (guest_cases.py) plus the boot
+
+
+# With the suite spread over the cores (pytest-xdist), the guest's busy virtual CPUs would
+# take the time of the real-time and subprocess tests running on the other worker; niced,
+# the guest runs on what they leave (it is never timing-critical under TCG).
+os.environ.setdefault("SPHERE_HIL_VM_NICE", str(GUEST_NICE))
 
 
 def _in_ci() -> bool:
@@ -55,7 +63,7 @@ def _reference_run(run_dir: Path, numba_env: dict[str, str], scenario: Path = SC
         [sys.executable, "-m", "hil_bench.cli.main", "demo", "--config", str(scenario),
          "--duration", DURATION_S, "--out", str(out)],
         env={**os.environ, **numba_env}, cwd=ROOT, capture_output=True, text=True,
-        timeout=600, check=False,
+        timeout=600, check=False, preexec_fn=lambda: os.nice(GUEST_NICE),
     )
     return {"rc": done.returncode, "output": done.stdout + done.stderr,
             "trace": out / "trace.log"}
@@ -144,7 +152,7 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
     numba cache the guest loads: compiling the kernels under TCG takes many minutes)."""
     run_dir = _run_dir(tmp_path_factory, "vmcan")
     reference = _reference_run(run_dir, _numba_env())
-    batch = _guest_batch(run_dir, [], "cases", timeout_s=900)
+    batch = _guest_batch(run_dir, [], "cases", timeout_s=BATCH_TIMEOUT_S)
     return {**batch, "reference": reference}
 
 
@@ -172,7 +180,7 @@ def vm_batch_cubemars(tmp_path_factory: pytest.TempPathFactory) -> dict:
     taken by the other pairs), after its in-process reference run on the host."""
     run_dir = _run_dir(tmp_path_factory, "vmcan_cubemars")
     reference = _reference_run(run_dir, _numba_env(), CUBEMARS_SCENARIO, "reference_cubemars")
-    batch = _guest_batch(run_dir, ["lockstep_cubemars"], "cubemars", timeout_s=900)
+    batch = _guest_batch(run_dir, ["lockstep_cubemars"], "cubemars", timeout_s=BATCH_TIMEOUT_S)
     return {**batch, "reference_cubemars": reference}
 
 

@@ -214,3 +214,26 @@ def test_interface_specs_are_checked() -> None:
     for bad in ("", "@fd", "vcan3@xl"):
         with pytest.raises(ValueError, match="NAME or NAME@fd"):
             parse_interface(bad)
+
+
+def test_the_guest_runs_niced_under_the_default_scheduler(monkeypatch) -> None:
+    """QEMU's child set-up: SCHED_OTHER whatever the parent runs under, then the niceness
+    of ``$SPHERE_HIL_VM_NICE``; a bad value is refused before anything starts."""
+    import os
+
+    from can_protocol.hardening import hardened
+    from hil_bench.vmcan.guest import _guest_priority, guest_nice
+
+    monkeypatch.setenv("SPHERE_HIL_VM_NICE", "7")
+    assert guest_nice() == 7
+    for bad in ("-1", "20", "low"):
+        monkeypatch.setenv("SPHERE_HIL_VM_NICE", bad)
+        with pytest.raises(VmError, match="SPHERE_HIL_VM_NICE"):
+            guest_nice()
+    monkeypatch.setenv("SPHERE_HIL_VM_NICE", "5")
+    with hardened(sched_fifo_priority=1):       # as a parent left under SCHED_FIFO
+        child = subprocess.run(
+            [sys.executable, "-c", "import os; print(os.sched_getscheduler(0), os.nice(0))"],
+            preexec_fn=_guest_priority, capture_output=True, text=True, check=True)
+    policy, nice = map(int, child.stdout.split())
+    assert policy == os.SCHED_OTHER and nice >= 5
