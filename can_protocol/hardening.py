@@ -15,12 +15,18 @@ import logging
 import os
 from collections.abc import Iterator
 
-__all__ = ["harden", "hardened", "lower_priority"]
+__all__ = ["PRIORITY_CAP_ENV", "harden", "hardened", "lower_priority", "priority_cap"]
 
 log = logging.getLogger(__name__)
 
 _MCL_CURRENT = 1
 _MCL_FUTURE = 2
+#: The highest SCHED_FIFO priority a process of this machine may take, whatever its
+#: configuration asks: 0 keeps every process at the default scheduler. For a computer
+#: that is not the robot's and runs other work beside (a test run spread over its cores,
+#: where a real-time process behind its deadline would starve the rest: with the kernel's
+#: real-time throttling off, ``sched_rt_runtime_us = 1000000``, nothing else would run).
+PRIORITY_CAP_ENV = "SPHERE_HIL_SCHED_FIFO_MAX"
 
 
 def _mlockall() -> None:
@@ -30,10 +36,36 @@ def _mlockall() -> None:
         raise OSError(err, os.strerror(err))
 
 
+def priority_cap() -> int | None:
+    """``$SPHERE_HIL_SCHED_FIFO_MAX`` as a priority (0..99), or None when it is not set."""
+    raw = os.environ.get(PRIORITY_CAP_ENV, "").strip()
+    if not raw:
+        return None
+    try:
+        cap = int(raw)
+    except ValueError:
+        raise ValueError(f"{PRIORITY_CAP_ENV} must be an integer 0..99, got {raw!r}") from None
+    if not 0 <= cap <= 99:
+        raise ValueError(f"{PRIORITY_CAP_ENV} must be 0..99, got {cap}")
+    return cap
+
+
 def harden(sched_fifo_priority: int = 0, mlockall: bool = False,
            cpu_affinity: tuple[int, ...] = ()) -> list[str]:
-    """Apply what is asked and permitted; return what was applied, e.g. ``["fifo:80"]``."""
+    """Apply what is asked and permitted; return what was applied, e.g. ``["fifo:80"]``.
+
+    The SCHED_FIFO priority is capped by ``$SPHERE_HIL_SCHED_FIFO_MAX`` where it is set
+    (0, or a value that is no priority: not applied; said in the log)."""
     applied: list[str] = []
+    try:
+        cap = priority_cap()
+    except ValueError as exc:           # on the safe side for a shared machine
+        log.warning("%s; SCHED_FIFO not applied", exc)
+        cap = 0
+    if cap is not None and sched_fifo_priority > cap:
+        log.info("SCHED_FIFO %d capped to %d by %s%s", sched_fifo_priority, cap,
+                 PRIORITY_CAP_ENV, " (the default scheduler)" if cap == 0 else "")
+        sched_fifo_priority = cap
     if cpu_affinity:
         try:
             os.sched_setaffinity(0, set(cpu_affinity))

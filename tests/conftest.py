@@ -15,6 +15,8 @@ import os
 
 import pytest
 
+from can_protocol.hardening import PRIORITY_CAP_ENV
+
 
 def _locked_kib() -> int:
     try:
@@ -25,6 +27,19 @@ def _locked_kib() -> int:
     except OSError:
         pass
     return 0
+
+
+# The shipped demo asks for SCHED_FIFO 50. Spread over the cores, a real-time pair behind
+# its deadline on one worker would starve the other worker's tests (no real-time
+# throttling here), so the suite's processes run at the default scheduler; the tests of
+# the hardening itself lift the cap (tests/runtime/test_hardened.py).
+os.environ.setdefault(PRIORITY_CAP_ENV, "0")
+
+
+@pytest.fixture
+def fifo_allowed(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Lift the suite's SCHED_FIFO cap for one test (and the processes it starts)."""
+    monkeypatch.delenv(PRIORITY_CAP_ENV, raising=False)
 
 
 @pytest.fixture(autouse=True)

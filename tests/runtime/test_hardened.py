@@ -26,7 +26,7 @@ def _fifo_permitted() -> bool:
 
 
 def test_a_thread_started_in_the_block_inherits_the_policy_and_the_caller_is_restored(
-        caplog: pytest.LogCaptureFixture) -> None:
+        caplog: pytest.LogCaptureFixture, fifo_allowed: None) -> None:
     before = os.sched_getscheduler(0)
     seen: list[int] = []
     with caplog.at_level(logging.WARNING), hardened(sched_fifo_priority=5) as applied:
@@ -51,7 +51,7 @@ def test_nothing_asked_nothing_applied() -> None:
 
 
 def test_the_in_process_realtime_run_applies_runtime_hardening_and_undoes_it(
-        caplog: pytest.LogCaptureFixture) -> None:
+        caplog: pytest.LogCaptureFixture, fifo_allowed: None) -> None:
     before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
     scenario = scenario_with({"runtime": {"sched_fifo_priority": 7, "mlockall": False}})
     with caplog.at_level(logging.INFO, logger="hil_bench"):
@@ -63,7 +63,7 @@ def test_the_in_process_realtime_run_applies_runtime_hardening_and_undoes_it(
 
 
 def test_the_controller_run_on_the_calling_thread_puts_it_back(
-        caplog: pytest.LogCaptureFixture) -> None:
+        caplog: pytest.LogCaptureFixture, fifo_allowed: None) -> None:
     """``run_controller`` in real time on the caller's own thread (as a test or an embedding
     program calls it): the policy and the memory locking end with the loop, so nothing the
     caller starts afterwards inherits SCHED_FIFO."""
@@ -84,3 +84,31 @@ def test_the_controller_run_on_the_calling_thread_puts_it_back(
     with open("/proc/self/status") as status:
         locked = next(int(line.split()[1]) for line in status if line.startswith("VmLck:"))
     assert locked == 0
+
+
+def test_the_machines_cap_lowers_or_drops_the_priority(monkeypatch: pytest.MonkeyPatch,
+                                                       caplog: pytest.LogCaptureFixture
+                                                       ) -> None:
+    """``$SPHERE_HIL_SCHED_FIFO_MAX``: 0 keeps the default scheduler and says so; a cap
+    below the configured priority is applied instead; a bad value is refused."""
+    from can_protocol.hardening import PRIORITY_CAP_ENV, harden, priority_cap
+
+    monkeypatch.setenv(PRIORITY_CAP_ENV, "0")
+    with caplog.at_level(logging.INFO, logger="can_protocol.hardening"):
+        with hardened(sched_fifo_priority=50) as applied:
+            assert os.sched_getscheduler(0) != os.SCHED_FIFO
+    assert applied == [] and "capped to 0" in caplog.text
+    monkeypatch.setenv(PRIORITY_CAP_ENV, "3")
+    if _fifo_permitted():
+        with hardened(sched_fifo_priority=50) as applied:
+            assert os.sched_getparam(0).sched_priority == 3
+        assert applied == ["fifo:3"]
+    for bad in ("high", "100", "-1"):
+        monkeypatch.setenv(PRIORITY_CAP_ENV, bad)
+        with pytest.raises(ValueError, match=PRIORITY_CAP_ENV):
+            priority_cap()
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="can_protocol.hardening"):
+            assert harden(sched_fifo_priority=5) == []      # no priority, and said why
+        assert f"{PRIORITY_CAP_ENV} must be" in caplog.text
+        assert os.sched_getscheduler(0) != os.SCHED_FIFO

@@ -216,7 +216,7 @@ def test_interface_specs_are_checked() -> None:
             parse_interface(bad)
 
 
-def test_the_guest_runs_niced_under_the_default_scheduler(monkeypatch) -> None:
+def test_the_guest_runs_niced_under_the_default_scheduler(monkeypatch, fifo_allowed) -> None:
     """QEMU's child set-up: SCHED_OTHER whatever the parent runs under, then the niceness
     of ``$SPHERE_HIL_VM_NICE``; a bad value is refused before anything starts."""
     import os
