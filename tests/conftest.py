@@ -35,6 +35,12 @@ def _locked_kib() -> int:
 # the hardening itself lift the cap (tests/runtime/test_hardened.py).
 os.environ.setdefault(PRIORITY_CAP_ENV, "0")
 
+# pytest-xdist's workers export COLUMNS=80 and LINES=24; a console started in a tmux pane
+# by a test would lay itself out for them instead of its pane
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    for _var in ("COLUMNS", "LINES"):
+        os.environ.pop(_var, None)
+
 
 @pytest.fixture
 def fifo_allowed(monkeypatch: pytest.MonkeyPatch) -> None:
