@@ -24,6 +24,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -85,8 +86,11 @@ def run_suite(clone: Path, vm_cache: Path, log: Path, timeout_s: float) -> dict:
     start = time.monotonic()
     with open(log, "w") as out:
         try:
+            # Ctrl-C as in a terminal, even where this script was started with it ignored
             rc = subprocess.run([sys.executable, "-m", "pytest"], cwd=clone, env=env,
-                                stdout=out, stderr=subprocess.STDOUT, timeout=timeout_s).returncode
+                                stdout=out, stderr=subprocess.STDOUT, timeout=timeout_s,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)
+                                ).returncode
         except subprocess.TimeoutExpired:
             rc = "timeout"
     wall = time.monotonic() - start

@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+import signal
 
 import pytest
 
@@ -34,6 +35,12 @@ def _locked_kib() -> int:
 # throttling here), so the suite's processes run at the default scheduler; the tests of
 # the hardening itself lift the cap (tests/runtime/test_hardened.py).
 os.environ.setdefault(PRIORITY_CAP_ENV, "0")
+
+# A test command started in the background by a non-interactive shell (how a CI runner or
+# a script may start it) has SIGINT ignored, and so would every process a test starts: the
+# tests of Ctrl-C need it delivered as in a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # pytest-xdist's workers export COLUMNS=80 and LINES=24; a console started in a tmux pane
 # by a test would lay itself out for them instead of its pane
