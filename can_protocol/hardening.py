@@ -15,7 +15,8 @@ import logging
 import os
 from collections.abc import Iterator
 
-__all__ = ["PRIORITY_CAP_ENV", "harden", "hardened", "lower_priority", "priority_cap"]
+__all__ = ["PRIORITY_CAP_ENV", "harden", "hardened", "int_setting", "lower_priority",
+           "priority_cap"]
 
 log = logging.getLogger(__name__)
 
@@ -38,16 +39,22 @@ def _mlockall() -> None:
 
 def priority_cap() -> int | None:
     """``$SPHERE_HIL_SCHED_FIFO_MAX`` as a priority (0..99), or None when it is not set."""
-    raw = os.environ.get(PRIORITY_CAP_ENV, "").strip()
+    return int_setting(PRIORITY_CAP_ENV, 0, 99)
+
+
+def int_setting(name: str, low: int, high: int) -> int | None:
+    """The environment variable ``name`` as an integer in ``low..high``, None when unset
+    or empty; ValueError naming it when it is something else."""
+    raw = os.environ.get(name, "").strip()
     if not raw:
         return None
     try:
-        cap = int(raw)
+        value = int(raw)
     except ValueError:
-        raise ValueError(f"{PRIORITY_CAP_ENV} must be an integer 0..99, got {raw!r}") from None
-    if not 0 <= cap <= 99:
-        raise ValueError(f"{PRIORITY_CAP_ENV} must be 0..99, got {cap}")
-    return cap
+        raise ValueError(f"{name} must be an integer {low}..{high}, got {raw!r}") from None
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be {low}..{high}, got {value}")
+    return value
 
 
 def harden(sched_fifo_priority: int = 0, mlockall: bool = False,

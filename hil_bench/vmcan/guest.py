@@ -17,6 +17,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from can_protocol.hardening import int_setting
 from hil_bench.vmcan.assets import GuestAssets, cache_dir, ensure_assets
 from hil_bench.vmcan.initramfs import (
     HOST_TAG,
@@ -163,14 +164,11 @@ def run_in_guest(
 
 def guest_nice() -> int:
     """The niceness QEMU runs at: ``$SPHERE_HIL_VM_NICE`` (0..19), default 0."""
-    raw = os.environ.get("SPHERE_HIL_VM_NICE", "0")
     try:
-        nice = int(raw)
-    except ValueError:
-        raise VmError(f"SPHERE_HIL_VM_NICE must be an integer 0..19, got {raw!r}") from None
-    if not 0 <= nice <= 19:
-        raise VmError(f"SPHERE_HIL_VM_NICE must be 0..19, got {nice}")
-    return nice
+        nice = int_setting("SPHERE_HIL_VM_NICE", 0, 19)
+    except ValueError as exc:
+        raise VmError(str(exc)) from None
+    return nice or 0
 
 
 def _guest_priority() -> None:
