@@ -13,6 +13,12 @@ Output, one JSON line per run: the side, the commit, the wall time, pytest's exi
 its summary counts and the number of tests collected; then one line with each side's
 median wall time and ``head_over_base`` (below 1: this commit's suite is faster).
 
+Known limit: the clone comes first on ``PYTHONPATH`` only. A commit whose SocketCAN tests
+do not hand ``PYTHONPATH`` to the guest (``b51e73e`` and others before the guest kept the
+host's checkout) runs the *installed* checkout's code in the guest, and its guest cases
+fail or time out: for such a base, install the clone in a virtual environment of its own
+and run this with that interpreter, or compare its ``-m "not vm"`` part only.
+
 Usage: ``python benchmarks/bench_suite.py --base COMMIT [--rounds 2] [--head COMMIT]
 [--keep DIR]``. The load average at the start and the end of each run is printed with it.
 """
