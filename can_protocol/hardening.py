@@ -15,8 +15,8 @@ import logging
 import os
 from collections.abc import Iterator
 
-__all__ = ["PRIORITY_CAP_ENV", "harden", "hardened", "int_setting", "lower_priority",
-           "priority_cap"]
+__all__ = ["PRIORITY_CAP_ENV", "harden", "hardened", "int_setting", "locked_kib",
+           "lower_priority", "priority_cap", "unlock_all"]
 
 log = logging.getLogger(__name__)
 
@@ -30,8 +30,12 @@ _MCL_FUTURE = 2
 PRIORITY_CAP_ENV = "SPHERE_HIL_SCHED_FIFO_MAX"
 
 
+def _libc() -> ctypes.CDLL:
+    return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+
+
 def _mlockall() -> None:
-    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    libc = _libc()
     if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE) != 0:
         err = ctypes.get_errno()
         raise OSError(err, os.strerror(err))
@@ -118,8 +122,24 @@ def hardened(sched_fifo_priority: int = 0, mlockall: bool = False,
         with contextlib.suppress(OSError):
             os.sched_setaffinity(0, affinity)
         if "mlockall" in applied:
-            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-            libc.munlockall()
+            unlock_all()
+
+
+def unlock_all() -> None:
+    """Undo ``mlockall``: the process's pages may be paged out again."""
+    _libc().munlockall()
+
+
+def locked_kib() -> int:
+    """The process's locked memory [KiB] (``VmLck`` of /proc/self/status; 0 where unknown)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmLck:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
 
 
 def _threads() -> list[int]:

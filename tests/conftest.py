@@ -9,26 +9,12 @@ instead of failing. The guard puts the process back and fails the test that leak
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import os
 import signal
 
 import pytest
 
-from can_protocol.hardening import PRIORITY_CAP_ENV
-
-
-def _locked_kib() -> int:
-    try:
-        with open("/proc/self/status") as status:
-            for line in status:
-                if line.startswith("VmLck:"):
-                    return int(line.split()[1])
-    except OSError:
-        pass
-    return 0
-
+from can_protocol.hardening import PRIORITY_CAP_ENV, locked_kib, unlock_all
 
 # The shipped demo asks for SCHED_FIFO 50. Spread over the cores, a real-time pair behind
 # its deadline on one worker would starve the other worker's tests (no real-time
@@ -58,7 +44,7 @@ def fifo_allowed(monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.fixture(autouse=True)
 def _no_realtime_policy_left_behind():
     before = (os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0))
-    locked_before = _locked_kib()
+    locked_before = locked_kib()
     yield
     leaked = []
     if (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) != \
@@ -69,9 +55,9 @@ def _no_realtime_policy_left_behind():
     if os.sched_getaffinity(0) != before[2]:
         leaked.append(f"CPU affinity {sorted(os.sched_getaffinity(0))}")
         os.sched_setaffinity(0, before[2])
-    if _locked_kib() > 0 and locked_before == 0:
-        leaked.append(f"{_locked_kib()} KiB locked (mlockall)")
-        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").munlockall()
+    if locked_kib() > 0 and locked_before == 0:
+        leaked.append(f"{locked_kib()} KiB locked (mlockall)")
+        unlock_all()
     if leaked:
         pytest.fail("the test left the test process hardened: " + "; ".join(leaked),
                     pytrace=False)

@@ -79,9 +79,7 @@ def test_ctrl_c_while_the_controller_starts_exits_cleanly(tmp_path: Path, after_
 def test_ctrl_c_during_command_drive_stops_the_robot_and_keeps_the_counter(
         tmp_path: Path) -> None:
     env = _env(tmp_path)
-    # 30 s of set-points (600 frames), interrupted after 2 s: a test process held up by a
-    # loaded machine cannot see the command end first
-    proc = subprocess.Popen([*FIRMWARE, "command", "drive", "--vx", "0.2", "--for", "30",
+    proc = subprocess.Popen([*FIRMWARE, "command", "drive", "--vx", "0.2", "--for", "5",
                              "--interface", "virtual", "--channel", "drive-int"],
                             cwd=tmp_path, env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -92,10 +90,10 @@ def test_ctrl_c_during_command_drive_stops_the_robot_and_keeps_the_counter(
     assert proc.returncode == 130, err
     assert "Traceback" not in out + err, err
     line = err.strip().splitlines()[-1]
-    assert line.startswith("firmware-py: interrupted: sent ") and "of 600 setpoint frames, " \
+    assert line.startswith("firmware-py: interrupted: sent ") and "of 100 setpoint frames, " \
         "then a zero setpoint" in line, line
     sent = int(line.split("sent ")[1].split(" of")[0])
-    assert 1 <= sent < 600
+    assert 1 <= sent < 100
     assert json.loads(counters.read_text()) == {"setpoint": (sent + 1) % 16}
 
 

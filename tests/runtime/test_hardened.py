@@ -10,7 +10,7 @@ import threading
 
 import pytest
 
-from can_protocol.hardening import hardened
+from can_protocol.hardening import hardened, locked_kib
 from hil_bench.hil.run import run_hil
 from hil_bench.hil.setup import scenario_with
 
@@ -77,13 +77,10 @@ def test_the_controller_run_on_the_calling_thread_puts_it_back(
             make_bus("virtual", f"hardened-{id(caplog)}") as bus:
         core = run_controller(scenario.controller, bus, lockstep=False, duration_s=0.2)
     assert core.ticks > 20
-    said = caplog.text
     if _fifo_permitted():
-        assert "hardening: mlockall, fifo:7" in said or "fifo:7" in said, said
+        assert "fifo:7" in caplog.text, caplog.text
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
-    with open("/proc/self/status") as status:
-        locked = next(int(line.split()[1]) for line in status if line.startswith("VmLck:"))
-    assert locked == 0
+    assert locked_kib() == 0
 
 
 def test_the_machines_cap_lowers_or_drops_the_priority(monkeypatch: pytest.MonkeyPatch,
