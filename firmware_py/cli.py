@@ -28,7 +28,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from firmware_py import kernel_cache
-from firmware_py.cli_args import finite, non_negative, positive, positive_int
+from firmware_py.cli_args import (
+    add_auth_arguments,
+    finite,
+    non_negative,
+    operator_auth,
+    positive,
+    positive_int,
+)
 
 __all__ = ["main"]
 
@@ -89,6 +96,7 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="drive --to: cruise speed [m/s], 0..0.75 in 0.05 steps (default 0: "
                           "the controller's speed limit)")
     add_bus_arguments(cmd)
+    add_auth_arguments(cmd)
     cmd.set_defaults(func=_do_command)
     add_monitor_parser(sub)
     add_bridge_parser(sub)
@@ -98,6 +106,7 @@ def _build_parser() -> argparse.ArgumentParser:
     tel.add_argument("--max-speed", type=positive, default=0.5, metavar="V",
                      help="speed limit of the keys [m/s] (default 0.5)")
     add_bus_arguments(tel)
+    add_auth_arguments(tel)
     tel.set_defaults(func=_do_teleop)
     cal = sub.add_parser("calibrate-radius",
                          help="rolling-radius scale from a recorded roll between two marks")
@@ -136,43 +145,63 @@ def _do_run(args: argparse.Namespace) -> int:
         print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
         return 2
     from can_protocol import BusConfig
+    from can_protocol.secoc import FreshnessStateError, KeyFileError
     from firmware_py.control.registry import load_controller_config
     from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.core import receive_filters
     from firmware_py.runtime.process import run_controller
 
     config = load_controller_config(args.config)
+    auth = getattr(config, "auth", None)
     filters = receive_filters(getattr(config, "bus", None) or BusConfig(),
-                              getattr(config, "drives", None)) \
+                              getattr(config, "drives", None),
+                              auth=auth is not None and auth.enabled) \
         if args.kernel_filters else None
     from firmware_py.drives import family_class
     drives = getattr(config, "drives", None)
     fd = (getattr(config, "bus", None) or BusConfig()).fd or (
         drives is not None and family_class(drives.kind).fd)
-    with make_bus(args.interface, args.channel, can_filters=filters, fd=fd) as bus:
-        core = run_controller(config, bus, lockstep=args.lockstep, record=args.record,
-                              record_max_bytes=args.record_max_bytes,
-                              duration_s=args.duration, max_steps=args.max_steps,
-                              idle_timeout_s=args.idle_timeout,
-                              startup_timeout_s=args.startup_timeout)
+    try:
+        with make_bus(args.interface, args.channel, can_filters=filters, fd=fd) as bus:
+            core = run_controller(config, bus, lockstep=args.lockstep, record=args.record,
+                                  record_max_bytes=args.record_max_bytes,
+                                  duration_s=args.duration, max_steps=args.max_steps,
+                                  idle_timeout_s=args.idle_timeout,
+                                  startup_timeout_s=args.startup_timeout)
+    except (KeyFileError, FreshnessStateError) as exc:
+        print(f"firmware-py run: error: authentication: {exc}", file=sys.stderr)
+        return 2
     print(f"firmware-py: final state {core.state}"
           + (f", fault {core.fault_reason}" if core.fault_reason else ""), file=sys.stderr)
     return 0
+
+
+def _auth_or_error(args: argparse.Namespace, tool: str):
+    from can_protocol.secoc import FreshnessStateError, KeyFileError
+
+    try:
+        return operator_auth(args), None
+    except (KeyFileError, FreshnessStateError) as exc:
+        print(f"firmware-py {tool}: error: authentication: {exc}", file=sys.stderr)
+        return None, 2
 
 
 def _do_command(args: argparse.Namespace) -> int:
     from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.operator import send_command
 
+    auth, failed = _auth_or_error(args, "command")
+    if failed:
+        return failed
     if args.what == "drive":
         from firmware_py.runtime.operator import DriveInterrupted, send_setpoints, send_target
 
         try:
             with make_bus(args.interface, args.channel) as bus:
                 if args.to is not None:
-                    n = send_target(bus, args.to[0], args.to[1], args.speed)
+                    n = send_target(bus, args.to[0], args.to[1], args.speed, auth=auth)
                 else:
-                    n = send_setpoints(bus, args.vx, args.vy, args.for_s)
+                    n = send_setpoints(bus, args.vx, args.vy, args.for_s, auth=auth)
         except DriveInterrupted as exc:
             print(f"firmware-py: interrupted: {exc}", file=sys.stderr)
             return 130
@@ -187,7 +216,7 @@ def _do_command(args: argparse.Namespace) -> int:
                   file=sys.stderr)
         return 0
     with make_bus(args.interface, args.channel) as bus:
-        msg = send_command(bus, args.what)
+        msg = send_command(bus, args.what, auth=auth)
     print(f"firmware-py: sent {args.what} ({msg.arbitration_id:03X}#{bytes(msg.data).hex()})",
           file=sys.stderr)
     return 0
@@ -209,6 +238,10 @@ def _do_teleop(args: argparse.Namespace) -> int:
     from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.operator import TELEOP_HELP, teleop_loop
 
+    auth, failed = _auth_or_error(args, "teleop")
+    if failed:
+        return failed
+
     def loop(screen) -> None:
         screen.nodelay(True)
         screen.keypad(True)
@@ -226,7 +259,7 @@ def _do_teleop(args: argparse.Namespace) -> int:
             screen.refresh()
 
         with make_bus(args.interface, args.channel) as bus:
-            teleop_loop(bus, read_key, show, args.step, args.max_speed)
+            teleop_loop(bus, read_key, show, args.step, args.max_speed, auth=auth)
 
     try:
         curses.wrapper(loop)

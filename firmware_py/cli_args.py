@@ -51,3 +51,24 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
     return value
+
+
+def add_auth_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--key FILE`` and ``--freshness DIR`` of an operator tool on an authenticated bus."""
+    parser.add_argument("--key", metavar="FILE", default=None,
+                        help="the bus's key file (firmware-py keys generate): every command "
+                             "carries its MAC, as an authenticated controller requires; the "
+                             "E-stop needs none")
+    parser.add_argument("--freshness", metavar="DIR", default=None,
+                        help="with --key: this tool's freshness folder (default "
+                             "FILE.operator, made on first use)")
+
+
+def operator_auth(args: argparse.Namespace):
+    """The operator tool's secure node from ``--key``/``--freshness`` (None without
+    ``--key``); raises KeyFileError / FreshnessStateError naming the file."""
+    if args.key is None:
+        return None
+    from firmware_py.runtime.operator import operator_node
+
+    return operator_node(args.key, args.freshness)

@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 from can_protocol import families
 from can_protocol.ids import BusConfig
+from firmware_py.config.auth import AuthConfig
 from firmware_py.config.controller import (
     SPECIAL,
     ControllerConfig,
@@ -120,6 +121,7 @@ class Scenario:
     drives: DrivesConfig | None = None
     localizer: LocalizerParams | None = None
     localizer_sim: LocalizerSimConfig | None = None
+    auth: AuthConfig | None = None
     drive_tables: Mapping[str, Any] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> Any:

@@ -20,6 +20,7 @@ from can_protocol.secoc.keys import (
 )
 from can_protocol.secoc.mac import MacEngine, authenticator_input, truncate
 from can_protocol.secoc.manager import FreshnessManager
+from can_protocol.secoc.node import AuthEvent, SecureNode, open_secure_node
 from can_protocol.secoc.pdu import HeldPdu, RxStream, TxStream, secured_length
 from can_protocol.secoc.status import AuthStatus, Verified
 from can_protocol.secoc.store import FreshnessState, FreshnessStateError, load_state, save_state
@@ -27,6 +28,7 @@ from can_protocol.secoc.sync import SyncResult, build_sync, verify_sync
 from can_protocol.secoc.window import WindowReceiver, WindowResult, WindowSender
 
 __all__ = [
+    "AuthEvent",
     "AuthSpec",
     "AuthStatus",
     "FreshnessManager",
@@ -39,6 +41,7 @@ __all__ = [
     "RxStream",
     "Scheme",
     "SecretKey",
+    "SecureNode",
     "SyncResult",
     "TxStream",
     "Verified",
@@ -52,6 +55,7 @@ __all__ = [
     "generate_key_file",
     "load_key_file",
     "load_state",
+    "open_secure_node",
     "reconstruct",
     "save_state",
     "secured_length",

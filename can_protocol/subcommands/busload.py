@@ -13,6 +13,7 @@ import sys
 
 from can_protocol import families
 from can_protocol.argtypes import number
+from can_protocol.secoc.budget import authenticated_busload
 
 #: The nominal bit rates :class:`BusConfig` accepts; the data phase of CAN FD is no slower.
 _BITRATE = number(minimum=10_000, maximum=1_000_000, integer=True)
@@ -28,9 +29,18 @@ def _do_busload(args: argparse.Namespace) -> int:
     if args.data_bitrate is not None and args.data_bitrate < args.bitrate:
         return _error(f"argument --data-bitrate: {args.data_bitrate:g} is below the nominal "
                       f"--bitrate {args.bitrate}; the data phase is no slower")
+    if args.auth and args.drives != "sphere":
+        return _error("argument --auth: the authenticated schedule is the contract's own "
+                      "(--drives sphere); drives that cannot check a MAC stay outside it "
+                      "(docs/drives.md)")
     try:
-        schedule = families.entry(args.drives).load("budget")
-        result = schedule.busload(args)
+        if args.auth:
+            result = authenticated_busload(
+                args.rate, args.schedule, args.fd, args.bitrate,
+                args.data_bitrate if args.data_bitrate is not None else 5e6)
+        else:
+            schedule = families.entry(args.drives).load("budget")
+            result = schedule.busload(args)
     except families.UnknownFamily as exc:
         return _error(f"argument --drives: {exc}")
     except ValueError as exc:
@@ -61,6 +71,11 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     names = families.names()
     parser.add_argument("--drives", choices=names, default="sphere",
                         help="drive family on the bus (default sphere, the contract's)")
+    parser.add_argument("--auth", action="store_true",
+                        help="with authentication (docs/protocol.md): its load beside the "
+                             "unauthenticated one, the budget (0.55 classic, 0.50 FD), the "
+                             "torque frames' worst-case response time and the time from a "
+                             "forged frame to the safe state")
     parser.add_argument("--frames", action="store_true", help="include the per-frame table")
     parser.add_argument("--check", action="store_true",
                         help="exit status 1 when the load exceeds the 0.5 budget")

@@ -23,6 +23,7 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from can_protocol import families
 from can_protocol.ids import BusConfig
+from firmware_py.config.auth import AuthConfig
 from firmware_py.config.drives import DrivesConfig, build_drives
 from firmware_py.config.law import AdaptationConfig, LawConfig, LimitsConfig
 from firmware_py.config.localizer import LocalizerParams
@@ -81,6 +82,7 @@ class ControllerConfig:
     bus: BusConfig | None = None
     drives: DrivesConfig | None = None
     localizer: LocalizerParams | None = None
+    auth: AuthConfig | None = None
 
 
 def params_class(system: str) -> type:

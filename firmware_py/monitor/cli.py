@@ -21,6 +21,7 @@ import can
 
 import can_protocol as cp
 from can_protocol.hardening import lower_priority
+from firmware_py.cli_args import add_auth_arguments, operator_auth
 from firmware_py.runtime.bus import add_bus_arguments, make_bus
 
 __all__ = ["DEFAULT_NICE", "add_monitor_parser", "build_model"]
@@ -54,6 +55,7 @@ def add_monitor_parser(sub: Any) -> None:
     mon.add_argument("--foxglove", nargs="?", const="127.0.0.1:8765", metavar="HOST:PORT",
                      help="also serve the bus to Foxglove over WebSocket, as firmware-py "
                           "bridge does (default 127.0.0.1:8765; docs/foxglove.md)")
+    add_auth_arguments(mon)
     mon.set_defaults(func=_do_monitor)
 
 
@@ -103,6 +105,13 @@ def _do_monitor(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"firmware-py monitor: error: {exc}", file=sys.stderr)
         return 2
+    from can_protocol.secoc import FreshnessStateError, KeyFileError
+
+    try:      # a console configured for authentication does not start without its key
+        auth = operator_auth(args) if not args.trace else None
+    except (KeyFileError, FreshnessStateError) as exc:
+        print(f"firmware-py monitor: error: authentication: {exc}", file=sys.stderr)
+        return 2
     listener = ModelListener(model)
     if args.trace:
         from can_protocol.tracefile import TraceFileError, check_trace_file
@@ -146,7 +155,7 @@ def _do_monitor(args: argparse.Namespace) -> int:
         bus = make_bus(args.interface, args.channel, fd=model.adapter.fd)
         notifier = can.Notifier(bus, [listener] + ([bridge] if bridge else []), timeout=0.1)
         try:
-            port = CommandPort(bus, listener, model.bus)
+            port = CommandPort(bus, listener, model.bus, auth=auth)
             MonitorApp(listener, port, args.refresh,
                        f"{args.interface} {args.channel} · nice {nice}").run()
         finally:

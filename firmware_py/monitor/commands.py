@@ -14,6 +14,7 @@ from pathlib import Path
 import can
 
 import can_protocol as cp
+from can_protocol.secoc.node import SecureNode
 from firmware_py.monitor.listener import ModelListener
 from firmware_py.runtime.operator import COMMANDS, send_command
 
@@ -24,8 +25,11 @@ class CommandPort:
     """Sends operator commands on ``bus`` and records them in the listener's model."""
 
     def __init__(self, bus: can.BusABC, listener: ModelListener,
-                 config: cp.BusConfig | None = None, state_file: Path | None = None) -> None:
+                 config: cp.BusConfig | None = None, state_file: Path | None = None,
+                 auth: SecureNode | None = None) -> None:
         self.bus = bus
+        #: the console's secure node on an authenticated bus (``--key``), or None
+        self.auth = auth
         self.listener = listener
         self.config = config
         self.state_file = state_file
@@ -40,7 +44,7 @@ class CommandPort:
         if command not in COMMANDS:
             raise ValueError(f"command {command!r} is not one of {sorted(COMMANDS)}")
         with self._lock:
-            msg = send_command(self.bus, command, self.config, self.state_file)
+            msg = send_command(self.bus, command, self.config, self.state_file, self.auth)
             self.log.append((command, self.listener.clock()))
         self.listener.command_sent(command)
         return msg

@@ -38,6 +38,7 @@ import can
 import numpy as np
 
 import can_protocol as cp
+from can_protocol.secoc.node import SecureNode
 from firmware_py.config.controller import ControllerConfig
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.config.runtime import RuntimeConfig
@@ -46,6 +47,7 @@ from firmware_py.control import registry
 from firmware_py.control.interface import PeriodStep, period_step
 from firmware_py.drives import family_class, make_drives
 from firmware_py.model.kinematics import contact_to_quat
+from firmware_py.runtime.auth import ControllerAuth
 from firmware_py.runtime.build import make_estimator, warm_up
 from firmware_py.runtime.intake import STREAM_FUNCTION, STREAMS, FrameIntake, receive_filters
 from firmware_py.runtime.limits import TorqueLimiter
@@ -77,7 +79,7 @@ class ControllerCore:
     :meth:`contract_sender`.
     """
 
-    def __init__(self, config: ControllerConfig) -> None:
+    def __init__(self, config: ControllerConfig, auth: SecureNode | None = None) -> None:
         if config.scenario.system != "ball":
             raise ConfigError(f"scenario.system: the controller process runs the ball robot, "
                               f"got {config.scenario.system!r}")
@@ -117,6 +119,15 @@ class ControllerCore:
         self.handle = intake.handle
         self.handle_all = intake.handle_all
         self.step_of = intake.step_of
+        #: the authenticated bus's receive and send paths (None: authentication off)
+        self.auth: ControllerAuth | None = None
+        if auth is not None:
+            self.auth = ControllerAuth(auth, self.sup.rejected, self._fault)
+            self.handle = self.auth.receive(intake.handle)
+            self.handle_all = self.auth.receive_all(intake.handle_all)
+            intake.strict_steps = True
+            if self.bus.fd:
+                self.step_of = self._secured_step_of
         # commands to the drives queued between ticks; the next tick sends them first
         self._events: list[can.Message] = []
         self._last_tick: float | None = None
@@ -174,6 +185,16 @@ class ControllerCore:
     @property
     def pending_step(self) -> tuple[int, float] | None:
         return self.intake.pending_step
+
+    def _secured_step_of(self, msg: can.Message) -> tuple[int, float] | None:
+        # CAN FD: the step frame carries its trailer; its time is read before it is
+        # verified (the bench's sync may be among the frames the step delivers), and the
+        # step is served only once the intake took it (LockstepServer)
+        if len(msg.data) <= 8:
+            return None
+        plain = can.Message(arbitration_id=msg.arbitration_id, data=msg.data[:8],
+                            is_extended_id=msg.is_extended_id, is_fd=True)
+        return self.intake.step_of(plain)
 
     @property
     def step_frame_id(self) -> int:
@@ -236,6 +257,8 @@ class ControllerCore:
         """A send failed (``"enobufs"``, ``"bus_error"``): fault, zero torque from now on."""
         self.bus_errors += 1
         self._fault(f"bus_error:{kind}")
+        if self.auth is not None:
+            self.auth.bus_off()
 
     def report_overrun(self, overran: bool) -> None:
         """The shell's verdict on the last period."""
@@ -256,12 +279,19 @@ class ControllerCore:
     def hello_frames(self, now: float) -> list[can.Message]:
         """Status frames sent before the first lock-step step, so that the bench knows
         the controller is listening (they do not change the state or the torques)."""
-        return self.reporter.hello(now, self.loop, self.overruns)
+        frames = self.reporter.hello(now, self.loop, self.overruns)
+        if self.auth is not None:
+            frames = self.auth.outgoing(frames, now, period_end=False)
+        return frames
 
     def shutdown_frames(self, now: float) -> list[can.Message]:
         """Frames for a clean exit: zero torque (IDLE) and disarm the drives."""
         self.sup.disarm()
-        return self.drives.shutdown_frames(now)
+        frames = self.drives.shutdown_frames(now)
+        if self.auth is not None:
+            frames = self.auth.outgoing(frames, now, period_end=False)
+            frames += self.auth.node.flush(now)
+        return frames
 
     # -- one control period -------------------------------------------------------------
     def tick(self, now: float) -> list[can.Message]:
@@ -315,6 +345,8 @@ class ControllerCore:
             status = _STEP_FAULT if faulted else _STEP_OK
             frames.append(self.tx.step_done(pending[0], status=status, timestamp=now))
             intake.pending_step = None
+        if self.auth is not None:
+            frames = self.auth.outgoing(frames, now, period_end=True)
         return frames
 
     def _period_error(self, where: str, exc: Exception) -> None:

@@ -25,6 +25,7 @@ from can_protocol.codecs import CODECS
 from firmware_py.config.drives import DrivesConfig
 from firmware_py.drives import family_class
 from firmware_py.estimation.estimator import ShellEstimator
+from firmware_py.runtime.auth import auth_receive_ids
 from firmware_py.runtime.fixes import take_fixes
 from firmware_py.runtime.supervisor import Supervisor
 
@@ -43,10 +44,11 @@ STREAM_FUNCTION = {"imu_gyro": cp.Function.IMU_GYRO, "imu_accel": cp.Function.IM
                    "encoder_0": cp.Function.ENCODER, "encoder_1": cp.Function.ENCODER}
 
 
-def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None
-                    ) -> list[dict[str, int]]:
+def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None,
+                    auth: bool = False) -> list[dict[str, int]]:
     """python-can ``can_filters`` for exactly the frames the controller consumes (installed
-    in the kernel on socketcan); the drives' frames are those of ``drives``' family."""
+    in the kernel on socketcan); the drives' frames are those of ``drives``' family;
+    ``auth``: with the frames authentication needs (:func:`auth_receive_ids`)."""
     F = cp.Function
     wanted = [(F.IMU_GYRO, bus.imu), (F.IMU_ACCEL, bus.imu), (F.IMU_MAG, bus.imu),
               (F.STEP, bus.bench), (F.ARM_CMD, bus.controller), (F.SETPOINT, bus.controller),
@@ -57,6 +59,8 @@ def receive_filters(bus: cp.BusConfig, drives: DrivesConfig | None = None
     drive_ids = family.receive_ids(drives, bus)
     ids.append(cp.frame_id(bus, F.ESTOP, bus.bench))
     ids.append(cp.frame_id(bus, F.POSITION_FIX, bus.localizer))
+    if auth:
+        ids += auth_receive_ids(bus)
     if family.raw_extended:      # the family's 29-bit ids
         return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(set(ids))] \
             + [{"can_id": i, "can_mask": 0x1FFFFFFF, "extended": True}
@@ -115,6 +119,10 @@ class FrameIntake:
         #: (step index, virtual time [s]) of the lock-step frame taken since the last
         #: tick, or None; the tick that answers it sets it back to None
         self.pending_step: tuple[int, float] | None = None
+        #: authenticated bus: a step is taken only as the next of the sequence (a
+        #: replayed step frame is refused by its index alone)
+        self.strict_steps = False
+        self._next_step: int | None = None
         # position fixes since the last feed: (x, y, std, capture time on the core's clock)
         self._fixes: list[tuple[float, float, float, float]] = []
         table = {cp.ImuGyro: self._take_gyro, cp.ImuAccel: self._take_accel,
@@ -211,8 +219,16 @@ class FrameIntake:
                                 now - value.age_s))
 
     def _take_step(self, value: cp.Step, now: float) -> None:
-        if value.node == self._bench:
-            self.pending_step = (value.step_index, value.virtual_time_us * 1e-6)
+        if value.node != self._bench:
+            return
+        if self.strict_steps:
+            index = value.step_index
+            if self._next_step is not None and index != self._next_step:
+                self._sup.rejected("auth_step_sequence", now)
+                log.warning("step %d refused: step %d expected", index, self._next_step)
+                return
+            self._next_step = (index + 1) & 0xFFFF
+        self.pending_step = (value.step_index, value.virtual_time_us * 1e-6)
 
     def _take_arm(self, value: cp.ArmCmd, now: float) -> None:
         if value.node == self._bus.controller:

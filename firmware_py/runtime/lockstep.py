@@ -49,6 +49,9 @@ class LockstepServer:
         self._step_id = getattr(core, "step_frame_id", None)
         # a core that takes a period's frames in one call (its intake's Router.handle_all)
         self._handle_all = getattr(core, "handle_all", None)
+        # an authenticated core serves a step only once its intake took the step frame
+        # (verified, the next of the sequence): a forged or replayed one ticks nothing
+        self._strict = getattr(core, "auth", None) is not None
 
     def feed(self, msg: can.Message) -> list[can.Message] | None:
         """Take one received frame; on a step frame return the frames to send."""
@@ -74,6 +77,8 @@ class LockstepServer:
             for m in pending:
                 handle(m, t_k)
         pending.clear()
+        if self._strict and core.pending_step is None:
+            return []
         self.steps += 1
         return core.tick(t_k)
 

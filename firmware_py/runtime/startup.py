@@ -18,6 +18,7 @@ from pathlib import Path
 from numba.core.dispatcher import Dispatcher
 
 from firmware_py.config.controller import ControllerConfig
+from firmware_py.runtime.auth import controller_node
 from firmware_py.runtime.core import ControllerCore
 
 __all__ = ["KernelCensus", "StartupReport", "build_timed", "kernel_census", "process_age_s"]
@@ -117,8 +118,11 @@ def process_age_s() -> float | None:
 
 def build_timed(config: ControllerConfig) -> tuple[ControllerCore, StartupReport]:
     """Build the controller core (its warm-up compiles or loads every kernel it runs)."""
+    # the key and freshness files first: a controller that cannot authenticate refuses to
+    # start before it spends its start-up on compiling
+    auth = controller_node(config)
     before = kernel_census()
     t0 = time.perf_counter()
-    core = ControllerCore(config)
+    core = ControllerCore(config, auth=auth)
     seconds = time.perf_counter() - t0
     return core, StartupReport(seconds, kernel_census().minus(before), process_age_s())

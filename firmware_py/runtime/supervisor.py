@@ -188,7 +188,8 @@ class Supervisor:
                 self.fault("overrun")
                 return stale
         if state != "waiting_for_sensors" and len(rejections) > self.e2e_reject_limit:
-            self.fault(f"e2e:{rejections[-1][1]}")
+            why = rejections[-1][1]
+            self.fault(f"{'auth' if why.startswith('auth_') else 'e2e'}:{why}")
             return stale
         if state == "waiting_for_sensors" and not stale:
             self._set("ready")

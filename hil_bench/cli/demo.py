@@ -27,6 +27,9 @@ def add_subparser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=number(minimum=0, exclusive_minimum=True), metavar="S",
                    help="plant time to run, > 0")
     p.add_argument("--seed", type=int, default=1, help="sensor noise seed (default 1)")
+    p.add_argument("--no-auth", dest="auth", action="store_false",
+                   help="frames without authentication (default: every node authenticates "
+                        "its frames under a throwaway key written to OUT/auth/)")
     p.add_argument("--operator", metavar="FILE", type=input_file,
                    help="operator script (CSV t,kind,x,y[,speed]; kind velocity, target or "
                         "stop) sent as Setpoint/TargetPoint frames; needs a [reference] kind = "
@@ -57,13 +60,13 @@ def _do_demo(args: argparse.Namespace) -> int:
         scenario = load_scenario(args.config) if args.config else None
         m = run_demo(args.out, scenario, realtime=args.realtime, noise=args.noise,
                      duration_s=args.duration, seed=args.seed, operator=args.operator,
-                     foxglove=args.foxglove)
+                     foxglove=args.foxglove, auth=args.auth)
     except (ConfigError, OSError) as exc:
         print(f"hil-bench demo: error: {exc}", file=sys.stderr)
         return 2
     keys = ("scenario", "law", "mode", "duration_s", "completed", "fault_reason", "rms_e_tail",
             "max_abs_e_tail", "max_abs_tau", "realtime_factor", "max_position_deviation_from_sim",
-            "rms_e_tail_ratio_vs_native", "operator", "foxglove")
+            "rms_e_tail_ratio_vs_native", "operator", "foxglove", "auth")
     print(json.dumps({k: m.get(k) for k in keys}, indent=2))
     print(f"report written to {args.out}/", file=sys.stderr)
     return 0 if m["completed"] else 1

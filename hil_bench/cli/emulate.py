@@ -68,6 +68,7 @@ def _do_emulate(args: argparse.Namespace) -> int:
     # in the plant and its kernels
     from can_protocol import BusConfig
     from can_protocol.recording import RecordingError
+    from can_protocol.secoc import FreshnessStateError, KeyFileError
     from firmware_py.config.typed import ConfigError
     from hil_bench.buses import BusSpecError, bus_error_text, make_bus
     from hil_bench.emulator.config import parse_fault_spec
@@ -108,7 +109,8 @@ def _do_emulate(args: argparse.Namespace) -> int:
                                duration_s=args.duration, extra_faults=faults, noise=args.noise,
                                seed=args.seed, auto_arm=args.auto_arm, timeout_s=args.timeout,
                                startup_timeout_s=args.startup_timeout)
-    except (ConfigError, BusSpecError, RecordingError, OSError) as exc:
+    except (ConfigError, BusSpecError, RecordingError, OSError, KeyFileError,
+            FreshnessStateError) as exc:
         print(f"hil-bench emulate: error: {exc}", file=sys.stderr)
         return 2
     state = emu.controller_state.name if emu.controller_state is not None else "unknown"

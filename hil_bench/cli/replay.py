@@ -39,6 +39,10 @@ def add_subparser(subparsers: Any) -> None:
     into.add_argument("--mode", choices=("auto", "lockstep", "realtime"), default="auto")
     into.add_argument("--ignore-e2e", action="store_true",
                       help="compare signals, not CRC/counter (recording started mid-run)")
+    into.add_argument("--key", metavar="FILE", default=None,
+                      help="the bus's key file of an authenticated trace: the replayed "
+                           "controller verifies what it receives and secures what it sends "
+                           "as the recorded one did (its trip from the trace's syncs)")
     into.add_argument("--json", action="store_true", help="print the result as JSON")
     bus = p.add_argument_group("onto a bus (like canplayer)")
     bus.add_argument("--to-bus", action="store_true", help="send the frames on a bus")
@@ -79,19 +83,27 @@ def _do_replay(args: argparse.Namespace) -> int:
 
 
 def _into_controller(args: argparse.Namespace, trace: Any, db: Any) -> int:
+    import tempfile
+
+    from can_protocol.secoc import FreshnessStateError, KeyFileError, load_key_file
+    from hil_bench.trace.auth_status import replay_node
     from hil_bench.trace.controller import CoreUnavailable, load_core_factory
     from hil_bench.trace.replay import DEFAULT_COMPARE, replay_into_controller
     from hil_bench.trace.replay_report import format_replay
 
     try:
-        core = load_core_factory(args.config, args.set)()
+        auth = None
+        if args.key:
+            auth = replay_node(trace, load_key_file(args.key),
+                               tempfile.mkdtemp(prefix="replay-freshness-"))
+        core = load_core_factory(args.config, args.set, auth)()
         raw = drive_frames(core)
         compare = args.compare if args.compare is not None else (
             [] if raw else list(DEFAULT_COMPARE))
         result = replay_into_controller(trace, core, db=db, compare=compare,
                                         mode=args.mode, compare_e2e=not args.ignore_e2e,
                                         raw_compare=raw)
-    except (CoreUnavailable, KeyError, ValueError) as exc:
+    except (CoreUnavailable, KeyError, ValueError, KeyFileError, FreshnessStateError) as exc:
         return _fail(exc.args[0] if isinstance(exc, KeyError) and exc.args else exc)
     if result.recorded == 0:
         # "0 compared" is not a verdict: say what was looked for and what was there
@@ -101,6 +113,11 @@ def _into_controller(args: argparse.Namespace, trace: Any, db: Any) -> int:
                      f"messages ({names}) among its {len(trace)} frames, and the replayed "
                      f"controller sent {result.extra + result.cut_at_end} of them; was it "
                      f"recorded with this --config's drives and bus?")
+    if args.key and getattr(core, "auth", None) is not None and not any(
+            core.auth.node.synced(role) for role in ("Bench", "Imu", "MotorCtrl0")):
+        print(f"hil-bench replay: no freshness sync of {args.trace} verifies under "
+              f"{args.key}: the trace was recorded under another key (or without "
+              "authentication)", file=sys.stderr)
     if args.json:
         out = dataclasses.asdict(result)
         out.update(bit_exact=result.bit_exact, speed=result.speed)

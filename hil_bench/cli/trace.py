@@ -41,6 +41,10 @@ def add_subparser(subparsers: Any) -> None:
     _add_common(d)
     d.add_argument("--out", required=True, type=output_file,
                    help="CSV file to write (in a folder that exists)")
+    d.add_argument("--key", metavar="FILE", default=None,
+                   help="the bus's key file: an 'auth' column with each frame's "
+                        "authentication status (ok, bad_mac, stale, unauthenticated, "
+                        "pending) and its counts")
     d.set_defaults(func=_do_decode)
     p = sub.add_parser("plot", help="plot signals (Message.Signal or a unique Signal)")
     _add_common(p)
@@ -112,14 +116,20 @@ def _do_summary(args: argparse.Namespace) -> int:
 
 
 def _do_decode(args: argparse.Namespace) -> int:
+    from can_protocol.secoc import KeyFileError, load_key_file
+    from hil_bench.trace.auth_status import auth_statuses
     from hil_bench.trace.decode import decode_trace, write_csv
 
     def action(trace: Any, db: Any) -> int:
-        rows = write_csv(trace, decode_trace(trace, db), args.out)
+        auth = auth_statuses(trace, load_key_file(args.key)) if args.key else None
+        rows = write_csv(trace, decode_trace(trace, db), args.out,
+                         auth=auth.statuses if auth is not None else None)
         print(f"wrote {rows} decoded frames of {len(trace)} to {args.out}")
+        if auth is not None:
+            print(auth.summary())
         return 0
 
-    return _run(args, action)
+    return _run(args, action, (KeyFileError,))
 
 
 def _do_plot(args: argparse.Namespace) -> int:

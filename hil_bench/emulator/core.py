@@ -28,6 +28,7 @@ import numpy as np
 
 import can_protocol as cp
 from can_protocol import families
+from can_protocol.secoc.node import SecureNode
 from firmware_py.config.runtime import RuntimeConfig
 from firmware_py.config.sensors import ImuSpec
 from firmware_py.config.typed import ConfigError
@@ -73,11 +74,17 @@ class EmulatorCore:
     seed : seed of the sensor models.
     faults : overrides the scenario's ``[faults]`` (e.g. from the command line).
     auto_arm : act as the operator: arm the controller once it reports READY.
+    auth : the authenticated bus (the bench's roles: motor controllers, IMU, localizer,
+        bench), or None. The motor controllers check the controller's stream
+        authenticator: one that fails stops them (zero torque, disarmed).
     """
+
+    #: the roles the emulator plays on an authenticated bus
+    AUTH_ROLES = ("Bench", "MotorCtrl0", "MotorCtrl1", "Imu", "Localizer")
 
     def __init__(self, scenario: Any, *, y0: np.ndarray | None = None, noise: bool = True,
                  seed: int = 1, faults: FaultsConfig | None = None,
-                 auto_arm: bool = True) -> None:
+                 auto_arm: bool = True, auth: SecureNode | None = None) -> None:
         if scenario.system != "ball":
             raise ConfigError(f"scenario.system: the emulator emulates the ball robot, "
                               f"got {scenario.system!r}")
@@ -130,7 +137,11 @@ class EmulatorCore:
                                           **self.drives.contract_handlers()},
                                 self._rejected_frame)
         self._route = self.router.handle
-        if self._raw is None:
+        self.auth = auth
+        self._auth_restart = auth is not None
+        #: (time, reason) of each stop the authentication caused
+        self.auth_stops: list[tuple[float, str]] = []
+        if self._raw is None and auth is None:
             # no framing of the family's own: a frame costs the router's call alone
             self.handle = self._route
 
@@ -208,9 +219,51 @@ class EmulatorCore:
     def handle(self, msg: can.Message, now: float) -> None:
         """Take one frame from the bus at ``now`` [s]: the drive family's own framing
         first, then the contract's routed receive."""
-        if self._raw(msg, now):
+        auth = self.auth
+        if auth is not None:
+            plain = auth.admit(msg)
+            if auth.events:
+                self._auth_events(now)
+            if plain is None:
+                return
+            msg = plain
+        if self._raw is not None and self._raw(msg, now):
             return
         self._route(msg, now)
+
+    def _auth_events(self, now: float) -> None:
+        for event in self.auth.drain():
+            if not event.synced:
+                continue
+            if event.message == "AuthWindow_Controller":
+                # the torques already applied came from frames that did not verify: the
+                # motor controllers stop (as a drive's own watchdog would, at once)
+                reason = f"controller window {event.status.value}"
+                log.error("authentication: %s (%d frames): drives stopped", reason,
+                          event.frames)
+                self.auth_stops.append((now, reason))
+                for model in self.drives.models:
+                    stop = getattr(model, "disarm", None)
+                    if stop is not None:
+                        stop()
+            else:
+                log.warning("authentication: %s from %s refused (%s)", event.message,
+                            event.sender, event.status.value)
+
+    def outgoing(self, frames: list[can.Message], now: float,
+                 period_end: bool = True) -> list[can.Message]:
+        """``frames`` as they go on the bus: on an authenticated bus secured, the syncs
+        first when the bench starts, the authenticators when ``period_end`` closes a
+        window; otherwise unchanged."""
+        auth = self.auth
+        if auth is None:
+            return frames
+        out = auth.start(now) if self._auth_restart else []
+        self._auth_restart = False
+        out += auth.protect(frames)
+        if period_end:
+            out += auth.end_period(now)
+        return out
 
     def _rejected_frame(self, exc: cp.FrameRejected, now: float) -> None:
         self.rejected += 1

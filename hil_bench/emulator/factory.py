@@ -6,6 +6,9 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
+import can_protocol as cp
+from can_protocol.secoc.contract import AUTH_FUNCTIONS
+from can_protocol.secoc.node import auth_frame_id, contract_table, role_nodes
 from firmware_py.config.typed import ConfigError
 from hil_bench.emulator.core import EmulatorCore, drives_class
 from hil_bench.emulator.drive_faults import DriveFault
@@ -21,8 +24,19 @@ def make_emulator(scenario: Any, **kwargs: Any) -> EmulatorCore:
 
 
 def emulator_receive_filters(scenario: Any) -> list[dict[str, int]]:
-    """Kernel receive filters of the scenario's emulator."""
-    return drives_class(scenario).receive_filters(scenario)
+    """Kernel receive filters of the scenario's emulator; on an authenticated bus with
+    every frame of the controller's and its authentication frames (a stream
+    authenticator's MAC is over all of its node's covered frames)."""
+    filters = drives_class(scenario).receive_filters(scenario)
+    auth = getattr(scenario, "auth", None)
+    if auth is not None and auth.enabled:
+        bus = getattr(scenario, "bus", None) or cp.BusConfig()
+        node = role_nodes(bus)["Controller"]
+        ids = [fid for fid, spec in contract_table(bus).items() if spec.sender == "Controller"]
+        ids += [auth_frame_id(kind, node) for kind in AUTH_FUNCTIONS]
+        filters = filters + [{"can_id": i, "can_mask": 0x7FF, "extended": False}
+                             for i in sorted(set(ids))]
+    return filters
 
 
 def _family(scenario: Any) -> str:

@@ -40,10 +40,11 @@ class LockstepBench:
         self.k = k
         self.t_k = k * self.emu.period_s
         self.emu.step_done = None
-        frames = self.emu.advance(self.t_k)
-        frames += self.emu.operator_frames(self.t_k)
-        frames.append(self.emu.step_frame(k, self.t_k))
-        return frames
+        emu = self.emu
+        frames = emu.advance(self.t_k)
+        frames += emu.operator_frames(self.t_k)
+        frames.append(emu.step_frame(k, self.t_k))
+        return emu.outgoing(frames, self.t_k)
 
     def receive(self, msg: can.Message) -> bool:
         """Take one frame during step k; True once step-done k has arrived."""
@@ -147,7 +148,8 @@ def run_emulator_realtime(emu: EmulatorCore, bus: can.BusABC, duration_s: float,
         # an emulator that never keeps up still hears the controller (can_protocol.rxwait)
         receive_until(bus, deadline, since, emu.handle, listener=listener)
         now = clock() - origin
-        send_frames(bus, emu.advance(now) + emu.operator_frames(now), listener)
+        send_frames(bus, emu.outgoing(emu.advance(now) + emu.operator_frames(now), now),
+                    listener)
         if on_tick is not None:
             on_tick(emu, now)
         if collector is not None:

@@ -20,6 +20,7 @@ import numpy as np
 
 from can_protocol.recording import open_recorder
 from firmware_py.config.typed import ConfigError
+from hil_bench.hil.auth import throwaway_auth
 from hil_bench.hil.operator import ScriptedOperator, load_operator_script
 from hil_bench.hil.run import HilResult, run_hil
 from hil_bench.hil.setup import default_scenario
@@ -186,13 +187,15 @@ def _save(fig: Any, path: Path) -> str:
 def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
              realtime: bool = False, noise: bool = True, duration_s: float | None = None,
              seed: int = 1, with_sim: bool = True,
-             operator: str | Path | None = None, foxglove: str | None = None
-             ) -> dict[str, Any]:
+             operator: str | Path | None = None, foxglove: str | None = None,
+             auth: bool = False) -> dict[str, Any]:
     """Run the demo and write the report folder ``out``; return the metrics. ``operator``:
     an operator CSV file (``hil_bench.hil.operator.load_operator_script``) sent over the bus
     to a ``[reference] kind = "setpoint"`` scenario (lock-step only); ``foxglove``:
     ``HOST:PORT`` where the bus of a real-time run is served live to Foxglove while it
-    runs (:mod:`hil_bench.foxglove.live`)."""
+    runs (:mod:`hil_bench.foxglove.live`); ``auth``: every node authenticates its frames
+    under a throwaway key written to ``out/auth/`` (:func:`hil_bench.hil.auth.throwaway_auth`;
+    a scenario's own ``[auth]`` table is used as it is)."""
     scenario = scenario or default_scenario()
     op = None
     if operator is not None:
@@ -213,11 +216,14 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
         log.info("serving the bus on ws://%s", foxglove)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    auth_cfg = getattr(scenario, "auth", None)
+    if auth and (auth_cfg is None or not auth_cfg.enabled):
+        auth_cfg = throwaway_auth(out / "auth")
     recorder = open_recorder(out / "trace.log")
     try:
         res = run_hil(scenario, duration_s=duration_s, noise=noise, seed=seed,
                       realtime=realtime, listener=recorder if live is None else
-                      Tee(recorder, live), operator=op)
+                      Tee(recorder, live), operator=op, auth=auth_cfg)
     finally:
         recorder.stop()
         if live is not None:
@@ -225,6 +231,8 @@ def run_demo(out: str | Path = "hil_demo", scenario: Scenario | None = None, *,
     sim = simulate_scenario(scenario, duration_s=res.t[-1]) if with_sim and res.t.size else None
     m = metrics(res, sim, scenario)
     m["noise"] = noise
+    m["auth"] = ({"enabled": True, "key_file": str(auth_cfg.key_file), **res.auth}
+                 if res.auth else {"enabled": False})
     if live is not None:
         m["foxglove"] = live_figures(live, foxglove)
     if op is not None:

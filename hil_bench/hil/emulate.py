@@ -12,6 +12,7 @@ from pathlib import Path
 
 import can
 
+import can_protocol as cp
 from can_protocol.collector import collector_for
 from can_protocol.hardening import hardened
 from can_protocol.shell import process_shell
@@ -21,6 +22,7 @@ from hil_bench.emulator.core import EmulatorCore
 from hil_bench.emulator.factory import make_emulator
 from hil_bench.emulator.lockstep import run_emulator_lockstep, run_emulator_realtime, send_frames
 from hil_bench.hil.arming import ArmOperator
+from hil_bench.hil.auth import hil_auth
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
 
@@ -51,8 +53,11 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
     faults = FaultsConfig(events=base.events + tuple(extra_faults), seed=base.seed)
     # real time: the operator repeats the arm until the controller runs (hil_bench.hil.
     # arming); lock-step keeps the emulator's single arm, its traces deterministic
+    secured = hil_auth(getattr(scenario, "auth", None))
     emu = make_emulator(scenario, y0=initial_state(scenario), noise=noise, seed=seed,
-                       faults=faults, auto_arm=auto_arm and use_lockstep)
+                       faults=faults, auto_arm=auto_arm and use_lockstep,
+                       auth=secured.bench(getattr(scenario, "bus", None) or cp.BusConfig())
+                       if secured else None)
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
     with process_shell(record, stop, max_bytes=record_max_bytes) as (stop, recorder):
         if use_lockstep:
@@ -67,7 +72,8 @@ def run_emulator(scenario: Scenario, bus: can.BusABC, *, lockstep: bool | None =
 
             def until(e: EmulatorCore, now: float) -> None:
                 if operator is not None:
-                    send_frames(bus, operator.frames(e.controller_state, now), sink)
+                    send_frames(bus, e.outgoing(operator.frames(e.controller_state, now), now,
+                                                False), sink)
                 if e.t_release is not None:
                     if e.plant_time >= T:
                         stop.set()

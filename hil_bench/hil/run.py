@@ -25,6 +25,7 @@ import can_protocol as cp
 from can_protocol.collector import collector_for
 from can_protocol.hardening import hardened
 from can_protocol.timebase import WallClockRecording
+from firmware_py.config.auth import AuthConfig
 from firmware_py.runtime.core import ControllerCore
 from firmware_py.runtime.lockstep import LockstepServer
 from firmware_py.runtime.loop import run_realtime, send_frames
@@ -33,6 +34,7 @@ from hil_bench.emulator.config import FaultsConfig
 from hil_bench.emulator.core import EmulatorCore
 from hil_bench.emulator.factory import make_emulator
 from hil_bench.emulator.lockstep import LockstepBench, run_emulator_realtime
+from hil_bench.hil.auth import hil_auth
 from hil_bench.hil.setup import initial_state
 from hil_bench.scenario import Scenario
 
@@ -75,6 +77,9 @@ class HilResult:
     fixes: list[tuple[float, float, float, bool]] = field(default_factory=list)
     fix_status: Any = None
     t_release: float = 0.0
+    #: authenticated bus: received frames per outcome (``AuthStatus`` value) at the
+    #: controller and at the bench, and the bench's stops (empty when off)
+    auth: dict[str, Any] = field(default_factory=dict)
 
     @property
     def pos_err(self) -> np.ndarray:
@@ -159,7 +164,9 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
             listener: can.Listener | None = None, keep_frames: bool = False,
             channel: str | None = None, controller_config: Any = None,
             kill_controller_at: float | None = None,
-            operator: Callable[[float], list[can.Message]] | None = None) -> HilResult:
+            operator: Callable[[float], list[can.Message]] | None = None,
+            auth: AuthConfig | None = None,
+            inject: Callable[[float], list[can.Message]] | None = None) -> HilResult:
     """Run the scenario closed loop over CAN for ``duration_s`` of plant time.
 
     noise : emulator sensor noise/bias; faults : overrides ``[faults]``; listener : gets
@@ -169,12 +176,15 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     watchdog; operator : ``operator(plant_time) -> frames`` sent with each step's sensor
     frames once the robot is released (lock-step only; hil_bench.hil.operator).
     """
-    if operator is not None and realtime:
-        raise ValueError("a scripted operator runs in lock-step only")
+    if (operator is not None or inject is not None) and realtime:
+        raise ValueError("a scripted operator or forger runs in lock-step only")
     T = duration_s if duration_s is not None else scenario.scenario.duration_s
-    ctrl = ControllerCore(controller_config or scenario.controller)
+    secured = hil_auth(auth if auth is not None else getattr(scenario, "auth", None))
+    bus_cfg = getattr(scenario, "bus", None) or cp.BusConfig()
+    ctrl = ControllerCore(controller_config or scenario.controller,
+                          auth=secured.controller(bus_cfg) if secured else None)
     emu = make_emulator(scenario, y0=initial_state(scenario, ctrl.law), noise=noise, seed=seed,
-                       faults=faults)
+                       faults=faults, auth=secured.bench(bus_cfg) if secured else None)
     chan = channel or f"hil-{uuid.uuid4().hex[:8]}"
     frames: list[can.Message] = []
 
@@ -197,7 +207,7 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
             # no tap at all when nobody listens: two calls per frame saved
             steps = _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler,
                               tap if keep_frames or listener is not None else None,
-                              kill_controller_at, operator)
+                              kill_controller_at, operator, inject)
     finally:
         ctrl_bus.shutdown()
         emu_bus.shutdown()
@@ -215,6 +225,11 @@ def run_hil(scenario: Scenario, *, duration_s: float | None = None, noise: bool 
     res.t_release = emu.t_release or 0.0
     status = getattr(ctrl.estimator, "fix_status", None)
     res.fix_status = status() if status is not None else None
+    if ctrl.auth is not None:
+        res.auth = {"controller": {k.value: v for k, v in ctrl.auth.node.counts.items()},
+                    "bench": {k.value: v for k, v in emu.auth.counts.items()},
+                    "bench_stops": list(emu.auth_stops),
+                    "dropped_before_sync": ctrl.auth.dropped_before_sync}
     return res
 
 
@@ -232,7 +247,8 @@ def _sender(bus: can.BusABC) -> Callable[[list[can.Message]], None]:
     return send_each
 
 
-def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=None) -> int:
+def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=None,
+              inject=None) -> int:
     server = LockstepServer(ctrl)
     bench = LockstepBench(emu)
     parts = sampler.parts
@@ -250,7 +266,10 @@ def _lockstep(ctrl, emu, ctrl_bus, emu_bus, T, sampler, tap, kill_at, operator=N
         t0 = clock()
         frames = bench.begin(k)
         if operator is not None and emu.t_release is not None:
-            frames = operator(emu.plant_time) + frames    # before the step's Step frame
+            # before the step's Step frame
+            frames = emu.outgoing(operator(emu.plant_time), bench.t_k, False) + frames
+        if inject is not None and emu.t_release is not None:
+            frames = inject(emu.plant_time) + frames
         t1 = clock()
         send_emu(frames)
         if tap is not None:

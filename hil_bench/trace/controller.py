@@ -62,10 +62,13 @@ def apply_overrides(config: Any, assignments: Iterable[str]) -> Any:
 
 
 def load_core_factory(config_path: str | os.PathLike[str],
-                      overrides: Iterable[str] = ()) -> Callable[[], CoreLike]:
+                      overrides: Iterable[str] = (),
+                      auth: Callable[[Any], Any] | None = None) -> Callable[[], CoreLike]:
     """A function that builds a fresh ``ControllerCore`` for the scenario file.
 
     The configuration is loaded (and overridden) once; every call makes a new core.
+    ``auth(bus)``: the secure node of a replay of an authenticated trace (its key), or
+    None.
 
     Raises
     ------
@@ -81,4 +84,7 @@ def load_core_factory(config_path: str | os.PathLike[str],
     # ConfigError naming the key, as in the file)
     config = loader.load_controller_config(config_path, list(overrides))
     core_class = core_module.ControllerCore
-    return lambda: core_class(config)
+    if auth is None:
+        return lambda: core_class(config)
+    bus = getattr(config, "bus", None)
+    return lambda: core_class(config, auth=auth(bus))

@@ -177,18 +177,22 @@ def signal_series(decoded: dict[str, DecodedMessage], spec: str) -> tuple[str, n
 
 
 def write_csv(trace: Trace, decoded: dict[str, DecodedMessage],
-              path: str | os.PathLike[str]) -> int:
+              path: str | os.PathLike[str], auth: list[str] | None = None) -> int:
     """Write one row per decoded frame: time, channel, direction, id, message, signals.
 
     Signal columns are ``Message.Signal`` for every signal present in the trace;
-    a row fills the columns of its own message and leaves the others empty.
-    Returns the number of rows written.
+    a row fills the columns of its own message and leaves the others empty. ``auth``:
+    per frame of the trace its authentication status
+    (:func:`hil_bench.trace.auth_status.auth_statuses`), an ``auth`` column after
+    ``message``. Returns the number of rows written.
     """
     columns: list[tuple[str, str]] = []
     for dm in decoded.values():
         columns.extend((dm.name, s) for s in dm.signals)
-    col_index = {c: 5 + k for k, c in enumerate(columns)}
-    header = ["time", "channel", "direction", "id", "message"] + [f"{m}.{s}" for m, s in columns]
+    first = 5 if auth is None else 6
+    col_index = {c: first + k for k, c in enumerate(columns)}
+    header = (["time", "channel", "direction", "id", "message"]
+              + ([] if auth is None else ["auth"]) + [f"{m}.{s}" for m, s in columns])
     order: list[tuple[int, DecodedMessage, int]] = []
     for dm in decoded.values():
         order.extend((int(r), dm, k) for k, r in enumerate(dm.rows))
@@ -206,6 +210,8 @@ def write_csv(trace: Trace, decoded: dict[str, DecodedMessage],
             line[2] = direction_name[int(trace.direction[row])]
             line[3] = f"0x{dm.frame_id:03X}"
             line[4] = dm.name
+            if auth is not None:
+                line[5] = auth[row]
             for s, values in lists[dm.name].items():
                 line[col_index[(dm.name, s)]] = repr(values[k])
             writer.writerow(line)
