@@ -144,12 +144,15 @@ class AdaptationConfig:
 
 @dataclass(frozen=True)
 class LawConfig:
-    """``[law]``: kind (registry key), adaptive or the non-adaptive baseline, gains (the
-    ``[law.gains]`` mapping as read, the law's typed ``Gains`` once checked);
+    """``[law]``: kind (registry key), adaptive or the non-adaptive baseline, integral: the
+    non-adaptive baseline with integral action on the tracking errors (``ball_robot``; needs
+    ``adaptive = false``), gains (the ``[law.gains]`` mapping as read, the law's typed
+    ``Gains`` once checked);
     ``[law.frequency]`` the learnt frequency of a Fourier basis (hoop_robot; off by default)."""
 
     kind: str
     adaptive: bool = True
+    integral: bool = False
     gains: Any = field(default_factory=dict)
     basis: BasisConfig = field(default_factory=BasisConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)

@@ -61,7 +61,11 @@ class Gains:
     adaptation gains of steps 1 and 2 (multiplied by ``[law.adaptation] gain``);
     sigma_M_min : guard on sigma_min of the joint gain M [kg m^2]; bound_pos : projection
     bound of each basis function's ahat (a velocity, m/s; ``[law.adaptation] bound`` is that
-    of dhat, an angular acceleration, rad/s^2).
+    of dhat, an angular acceleration, rad/s^2); ki_p [1/s^2], ki_w [1/s^2] : integral gains
+    of the non-adaptive ``integral`` baseline (``[law] integral = true``; unused otherwise),
+    ``xi_p' = ki_p e_p`` added to ``v_d``, ``xi_w' = ki_w e_w`` added to ``alpha``. The
+    defaults place each loop's linearised poles ``s^2 + K s + ki`` as a double pole at
+    ``-K/2`` (-0.5 and -2 1/s with kp = 1, kw = 4; docs/control.md).
     """
 
     kp: float = 1.0
@@ -77,6 +81,8 @@ class Gains:
     gamma_acc: float = 2.0
     sigma_M_min: float = 1e-6
     bound_pos: float = 0.5
+    ki_p: float = 0.25
+    ki_w: float = 4.0
 
     def __post_init__(self) -> None:
         for name in ("kp", "kw", "filter_hz", "filter_zeta", "kq", "kd", "dq_max", "bound_pos"):
@@ -86,15 +92,16 @@ class Gains:
                 f"must be in (0, pi/2) rad, got {self.tilt_max!r}")
         require(0 < self.q_max < math.pi / 2, "q_max",
                 f"must be in (0, pi/2) rad, got {self.q_max!r}")
-        for name in ("gamma_pos", "gamma_acc", "sigma_M_min"):
+        for name in ("gamma_pos", "gamma_acc", "sigma_M_min", "ki_p", "ki_w"):
             value = getattr(self, name)
             require(value >= 0, name, f"must be >= 0, got {value!r}")
 
 
 def pack_gains(g: Gains, *, gain: float = 1.0, sigma: float = 0.0, bound: float | None = None,
                tau_max: float | None = None, tau_rate_max: float | None = None,
-               sigma_min: float = 1e-6) -> np.ndarray:
-    """The packed gain vector ``gv`` of the kernels (indices ``GI_*``); None = unlimited."""
+               sigma_min: float = 1e-6, integral: bool = False) -> np.ndarray:
+    """The packed gain vector ``gv`` of the kernels (indices ``GI_*``); None = unlimited.
+    ``integral``: pack the integral gains ``ki_p, ki_w`` (else zero: no integral action)."""
     gv = np.zeros(K.N_GAINS)
     gv[K.GI_KP], gv[K.GI_KW] = g.kp, g.kw
     gv[K.GI_WF], gv[K.GI_ZETA] = 2.0 * math.pi * g.filter_hz, g.filter_zeta
@@ -107,13 +114,16 @@ def pack_gains(g: Gains, *, gain: float = 1.0, sigma: float = 0.0, bound: float 
     gv[K.GI_TAURATE] = math.inf if tau_rate_max is None else tau_rate_max
     gv[K.GI_SGUARD], gv[K.GI_MGUARD] = sigma_min, g.sigma_M_min
     gv[K.GI_BOUND_POS] = g.bound_pos
+    if integral:
+        gv[K.GI_KIP], gv[K.GI_KIW] = g.ki_p, g.ki_w
     return gv
 
 
 class BallRobotLaw:
     """Tilt-cascade backstepping + FAT law for the ball (interface of docs/api-control.md §2).
 
-    ``z`` layout: ``[init, qc(2), qcd(2), tau_prev(2), ahat(nb, 2), dhat(nb, 2)]``.
+    ``z`` layout: ``[init, qc(2), qcd(2), tau_prev(2), ahat(nb, 2), dhat(nb, 2), xi_p(2),
+    xi_w(2)]`` (``xi``: the integral states of the ``integral`` baseline, at ``integral_slice``).
     ``diag``: see ``BALL_ROBOT_DIAG``; ``diag[1]`` is sigma_min of the cascade gain
     (tilt -> shell angular acceleration) [rad/s^2 per rad].
     """
@@ -147,6 +157,10 @@ class BallRobotLaw:
         a0 = K.Z_ADAPT
         self.adapt_slices = {"ahat": slice(a0, a0 + 2 * self.nb),
                              "dhat": slice(a0 + 2 * self.nb, a0 + 4 * self.nb)}
+        i0 = K.z_integral(self.nb)
+        self.integral_slice = slice(i0, i0 + 4)
+        # integral action is on when its gains are packed (pack_gains(..., integral=True))
+        self.integral = bool(self.gv[K.GI_KIP] != 0.0 or self.gv[K.GI_KIW] != 0.0)
 
     def reset(self) -> np.ndarray:
         """Fresh law state (filter initialised from the first measurement)."""
@@ -186,6 +200,8 @@ class BallRobotLaw:
         ahat = np.asarray(z[self.adapt_slices["ahat"]]).reshape(self.nb, 2)
         e = ref[0:2] - np.asarray(meas[0:2])
         v = ref[5:7] + self.gv[K.GI_KP] * e + phi @ ahat
+        if self.integral:
+            v = v + np.asarray(z[self.integral_slice][0:2])
         R = self.pv[2]
         return np.array([-v[1] / R, v[0] / R, 0.0])
 
@@ -225,10 +241,13 @@ def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
     else:
         raise ValueError(f"reference.kind: {config.reference.kind!r} is not a ball reference")
     lim, ad = law.limits, law.adaptation
+    if law.integral and law.adaptive:
+        raise ValueError("law.integral: integral action is the non-adaptive baseline "
+                         "(adaptive = false)")
     b = law.basis.with_window(default_window_s(ref))
     gv = pack_gains(law.gains, gain=ad.gain, sigma=ad.sigma, bound=ad.bound,
                     tau_max=lim.tau_max, tau_rate_max=lim.tau_rate_max,
-                    sigma_min=lim.sigma_min)
+                    sigma_min=lim.sigma_min, integral=law.integral)
     out = BallRobotLaw(ball_param_vector(config.model), gv, ref, dt, adaptive=law.adaptive,
                        basis_code=b.code, basis_order=b.order, basis_param=b.param)
     out.setpoints = gen

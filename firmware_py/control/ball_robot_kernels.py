@@ -19,6 +19,18 @@ Step 2 (shell rate, eqs. 31-41 with the tilt as input)::
     alpha = omega_d' + A_p^T e_p + K_w e_w + dhat^T phi(t)                (41, tau* -> alpha)
     dhat' = g_d (phi e_w^T - sigma dhat)                                  (39 + sigma-mod)
 
+Integral action (the non-adaptive ``integral`` baseline, ``[law] integral = true``; zero gains
+otherwise, so the other variants compute exactly what they did without it)::
+
+    v_d   += xi_p,   xi_p' = k_ip e_p          (omega_d' gets its analytic k_ip e_p)
+    alpha += xi_w,   xi_w' = k_iw e_w
+    (conditional integration as for ahat/dhat; |xi_p| <= bound_pos, |xi_w| <= bound)
+
+With ``e_p' = -K_p e_p + A_p e_w + d_p - xi_p``, ``e_w' = -A_p^T e_p - K_w e_w + d_w - xi_w``
+for constant unknowns ``d_p, d_w`` and ``V = |e_p|^2/2 + |e_w|^2/2 + |d_p - xi_p|^2/(2 k_ip)
++ |d_w - xi_w|^2/(2 k_iw)``: ``V' = -K_p |e_p|^2 - K_w |e_w|^2`` (the FAT update with the
+single basis function ``phi = 1`` and no leakage, docs/control.md).
+
 Step 3 (tilt inversion and joint loop)::
 
     shell rows of eq. (2), quasi-static:  H_oo,xy alpha + h_o,xy(q, q') = 0
@@ -33,7 +45,8 @@ paths from a table of polynomial pieces, firmware_py.control.paths), so the law 
 horizon.
 
 Law state ``z`` (``Z_*`` offsets): ``[init, qc(2), qcd(2), tau_prev(2), ahat(nb*2),
-dhat(nb*2)]``; ``ahat``/``dhat`` rows are basis functions, columns the two axes.
+dhat(nb*2), xi_p(2), xi_w(2)]`` (``xi`` at :func:`z_integral`); ``ahat``/``dhat`` rows are
+basis functions, columns the two axes.
 """
 
 from __future__ import annotations
@@ -51,12 +64,12 @@ from firmware_py.control.path_kernels import lemniscate_eval, pieces_eval
 from firmware_py.model.ball import BP_G, BP_L, BP_MP, BP_R, ball_terms_into
 
 __all__ = [
-    "BALL_ROBOT_DIAG", "Z_INIT", "Z_QC", "Z_QCD", "Z_TAU", "Z_ADAPT", "z_size",
+    "BALL_ROBOT_DIAG", "Z_INIT", "Z_QC", "Z_QCD", "Z_TAU", "Z_ADAPT", "z_size", "z_integral",
     "sigma_min_2x2", "circle_position_eval", "reference_position_eval", "ball_robot_kernel",
     "ball_robot_step",
     "GI_KP", "GI_KW", "GI_WF", "GI_ZETA", "GI_KQ", "GI_KD", "GI_TILT", "GI_QMAX", "GI_DQMAX",
     "GI_GA", "GI_GD", "GI_SIGMA", "GI_BOUND", "GI_TAUMAX", "GI_TAURATE", "GI_SGUARD",
-    "GI_MGUARD", "GI_BOUND_POS", "N_GAINS",
+    "GI_MGUARD", "GI_BOUND_POS", "GI_KIP", "GI_KIW", "N_GAINS",
 ]
 
 BALL_ROBOT_DIAG = (
@@ -69,13 +82,19 @@ Z_INIT, Z_QC, Z_QCD, Z_TAU, Z_ADAPT = 0, 1, 3, 5, 7
 
 # packed gain vector (one float64 array so one numba specialisation serves every config)
 (GI_KP, GI_KW, GI_WF, GI_ZETA, GI_KQ, GI_KD, GI_TILT, GI_QMAX, GI_DQMAX, GI_GA, GI_GD,
- GI_SIGMA, GI_BOUND, GI_TAUMAX, GI_TAURATE, GI_SGUARD, GI_MGUARD, GI_BOUND_POS) = range(18)
-N_GAINS = 18
+ GI_SIGMA, GI_BOUND, GI_TAUMAX, GI_TAURATE, GI_SGUARD, GI_MGUARD, GI_BOUND_POS,
+ GI_KIP, GI_KIW) = range(20)
+N_GAINS = 20
+
+
+def z_integral(nb: int) -> int:
+    """Offset of the integral states ``xi_p (2), xi_w (2)`` for ``nb`` basis functions."""
+    return Z_ADAPT + 4 * nb
 
 
 def z_size(nb: int) -> int:
     """Length of the law state for ``nb`` basis functions."""
-    return Z_ADAPT + 4 * nb
+    return Z_ADAPT + 4 * nb + 4
 
 
 @njit(cache=True)
@@ -117,6 +136,8 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
     basis_eval(bkind, border, bparam, t, phi, dphi)
     ia = Z_ADAPT
     idh = Z_ADAPT + 2 * nb
+    ii = Z_ADAPT + 4 * nb                            # xi_p (2), xi_w (2)
+    kip, kiw = gv[GI_KIP], gv[GI_KIW]
     # ---- step 1: position kinematics (eq. 30 on the rows u_b, v_b of eq. 1)
     e1, e2 = ref[0] - meas[0], ref[1] - meas[1]
     pd1, pd2 = R * w2, -R * w1                      # p' = A_p omega (measured, eq. 1)
@@ -137,6 +158,11 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
     v2 = ref[6] + kp * e2 + fa2
     a1d = ref[10] + kp * (ref[5] - pd1) + dfa1
     a2d = ref[11] + kp * (ref[6] - pd2) + dfa2
+    if kip != 0.0 or kiw != 0.0:                     # integral action (module docstring)
+        v1 += z[ii]
+        v2 += z[ii + 1]
+        a1d += kip * e1
+        a2d += kip * e2
     wd1, wd2 = -v2 / R, v1 / R                       # omega_d = A_p^-1 v_d
     dwd1, dwd2 = -a2d / R, a1d / R
     # ---- step 2: shell rate -> desired shell angular acceleration alpha
@@ -148,6 +174,9 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
     kw = gv[GI_KW]
     al1 = dwd1 - R * e2 + kw * ew1 + fd1             # A_p^T e_p = R (-e2, e1)
     al2 = dwd2 + R * e1 + kw * ew2 + fd2
+    if kip != 0.0 or kiw != 0.0:
+        al1 += z[ii + 2]
+        al2 += z[ii + 3]
     # ---- step 3: model terms of eq. (2), joint-space gain M and the paper's gain H
     W = np.empty((5, 6))
     ball_terms_into(q1, q2, dq1, dq2, pv, W)
@@ -268,6 +297,13 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
         d1, d2 = z_out[idh + 2 * i], z_out[idh + 2 * i + 1]
         na += a1 * a1 + a2 * a2
         nd += d1 * d1 + d2 * d2
+    if (kip != 0.0 or kiw != 0.0) and sat == 0.0:
+        z_out[ii] = z[ii] + dt * kip * e1
+        z_out[ii + 1] = z[ii + 1] + dt * kip * e2
+        z_out[ii + 2] = z[ii + 2] + dt * kiw * ew1
+        z_out[ii + 3] = z[ii + 3] + dt * kiw * ew2
+        project_norm(z_out[ii:ii + 2], gv[GI_BOUND_POS])
+        project_norm(z_out[ii + 2:ii + 4], bound)
     diag[8], diag[9], diag[10], diag[11] = q1d, q2d, nqc1, nqc2
     diag[12] = math.asin(min(ny, smax))
     diag[15] = sat

@@ -34,8 +34,8 @@ from firmware_py.config.reference import PATH_KINDS
 from firmware_py.config.typed import ConfigError, build, require
 from firmware_py.control.paths import path_from_config
 
-__all__ = ["KINDS", "FREQUENCY_KINDS", "available", "gains_class", "make_law", "law_module",
-           "check_law", "check_config", "load_controller_config",
+__all__ = ["KINDS", "FREQUENCY_KINDS", "INTEGRAL_KINDS", "available", "gains_class",
+           "make_law", "law_module", "check_law", "check_config", "load_controller_config",
            "controller_config_from_mapping"]
 
 C = TypeVar("C")
@@ -50,6 +50,9 @@ KINDS: dict[str, tuple[str, str]] = {
 
 # laws whose basis can follow the frequency estimator (firmware_py.control.frequency)
 FREQUENCY_KINDS: tuple[str, ...] = ("hoop_robot",)
+
+# laws with a non-adaptive baseline with integral action (``[law] integral = true``)
+INTEGRAL_KINDS: tuple[str, ...] = ("ball_robot",)
 
 
 def available(kind: str) -> bool:
@@ -79,13 +82,19 @@ def make_law(config: ControllerConfig, dt: float) -> Any:
 def check_law(law: LawConfig, system: str, where: str = "law") -> LawConfig:
     """``law`` with its ``[law.gains]`` mapping typed by the law's ``Gains``, after checking
     that the kind is known and of ``system`` and that a learnt frequency has a Fourier
-    basis whose fundamental it can reach. A kind whose module is missing keeps the
-    mapping: :func:`make_law` reports it."""
+    basis whose fundamental it can reach, and that integral action is asked of a law that
+    has it, as its non-adaptive baseline (``adaptive = false``). A kind whose module is
+    missing keeps the mapping: :func:`make_law` reports it."""
     if law.kind not in KINDS:
         raise ConfigError(f"{where}.kind: {law.kind!r} is not one of {sorted(KINDS)}")
     law_system = KINDS[law.kind][1]
     require(law_system == system, f"{where}.kind",
             f"{law.kind!r} is a {law_system} law, the scenario's system is {system!r}")
+    if law.integral:
+        require(law.kind in INTEGRAL_KINDS, f"{where}.integral",
+                f"integral action is implemented for {list(INTEGRAL_KINDS)}, not {law.kind!r}")
+        require(not law.adaptive, f"{where}.integral",
+                "integral action is the non-adaptive baseline: set adaptive = false")
     if law.frequency.enabled:
         require(law.kind in FREQUENCY_KINDS, f"{where}.frequency.enabled",
                 f"a learnt frequency is implemented for {list(FREQUENCY_KINDS)}, not {law.kind!r}")

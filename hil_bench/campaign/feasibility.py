@@ -140,7 +140,9 @@ def summarize_feasibility(spec: Any, rows: list[dict[str, Any]]) -> dict[str, An
                              "tilt_need": f["tilt_need"], "tau_need": f["tau_need"],
                              "friction_ratio": f["friction_ratio"]})
     admitted = {d for d in draws if per[d]["feasible"]}
-    laws = sorted({r["law"] for r in rows})
+    present = {r["law"] for r in rows}
+    laws = [law for law in spec.campaign.laws if law in present] + sorted(
+        present - set(spec.campaign.laws))
     return {"draws": len(draws), "excluded": excluded,
             "authority_max": max((per[d]["authority"] for d in draws), default=math.nan),
             "laws": {law: stats.pass_rate([r for r in rows if r["law"] == law

@@ -3,8 +3,10 @@
 Per law variant the pass rate with its 95 % Clopper-Pearson interval; per stratum (each
 categorical input applied in the run mode, e.g. the injected fault kind); the error
 distributions; each input against the metric with pass/fail colouring; Spearman rank
-correlations; the 10 worst runs, each with the command that reruns it alone; the law
-variants paired on the same draws.
+correlations; the 10 worst runs, each with the command that reruns it alone; the adaptive
+law paired with each baseline (``nonadaptive``, ``integral``) on the same draws
+(``summary.json`` ``"comparisons"``, keyed by the baseline; ``"paired"`` is the one against
+``nonadaptive``, as before).
 """
 
 from __future__ import annotations
@@ -23,7 +25,15 @@ from hil_bench.campaign.run import input_column
 from hil_bench.campaign.spec import CampaignSpec
 from hil_bench.campaign.store import Store
 
-__all__ = ["summarize", "write_report", "rerun_command"]
+__all__ = ["summarize", "write_report", "rerun_command", "BASELINE_LABELS"]
+
+#: how the report names a law variant
+BASELINE_LABELS = {"adaptive": "adaptive", "nonadaptive": "non-adaptive",
+                   "integral": "non-adaptive with integral action"}
+
+
+def _label(law: str) -> str:
+    return BASELINE_LABELS.get(law, law)
 
 
 def rerun_command(spec: CampaignSpec, out: str | Path, index: int) -> str:
@@ -80,8 +90,11 @@ def summarize(spec: CampaignSpec, rows: list[dict[str, Any]], out: str | Path
                          "command": rerun_command(spec, out, r["index"])}
                         for r in stats.worst(rs)] for law, rs in by_law.items()},
     }
-    if "adaptive" in by_law and "nonadaptive" in by_law:
-        s["paired"] = stats.paired(rows, "adaptive", "nonadaptive")
+    if "adaptive" in by_law:
+        s["comparisons"] = {b: stats.paired(rows, "adaptive", b) for b in laws
+                            if b != "adaptive"}
+        if "nonadaptive" in s["comparisons"]:
+            s["paired"] = s["comparisons"]["nonadaptive"]
     feas = summarize_feasibility(spec, rows) if rows else None
     if feas is not None:
         s["feasibility"] = feas
@@ -154,22 +167,28 @@ def _figures(spec: CampaignSpec, rows: list[dict[str, Any]], summary: dict[str, 
         ax.legend()
         names.append(save_figure(fig, out / "sensitivity.png"))
 
-    if "paired" in summary:
+    if summary.get("comparisons"):
         by = {(r["draw"], r["law"]): r for r in rows}
-        pairs = [(by[(d, "adaptive")]["rms_e_tail"], by[(d, "nonadaptive")]["rms_e_tail"])
-                 for d, law in by if law == "adaptive" and (d, "nonadaptive") in by]
-        a = np.array(pairs, dtype=float).reshape(-1, 2) * 1e3
         fig, ax = plt.subplots(figsize=(5, 5))
-        ax.scatter(a[:, 0], a[:, 1], s=6)
-        finite = a[np.isfinite(a).all(axis=1) & (a > 0).all(axis=1)]
+        finite_all = []
+        for b in summary["comparisons"]:
+            pairs = [(by[(d, "adaptive")]["rms_e_tail"], by[(d, b)]["rms_e_tail"])
+                     for d, law in by if law == "adaptive" and (d, b) in by]
+            a = np.array(pairs, dtype=float).reshape(-1, 2) * 1e3
+            ax.scatter(a[:, 0], a[:, 1], s=6, label=_label(b))
+            finite_all.append(a[np.isfinite(a).all(axis=1) & (a > 0).all(axis=1)])
+        finite = np.concatenate(finite_all)
         if finite.size:
             lo, hi = finite.min(), finite.max()
             ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
         if limit:
             ax.axvline(limit * 1e3, color="grey", lw=0.8)
             ax.axhline(limit * 1e3, color="grey", lw=0.8)
+        ylabel = (f"{_label(next(iter(summary['comparisons'])))} rms e tail [mm]"
+                  if len(summary["comparisons"]) == 1 else "baseline rms e tail [mm]")
         ax.set(xscale="log", yscale="log", xlabel="adaptive rms e tail [mm]",
-               ylabel="non-adaptive rms e tail [mm]", title="Paired on the same draws")
+               ylabel=ylabel, title="Paired on the same draws")
+        ax.legend(fontsize=8)
         names.append(save_figure(fig, out / "paired.png"))
     plt.close("all")
     return names
@@ -213,12 +232,12 @@ def _markdown(spec: CampaignSpec, s: dict[str, Any], figures: list[str]) -> str:
             lines += ["", f"### {law}: per {label}", "", "| stratum | passed |", "| --- | --- |"]
             lines += [f"| {v} | {_pct(r)} |" for v, r in st.items()]
     lines += _feasibility_md(s.get("feasibility"))
-    if "paired" in s:
-        p = s["paired"]
-        lines += ["", "## Adaptive against non-adaptive on the same draws", "",
+    for b, p in s.get("comparisons", {}).items():
+        name = _label(b)
+        lines += ["", f"## Adaptive against {name} on the same draws", "",
                   f"{p['pairs']} pairs: both pass {p['both_pass']}, only adaptive "
-                  f"{p['only_a']}, only non-adaptive {p['only_b']}, neither {p['neither']} "
-                  f"(exact McNemar p = {p['mcnemar_p']:.3g}); non-adaptive / adaptive rms e "
+                  f"{p['only_a']}, only {name} {p['only_b']}, neither {p['neither']} "
+                  f"(exact McNemar p = {p['mcnemar_p']:.3g}); {name} / adaptive rms e "
                   f"tail, median {p['median_ratio_b_over_a']:.2f}; adaptive smaller in "
                   f"{100 * p['a_better_share']:.1f} % of the draws."]
     lines += ["", "## Sensitivity (Spearman rank correlation)", "",

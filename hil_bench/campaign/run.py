@@ -36,8 +36,10 @@ def input_column(key: str) -> str:
 
 
 def _with_law(scenario: Any, law: str) -> Any:
+    """The scenario with law variant ``law`` (spec.LAWS): ``adaptive``, ``nonadaptive`` (the
+    same law without adaptation), ``integral`` (without adaptation, with integral action)."""
     return dataclasses.replace(scenario, law=dataclasses.replace(
-        scenario.law, adaptive=(law == "adaptive")))
+        scenario.law, adaptive=(law == "adaptive"), integral=(law == "integral")))
 
 
 def simulate_index(spec: CampaignSpec, index: int) -> tuple[Any, Any, dict[str, Any]]:

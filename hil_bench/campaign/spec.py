@@ -4,8 +4,10 @@
 
 * ``[campaign]`` name, base (a bundled scenario name or a path relative to the spec), draws,
   laws (each draw is run once per law variant, so the variants are paired on the same
-  draws), design (``lhs``, ``sobol``, ``random``), seed (the root entropy of every run's
-  seeds), mode (``offline`` or ``hil``), duration_s, batch_size;
+  draws: ``adaptive``, ``nonadaptive``, ``integral``, the non-adaptive law with integral
+  action, for a base law that has it, ``firmware_py.control.registry.INTEGRAL_KINDS``),
+  design (``lhs``, ``sobol``, ``random``), seed (the root entropy of every run's seeds), mode
+  (``offline`` or ``hil``), duration_s, batch_size;
 * ``[criteria]`` what a run must meet to pass;
 * ``[faults]`` when an injected fault (input key ``fault``) starts and how long it lasts;
 * ``[[inputs]]`` key (a scenario ``table.key``, ``table.key[i]`` for one element of a list, or
@@ -30,11 +32,14 @@ from hil_bench.emulator.config import FAULT_KINDS, FaultEvent
 from hil_bench.scenario import scenario_path
 
 __all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "InputSpec",
-           "CampaignSpec", "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "NO_FAULT"]
+           "CampaignSpec", "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "DEFAULT_LAWS",
+           "NO_FAULT"]
 
 #: the shipped specs (package data; ``campaigns/`` at the repository root links here)
 SPEC_DIR = Path(__file__).parent / "specs"
-LAWS: tuple[str, ...] = ("adaptive", "nonadaptive")
+#: the law variants a campaign can run; the first is the one the others are compared with
+LAWS: tuple[str, ...] = ("adaptive", "nonadaptive", "integral")
+DEFAULT_LAWS: tuple[str, ...] = ("adaptive", "nonadaptive")
 
 
 @dataclass(frozen=True)
@@ -44,7 +49,7 @@ class CampaignInfo:
     name: str
     base: str
     draws: int
-    laws: tuple[str, ...] = LAWS
+    laws: tuple[str, ...] = DEFAULT_LAWS
     design: Literal["lhs", "sobol", "random"] = "lhs"
     seed: int = 0
     mode: Literal["offline", "hil"] = "offline"
@@ -235,6 +240,13 @@ def _check_against_base(spec: CampaignSpec) -> None:
     """Every input key must exist in the base scenario (or be derived): a typo is an error
     here, not a campaign of identical runs."""
     raw = tomllib.loads(spec.base_text)
+    if "integral" in spec.campaign.laws:
+        from firmware_py.control.registry import INTEGRAL_KINDS
+
+        kind = raw.get("law", {}).get("kind")
+        require(kind in INTEGRAL_KINDS, "campaign.laws",
+                f"'integral' needs a base law with integral action ({list(INTEGRAL_KINDS)}), "
+                f"the base's is {kind!r}")
     for i, inp in enumerate(spec.inputs):
         if inp.key not in DERIVED_KEYS:
             try:

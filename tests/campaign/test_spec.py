@@ -10,7 +10,7 @@ from hil_bench.campaign.spec import load_spec, spec_path
 from .conftest import TINY
 
 
-@pytest.mark.parametrize("name", ["quick", "robot"])
+@pytest.mark.parametrize("name", ["quick", "robot", "wide"])
 def test_shipped_specs_load(name):
     spec = load_spec(name)
     assert spec.campaign.name == name
@@ -49,12 +49,36 @@ def _bad(tmp_path, old, new):
     ("draws = 6", "draws = 0", "campaign.draws"),
     ('values = ["none", "drop_frames"]', 'values = ["none", "explode"]', "inputs[2].values"),
     ('laws = ["adaptive", "nonadaptive"]', 'laws = ["adaptive", "adaptive"]', "campaign.laws"),
+    ('laws = ["adaptive", "nonadaptive"]', 'laws = ["adaptive", "pid"]', "campaign.laws"),
+    ('base = "hil_demo"\ndraws = 6\nlaws = ["adaptive", "nonadaptive"]',
+     'base = "hoop_robot"\ndraws = 6\nlaws = ["adaptive", "integral"]', "campaign.laws"),
     ("[criteria]", "[criterion]", "criterion"),
     ('base = "hil_demo"', 'base = "no_such_scenario"', "campaign.base"),
 ])
 def test_bad_spec_names_the_key(tmp_path, old, new, where):
     msg = _bad(tmp_path, old, new)
     assert "bad.toml" in msg and where in msg, msg
+
+
+def test_integral_baseline_is_a_law_variant(tmp_path):
+    from hil_bench.campaign.apply import scenario_for
+    from hil_bench.campaign.design import draw
+    from hil_bench.campaign.run import _with_law
+
+    p = tmp_path / "three.toml"
+    p.write_text(TINY.replace('laws = ["adaptive", "nonadaptive"]',
+                              'laws = ["adaptive", "nonadaptive", "integral"]'))
+    spec = load_spec(p)
+    assert spec.n_runs == 3 * spec.campaign.draws
+    assert [spec.split(i) for i in range(3, 6)] == [(1, "adaptive"), (1, "nonadaptive"),
+                                                    (1, "integral")]
+    base = scenario_for(spec, draw(spec, 1), "offline")
+    flags = {law: (_with_law(base, law).law.adaptive, _with_law(base, law).law.integral)
+             for law in spec.campaign.laws}
+    assert flags == {"adaptive": (True, False), "nonadaptive": (False, False),
+                     "integral": (False, True)}
+    assert load_spec("wide").campaign.laws == ("adaptive", "nonadaptive", "integral")
+    assert load_spec("robot").campaign.laws == ("adaptive", "nonadaptive")
 
 
 def test_missing_file():
