@@ -87,6 +87,7 @@ class FaultReason(enum.IntEnum):
     MOTOR_FAULT = 9
     LOCKSTEP = 10
     OPERATOR = 11
+    AUTH = 12
     OTHER = 255
 
 

@@ -24,96 +24,42 @@ ways unchanged: drives that cannot check a MAC are the trust boundary of docs/dr
 
 from __future__ import annotations
 
-import functools
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import NamedTuple
 
 import can
-import cantools
 
-from can_protocol.dbc import render_dbc
 from can_protocol.ids import BusConfig
-from can_protocol.secoc.contract import AUTH_FUNCTIONS, Scheme, auth_table, window_periods
+from can_protocol.secoc.admission import Admission
+from can_protocol.secoc.contract import AUTH_FUNCTIONS, Scheme, window_periods
+from can_protocol.secoc.freshness import COUNTER_BITS
 from can_protocol.secoc.keys import KeyRing, load_key_file
 from can_protocol.secoc.manager import FreshnessManager
-from can_protocol.secoc.pdu import HeldPdu, RxStream, TxStream
+from can_protocol.secoc.node_parts import (
+    ROLES,
+    AuthEvent,
+    Remote,
+    auth_frame_id,
+    contract_table,
+    make_message,
+    role_nodes,
+)
+from can_protocol.secoc.pdu import HeldPdu, RxStream, TxStream, secured_length
 from can_protocol.secoc.status import AuthStatus
 from can_protocol.secoc.window import WindowReceiver, WindowSender
 
 __all__ = ["ROLES", "AuthEvent", "SecureNode", "auth_frame_id", "contract_table",
            "open_secure_node", "role_nodes"]
 
-#: The contract's nodes (the DBC's node names), in the order of :func:`role_nodes`.
-ROLES: tuple[str, ...] = ("Controller", "MotorCtrl0", "MotorCtrl1", "Imu", "Bench",
-                          "Localizer")
-
 _OK, _PENDING = AuthStatus.OK, AuthStatus.PENDING
-_UNAUTHENTICATED = AuthStatus.UNAUTHENTICATED
+_WINDOW, _IN_FRAME = Scheme.WINDOW, Scheme.IN_FRAME
+_LOW = tuple(bytes((i,)) for i in range(256))
 # receivers hold a window of at most this many frames per covered message and period
 _FRAMES_PER_PERIOD = 2
 
 
-class AuthEvent(NamedTuple):
-    """A received frame that was not accepted (or a window that failed).
-
-    ``status``: the outcome; ``sender``: the role it claims to come from; ``message``: the
-    DBC name (``AuthWindow_Imu``, ``ArmCmd_Controller``, ``FreshnessSync_Bench``);
-    ``frames``: for a window, the frames it covered (already used: an attack or a fault
-    on that node's streams); ``synced``: whether that sender had a trip accepted (before
-    its first sync every frame of it is unauthenticated, which at start-up is normal).
-    """
-
-    status: AuthStatus
-    sender: str
-    message: str
-    frames: int = 0
-    synced: bool = True
-
-
-def role_nodes(bus: BusConfig) -> dict[str, int]:
-    """The node id of each role under ``bus``."""
-    return {"Controller": bus.controller, "MotorCtrl0": bus.motors[0],
-            "MotorCtrl1": bus.motors[1], "Imu": bus.imu, "Bench": bus.bench,
-            "Localizer": bus.localizer}
-
-
-def auth_frame_id(kind: str, node: int) -> int:
-    """The identifier of node ``node``'s ``AuthWindow``, ``AuthPdu`` or ``FreshnessSync``
-    frame (function-major: the frames authentication adds rank below the contract's)."""
-    return AUTH_FUNCTIONS[kind] << 6 | node
-
-
-@functools.lru_cache(maxsize=8)
-def contract_table(bus: BusConfig) -> dict:
-    """The contract's authentication table for ``bus``'s node ids and variant."""
-    if bus.layout != "function_major":
-        raise ValueError("authentication needs bus.layout = 'function_major' (the frames "
-                         "it adds have function codes 15..17, beyond CANSimple's 5 bits "
-                         "in the node-major layout)")
-    db = None if role_nodes(bus) == role_nodes(BusConfig()) \
-        else cantools.database.load_string(render_dbc(bus), database_format="dbc")
-    return auth_table(db, fd=bus.fd)
-
-
-def _message(fid: int, data: bytes, fd: bool, timestamp: float) -> can.Message:
-    return can.Message(arbitration_id=fid, data=data, is_extended_id=False, is_fd=fd,
-                       bitrate_switch=fd, timestamp=timestamp)
-
-
-class _Remote:
-    """What this process verifies of one other role."""
-
-    __slots__ = ("name", "node", "window", "window_id")
-
-    def __init__(self, name: str, node: int) -> None:
-        self.name, self.node = name, node
-        self.window: WindowReceiver | None = None
-        self.window_id = 0
-
-
-class SecureNode:
+class SecureNode(Admission):
     """The authenticated frames of the roles ``roles`` on ``bus`` (module docstring).
 
     Parameters
@@ -165,14 +111,26 @@ class SecureNode:
                 if spec.sender != role or spec.scheme is Scheme.NONE:
                     continue
                 if spec.scheme is Scheme.WINDOW:
-                    self._tx[spec.frame_id] = (Scheme.WINDOW, sender, spec.data_id, 0)
+                    # the window's stream of this message, appended to directly
+                    inner = sender._window
+                    self._tx[spec.frame_id] = (Scheme.WINDOW, inner, inner.data[spec.data_id],
+                                               0)
                 else:
                     stream = TxStream(spec.data_id, spec.mac_bits, spec.fv_bits, self.fd)
                     manager.add_tx(stream)
-                    self._tx[spec.frame_id] = (spec.scheme, stream, spec.data_id,
-                                               auth_frame_id("AuthPdu", nodes[role]))
+                    if spec.scheme is Scheme.IN_FRAME:
+                        # (scheme, stream, MAC bytes, padding): the fast form, for an
+                        # 8-bit FV; padding None: the general one
+                        n = spec.dlc + 1 + spec.mac_bits // 8
+                        pad = bytes(secured_length(spec.dlc, spec.mac_bits, spec.fv_bits,
+                                                   self.fd) - n)
+                        self._tx[spec.frame_id] = (spec.scheme, stream, spec.mac_bits // 8,
+                                                   pad if spec.fv_bits == 8 else None)
+                    else:
+                        self._tx[spec.frame_id] = (spec.scheme, stream, spec.data_id,
+                                                   auth_frame_id("AuthPdu", nodes[role]))
         # receiving: every frame of the other roles
-        self._remotes: dict[str, _Remote] = {r: _Remote(r, nodes[r]) for r in ROLES
+        self._remotes: dict[str, Remote] = {r: Remote(r, nodes[r]) for r in ROLES
                                              if r not in self.roles}
         rx = self._rx_manager
         self._rx: dict[int, tuple] = {}
@@ -213,10 +171,14 @@ class SecureNode:
             self._rx[pdu_id] = ("pdu", remote, held)
         self._own_ids = {auth_frame_id(k, nodes[r]) for r in self.roles
                          for k in AUTH_FUNCTIONS}
+        self._fast = self._fast_handlers()
         #: what was not accepted since the host last drained it
         self.events: list[AuthEvent] = []
-        #: received frames per outcome (``AuthStatus``) since construction
-        self.counts: Counter[AuthStatus] = Counter()
+        # received frames per outcome; the hot paths' outcomes (a covered frame pending, an
+        # in-frame frame verified) in plain ints (an enum's hash is a Python call)
+        self._counts: Counter[AuthStatus] = Counter()
+        self._n_pending = 0
+        self._n_ok = 0
         #: the outcome of the last admitted frame and the role it claims to come from
         #: (None: a frame the contract does not describe)
         self.last_status: AuthStatus | None = None
@@ -224,6 +186,14 @@ class SecureNode:
         self._syncs: list[can.Message] = []
         self._answer = False
         self.started = False
+
+    @property
+    def counts(self) -> Counter[AuthStatus]:
+        """Received frames per outcome (``AuthStatus``) since construction."""
+        counts = Counter(self._counts)
+        counts[_PENDING] += self._n_pending
+        counts[_OK] += self._n_ok
+        return +counts
 
     # -- set-up and resynchronisation ---------------------------------------------------
     def start(self, timestamp: float = 0.0, request: bool = True) -> list[can.Message]:
@@ -233,7 +203,7 @@ class SecureNode:
         out = self._flush(timestamp)
         nodes = role_nodes(self.bus)
         for role, manager in self.managers.items():
-            out.append(_message(auth_frame_id("FreshnessSync", nodes[role]),
+            out.append(make_message(auth_frame_id("FreshnessSync", nodes[role]),
                                 manager.begin_trip(request=request), self.fd, timestamp))
         self._answer = False
         self.started = True
@@ -253,7 +223,7 @@ class SecureNode:
         out = []
         for _, sender, fid in self._windows:
             if sender.frames:
-                out.append(_message(fid, sender.authenticator(
+                out.append(make_message(fid, sender.authenticator(
                     self._rx_manager.tx_engine), self.fd, timestamp))
         return out
 
@@ -272,17 +242,28 @@ class SecureNode:
                 out.append(msg)
                 continue
             scheme, stream, data_id, pdu_id = entry
-            payload = bytes(msg.data)
-            if scheme is Scheme.WINDOW:
-                stream.cover(data_id, payload)
+            if scheme is _WINDOW:            # (the window, this message's stream in it)
+                data = msg.data
+                data_id.payloads += data
+                data_id.lengths.append(len(data))
+                stream.frames += 1
                 out.append(msg)
-            elif scheme is Scheme.IN_FRAME:
-                data = stream.secure(engine, payload)
-                out.append(_message(msg.arbitration_id, data, fd, msg.timestamp))
+                continue
+            payload = bytes(msg.data)
+            if scheme is _IN_FRAME:
+                if pdu_id is not None:   # (MAC bytes, padding): the fast form, 8-bit FV
+                    fresh = stream.freshness
+                    fv = fresh.trip << COUNTER_BITS | fresh.counter
+                    fresh.counter += 1
+                    tag = engine.tag(stream._prefix + payload + fv.to_bytes(8, "big"))
+                    data = payload + _LOW[fv & 0xFF] + tag[:data_id] + pdu_id
+                else:
+                    data = stream.secure(engine, payload)
+                out.append(make_message(msg.arbitration_id, data, fd, msg.timestamp))
             else:  # SEPARATE: the frame, then its cryptographic PDU
                 out.append(msg)
                 link = bytes((msg.arbitration_id >> 6,))
-                out.append(_message(pdu_id, link + stream.trailer(engine, payload), fd,
+                out.append(make_message(pdu_id, link + stream.trailer(engine, payload), fd,
                                     msg.timestamp))
         return out
 
@@ -293,7 +274,7 @@ class SecureNode:
             return []
         self._period = 0
         engine = self._rx_manager.tx_engine
-        return [_message(fid, sender.authenticator(engine), self.fd, timestamp)
+        return [make_message(fid, sender.authenticator(engine), self.fd, timestamp)
                 for _, sender, fid in self._windows]
 
     def _answer_request(self, timestamp: float) -> list[can.Message]:
@@ -302,129 +283,9 @@ class SecureNode:
         out = self._flush(timestamp)
         nodes = role_nodes(self.bus)
         for role, manager in self.managers.items():
-            out.append(_message(auth_frame_id("FreshnessSync", nodes[role]),
+            out.append(make_message(auth_frame_id("FreshnessSync", nodes[role]),
                                 manager.begin_trip(request=False), self.fd, timestamp))
         return out
-
-    # -- receiving ----------------------------------------------------------------------
-    def admit(self, msg: can.Message) -> can.Message | None:
-        """The frame the contract's receiver should see for ``msg``, or None."""
-        entry = self._rx.get(msg.arbitration_id)
-        if entry is None or msg.is_extended_id:
-            self.last_status = self.last_sender = None
-            if msg.arbitration_id in self._own_ids:
-                return None            # our own authentication frames (a loopback)
-            return msg                 # not the contract's (a drive family's framing)
-        kind, remote, spec = entry
-        self.last_sender = remote.name
-        counts = self.counts
-        if kind == "window":
-            window = remote.window
-            status = window.observe(spec.data_id, bytes(msg.data))
-            self.last_status = counted = status
-            counts[counted] += 1
-            if status is _PENDING:
-                return msg
-            self._event(status, remote, spec.name)
-            return None
-        if kind == "in_frame":
-            spec, stream = spec
-            verified = stream.verify(self._rx_manager.engine_for(remote.node),
-                                     bytes(msg.data))
-            status = verified.status
-            self.last_status = counted = status
-            counts[counted] += 1
-            if status is _OK:
-                return _message(msg.arbitration_id, verified.payload, self.fd,
-                                msg.timestamp)
-            self._event(status, remote, spec.name)
-            return None
-        if kind == "none":
-            self.last_status = counted = _OK
-            counts[counted] += 1
-            return msg
-        if kind == "separate":
-            spec, held = spec
-            if self._rx_manager.engine_for(remote.node) is None:
-                self.last_status = counted = _UNAUTHENTICATED
-                counts[counted] += 1
-                self._event(_UNAUTHENTICATED, remote, spec.name)
-                return None
-            self.last_status = counted = held.hold(bytes(msg.data))
-            counts[counted] += 1
-            return None
-        if kind == "pdu":
-            data = bytes(msg.data)
-            entry = spec.get(data[0]) if data else None
-            if entry is None:
-                self.last_status = counted = _UNAUTHENTICATED
-                counts[counted] += 1
-                self._event(_UNAUTHENTICATED, remote, f"AuthPdu_{remote.name}")
-                return None
-            held, fid = entry
-            verified = held.release(self._rx_manager.engine_for(remote.node), data)
-            self.last_status = counted = verified.status
-            counts[counted] += 1
-            if verified.status is _OK:
-                return _message(fid, verified.payload, self.fd, msg.timestamp)
-            self._event(verified.status, remote, f"AuthPdu_{remote.name}")
-            return None
-        if kind == "window_auth":
-            result = remote.window.check(self._rx_manager.engine_for(remote.node),
-                                         bytes(msg.data))
-            self.last_status = counted = result.status
-            counts[counted] += 1
-            if result.status is not _OK:
-                self._event(result.status, remote, f"AuthWindow_{remote.name}",
-                            result.frames)
-            return None
-        # a freshness sync
-        result = self._rx_manager.on_sync(remote.node, bytes(msg.data))
-        self.last_status = counted = result.status
-        counts[counted] += 1
-        if result.status is _OK:
-            if result.request:
-                self._answer = True
-        else:
-            self._event(result.status, remote, f"FreshnessSync_{remote.name}")
-        return None
-
-    def _event(self, status: AuthStatus, remote: _Remote, name: str,
-               frames: int = 0) -> None:
-        self.events.append(AuthEvent(status, remote.name, name, frames,
-                                     self._rx_manager.engine_for(remote.node) is not None))
-
-    def frame_ids(self, kind: str) -> set[int]:
-        """The received identifiers of one kind: ``sync``, ``window_auth`` (stream
-        authenticators), ``pdu``, ``in_frame``, ``separate``, ``window``, ``none``."""
-        return {fid for fid, entry in self._rx.items() if entry[0] == kind}
-
-    def peek(self, msg: can.Message) -> bytes | None:
-        """The authentic payload ``msg`` would have if it were admitted now, without
-        admitting it (nothing changes): None when it would not verify. A ``Window``
-        frame's payload is its data (it verifies only at its authenticator)."""
-        entry = self._rx.get(msg.arbitration_id)
-        if entry is None or msg.is_extended_id:
-            return None
-        kind, remote, spec = entry
-        if kind in ("window", "none"):
-            return bytes(msg.data)
-        if kind != "in_frame":
-            return None
-        stream = spec[1]
-        latest = stream.freshness.latest
-        verified = stream.verify(self._rx_manager.engine_for(remote.node), bytes(msg.data))
-        stream.freshness.latest = latest
-        return verified.payload if verified.status is _OK else None
-
-    def drain(self) -> list[AuthEvent]:
-        """The events since the last call (and forget them)."""
-        events, self.events = self.events, []
-        return events
-
-    def pending_answer(self) -> bool:
-        """Whether a restarted node asked for new trips (sent with the next frames)."""
-        return self._answer
 
 
 def open_secure_node(roles: Sequence[str], bus: BusConfig, key_file: str | Path,

@@ -41,30 +41,54 @@ class WindowResult(NamedTuple):
     fv: int | None = None
 
 
-class _Window:
-    """The frames of the open window, per covered stream (data ID -> payloads)."""
+class _Stream:
+    """One covered stream's frames in the open window: their payloads end to end and
+    their lengths (what the MAC takes, built as the frames arrive)."""
 
-    __slots__ = ("auth_id", "data", "frames", "streams")
+    __slots__ = ("lengths", "payloads")
+
+    def __init__(self) -> None:
+        self.payloads = bytearray()
+        self.lengths = bytearray()
+
+    def add(self, payload: bytes) -> None:
+        self.payloads += payload
+        self.lengths.append(len(payload))
+
+
+class _Window:
+    """The frames of the open window, per covered stream (data ID -> :class:`_Stream`)."""
+
+    __slots__ = ("_head", "_lists", "auth_id", "data", "frames", "streams")
 
     def __init__(self, auth_id: int, streams: tuple[int, ...]) -> None:
         self.auth_id = auth_id
         self.streams = tuple(sorted(streams))
-        self.data: dict[int, list[bytes]] = {s: [] for s in self.streams}
+        self.data: dict[int, _Stream] = {s: _Stream() for s in self.streams}
         self.frames = 0
+        # the message's constant parts, built once: its data ID, each stream's data ID
+        self._head = auth_id.to_bytes(2, "big")
+        self._lists = tuple((s.to_bytes(2, "big"), self.data[s]) for s in self.streams)
 
     def message(self, fv: int) -> bytes:
-        parts = [self.auth_id.to_bytes(2, "big")]
-        for s in self.streams:
-            frames = self.data[s]
-            parts += (s.to_bytes(2, "big"), len(frames).to_bytes(2, "big"),
-                      bytes(map(len, frames)), b"".join(frames))
+        parts = [self._head]
+        extend = parts.extend
+        for sid, stream in self._lists:
+            lengths = stream.lengths
+            n = len(lengths)
+            extend((sid, _COUNTS[n] if n < 256 else n.to_bytes(2, "big"), lengths,
+                    stream.payloads))
         parts.append(fv.to_bytes(8, "big"))
         return b"".join(parts)
 
     def clear(self) -> None:
-        for s in self.streams:
-            self.data[s].clear()
+        for _, stream in self._lists:
+            stream.payloads.clear()
+            stream.lengths.clear()
         self.frames = 0
+
+
+_COUNTS = tuple(n.to_bytes(2, "big") for n in range(256))
 
 
 def _pack(fv: int, mac: int) -> bytes:
@@ -83,9 +107,9 @@ class WindowSender:
     def cover(self, data_id: int, payload: bytes) -> None:
         """Add a frame the node sends (ignored when its message is not covered)."""
         window = self._window
-        frames = window.data.get(data_id)
-        if frames is not None:
-            frames.append(bytes(payload))
+        stream = window.data.get(data_id)
+        if stream is not None:
+            stream.add(payload)
             window.frames += 1
 
     @property
@@ -127,11 +151,11 @@ class WindowReceiver:
         """A covered frame arrived: PENDING until the authenticator; UNAUTHENTICATED
         without a sync, for a message the node does not send, or past the bound."""
         window = self._window
-        frames = window.data.get(data_id)
-        if (frames is None or window.frames >= self.max_frames
+        stream = window.data.get(data_id)
+        if (stream is None or window.frames >= self.max_frames
                 or self.freshness.latest is None):
             return AuthStatus.UNAUTHENTICATED
-        frames.append(bytes(payload))
+        stream.add(payload)
         window.frames += 1
         return AuthStatus.PENDING
 

@@ -76,6 +76,9 @@ class DriveFamily(ABC):
     raw_extended: bool = False
     #: Whether the family's frames are CAN FD (the bus is then opened FD capable).
     fd: bool = False
+    #: Whether the drives check the contract's MACs (docs/drives.md, the trust boundary):
+    #: only drives that speak the contract itself can.
+    checks_mac: bool = False
     #: Extra supervisor streams the family keeps fresh (:meth:`DriveHost.stream_fresh`):
     #: the controller is ``ready`` (armable) only while they are.
     streams: tuple[str, ...] = ()

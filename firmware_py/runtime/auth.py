@@ -106,11 +106,10 @@ class ControllerAuth:
     def receive_all(self, handle_all: Callable[[list[can.Message], float], None]
                     ) -> Callable[[list[can.Message], float], None]:
         """``handle_all`` behind the node's admission."""
-        admit, node = self._admit, self.node
+        admit_all, node = self.node.admit_all, self.node
 
         def secured(msgs: list[can.Message], now: float) -> None:
-            plain = [p for m in msgs if (p := admit(m)) is not None]
-            handle_all(plain, now)
+            handle_all(admit_all(msgs), now)
             if node.events:
                 self.act(now)
 

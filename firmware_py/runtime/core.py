@@ -128,6 +128,11 @@ class ControllerCore:
             intake.strict_steps = True
             if self.bus.fd:
                 self.step_of = self._secured_step_of
+            if not family.checks_mac:
+                # the contract's frames stay authenticated; the drives' own cannot be
+                log.warning("authentication: the %s drives cannot check a MAC: their frames "
+                            "are outside authentication (docs/drives.md, the trust "
+                            "boundary)", family.__name__)
         # commands to the drives queued between ticks; the next tick sends them first
         self._events: list[can.Message] = []
         self._last_tick: float | None = None

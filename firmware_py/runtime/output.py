@@ -47,6 +47,8 @@ _REASON_PREFIX = {
     "drive_stale": cp.FaultReason.MOTOR_FAULT, "drive_conflict": cp.FaultReason.MOTOR_FAULT,
     "drive_version": cp.FaultReason.MOTOR_FAULT, "drive_value": cp.FaultReason.MOTOR_FAULT,
     "localizer_stale": cp.FaultReason.SENSOR_STALE,
+    # authentication (firmware_py.runtime.auth): a failed stream window, refused frames
+    "auth": cp.FaultReason.AUTH,
 }
 
 

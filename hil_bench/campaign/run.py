@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
 import time
 import traceback
 from typing import Any
@@ -57,11 +58,15 @@ def simulate_index(spec: CampaignSpec, index: int) -> tuple[Any, Any, dict[str, 
         m["max_abs_q"] = float(np.max(np.abs(q))) if q.size else math.nan
         m["safe_stop"] = False
         return scenario, res, m
+    from hil_bench.hil.auth import throwaway_auth
     from hil_bench.hil.demo import metrics as hil_metrics
     from hil_bench.hil.run import run_hil
 
-    res = run_hil(scenario, seed=run_seed(spec, d), faults=faults_for(spec, values,
-                                                                       run_seed(spec, d)))
+    with tempfile.TemporaryDirectory(prefix="campaign-auth-") as folder:
+        # each run its own key and freshness files: runs in parallel share nothing
+        auth = throwaway_auth(folder) if spec.campaign.auth else None
+        res = run_hil(scenario, seed=run_seed(spec, d),
+                      faults=faults_for(spec, values, run_seed(spec, d)), auth=auth)
     hm = hil_metrics(res, None, scenario)
     n = res.t.size
     m = {k: hm[k] for k in ("duration_s", "rms_e_tail", "max_abs_e_tail", "max_abs_tau",

@@ -7,7 +7,8 @@
   draws: ``adaptive``, ``nonadaptive``, ``integral``, the non-adaptive law with integral
   action, for a base law that has it, ``firmware_py.control.registry.INTEGRAL_KINDS``),
   design (``lhs``, ``sobol``, ``random``), seed (the root entropy of every run's seeds), mode
-  (``offline`` or ``hil``), duration_s, batch_size;
+  (``offline`` or ``hil``), duration_s, batch_size, auth (``hil`` mode: every node of each
+  run authenticates its frames under a throwaway key of the run's own, docs/protocol.md);
 * ``[criteria]`` what a run must meet to pass;
 * ``[faults]`` when an injected fault (input key ``fault``) starts and how long it lasts;
 * ``[[inputs]]`` key (a scenario ``table.key``, ``table.key[i]`` for one element of a list, or
@@ -56,6 +57,7 @@ class CampaignInfo:
     duration_s: float | None = None
     batch_size: int = 20
     description: str = ""
+    auth: bool = False
 
     def __post_init__(self) -> None:
         require(re.fullmatch(r"[A-Za-z0-9_-]+", self.name) is not None, "name",
@@ -71,6 +73,8 @@ class CampaignInfo:
         require(self.duration_s is None or self.duration_s > 0, "duration_s",
                 f"must be > 0, got {self.duration_s!r}")
         require(self.batch_size >= 1, "batch_size", f"must be >= 1, got {self.batch_size!r}")
+        require(not self.auth or self.mode == "hil", "auth",
+                "authentication is a property of the bus: it needs mode = \"hil\"")
 
 
 @dataclass(frozen=True)

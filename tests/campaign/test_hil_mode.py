@@ -23,3 +23,27 @@ def test_hil_rows_and_fault(tmp_path):
     # the robot stopped answering: the controller must stop safely (zero torque, a reason)
     assert not row["completed"] and row["safe_stop"] and row["passed"], row
     assert comparable([run_index(spec, 0)]) == comparable([row])   # reruns bit for bit
+
+
+def test_an_authenticated_hil_campaign_runs_as_the_plain_one(tmp_path):
+    """``auth = true``: each run under a key of its own; the outcome is the plain run's."""
+    import dataclasses
+
+    p = tmp_path / "auth.toml"
+    p.write_text(TINY.replace('values = ["none", "drop_frames"]', 'values = ["none"]'))
+    plain = load_spec(p).with_mode("hil")
+    secured = dataclasses.replace(plain, campaign=dataclasses.replace(plain.campaign,
+                                                                      auth=True))
+    a, b = run_index(plain, 0), run_index(secured, 0)
+    assert a["error"] == b["error"] == "", (a["error"], b["error"])
+    assert a["completed"] and b["completed"]
+    assert b["rms_e_tail"] == pytest.approx(a["rms_e_tail"], rel=0.05)
+
+
+def test_auth_needs_the_hil_mode(tmp_path):
+    from firmware_py.config.typed import ConfigError
+
+    p = tmp_path / "auth.toml"
+    p.write_text(TINY.replace("[campaign]\n", "[campaign]\nauth = true\n", 1))
+    with pytest.raises(ConfigError, match="auth"):
+        load_spec(p)

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import can_protocol as cp
-from can_protocol.secoc import auth_table
+from can_protocol.secoc import auth_table, generate_key_file
+from firmware_py.config.auth import AuthConfig
 from hil_bench.hil.auth import throwaway_auth
 from hil_bench.hil.run import run_hil
 from hil_bench.hil.setup import default_scenario
@@ -124,6 +125,8 @@ def test_a_forged_gyro_frame(tmp_path, fd):
     else:
         assert res.final_state == "fault"
         assert res.fault_reason == "auth:window_bad_mac:Imu"
+        # the status frame says why, with a reason code of its own
+        assert res.emulator.controller_fault == cp.FaultReason.AUTH
         zero = res.t[(res.t >= 1.0) & np.all(res.tau_cmd == 0.0, axis=1)]
         assert zero.size and zero[0] - 1.0 <= 0.020
         assert np.all(res.tau_cmd[res.t >= zero[0]] == 0.0)
@@ -233,3 +236,36 @@ def test_the_genuine_frames_all_verify(tmp_path):
         assert counts.get("bad_mac", 0) == counts.get("stale", 0) == 0
         assert counts.get("unauthenticated", 0) == 0
     assert res.auth["bench_stops"] == []
+
+
+def test_yesterdays_recording_is_refused_today(tmp_path):
+    """Two sessions with the same key and freshness folders (a restart of every node in
+    between): the first session's commands and setpoints replayed into the second are
+    refused, and its E-stop (which needs no MAC) is the only frame that acts."""
+    key = tmp_path / "bus.key"
+    generate_key_file(key)
+
+    auth = AuthConfig(enabled=True, key_file=str(key), state_dir=str(tmp_path / "fresh"),
+                      create_state=True)
+    sc = _scenario(False, "teleop")
+    op = Forger(cp.BusConfig(), [(0.3 + 0.05 * i, _setpoint) for i in range(10)], repeat=1)
+
+    # the operator's setpoints of yesterday (secured by the bench, as genuine ones are)
+    yesterday = run_hil(sc, duration_s=1.0, auth=auth, operator=op, keep_frames=True)
+    bus = cp.BusConfig()
+    wanted = {cp.frame_id(bus, f, bus.controller) for f in (cp.Function.ARM_CMD,
+                                                              cp.Function.SETPOINT)}
+    wanted |= {0x400 | bus.bench, 0x440 | bus.bench}     # its PDUs and syncs
+    recording = [m for m in yesterday.frames if m.arbitration_id in wanted]
+    assert len(recording) > 10
+    queue = list(recording)
+    replay = lambda t: [queue.pop(0)] if queue and t >= 0.2 else []  # noqa: E731
+    today = run_hil(sc, duration_s=2.0, auth=auth, inject=replay)
+    assert not queue
+    # no replayed setpoint reached the law: its reference never moved
+    assert np.max(np.hypot(*(today.ref[:, :2] - today.ref[0, :2]).T)) < 1e-9
+    refused = today.auth["controller"]
+    assert refused.get("stale", 0) + refused.get("bad_mac", 0) >= 10
+    # the refusals are over the rejection limit: a fault that says so (zero torque), or
+    # the robot runs on
+    assert today.final_state == "running" or today.fault_reason.startswith("auth:")

@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 class SphereDrives(DriveFamily):
     """Drives on the sphere contract, node ids ``[bus] motors``."""
 
+    checks_mac = True
 
     def __init__(self, drives: DrivesConfig, config: Any, host: DriveHost) -> None:
         super().__init__(drives, config, host)
