@@ -144,9 +144,10 @@ class AdaptationConfig:
 
 @dataclass(frozen=True)
 class LawConfig:
-    """``[law]``: kind (registry key), adaptive or the non-adaptive baseline, integral: the
-    non-adaptive baseline with integral action on the tracking errors (``ball_robot``; needs
-    ``adaptive = false``), gains (the ``[law.gains]`` mapping as read, the law's typed
+    """``[law]``: kind (registry key), adaptive or the non-adaptive baseline, integral:
+    integral action on the tracking errors (``ball_robot``; with ``adaptive = false`` the
+    non-adaptive ``integral`` baseline, with ``adaptive = true`` on top of the FAT terms),
+    gains (the ``[law.gains]`` mapping as read, the law's typed
     ``Gains`` once checked);
     ``[law.frequency]`` the learnt frequency of a Fourier basis (hoop_robot; off by default)."""
 

@@ -62,7 +62,8 @@ class Gains:
     sigma_M_min : guard on sigma_min of the joint gain M [kg m^2]; bound_pos : projection
     bound of each basis function's ahat (a velocity, m/s; ``[law.adaptation] bound`` is that
     of dhat, an angular acceleration, rad/s^2); ki_p [1/s^2], ki_w [1/s^2] : integral gains
-    of the non-adaptive ``integral`` baseline (``[law] integral = true``; unused otherwise),
+    of ``[law] integral = true`` (the ``integral`` baseline without adaptation, the
+    ``adaptive_integral`` variant with it; unused otherwise),
     ``xi_p' = ki_p e_p`` added to ``v_d``, ``xi_w' = ki_w e_w`` added to ``alpha``. The
     defaults place each loop's linearised poles ``s^2 + K s + ki`` as a double pole at
     ``-K/2`` (-0.5 and -2 1/s with kp = 1, kw = 4; docs/control.md).
@@ -241,9 +242,6 @@ def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
     else:
         raise ValueError(f"reference.kind: {config.reference.kind!r} is not a ball reference")
     lim, ad = law.limits, law.adaptation
-    if law.integral and law.adaptive:
-        raise ValueError("law.integral: integral action is the non-adaptive baseline "
-                         "(adaptive = false)")
     b = law.basis.with_window(default_window_s(ref))
     gv = pack_gains(law.gains, gain=ad.gain, sigma=ad.sigma, bound=ad.bound,
                     tau_max=lim.tau_max, tau_rate_max=lim.tau_rate_max,

@@ -19,17 +19,30 @@ Step 2 (shell rate, eqs. 31-41 with the tilt as input)::
     alpha = omega_d' + A_p^T e_p + K_w e_w + dhat^T phi(t)                (41, tau* -> alpha)
     dhat' = g_d (phi e_w^T - sigma dhat)                                  (39 + sigma-mod)
 
-Integral action (the non-adaptive ``integral`` baseline, ``[law] integral = true``; zero gains
-otherwise, so the other variants compute exactly what they did without it)::
+Integral action (``[law] integral = true``: without adaptation the non-adaptive ``integral``
+baseline, with it the ``adaptive_integral`` variant; zero gains otherwise, so the other
+variants compute exactly what they did without it)::
 
     v_d   += xi_p,   xi_p' = k_ip e_p          (omega_d' gets its analytic k_ip e_p)
     alpha += xi_w,   xi_w' = k_iw e_w
     (conditional integration as for ahat/dhat; |xi_p| <= bound_pos, |xi_w| <= bound)
 
-With ``e_p' = -K_p e_p + A_p e_w + d_p - xi_p``, ``e_w' = -A_p^T e_p - K_w e_w + d_w - xi_w``
-for constant unknowns ``d_p, d_w`` and ``V = |e_p|^2/2 + |e_w|^2/2 + |d_p - xi_p|^2/(2 k_ip)
-+ |d_w - xi_w|^2/(2 k_iw)``: ``V' = -K_p |e_p|^2 - K_w |e_w|^2`` (the FAT update with the
-single basis function ``phi = 1`` and no leakage, docs/control.md).
+Without adaptation, with ``e_p' = -K_p e_p + A_p e_w + d_p - xi_p``, ``e_w' = -A_p^T e_p -
+K_w e_w + d_w - xi_w`` for constant unknowns ``d_p, d_w`` and ``V = |e_p|^2/2 + |e_w|^2/2 +
+|d_p - xi_p|^2/(2 k_ip) + |d_w - xi_w|^2/(2 k_iw)``: ``V' = -K_p |e_p|^2 - K_w |e_w|^2`` (the
+FAT update with the single basis function ``phi = 1`` and no leakage, docs/control.md).
+
+With adaptation as well, the unknowns are split ``d_p(t) = a^T phi(t) + c_p``, ``d_w(t) =
+d^T phi(t) + c_w`` (any split: the constant may sit in the basis's constant function, in the
+integral or in both), so ``e_p' = -K_p e_p + A_p e_w + (a - ahat)^T phi + c_p - xi_p``, and
+likewise for ``e_w``. The Lyapunov function of the two steps (eqs. 28, 39) plus the integral
+terms, ``V = |e_p|^2/2 + |e_w|^2/2 + |a - ahat|^2/(2 g_a) + |d - dhat|^2/(2 g_d) + |c_p -
+xi_p|^2/(2 k_ip) + |c_w - xi_w|^2/(2 k_iw)``, has, the cross terms cancelling as above,
+``V' = -K_p |e_p|^2 - K_w |e_w|^2 + sigma tr((a - ahat)^T ahat) + sigma tr((d - dhat)^T dhat)``;
+``sigma = 0`` gives ``V' <= 0`` and ``e -> 0``, ``sigma > 0`` the usual uniform ultimate bound
+of the sigma-modification (the integral states bounded by their projection). At rest on a
+constant ``d``, ``dhat'`` = 0 needs ``dhat = 0`` under the leakage: the integral takes the
+constant and the leakage's steady error goes.
 
 Step 3 (tilt inversion and joint loop)::
 

@@ -51,7 +51,8 @@ KINDS: dict[str, tuple[str, str]] = {
 # laws whose basis can follow the frequency estimator (firmware_py.control.frequency)
 FREQUENCY_KINDS: tuple[str, ...] = ("hoop_robot",)
 
-# laws with a non-adaptive baseline with integral action (``[law] integral = true``)
+# laws with integral action on the tracking errors (``[law] integral = true``), with or
+# without adaptation
 INTEGRAL_KINDS: tuple[str, ...] = ("ball_robot",)
 
 
@@ -83,8 +84,9 @@ def check_law(law: LawConfig, system: str, where: str = "law") -> LawConfig:
     """``law`` with its ``[law.gains]`` mapping typed by the law's ``Gains``, after checking
     that the kind is known and of ``system`` and that a learnt frequency has a Fourier
     basis whose fundamental it can reach, and that integral action is asked of a law that
-    has it, as its non-adaptive baseline (``adaptive = false``). A kind whose module is
-    missing keeps the mapping: :func:`make_law` reports it."""
+    has it (with ``adaptive = false`` the non-adaptive baseline, with ``adaptive = true`` on
+    top of the FAT terms). A kind whose module is missing keeps the mapping: :func:`make_law`
+    reports it."""
     if law.kind not in KINDS:
         raise ConfigError(f"{where}.kind: {law.kind!r} is not one of {sorted(KINDS)}")
     law_system = KINDS[law.kind][1]
@@ -93,8 +95,6 @@ def check_law(law: LawConfig, system: str, where: str = "law") -> LawConfig:
     if law.integral:
         require(law.kind in INTEGRAL_KINDS, f"{where}.integral",
                 f"integral action is implemented for {list(INTEGRAL_KINDS)}, not {law.kind!r}")
-        require(not law.adaptive, f"{where}.integral",
-                "integral action is the non-adaptive baseline: set adaptive = false")
     if law.frequency.enabled:
         require(law.kind in FREQUENCY_KINDS, f"{where}.frequency.enabled",
                 f"a learnt frequency is implemented for {list(FREQUENCY_KINDS)}, not {law.kind!r}")

@@ -4,9 +4,10 @@ Per law variant the pass rate with its 95 % Clopper-Pearson interval; per stratu
 categorical input applied in the run mode, e.g. the injected fault kind); the error
 distributions; each input against the metric with pass/fail colouring; Spearman rank
 correlations; the 10 worst runs, each with the command that reruns it alone; the adaptive
-law paired with each baseline (``nonadaptive``, ``integral``) on the same draws
-(``summary.json`` ``"comparisons"``, keyed by the baseline; ``"paired"`` is the one against
-``nonadaptive``, as before).
+law paired with each other variant (``nonadaptive``, ``integral``, ``adaptive_integral``) on
+the same draws (``summary.json`` ``"comparisons"``, keyed by the other variant; ``"paired"``
+is the one against ``nonadaptive``, as before), and the adaptive law with integral action
+likewise (``"comparisons_adaptive_integral"``).
 """
 
 from __future__ import annotations
@@ -29,7 +30,10 @@ __all__ = ["summarize", "write_report", "rerun_command", "BASELINE_LABELS"]
 
 #: how the report names a law variant
 BASELINE_LABELS = {"adaptive": "adaptive", "nonadaptive": "non-adaptive",
-                   "integral": "non-adaptive with integral action"}
+                   "integral": "non-adaptive with integral action",
+                   "adaptive_integral": "adaptive with integral action"}
+#: summary.json keys of the paired comparisons, per law variant compared with the others
+COMPARISON_KEYS = {"adaptive": "comparisons", "adaptive_integral": "comparisons_adaptive_integral"}
 
 
 def _label(law: str) -> str:
@@ -90,11 +94,11 @@ def summarize(spec: CampaignSpec, rows: list[dict[str, Any]], out: str | Path
                          "command": rerun_command(spec, out, r["index"])}
                         for r in stats.worst(rs)] for law, rs in by_law.items()},
     }
-    if "adaptive" in by_law:
-        s["comparisons"] = {b: stats.paired(rows, "adaptive", b) for b in laws
-                            if b != "adaptive"}
-        if "nonadaptive" in s["comparisons"]:
-            s["paired"] = s["comparisons"]["nonadaptive"]
+    for a, key in COMPARISON_KEYS.items():
+        if a in by_law:
+            s[key] = {b: stats.paired(rows, a, b) for b in laws if b != a}
+    if "nonadaptive" in s.get("comparisons", {}):
+        s["paired"] = s["comparisons"]["nonadaptive"]
     feas = summarize_feasibility(spec, rows) if rows else None
     if feas is not None:
         s["feasibility"] = feas
@@ -232,14 +236,16 @@ def _markdown(spec: CampaignSpec, s: dict[str, Any], figures: list[str]) -> str:
             lines += ["", f"### {law}: per {label}", "", "| stratum | passed |", "| --- | --- |"]
             lines += [f"| {v} | {_pct(r)} |" for v, r in st.items()]
     lines += _feasibility_md(s.get("feasibility"))
-    for b, p in s.get("comparisons", {}).items():
-        name = _label(b)
-        lines += ["", f"## Adaptive against {name} on the same draws", "",
-                  f"{p['pairs']} pairs: both pass {p['both_pass']}, only adaptive "
-                  f"{p['only_a']}, only {name} {p['only_b']}, neither {p['neither']} "
-                  f"(exact McNemar p = {p['mcnemar_p']:.3g}); {name} / adaptive rms e "
-                  f"tail, median {p['median_ratio_b_over_a']:.2f}; adaptive smaller in "
-                  f"{100 * p['a_better_share']:.1f} % of the draws."]
+    for a, key in COMPARISON_KEYS.items():
+        aname = _label(a)
+        for b, p in s.get(key, {}).items():
+            name = _label(b)
+            lines += ["", f"## {aname.capitalize()} against {name} on the same draws", "",
+                      f"{p['pairs']} pairs: both pass {p['both_pass']}, only {aname} "
+                      f"{p['only_a']}, only {name} {p['only_b']}, neither {p['neither']} "
+                      f"(exact McNemar p = {p['mcnemar_p']:.3g}); {name} / {aname} rms e "
+                      f"tail, median {p['median_ratio_b_over_a']:.2f}; {aname} smaller in "
+                      f"{100 * p['a_better_share']:.1f} % of the draws."]
     lines += ["", "## Sensitivity (Spearman rank correlation)", "",
               "| input | " + " | ".join(f"{law}: with rms e tail | {law}: with pass"
                                          for law in s["sensitivity"]) + " |",

@@ -21,7 +21,13 @@ import numpy as np
 
 from hil_bench.campaign.apply import faults_for, scenario_for
 from hil_bench.campaign.design import draw, run_seed
-from hil_bench.campaign.spec import NO_FAULT, CampaignSpec, Criteria
+from hil_bench.campaign.spec import (
+    ADAPTIVE_LAWS,
+    INTEGRAL_LAWS,
+    NO_FAULT,
+    CampaignSpec,
+    Criteria,
+)
 
 __all__ = ["run_index", "simulate_index", "judge", "METRICS", "input_column"]
 
@@ -37,9 +43,10 @@ def input_column(key: str) -> str:
 
 def _with_law(scenario: Any, law: str) -> Any:
     """The scenario with law variant ``law`` (spec.LAWS): ``adaptive``, ``nonadaptive`` (the
-    same law without adaptation), ``integral`` (without adaptation, with integral action)."""
+    same law without adaptation), ``integral`` (without adaptation, with integral action),
+    ``adaptive_integral`` (with both)."""
     return dataclasses.replace(scenario, law=dataclasses.replace(
-        scenario.law, adaptive=(law == "adaptive"), integral=(law == "integral")))
+        scenario.law, adaptive=law in ADAPTIVE_LAWS, integral=law in INTEGRAL_LAWS))
 
 
 def simulate_index(spec: CampaignSpec, index: int) -> tuple[Any, Any, dict[str, Any]]:

@@ -5,7 +5,8 @@
 * ``[campaign]`` name, base (a bundled scenario name or a path relative to the spec), draws,
   laws (each draw is run once per law variant, so the variants are paired on the same
   draws: ``adaptive``, ``nonadaptive``, ``integral``, the non-adaptive law with integral
-  action, for a base law that has it, ``firmware_py.control.registry.INTEGRAL_KINDS``),
+  action, ``adaptive_integral``, the adaptive law with integral action, the last two for a
+  base law that has it, ``firmware_py.control.registry.INTEGRAL_KINDS``),
   design (``lhs``, ``sobol``, ``random``), seed (the root entropy of every run's seeds), mode
   (``offline`` or ``hil``), duration_s, batch_size;
 * ``[criteria]`` what a run must meet to pass;
@@ -33,12 +34,15 @@ from hil_bench.scenario import scenario_path
 
 __all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "InputSpec",
            "CampaignSpec", "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "DEFAULT_LAWS",
-           "NO_FAULT"]
+           "ADAPTIVE_LAWS", "INTEGRAL_LAWS", "NO_FAULT"]
 
 #: the shipped specs (package data; ``campaigns/`` at the repository root links here)
 SPEC_DIR = Path(__file__).parent / "specs"
 #: the law variants a campaign can run; the first is the one the others are compared with
-LAWS: tuple[str, ...] = ("adaptive", "nonadaptive", "integral")
+LAWS: tuple[str, ...] = ("adaptive", "nonadaptive", "integral", "adaptive_integral")
+#: the variants run with adaptation (``[law] adaptive``), with integral action (``integral``)
+ADAPTIVE_LAWS: tuple[str, ...] = ("adaptive", "adaptive_integral")
+INTEGRAL_LAWS: tuple[str, ...] = ("integral", "adaptive_integral")
 DEFAULT_LAWS: tuple[str, ...] = ("adaptive", "nonadaptive")
 
 
@@ -240,12 +244,14 @@ def _check_against_base(spec: CampaignSpec) -> None:
     """Every input key must exist in the base scenario (or be derived): a typo is an error
     here, not a campaign of identical runs."""
     raw = tomllib.loads(spec.base_text)
-    if "integral" in spec.campaign.laws:
+    for law in spec.campaign.laws:
+        if law not in INTEGRAL_LAWS:
+            continue
         from firmware_py.control.registry import INTEGRAL_KINDS
 
         kind = raw.get("law", {}).get("kind")
         require(kind in INTEGRAL_KINDS, "campaign.laws",
-                f"'integral' needs a base law with integral action ({list(INTEGRAL_KINDS)}), "
+                f"{law!r} needs a base law with integral action ({list(INTEGRAL_KINDS)}), "
                 f"the base's is {kind!r}")
     for i, inp in enumerate(spec.inputs):
         if inp.key not in DERIVED_KEYS:

@@ -79,28 +79,34 @@ def test_report_pairs_the_adaptive_law_with_each_baseline(tmp_path):
 
     from .conftest import TINY
 
-    p = tmp_path / "three.toml"
+    p = tmp_path / "four.toml"
     p.write_text(TINY.replace('laws = ["adaptive", "nonadaptive"]',
-                              'laws = ["adaptive", "nonadaptive", "integral"]'))
+                              'laws = ["adaptive", "nonadaptive", "integral", '
+                              '"adaptive_integral"]'))
     spec = load_spec(p)
     out = tmp_path / "o"
     run_campaign(spec, out, workers=0, progress=False, limit=3)
     s = write_report(spec, out)
-    assert list(s["laws"]) == ["adaptive", "nonadaptive", "integral"]
+    assert list(s["laws"]) == ["adaptive", "nonadaptive", "integral", "adaptive_integral"]
     for law in s["laws"]:
         r = s["laws"][law]
         assert r["n"] == 3 and 0.0 <= r["ci95"][0] <= r["rate"] <= r["ci95"][1] <= 1.0
         assert set(s["metric_quantiles"][law]) >= {"p50", "p95"}
         assert s["feasibility"]["laws"][law]["n"] <= 3
-    assert set(s["comparisons"]) == {"nonadaptive", "integral"}
-    for b, c in s["comparisons"].items():
-        assert (c["a"], c["b"], c["pairs"]) == ("adaptive", b, 3)
-        assert c["both_pass"] + c["only_a"] + c["only_b"] + c["neither"] == 3
+    assert set(s["comparisons"]) == {"nonadaptive", "integral", "adaptive_integral"}
+    assert set(s["comparisons_adaptive_integral"]) == {"adaptive", "nonadaptive", "integral"}
+    for a, key in (("adaptive", "comparisons"),
+                   ("adaptive_integral", "comparisons_adaptive_integral")):
+        for b, c in s[key].items():
+            assert (c["a"], c["b"], c["pairs"]) == (a, b, 3)
+            assert c["both_pass"] + c["only_a"] + c["only_b"] + c["neither"] == 3
     assert s["paired"] == s["comparisons"]["nonadaptive"]
     md = (out / "report.md").read_text()
     assert "## Adaptive against non-adaptive on the same draws" in md
     assert "## Adaptive against non-adaptive with integral action on the same draws" in md
-    assert "| integral |" in md
+    assert "| integral |" in md and "| adaptive_integral |" in md
+    assert ("## Adaptive with integral action against non-adaptive with integral action on "
+            "the same draws") in md
     assert (out / "paired.png").stat().st_size > 0
 
 

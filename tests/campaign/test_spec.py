@@ -52,6 +52,8 @@ def _bad(tmp_path, old, new):
     ('laws = ["adaptive", "nonadaptive"]', 'laws = ["adaptive", "pid"]', "campaign.laws"),
     ('base = "hil_demo"\ndraws = 6\nlaws = ["adaptive", "nonadaptive"]',
      'base = "hoop_robot"\ndraws = 6\nlaws = ["adaptive", "integral"]', "campaign.laws"),
+    ('base = "hil_demo"\ndraws = 6\nlaws = ["adaptive", "nonadaptive"]',
+     'base = "hoop_robot"\ndraws = 6\nlaws = ["adaptive_integral"]', "campaign.laws"),
     ("[criteria]", "[criterion]", "criterion"),
     ('base = "hil_demo"', 'base = "no_such_scenario"', "campaign.base"),
 ])
@@ -60,24 +62,26 @@ def test_bad_spec_names_the_key(tmp_path, old, new, where):
     assert "bad.toml" in msg and where in msg, msg
 
 
-def test_integral_baseline_is_a_law_variant(tmp_path):
+def test_integral_variants_are_law_variants(tmp_path):
     from hil_bench.campaign.apply import scenario_for
     from hil_bench.campaign.design import draw
     from hil_bench.campaign.run import _with_law
 
-    p = tmp_path / "three.toml"
+    p = tmp_path / "four.toml"
     p.write_text(TINY.replace('laws = ["adaptive", "nonadaptive"]',
-                              'laws = ["adaptive", "nonadaptive", "integral"]'))
+                              'laws = ["adaptive", "nonadaptive", "integral", '
+                              '"adaptive_integral"]'))
     spec = load_spec(p)
-    assert spec.n_runs == 3 * spec.campaign.draws
-    assert [spec.split(i) for i in range(3, 6)] == [(1, "adaptive"), (1, "nonadaptive"),
-                                                    (1, "integral")]
+    assert spec.n_runs == 4 * spec.campaign.draws
+    assert [spec.split(i) for i in range(4, 8)] == [(1, "adaptive"), (1, "nonadaptive"),
+                                                    (1, "integral"), (1, "adaptive_integral")]
     base = scenario_for(spec, draw(spec, 1), "offline")
     flags = {law: (_with_law(base, law).law.adaptive, _with_law(base, law).law.integral)
              for law in spec.campaign.laws}
     assert flags == {"adaptive": (True, False), "nonadaptive": (False, False),
-                     "integral": (False, True)}
-    assert load_spec("wide").campaign.laws == ("adaptive", "nonadaptive", "integral")
+                     "integral": (False, True), "adaptive_integral": (True, True)}
+    assert load_spec("wide").campaign.laws == ("adaptive", "nonadaptive", "integral",
+                                               "adaptive_integral")
     assert load_spec("robot").campaign.laws == ("adaptive", "nonadaptive")
 
 

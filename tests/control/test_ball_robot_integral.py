@@ -156,9 +156,6 @@ def test_integral_stays_bounded_on_a_sinusoidal_disturbance():
 
 def test_integral_is_validated_on_load():
     raw = _raw()
-    raw["law"]["integral"] = True              # with adaptive = true
-    with pytest.raises(ConfigError, match=r"law\.integral.*adaptive = false"):
-        controller_config_from_mapping(raw)
     raw["law"]["integral"] = "yes"
     with pytest.raises(ConfigError, match=r"law\.integral"):
         controller_config_from_mapping(raw)
@@ -175,9 +172,11 @@ def test_integral_is_validated_on_load():
         controller_config_from_mapping(hoop)
 
 
-def test_replace_with_both_flags_is_refused_by_the_factory():
+def test_replace_with_both_flags_gives_the_adaptive_integral_law():
+    # with adaptive = true as well: the adaptive_integral variant
+    # (tests/control/test_ball_robot_adaptive_integral.py)
     raw = _raw()
     cfg = controller_config_from_mapping(raw)
     both = dataclasses.replace(cfg, law=dataclasses.replace(cfg.law, integral=True))
-    with pytest.raises(ValueError, match="integral"):
-        make_law(both, DT)
+    law = make_law(both, DT)
+    assert law.adaptive and law.integral and law.gv[GI_KIP] == 0.25 and law.gv[GI_KIW] == 4.0
