@@ -25,6 +25,7 @@ def test_hil_rows_and_fault(tmp_path):
     assert comparable([run_index(spec, 0)]) == comparable([row])   # reruns bit for bit
 
 
+@pytest.mark.slow
 def test_an_authenticated_hil_campaign_runs_as_the_plain_one(tmp_path):
     """``auth = true``: each run under a key of its own; the outcome is the plain run's."""
     import dataclasses
