@@ -78,6 +78,7 @@ def run_true_attitude(r_plant: float, r_prior: float, seed: int, duration: float
     return est
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_recovers_a_known_radius(seed):
     est = run_true_attitude(0.21, 0.20, seed)

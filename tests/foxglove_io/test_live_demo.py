@@ -13,6 +13,7 @@ from typing import Any
 
 import can
 import numpy as np
+import pytest
 
 import can_protocol as cp
 from hil_bench.cli import main as cli_main
@@ -47,6 +48,7 @@ def _run(scenario: Any, fid: int, live: Any = None) -> _Frames:
     return frames
 
 
+@pytest.mark.slow
 def test_a_live_client_receives_torques_and_the_run_keeps_its_rate() -> None:
     # the loops at the demo's 500 Hz; the fault limits relaxed as the other real-time
     # tests relax them, so that a loaded machine does not stop a run with a stale sensor

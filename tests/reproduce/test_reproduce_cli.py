@@ -13,6 +13,7 @@ from hil_bench.reproduce import runner
 KEYS = {"duration_s", "max_abs_e_tail", "rms_e_tail", "max_abs_tau", "completed", "reason"}
 
 
+@pytest.mark.slow
 def test_quick_reproduce_writes_metrics_figures_and_report(tmp_path: Path) -> None:
     out = tmp_path / "rep"
     status = main(["reproduce", "--out", str(out), "--quick", "--no-progress",

@@ -66,6 +66,7 @@ def _run(tmp: Path, cache: Path, keyed: bool) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("keyed", [False, True], ids=["numba-cache", "keyed-cache"])
 def test_a_changed_callee_in_another_file(tmp_path: Path, keyed: bool) -> None:
     src = tmp_path / "src"

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SCENARIOS = Path(__file__).resolve().parents[2] / "hil_bench" / "scenarios"
 
 _PROBE = """
@@ -26,6 +28,7 @@ print(json.dumps({"replay": len(replay_kernel.signatures),
 """
 
 
+@pytest.mark.slow
 def test_warm_up_covers_the_replay_and_the_reacquisition() -> None:
     # a fresh interpreter: no other test has called the kernels before the build
     out = subprocess.run([sys.executable, "-c", _PROBE, str(SCENARIOS / "hil_localizer.toml")],
