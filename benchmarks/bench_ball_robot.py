@@ -53,8 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     kern_ns: list[int] = []
     for k in range(args.n + warm):
         t0 = time.perf_counter_ns()
-        ball_robot_kernel(1.0, meas, ref, z, law.pv, law.gv, law.bkind, law.border, law.nb,
-                          law.bparam, True, law.dt, tau, zo, diag)
+        ball_robot_kernel(1.0, meas, ref, z, law.pv, law.gv, law.bkind, law.border, law.nb_fixed,
+                          law.bparam, True, law.dt, law.fe, law.fp, law.fsig, tau, zo, diag)
         if k >= warm:
             kern_ns.append(time.perf_counter_ns() - t0)
     p50, p99 = _percentiles(kern_ns)

@@ -149,7 +149,8 @@ class LawConfig:
     non-adaptive ``integral`` baseline, with ``adaptive = true`` on top of the FAT terms),
     gains (the ``[law.gains]`` mapping as read, the law's typed
     ``Gains`` once checked);
-    ``[law.frequency]`` the learnt frequency of a Fourier basis (hoop_robot; off by default)."""
+    ``[law.frequency]`` the learnt frequency (hoop_robot: of its Fourier basis; ball_robot: a
+    learnt pair per axis added to its basis; off by default)."""
 
     kind: str
     adaptive: bool = True

@@ -11,6 +11,11 @@ Departures from the paper's ball law (eqs. 23-41), each explained in docs/ball-r
 * FAT terms (25), (35) on a bounded basis (``[law.basis]``, chebyshev or fourier), restricted to
   the reachable 2-D position / shell-rate errors, with sigma-modification, a norm projection
   and conditional integration while the tilt or torque saturates;
+* optionally (``[law.frequency] enabled``, off by default) a learnt-frequency pair per axis
+  added to that basis: ``g_c (cos theta_c, sin theta_c)``, ``theta_c' = w_b,c`` from the
+  SOGI-FLL of firmware_py.control.frequency on the axis' lumped shell-acceleration
+  disturbance, faded out (the fixed basis alone) while the estimate is not converged
+  (ball_robot_kernels docstring, docs/control.md);
 * tilt, per-axis travel, tilt-rate, torque and torque-slew limits; a singularity guard on the
   smallest singular values of the cascade gain (tilt -> shell acceleration) and of the joint
   gain ``M`` of (21a); the paper's ``sigma_min(H)`` is reported as a diagnostic;
@@ -37,16 +42,45 @@ from firmware_py.control import ball_robot_kernels as K
 from firmware_py.control.ball_robot_period import BallRobotPeriod
 from firmware_py.control.basis import n_basis
 from firmware_py.control.circle import CircleReference
+from firmware_py.control.frequency import (
+    N_FREQ,
+    SIGNAL_CODES,
+    FrequencyConfig,
+    freq_init,
+    freq_params,
+)
 from firmware_py.control.paths import REF_CIRCLE, PathReference
 from firmware_py.model.ball import ball_param_vector
 
 if TYPE_CHECKING:
     from firmware_py.config.controller import ControllerConfig
 
-__all__ = ["SYSTEM", "Gains", "BallRobotLaw", "make_law", "default_window_s", "BALL_ROBOT_DIAG"]
+__all__ = ["SYSTEM", "Gains", "BallRobotLaw", "make_law", "default_window_s", "BALL_ROBOT_DIAG",
+           "LEARNT_FREQUENCY", "learnt_fallback"]
 
 SYSTEM = "ball"
 BALL_ROBOT_DIAG = K.BALL_ROBOT_DIAG
+
+#: The learnt-frequency component's settings where a scenario asks for it without its own
+#: (campaign law variant ``adaptive_integral_learnt``). Chosen from the law and the floor, not
+#: from any campaign's draws (docs/control.md, "The ball robot's learnt frequency"): the range
+#: 1-30 rad/s holds floor disturbances of 0.16-4.8 Hz; the estimate starts at the range's
+#: log-centre, sqrt(30) = 5.5 rad/s (no prior); the FLL time constant 1/gain = 1 s and the
+#: guard over 1 s let the component be in by the middle of a 20 s run; amp_min = 0.05 rad/s^2,
+#: a disturbance that moves the shell by less than 3 mm even at 2 rad/s without any
+#: cancellation (``R d / w^2``), so below it there is nothing worth learning; the rest (k,
+#: guard_std) as the hoop law's shipped estimator; rate_max 3 rad/s^2 so that the basis reaches
+#: a low estimate from the start point within 2 s.
+LEARNT_FREQUENCY = FrequencyConfig(enabled=True, w_min=1.0, w_max=30.0, w_init=None, k=0.7,
+                                   gain=1.0, amp_min=0.05, rate_max=3.0, guard_window_s=1.0,
+                                   guard_std=0.1, signal="disturbance")
+
+
+def learnt_fallback(cfg: FrequencyConfig) -> float:
+    """Where the ball law's estimate starts and where its basis frequency rests while the
+    estimate is not converged [rad/s]: ``w_init``, else the log-centre ``sqrt(w_min w_max)``
+    (the learnt rows are gated out meanwhile, so this is no fixed basis frequency)."""
+    return float(cfg.w_init) if cfg.w_init is not None else math.sqrt(cfg.w_min * cfg.w_max)
 
 
 @dataclass(frozen=True)
@@ -124,7 +158,9 @@ class BallRobotLaw:
     """Tilt-cascade backstepping + FAT law for the ball (interface of docs/api-control.md §2).
 
     ``z`` layout: ``[init, qc(2), qcd(2), tau_prev(2), ahat(nb, 2), dhat(nb, 2), xi_p(2),
-    xi_w(2)]`` (``xi``: the integral states of the ``integral`` baseline, at ``integral_slice``).
+    xi_w(2)]`` (``xi``: the integral states of the ``integral`` baseline, at ``integral_slice``),
+    and with a learnt frequency (``frequency.enabled``) ``nb`` counts its two rows and
+    ``K.N_LEARNT`` estimator states follow (``freq_slices``, ``learnt_slice``).
     ``diag``: see ``BALL_ROBOT_DIAG``; ``diag[1]`` is sigma_min of the cascade gain
     (tilt -> shell angular acceleration) [rad/s^2 per rad].
     """
@@ -136,12 +172,24 @@ class BallRobotLaw:
     def __init__(self, pv: np.ndarray, gv: np.ndarray,
                  reference: CircleReference | PathReference, dt: float,
                  adaptive: bool = True, basis_code: int = 2, basis_order: int = 1,
-                 basis_param: float = 20.0) -> None:
+                 basis_param: float = 20.0, frequency: FrequencyConfig | None = None) -> None:
         self.pv = np.ascontiguousarray(pv, dtype=np.float64)
         self.gv = np.ascontiguousarray(gv, dtype=np.float64)
         self.reference, self.dt, self.adaptive = reference, float(dt), bool(adaptive)
         self.bkind, self.border, self.bparam = int(basis_code), int(basis_order), float(basis_param)
-        self.nb = int(n_basis(self.bkind, self.border))
+        self.nb_fixed = int(n_basis(self.bkind, self.border))
+        self.frequency = frequency if frequency is not None else FrequencyConfig()
+        self.fe = bool(self.frequency.enabled)
+        self.fsig = SIGNAL_CODES[self.frequency.signal]
+        self.fp = np.zeros(11)
+        self.diag_names = BALL_ROBOT_DIAG
+        self.nb = self.nb_fixed + (K.N_LEARNT_ROWS if self.fe else 0)
+        if self.fe:
+            self.w_fix = learnt_fallback(self.frequency)
+            # + the gate rate 1/T_g and the washout corner w_c = w_min (kernels docstring)
+            self.fp = np.append(freq_params(self.frequency, self.w_fix, self.dt),
+                                [1.0 / self.frequency.guard_window_s, self.frequency.w_min])
+            self.diag_names = BALL_ROBOT_DIAG + K.LEARNT_DIAG
         # live setpoints (firmware_py.control.setpoint) when the reference is an operator's
         self.setpoints = None
         if isinstance(reference, PathReference):
@@ -155,6 +203,11 @@ class BallRobotLaw:
             self.rp = np.array([reference.amp, reference.rate, reference.R, *self.p0])
             self.rtab = np.zeros((1, 12))
         self.n_state = K.z_size(self.nb)
+        if self.fe:
+            f0 = K.z_learnt(self.nb)
+            self.freq_slices = (slice(f0, f0 + N_FREQ), slice(f0 + N_FREQ, f0 + 2 * N_FREQ))
+            self.learnt_slice = slice(f0, f0 + K.N_LEARNT)
+            self.n_state += K.N_LEARNT
         a0 = K.Z_ADAPT
         self.adapt_slices = {"ahat": slice(a0, a0 + 2 * self.nb),
                              "dhat": slice(a0 + 2 * self.nb, a0 + 4 * self.nb)}
@@ -165,16 +218,21 @@ class BallRobotLaw:
 
     def reset(self) -> np.ndarray:
         """Fresh law state (filter initialised from the first measurement)."""
-        return np.zeros(self.n_state)
+        z = np.zeros(self.n_state)
+        if self.fe:
+            for sl in self.freq_slices:
+                freq_init(self.frequency, self.w_fix, z[sl])
+        return z
 
     def step(self, t: float, meas: np.ndarray, z: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One sampled period: ``(tau (2,) [N m], z_new, diag)``; zero torque on a fault."""
-        tau, znew, diag = np.empty(2), np.empty(self.n_state), np.empty(len(BALL_ROBOT_DIAG))
+        tau, znew, diag = np.empty(2), np.empty(self.n_state), np.empty(len(self.diag_names))
         K.ball_robot_step(float(t), np.ascontiguousarray(meas, dtype=np.float64),
                           np.ascontiguousarray(z, dtype=np.float64), self.pv, self.gv,
-                          self.bkind, self.border, self.nb, self.bparam, self.adaptive, self.dt,
-                          self.rkind, self.rp, self.rtab, tau, znew, diag)
+                          self.bkind, self.border, self.nb_fixed, self.bparam, self.adaptive,
+                          self.dt, self.fe, self.fp, self.fsig, self.rkind, self.rp, self.rtab,
+                          tau, znew, diag)
         return tau, znew, diag
 
     def period_step(self, estimator: Any, limiter: Any, dt: float, meas: np.ndarray,
@@ -196,11 +254,19 @@ class BallRobotLaw:
 
         ref = np.empty(15)
         K.reference_position_eval(float(t), self.rkind, self.rp, self.rtab, ref)
-        phi, dphi = np.empty(self.nb), np.empty(self.nb)
+        phi, dphi = np.empty(self.nb_fixed), np.empty(self.nb_fixed)
         basis_eval(self.bkind, self.border, self.bparam, float(t), phi, dphi)
         ahat = np.asarray(z[self.adapt_slices["ahat"]]).reshape(self.nb, 2)
         e = ref[0:2] - np.asarray(meas[0:2])
-        v = ref[5:7] + self.gv[K.GI_KP] * e + phi @ ahat
+        fa = phi @ ahat[:self.nb_fixed]
+        if self.fe:
+            # the learnt rows: ahat's column 1 on axis 2's phase, column 2 on axis 1's
+            rows = np.zeros((self.nb, 2))
+            K._learnt_rows(np.ascontiguousarray(z, dtype=np.float64), K.z_learnt(self.nb),
+                           0, self.fp, rows, np.zeros((self.nb, 2)))
+            fa = fa + np.array([rows[0:2, 1] @ ahat[self.nb_fixed:, 0],
+                                rows[0:2, 0] @ ahat[self.nb_fixed:, 1]])
+        v = ref[5:7] + self.gv[K.GI_KP] * e + fa
         if self.integral:
             v = v + np.asarray(z[self.integral_slice][0:2])
         R = self.pv[2]
@@ -247,6 +313,7 @@ def make_law(config: ControllerConfig, dt: float) -> BallRobotLaw:
                     tau_max=lim.tau_max, tau_rate_max=lim.tau_rate_max,
                     sigma_min=lim.sigma_min, integral=law.integral)
     out = BallRobotLaw(ball_param_vector(config.model), gv, ref, dt, adaptive=law.adaptive,
-                       basis_code=b.code, basis_order=b.order, basis_param=b.param)
+                       basis_code=b.code, basis_order=b.order, basis_param=b.param,
+                       frequency=law.frequency)
     out.setpoints = gen
     return out

@@ -44,6 +44,39 @@ of the sigma-modification (the integral states bounded by their projection). At 
 constant ``d``, ``dhat'`` = 0 needs ``dhat = 0`` under the leakage: the integral takes the
 constant and the leakage's steady error goes.
 
+Learnt-frequency component (``[law.frequency] enabled``; off: the basis above only, the
+same arithmetic as without it). Each shell-rate axis ``c`` (1, 2) gets its own frequency
+estimate ``w_c`` (the SOGI-FLL of firmware_py.control.frequency, with its bounds, freezing,
+guard and rate-limited, phase-integrated basis frequency ``w_b,c``, ``theta_c' = w_b,c``) and
+two more basis functions, faded in by a gate ``g_c`` in [0, 1]::
+
+    phi_L,c = g_c (cos theta_c, sin theta_c)                        (basis.fourier_phase_eval)
+    phi_L,c' = g_c' (cos, sin) + g_c w_b,c (-sin theta_c, cos theta_c)
+    g_c' = +1/T_g while the estimator c is locked, -1/T_g while not (T_g = guard_window_s)
+
+The dhat column of axis c (eq. 39) and the ahat column fed by it (eq. 28: ``p_1' = R w_2``,
+``p_2' = -R w_1``, so ahat's column 1 takes axis 2's estimate and column 2 axis 1's) take
+``[phi(t), phi_L,c]``: ``V`` above is unchanged with the per-column basis (each column's
+cross term cancels with its own regressor), so the stability argument is the same with a
+time-varying, bounded, differentiable basis. Unlocked, ``g_c -> 0``: the learnt rows leave
+the law and their weights only leak (the fallback is the fixed basis itself). The estimator
+listens (``signal``) to ``e_w,c``, to the position error the axis moves (``e_2`` for axis 1,
+``e_1`` for axis 2), or to the lumped disturbance of the shell rows of eq. (2)::
+
+    omega'_model = -(H_oo^-1 H_op q''_model + H_oo^-1 h_o)_xy,  q''_model = M^-1 (tau + b)
+    d_c,k = (omega_c,k-1 + h omega'_model,c,k-1 - omega_c,k) / h          (h the period)
+
+what the shell's rate did in the last period short of what the model and the applied torque
+explain; it contains the FAT's compensation (the applied torque is subtracted), so it does
+not fade as the cancellation converges (the hoop law's ``disturbance`` signal, in the shell
+rows). Before the SOGI the signal passes two first-order washouts ``(s / (s + w_c))^2``,
+``w_c = w_min`` (bilinear): the ball's deficit carries a constant (a slope, a torque offset)
+and the reference period's rolling resistance, and the SOGI's quadrature output ``q`` has
+the DC gain ``k``, so an offset in ``u`` biases the FLL (``eps q`` averages to non-zero) and
+drove the estimate to its bound in a first trial; the washouts take the constant out and
+the reference period's component down by ``(w_r / w_c)^2``. The estimators run only with
+adaptation on.
+
 Step 3 (tilt inversion and joint loop)::
 
     shell rows of eq. (2), quasi-static:  H_oo,xy alpha + h_o,xy(q, q') = 0
@@ -59,7 +92,10 @@ horizon.
 
 Law state ``z`` (``Z_*`` offsets): ``[init, qc(2), qcd(2), tau_prev(2), ahat(nb*2),
 dhat(nb*2), xi_p(2), xi_w(2)]`` (``xi`` at :func:`z_integral`); ``ahat``/``dhat`` rows are
-basis functions, columns the two axes.
+basis functions, columns the two axes. With the learnt component ``nb`` counts its two rows
+(:func:`n_learnt_rows`) and the state ends with :data:`N_LEARNT` entries at
+:func:`z_learnt`: ``FREQ_STATE`` of axis 1, of axis 2, the prediction ``omega_c + h
+omega'_model,c`` (2), its validity (1) and the gates ``g_1, g_2``.
 """
 
 from __future__ import annotations
@@ -69,8 +105,9 @@ import math
 import numpy as np
 from numba import njit
 
-from firmware_py.control.basis import basis_eval
+from firmware_py.control.basis import basis_eval, fourier_phase_eval
 from firmware_py.control.blocks import guard_sigma, limit_torque, project_norm
+from firmware_py.control.frequency import FREQ_DIAG, N_FREQ, freq_step
 from firmware_py.control.interface import FAULT_NONE, FAULT_NONFINITE, FAULT_SINGULAR_GAIN
 from firmware_py.control.linalg import inv3, sigma_min_3x2, sigma_min_sym2
 from firmware_py.control.path_kernels import lemniscate_eval, pieces_eval
@@ -83,6 +120,7 @@ __all__ = [
     "GI_KP", "GI_KW", "GI_WF", "GI_ZETA", "GI_KQ", "GI_KD", "GI_TILT", "GI_QMAX", "GI_DQMAX",
     "GI_GA", "GI_GD", "GI_SIGMA", "GI_BOUND", "GI_TAUMAX", "GI_TAURATE", "GI_SGUARD",
     "GI_MGUARD", "GI_BOUND_POS", "GI_KIP", "GI_KIW", "N_GAINS",
+    "LEARNT_DIAG", "N_LEARNT", "N_LEARNT_ROWS", "z_learnt",
 ]
 
 BALL_ROBOT_DIAG = (
@@ -92,6 +130,14 @@ BALL_ROBOT_DIAG = (
 )
 
 Z_INIT, Z_QC, Z_QCD, Z_TAU, Z_ADAPT = 0, 1, 3, 5, 7
+
+#: the learnt-frequency component: two basis rows (cos, sin of each axis' phase), and the
+#: state after the integral: FREQ_STATE x 2, prediction (2), its validity, gates (2), the
+#: washout's memory (3 per axis)
+N_LEARNT_ROWS = 2
+N_LEARNT = 2 * N_FREQ + 11
+#: diagnostics appended with the learnt component: FREQ_DIAG of axis 1, then of axis 2, gates
+LEARNT_DIAG = tuple(f"{n}_{c}" for c in (1, 2) for n in FREQ_DIAG) + ("gate_1", "gate_2")
 
 # packed gain vector (one float64 array so one numba specialisation serves every config)
 (GI_KP, GI_KW, GI_WF, GI_ZETA, GI_KQ, GI_KD, GI_TILT, GI_QMAX, GI_DQMAX, GI_GA, GI_GD,
@@ -106,7 +152,13 @@ def z_integral(nb: int) -> int:
 
 
 def z_size(nb: int) -> int:
-    """Length of the law state for ``nb`` basis functions."""
+    """Length of the law state for ``nb`` basis functions (without the learnt component's
+    estimator states, :data:`N_LEARNT` more)."""
+    return Z_ADAPT + 4 * nb + 4
+
+
+def z_learnt(nb: int) -> int:
+    """Offset of the learnt component's estimator states for ``nb`` rows (its own included)."""
     return Z_ADAPT + 4 * nb + 4
 
 
@@ -124,12 +176,17 @@ def _clip(x: float, lo: float, hi: float) -> float:
 @njit(cache=True)
 def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray,
                       pv: np.ndarray, gv: np.ndarray, bkind: int, border: int, nb: int,
-                      bparam: float, adaptive: bool, dt: float,
-                      tau_out: np.ndarray, z_out: np.ndarray, diag: np.ndarray) -> None:
+                      bparam: float, adaptive: bool, dt: float, fe: bool, fp: np.ndarray,
+                      fsig: int, tau_out: np.ndarray, z_out: np.ndarray,
+                      diag: np.ndarray) -> None:
     """One sampled period of the tilt cascade (module docstring): tau (2,), z_out, diag.
 
     meas (12,), ref (15,) as in docs/api-control.md; pv (7,) model parameters; gv packed
     gains (``GI_*``); ``z`` is not modified. On a fault: zero torque, ``z_out = z``.
+    ``nb``: the fixed basis' size; ``fe``: the learnt-frequency component (module docstring)
+    with estimator parameters ``fp`` (frequency.freq_params, then the gate rate ``1/T_g``)
+    on signal ``fsig``
+    (frequency.SIGNAL_CODES: 0 ``e_w``, 1 ``e``, 2 ``disturbance``).
     """
     R, mp, l, g = pv[BP_R], pv[BP_MP], pv[BP_L], pv[BP_G]
     mgl = mp * g * l
@@ -144,9 +201,24 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
         qc1, qc2, qcd1, qcd2 = q1, q2, dq1, dq2
     else:
         qc1, qc2, qcd1, qcd2 = z[Z_QC], z[Z_QC + 1], z[Z_QCD], z[Z_QCD + 1]
-    phi = np.empty(nb)
-    dphi = np.empty(nb)
-    basis_eval(bkind, border, bparam, t, phi, dphi)
+    nf = nb                                          # the fixed basis' size
+    if fe:
+        nb = nf + N_LEARNT_ROWS
+    # phi[:, c], dphi[:, c]: the basis of shell-rate axis c (the same column twice without
+    # the learnt component)
+    phi0 = np.empty(nf)
+    dphi0 = np.empty(nf)
+    basis_eval(bkind, border, bparam, t, phi0, dphi0)
+    phi = np.empty((nb, 2))
+    dphi = np.empty((nb, 2))
+    for i in range(nf):
+        phi[i, 0] = phi0[i]
+        phi[i, 1] = phi0[i]
+        dphi[i, 0] = dphi0[i]
+        dphi[i, 1] = dphi0[i]
+    il = Z_ADAPT + 4 * nb + 4                        # learnt component's states (z_learnt)
+    if fe:
+        _learnt_rows(z, il, nf, fp, phi, dphi)
     ia = Z_ADAPT
     idh = Z_ADAPT + 2 * nb
     ii = Z_ADAPT + 4 * nb                            # xi_p (2), xi_w (2)
@@ -160,12 +232,13 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
     fa1, fa2, dfa1, dfa2 = 0.0, 0.0, 0.0, 0.0
     for i in range(nb):
         a1, a2 = z[ia + 2 * i], z[ia + 2 * i + 1]
-        ad1 = ga * (phi[i] * e1 - sig * a1)
-        ad2 = ga * (phi[i] * e2 - sig * a2)
-        fa1 += a1 * phi[i]
-        fa2 += a2 * phi[i]
-        dfa1 += ad1 * phi[i] + a1 * dphi[i]         # d/dt (ahat^T phi), analytic
-        dfa2 += ad2 * phi[i] + a2 * dphi[i]
+        pa1, pa2 = phi[i, 1], phi[i, 0]              # e_1 moves with w_2, e_2 with w_1
+        ad1 = ga * (pa1 * e1 - sig * a1)
+        ad2 = ga * (pa2 * e2 - sig * a2)
+        fa1 += a1 * pa1
+        fa2 += a2 * pa2
+        dfa1 += ad1 * pa1 + a1 * dphi[i, 1]         # d/dt (ahat^T phi), analytic
+        dfa2 += ad2 * pa2 + a2 * dphi[i, 0]
     kp = gv[GI_KP]
     v1 = ref[5] + kp * e1 + fa1
     v2 = ref[6] + kp * e2 + fa2
@@ -182,8 +255,8 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
     ew1, ew2 = wd1 - w1, wd2 - w2
     fd1, fd2 = 0.0, 0.0
     for i in range(nb):
-        fd1 += z[idh + 2 * i] * phi[i]
-        fd2 += z[idh + 2 * i + 1] * phi[i]
+        fd1 += z[idh + 2 * i] * phi[i, 0]
+        fd2 += z[idh + 2 * i + 1] * phi[i, 1]
     kw = gv[GI_KW]
     al1 = dwd1 - R * e2 + kw * ew1 + fd1             # A_p^T e_p = R (-e2, e1)
     al2 = dwd2 + R * e1 + kw * ew2 + fd2
@@ -297,10 +370,10 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
     bound = gv[GI_BOUND]
     na, nd = 0.0, 0.0
     for i in range(nb):
-        a1 = z[ia + 2 * i] + dt * gax * (phi[i] * e1 - sig * z[ia + 2 * i])
-        a2 = z[ia + 2 * i + 1] + dt * gax * (phi[i] * e2 - sig * z[ia + 2 * i + 1])
-        d1 = z[idh + 2 * i] + dt * gdx * (phi[i] * ew1 - sig * z[idh + 2 * i])
-        d2 = z[idh + 2 * i + 1] + dt * gdx * (phi[i] * ew2 - sig * z[idh + 2 * i + 1])
+        a1 = z[ia + 2 * i] + dt * gax * (phi[i, 1] * e1 - sig * z[ia + 2 * i])
+        a2 = z[ia + 2 * i + 1] + dt * gax * (phi[i, 0] * e2 - sig * z[ia + 2 * i + 1])
+        d1 = z[idh + 2 * i] + dt * gdx * (phi[i, 0] * ew1 - sig * z[idh + 2 * i])
+        d2 = z[idh + 2 * i + 1] + dt * gdx * (phi[i, 1] * ew2 - sig * z[idh + 2 * i + 1])
         z_out[ia + 2 * i], z_out[ia + 2 * i + 1] = a1, a2
         z_out[idh + 2 * i], z_out[idh + 2 * i + 1] = d1, d2
         # projection: each basis function's 2-vector stays inside the ball |.| <= bound
@@ -321,6 +394,88 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
     diag[12] = math.asin(min(ny, smax))
     diag[15] = sat
     diag[16], diag[17] = math.sqrt(na), math.sqrt(nd)
+    if fe:
+        # the model's shell acceleration under the applied torque (module docstring)
+        c1_ = r1 + b1
+        c2_ = r2 + b2
+        qdd1 = (M11 * c1_ - M01 * c2_) / detM
+        qdd2 = (-M10 * c1_ + M00 * c2_) / detM
+        am1 = -(X[0, 0] * qdd1 + X[0, 1] * qdd2 + X[0, 2])
+        am2 = -(X[1, 0] * qdd1 + X[1, 1] * qdd2 + X[1, 2])
+        _learn_frequencies(z, z_out, il, w1, w2, am1, am2, ew1, ew2, e1, e2, adaptive, fp,
+                           fsig, dt, diag)
+
+
+@njit(cache=True)
+def _learnt_rows(z: np.ndarray, il: int, nf: int, fp: np.ndarray, phi: np.ndarray,
+                 dphi: np.ndarray) -> None:
+    """Rows ``nf, nf + 1`` of ``phi``, ``dphi`` (column c: axis c) from the estimators'
+    phase ``theta_c`` and basis frequency ``w_b,c`` and the gate ``g_c`` (module docstring:
+    ``phi_L,c = g_c (cos theta_c, sin theta_c)``)."""
+    rate = fp[9]                                     # 1 / T_g
+    tmp = np.empty(3)
+    dtmp = np.empty(3)
+    for c in range(2):
+        o = il + c * N_FREQ
+        g = z[il + 2 * N_FREQ + 3 + c]
+        gd = _gate_rate(z[o + 6], g, rate)
+        fourier_phase_eval(1, z[o + 8], z[o + 7], tmp, dtmp)
+        phi[nf, c] = g * tmp[1]
+        phi[nf + 1, c] = g * tmp[2]
+        dphi[nf, c] = gd * tmp[1] + g * dtmp[1]
+        dphi[nf + 1, c] = gd * tmp[2] + g * dtmp[2]
+
+
+@njit(cache=True)
+def _gate_rate(locked: float, g: float, rate: float) -> float:
+    """``g'``: ``+rate`` while locked and below 1, ``-rate`` while unlocked and above 0."""
+    if locked > 0.5:
+        return rate if g < 1.0 else 0.0
+    return -rate if g > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _learn_frequencies(z: np.ndarray, z_out: np.ndarray, il: int, w1: float, w2: float,
+                       am1: float, am2: float, ew1: float, ew2: float, e1: float, e2: float,
+                       adaptive: bool, fp: np.ndarray, fsig: int, dt: float,
+                       diag: np.ndarray) -> None:
+    """The estimators' period (module docstring): the prediction for the next period is
+    stored, each axis' signal fed to its SOGI-FLL, the gates moved; diag from index 18."""
+    ip = il + 2 * N_FREQ
+    valid = z[ip + 2] > 0.5
+    ih = ip + 5                                      # washout memory: x1, y1, y2 per axis
+    c1 = 2.0 / (2.0 + fp[10] * dt)                   # bilinear s / (s + w_c)
+    c2 = (2.0 - fp[10] * dt) / (2.0 + fp[10] * dt)
+    z_out[ip] = w1 + dt * am1
+    z_out[ip + 1] = w2 + dt * am2
+    z_out[ip + 2] = 1.0
+    if not adaptive:
+        return
+    rate = fp[9]                                     # 1 / T_g
+    for c in range(2):
+        if fsig == 0:
+            u = ew1 if c == 0 else ew2
+        elif fsig == 1:
+            u = e2 if c == 0 else e1
+        elif valid:
+            u = (z[ip + c] - (w1 if c == 0 else w2)) / dt
+        else:
+            u = 0.0
+        # two first-order washouts s / (s + w_c) (module docstring); x2 = y1
+        h = ih + 3 * c
+        y1 = c1 * (u - z[h]) + c2 * z[h + 1]
+        y2 = c1 * (y1 - z[h + 1]) + c2 * z[h + 2]
+        z_out[h], z_out[h + 1], z_out[h + 2] = u, y1, y2
+        u = y2
+        o = il + c * N_FREQ
+        g = z[ip + 3 + c]
+        gd = _gate_rate(z[o + 6], g, rate)
+        amp = freq_step(z[o:o + N_FREQ], u, fp, dt, z_out[o:o + N_FREQ])
+        z_out[ip + 3 + c] = min(max(g + dt * gd, 0.0), 1.0)
+        d = 18 + 4 * c
+        diag[d], diag[d + 1], diag[d + 2], diag[d + 3] = (z_out[o + 3], z_out[o + 7],
+                                                          z_out[o + 6], amp)
+    diag[26], diag[27] = z_out[ip + 3], z_out[ip + 4]
 
 
 @njit(cache=True)
@@ -367,11 +522,12 @@ def reference_position_eval(t: float, rkind: int, rp: np.ndarray, rtab: np.ndarr
 @njit(cache=True)
 def ball_robot_step(t: float, meas: np.ndarray, z: np.ndarray, pv: np.ndarray,
                     gv: np.ndarray, bkind: int, border: int, nb: int, bparam: float,
-                    adaptive: bool, dt: float, rkind: int, rp: np.ndarray, rtab: np.ndarray,
-                    tau_out: np.ndarray, z_out: np.ndarray, diag: np.ndarray) -> None:
+                    adaptive: bool, dt: float, fe: bool, fp: np.ndarray, fsig: int, rkind: int,
+                    rp: np.ndarray, rtab: np.ndarray, tau_out: np.ndarray, z_out: np.ndarray,
+                    diag: np.ndarray) -> None:
     """Position reference at ``t`` (:func:`reference_position_eval`, exact, no horizon)
     plus :func:`ball_robot_kernel`, with no Python in between."""
     ref = np.empty(15)
     reference_position_eval(t, rkind, rp, rtab, ref)
-    ball_robot_kernel(t, meas, ref, z, pv, gv, bkind, border, nb, bparam, adaptive, dt,
-                      tau_out, z_out, diag)
+    ball_robot_kernel(t, meas, ref, z, pv, gv, bkind, border, nb, bparam, adaptive, dt, fe, fp,
+                      fsig, tau_out, z_out, diag)

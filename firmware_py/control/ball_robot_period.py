@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from firmware_py.control.ball_robot_kernels import BALL_ROBOT_DIAG, ball_robot_step
+from firmware_py.control.ball_robot_kernels import ball_robot_step
 from firmware_py.control.interface import step_fault
 from firmware_py.estimation.estimator import ShellEstimator
 from firmware_py.estimation.measured import measured_state_kernel
@@ -39,7 +39,8 @@ STAGE_MEASURED, STAGE_LAW, STAGE_LIMITED = 0, 1, 2
 def ball_robot_period(nominal: np.ndarray, q: np.ndarray, dq: np.ndarray, meas: np.ndarray,
                       t: float, z: np.ndarray, pv: np.ndarray, gv: np.ndarray, bkind: int,
                       border: int, nb: int, bparam: float, adaptive: bool, dt: float,
-                      rkind: int, rp: np.ndarray, rtab: np.ndarray, tau_raw: np.ndarray,
+                      fe: bool, fp: np.ndarray, fsig: int, rkind: int, rp: np.ndarray,
+                      rtab: np.ndarray, tau_raw: np.ndarray,
                       z_new: np.ndarray, diag: np.ndarray, prev: np.ndarray, step: float,
                       lim: float, tau_out: np.ndarray) -> int:
     """``meas`` (12,) <- the measured state; if its sum (index order) is finite, the law's
@@ -52,8 +53,8 @@ def ball_robot_period(nominal: np.ndarray, q: np.ndarray, dq: np.ndarray, meas: 
         s += meas[i]
     if not math.isfinite(s):
         return STAGE_MEASURED
-    ball_robot_step(t, meas, z, pv, gv, bkind, border, nb, bparam, adaptive, dt, rkind, rp,
-                    rtab, tau_raw, z_new, diag)
+    ball_robot_step(t, meas, z, pv, gv, bkind, border, nb, bparam, adaptive, dt, fe, fp, fsig,
+                    rkind, rp, rtab, tau_raw, z_new, diag)
     s = 0.0
     for i in range(tau_raw.shape[0]):
         s += tau_raw[i]
@@ -75,10 +76,11 @@ class BallRobotPeriod:
         self.law, self.estimator, self.limiter = law, estimator, limiter
         self.dt, self.meas, self.fault = dt, meas, fault
         # the law's constant data, gathered once
-        self._args = (law.pv, law.gv, law.bkind, law.border, law.nb, law.bparam,
-                      law.adaptive, law.dt, law.rkind, law.rp, law.rtab)
+        self._args = (law.pv, law.gv, law.bkind, law.border, law.nb_fixed, law.bparam,
+                      law.adaptive, law.dt, law.fe, law.fp, law.fsig, law.rkind, law.rp,
+                      law.rtab)
         self._n_state = law.n_state
-        self._n_diag = len(BALL_ROBOT_DIAG)
+        self._n_diag = len(law.diag_names)
         self._tau_raw = np.empty(2)          # scratch: read only by the fault check
         self.z: np.ndarray = law.reset()
         self.diag: np.ndarray = np.zeros(self._n_diag)

@@ -49,7 +49,10 @@ KINDS: dict[str, tuple[str, str]] = {
 }
 
 # laws whose basis can follow the frequency estimator (firmware_py.control.frequency)
-FREQUENCY_KINDS: tuple[str, ...] = ("hoop_robot",)
+FREQUENCY_KINDS: tuple[str, ...] = ("hoop_robot", "ball_robot")
+# of those, the laws whose whole Fourier basis follows the estimate (hoop_robot); the others
+# (ball_robot) add a learnt pair to a basis of any kind
+FREQUENCY_FOURIER_KINDS: tuple[str, ...] = ("hoop_robot",)
 
 # laws with integral action on the tracking errors (``[law] integral = true``), with or
 # without adaptation
@@ -98,6 +101,7 @@ def check_law(law: LawConfig, system: str, where: str = "law") -> LawConfig:
     if law.frequency.enabled:
         require(law.kind in FREQUENCY_KINDS, f"{where}.frequency.enabled",
                 f"a learnt frequency is implemented for {list(FREQUENCY_KINDS)}, not {law.kind!r}")
+    if law.frequency.enabled and law.kind in FREQUENCY_FOURIER_KINDS:
         require(law.basis.kind == "fourier", f"{where}.frequency.enabled",
                 f"a learnt frequency needs [law.basis] kind = 'fourier', got {law.basis.kind!r}")
         w_fix = 2.0 * math.pi / law.basis.param

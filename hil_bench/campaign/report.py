@@ -7,7 +7,8 @@ correlations; the 10 worst runs, each with the command that reruns it alone; the
 law paired with each other variant (``nonadaptive``, ``integral``, ``adaptive_integral``) on
 the same draws (``summary.json`` ``"comparisons"``, keyed by the other variant; ``"paired"``
 is the one against ``nonadaptive``, as before), and the adaptive law with integral action
-likewise (``"comparisons_adaptive_integral"``).
+likewise (``"comparisons_adaptive_integral"``), and with the learnt frequency as well
+(``"comparisons_adaptive_integral_learnt"``).
 """
 
 from __future__ import annotations
@@ -31,9 +32,12 @@ __all__ = ["summarize", "write_report", "rerun_command", "BASELINE_LABELS"]
 #: how the report names a law variant
 BASELINE_LABELS = {"adaptive": "adaptive", "nonadaptive": "non-adaptive",
                    "integral": "non-adaptive with integral action",
-                   "adaptive_integral": "adaptive with integral action"}
+                   "adaptive_integral": "adaptive with integral action",
+                   "adaptive_integral_learnt":
+                       "adaptive with integral action and learnt frequency"}
 #: summary.json keys of the paired comparisons, per law variant compared with the others
-COMPARISON_KEYS = {"adaptive": "comparisons", "adaptive_integral": "comparisons_adaptive_integral"}
+COMPARISON_KEYS = {"adaptive": "comparisons", "adaptive_integral": "comparisons_adaptive_integral",
+                   "adaptive_integral_learnt": "comparisons_adaptive_integral_learnt"}
 
 
 def _label(law: str) -> str:

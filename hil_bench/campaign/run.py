@@ -25,6 +25,7 @@ from hil_bench.campaign.design import draw, run_seed
 from hil_bench.campaign.spec import (
     ADAPTIVE_LAWS,
     INTEGRAL_LAWS,
+    LEARNT_LAWS,
     NO_FAULT,
     CampaignSpec,
     Criteria,
@@ -45,9 +46,18 @@ def input_column(key: str) -> str:
 def _with_law(scenario: Any, law: str) -> Any:
     """The scenario with law variant ``law`` (spec.LAWS): ``adaptive``, ``nonadaptive`` (the
     same law without adaptation), ``integral`` (without adaptation, with integral action),
-    ``adaptive_integral`` (with both)."""
+    ``adaptive_integral`` (with both), ``adaptive_integral_learnt`` (with both and the learnt
+    frequency: the base's ``[law.frequency]`` if it enables it, else the ball law's
+    ``LEARNT_FREQUENCY``; the other variants with the base's)."""
+    freq = scenario.law.frequency
+    if law in LEARNT_LAWS:
+        if not freq.enabled:
+            from firmware_py.control.ball_robot import LEARNT_FREQUENCY
+
+            freq = LEARNT_FREQUENCY
     return dataclasses.replace(scenario, law=dataclasses.replace(
-        scenario.law, adaptive=law in ADAPTIVE_LAWS, integral=law in INTEGRAL_LAWS))
+        scenario.law, adaptive=law in ADAPTIVE_LAWS, integral=law in INTEGRAL_LAWS,
+        frequency=freq))
 
 
 def simulate_index(spec: CampaignSpec, index: int) -> tuple[Any, Any, dict[str, Any]]:

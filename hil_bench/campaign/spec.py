@@ -6,7 +6,9 @@
   laws (each draw is run once per law variant, so the variants are paired on the same
   draws: ``adaptive``, ``nonadaptive``, ``integral``, the non-adaptive law with integral
   action, ``adaptive_integral``, the adaptive law with integral action, the last two for a
-  base law that has it, ``firmware_py.control.registry.INTEGRAL_KINDS``),
+  base law that has it, ``firmware_py.control.registry.INTEGRAL_KINDS``, and
+  ``adaptive_integral_learnt``, that law with the learnt-frequency component of its basis
+  (a base law in ``INTEGRAL_KINDS`` and ``FREQUENCY_KINDS``)),
   design (``lhs``, ``sobol``, ``random``), seed (the root entropy of every run's seeds), mode
   (``offline`` or ``hil``), duration_s, batch_size, auth (``hil`` mode: every node of each
   run authenticates its frames under a throwaway key of the run's own, docs/protocol.md);
@@ -35,15 +37,19 @@ from hil_bench.scenario import scenario_path
 
 __all__ = ["SPEC_DIR", "spec_path", "CampaignInfo", "Criteria", "FaultWindow", "InputSpec",
            "CampaignSpec", "load_spec", "spec_from_text", "DERIVED_KEYS", "LAWS", "DEFAULT_LAWS",
-           "ADAPTIVE_LAWS", "INTEGRAL_LAWS", "NO_FAULT"]
+           "ADAPTIVE_LAWS", "INTEGRAL_LAWS", "LEARNT_LAWS", "NO_FAULT"]
 
 #: the shipped specs (package data; ``campaigns/`` at the repository root links here)
 SPEC_DIR = Path(__file__).parent / "specs"
 #: the law variants a campaign can run; the first is the one the others are compared with
-LAWS: tuple[str, ...] = ("adaptive", "nonadaptive", "integral", "adaptive_integral")
-#: the variants run with adaptation (``[law] adaptive``), with integral action (``integral``)
-ADAPTIVE_LAWS: tuple[str, ...] = ("adaptive", "adaptive_integral")
-INTEGRAL_LAWS: tuple[str, ...] = ("integral", "adaptive_integral")
+LAWS: tuple[str, ...] = ("adaptive", "nonadaptive", "integral", "adaptive_integral",
+                         "adaptive_integral_learnt")
+#: the variants run with adaptation (``[law] adaptive``), with integral action (``integral``),
+#: with the learnt-frequency component (``[law.frequency] enabled``: the base's settings when
+#: it enables them, else ``firmware_py.control.ball_robot.LEARNT_FREQUENCY``)
+ADAPTIVE_LAWS: tuple[str, ...] = ("adaptive", "adaptive_integral", "adaptive_integral_learnt")
+INTEGRAL_LAWS: tuple[str, ...] = ("integral", "adaptive_integral", "adaptive_integral_learnt")
+LEARNT_LAWS: tuple[str, ...] = ("adaptive_integral_learnt",)
 DEFAULT_LAWS: tuple[str, ...] = ("adaptive", "nonadaptive")
 
 
@@ -249,6 +255,13 @@ def _check_against_base(spec: CampaignSpec) -> None:
     here, not a campaign of identical runs."""
     raw = tomllib.loads(spec.base_text)
     for law in spec.campaign.laws:
+        if law in LEARNT_LAWS:
+            from firmware_py.control.registry import FREQUENCY_KINDS
+
+            kind = raw.get("law", {}).get("kind")
+            require(kind in FREQUENCY_KINDS, "campaign.laws",
+                    f"{law!r} needs a base law with a learnt frequency "
+                    f"({list(FREQUENCY_KINDS)}), the base's is {kind!r}")
         if law not in INTEGRAL_LAWS:
             continue
         from firmware_py.control.registry import INTEGRAL_KINDS

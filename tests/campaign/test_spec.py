@@ -121,3 +121,24 @@ def test_a_fault_window_outside_the_events_ranges_is_refused_at_load(tmp_path, f
         load_spec(p)
     msg = str(exc.value)
     assert msg.startswith(f"{p}: {where}: ") and reason in msg, msg
+
+
+def test_the_learnt_variant_enables_the_learnt_frequency_for_itself_only(tmp_path):
+    from firmware_py.control.ball_robot import LEARNT_FREQUENCY
+    from hil_bench.campaign.apply import scenario_for
+    from hil_bench.campaign.design import draw
+    from hil_bench.campaign.run import _with_law
+
+    p = tmp_path / "two.toml"
+    p.write_text(TINY.replace('laws = ["adaptive", "nonadaptive"]',
+                              'laws = ["adaptive_integral", "adaptive_integral_learnt"]'))
+    spec = load_spec(p)
+    base = scenario_for(spec, draw(spec, 0), "offline")
+    plain, learnt = (_with_law(base, law).law for law in spec.campaign.laws)
+    assert (plain.adaptive, plain.integral, plain.frequency.enabled) == (True, True, False)
+    assert (learnt.adaptive, learnt.integral) == (True, True)
+    assert learnt.frequency == LEARNT_FREQUENCY
+    # the same draws as with any other list of variants: the design does not depend on it
+    q = tmp_path / "one.toml"
+    q.write_text(TINY)
+    assert draw(spec, 3) == draw(load_spec(q), 3)

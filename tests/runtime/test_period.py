@@ -35,9 +35,10 @@ def _period(core: ControllerCore, law, z, prev, t=0.05, nominal=None):
     meas = np.zeros(12)
     out = (np.empty(2), np.empty(law.n_state), np.empty(len(BALL_ROBOT_DIAG)), np.empty(2))
     stage = ball_robot_period(est.ekf.nominal if nominal is None else nominal, est.q, est.dq,
-                              meas, t, z, law.pv, law.gv, law.bkind, law.border, law.nb,
-                              law.bparam, law.adaptive, law.dt, law.rkind, law.rp, law.rtab,
-                              out[0], out[1], out[2], prev, 0.2, 1.5, out[3])
+                              meas, t, z, law.pv, law.gv, law.bkind, law.border, law.nb_fixed,
+                              law.bparam, law.adaptive, law.dt, law.fe, law.fp, law.fsig,
+                              law.rkind, law.rp, law.rtab, out[0], out[1], out[2], prev, 0.2,
+                              1.5, out[3])
     return stage, meas, out
 
 
