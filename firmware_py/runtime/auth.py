@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from typing import Any
 
 import can
 
@@ -40,7 +41,7 @@ from can_protocol.secoc.status import AuthStatus
 __all__ = ["ControllerAuth", "auth_receive_ids", "controller_node"]
 
 
-def controller_node(config) -> SecureNode | None:
+def controller_node(config: Any) -> SecureNode | None:
     """The controller's secure node from the config's ``[auth]`` table (None when off).
 
     Raises ``KeyFileError`` / ``FreshnessStateError`` naming the file: a controller
