@@ -262,7 +262,7 @@ class BallRobotLaw:
         if self.fe:
             # the learnt rows: ahat's column 1 on axis 2's phase, column 2 on axis 1's
             rows = np.zeros((self.nb, 2))
-            K._learnt_rows(np.ascontiguousarray(z, dtype=np.float64), K.z_learnt(self.nb),
+            K.learnt_rows(np.ascontiguousarray(z, dtype=np.float64), K.z_learnt(self.nb),
                            0, self.fp, rows, np.zeros((self.nb, 2)))
             fa = fa + np.array([rows[0:2, 1] @ ahat[self.nb_fixed:, 0],
                                 rows[0:2, 0] @ ahat[self.nb_fixed:, 1]])

@@ -105,12 +105,13 @@ import math
 import numpy as np
 from numba import njit
 
-from firmware_py.control.basis import basis_eval, fourier_phase_eval
+from firmware_py.control.ball_robot_learnt_kernels import learn_frequencies, learnt_rows
+from firmware_py.control.basis import basis_eval
 from firmware_py.control.blocks import guard_sigma, limit_torque, project_norm
-from firmware_py.control.frequency import FREQ_DIAG, N_FREQ, freq_step
+from firmware_py.control.frequency import FREQ_DIAG, N_FREQ
 from firmware_py.control.interface import FAULT_NONE, FAULT_NONFINITE, FAULT_SINGULAR_GAIN
 from firmware_py.control.linalg import inv3, sigma_min_3x2, sigma_min_sym2
-from firmware_py.control.path_kernels import lemniscate_eval, pieces_eval
+from firmware_py.control.path_kernels import circle_position_eval, reference_position_eval
 from firmware_py.model.ball import BP_G, BP_L, BP_MP, BP_R, ball_terms_into
 
 __all__ = [
@@ -218,7 +219,7 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
         dphi[i, 1] = dphi0[i]
     il = Z_ADAPT + 4 * nb + 4                        # learnt component's states (z_learnt)
     if fe:
-        _learnt_rows(z, il, nf, fp, phi, dphi)
+        learnt_rows(z, il, nf, fp, phi, dphi)
     ia = Z_ADAPT
     idh = Z_ADAPT + 2 * nb
     ii = Z_ADAPT + 4 * nb                            # xi_p (2), xi_w (2)
@@ -402,121 +403,8 @@ def ball_robot_kernel(t: float, meas: np.ndarray, ref: np.ndarray, z: np.ndarray
         qdd2 = (-M10 * c1_ + M00 * c2_) / detM
         am1 = -(X[0, 0] * qdd1 + X[0, 1] * qdd2 + X[0, 2])
         am2 = -(X[1, 0] * qdd1 + X[1, 1] * qdd2 + X[1, 2])
-        _learn_frequencies(z, z_out, il, w1, w2, am1, am2, ew1, ew2, e1, e2, adaptive, fp,
+        learn_frequencies(z, z_out, il, w1, w2, am1, am2, ew1, ew2, e1, e2, adaptive, fp,
                            fsig, dt, diag)
-
-
-@njit(cache=True)
-def _learnt_rows(z: np.ndarray, il: int, nf: int, fp: np.ndarray, phi: np.ndarray,
-                 dphi: np.ndarray) -> None:
-    """Rows ``nf, nf + 1`` of ``phi``, ``dphi`` (column c: axis c) from the estimators'
-    phase ``theta_c`` and basis frequency ``w_b,c`` and the gate ``g_c`` (module docstring:
-    ``phi_L,c = g_c (cos theta_c, sin theta_c)``)."""
-    rate = fp[9]                                     # 1 / T_g
-    tmp = np.empty(3)
-    dtmp = np.empty(3)
-    for c in range(2):
-        o = il + c * N_FREQ
-        g = z[il + 2 * N_FREQ + 3 + c]
-        gd = _gate_rate(z[o + 6], g, rate)
-        fourier_phase_eval(1, z[o + 8], z[o + 7], tmp, dtmp)
-        phi[nf, c] = g * tmp[1]
-        phi[nf + 1, c] = g * tmp[2]
-        dphi[nf, c] = gd * tmp[1] + g * dtmp[1]
-        dphi[nf + 1, c] = gd * tmp[2] + g * dtmp[2]
-
-
-@njit(cache=True)
-def _gate_rate(locked: float, g: float, rate: float) -> float:
-    """``g'``: ``+rate`` while locked and below 1, ``-rate`` while unlocked and above 0."""
-    if locked > 0.5:
-        return rate if g < 1.0 else 0.0
-    return -rate if g > 0.0 else 0.0
-
-
-@njit(cache=True)
-def _learn_frequencies(z: np.ndarray, z_out: np.ndarray, il: int, w1: float, w2: float,
-                       am1: float, am2: float, ew1: float, ew2: float, e1: float, e2: float,
-                       adaptive: bool, fp: np.ndarray, fsig: int, dt: float,
-                       diag: np.ndarray) -> None:
-    """The estimators' period (module docstring): the prediction for the next period is
-    stored, each axis' signal fed to its SOGI-FLL, the gates moved; diag from index 18."""
-    ip = il + 2 * N_FREQ
-    valid = z[ip + 2] > 0.5
-    ih = ip + 5                                      # washout memory: x1, y1, y2 per axis
-    c1 = 2.0 / (2.0 + fp[10] * dt)                   # bilinear s / (s + w_c)
-    c2 = (2.0 - fp[10] * dt) / (2.0 + fp[10] * dt)
-    z_out[ip] = w1 + dt * am1
-    z_out[ip + 1] = w2 + dt * am2
-    z_out[ip + 2] = 1.0
-    if not adaptive:
-        return
-    rate = fp[9]                                     # 1 / T_g
-    for c in range(2):
-        if fsig == 0:
-            u = ew1 if c == 0 else ew2
-        elif fsig == 1:
-            u = e2 if c == 0 else e1
-        elif valid:
-            u = (z[ip + c] - (w1 if c == 0 else w2)) / dt
-        else:
-            u = 0.0
-        # two first-order washouts s / (s + w_c) (module docstring); x2 = y1
-        h = ih + 3 * c
-        y1 = c1 * (u - z[h]) + c2 * z[h + 1]
-        y2 = c1 * (y1 - z[h + 1]) + c2 * z[h + 2]
-        z_out[h], z_out[h + 1], z_out[h + 2] = u, y1, y2
-        u = y2
-        o = il + c * N_FREQ
-        g = z[ip + 3 + c]
-        gd = _gate_rate(z[o + 6], g, rate)
-        amp = freq_step(z[o:o + N_FREQ], u, fp, dt, z_out[o:o + N_FREQ])
-        z_out[ip + 3 + c] = min(max(g + dt * gd, 0.0), 1.0)
-        d = 18 + 4 * c
-        diag[d], diag[d + 1], diag[d + 2], diag[d + 3] = (z_out[o + 3], z_out[o + 7],
-                                                          z_out[o + 6], amp)
-    diag[26], diag[27] = z_out[ip + 3], z_out[ip + 4]
-
-
-@njit(cache=True)
-def circle_position_eval(t: float, amp: float, rate: float, R: float, u0: float, v0: float,
-                         out: np.ndarray) -> None:
-    """Position rows of the rolling reference in closed form, into a (15,) reference row.
-
-    The rows ``u_b, v_b`` of eq. (1) do not involve the chart: with
-    ``omega_r = amp (cos(rate t), -sin(rate t), 0)``, ``p_r' = R amp (-sin(rate t), -cos(rate t))``
-    and ``p_r = p_0 + (R amp / rate) (cos(rate t) - 1, -sin(rate t))``. Exact for any ``t``
-    (a tabulated reference ends with its table); the chart rows of ``out`` are set to 0.
-    """
-    for j in range(15):
-        out[j] = 0.0
-    c, s = math.cos(rate * t), math.sin(rate * t)
-    k = R * amp
-    if rate != 0.0:
-        out[0] = u0 + k / rate * (c - 1.0)
-        out[1] = v0 - k / rate * s
-    else:
-        out[0] = u0
-        out[1] = v0 - k * t
-    out[5] = -k * s
-    out[6] = -k * c
-    out[10] = -k * rate * c
-    out[11] = k * rate * s
-
-
-@njit(cache=True)
-def reference_position_eval(t: float, rkind: int, rp: np.ndarray, rtab: np.ndarray,
-                            out: np.ndarray) -> None:
-    """Position rows of the law's reference at ``t`` from its data: ``rkind`` 0 the circle
-    (:func:`circle_position_eval`, ``rp = [amp, rate, R, u0, v0]``), 1 the lemniscate
-    (``rp``, :func:`~firmware_py.control.path_kernels.lemniscate_eval`), 2 a table of
-    polynomial pieces (``rtab``, :func:`~firmware_py.control.path_kernels.pieces_eval`)."""
-    if rkind == 0:
-        circle_position_eval(t, rp[0], rp[1], rp[2], rp[3], rp[4], out)
-    elif rkind == 1:
-        lemniscate_eval(t, rp, out)
-    else:
-        pieces_eval(t, rtab, out)
 
 
 @njit(cache=True)

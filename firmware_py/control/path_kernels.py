@@ -18,7 +18,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["N_PIECE_COLS", "pieces_eval", "lemniscate_eval", "smooth_start"]
+__all__ = ["N_PIECE_COLS", "circle_position_eval", "lemniscate_eval", "pieces_eval",
+           "reference_position_eval", "smooth_start"]
 
 N_PIECE_COLS = 12  # t0, T, cx0..cx4, cy0..cy4
 
@@ -86,3 +87,44 @@ def lemniscate_eval(t: float, rp: np.ndarray, out: np.ndarray) -> None:
     out[6] = a * c2 * dth
     out[10] = -a * s1 * dth * dth + a * c1 * ddth
     out[11] = -2.0 * a * s2 * dth * dth + a * c2 * ddth
+
+
+@njit(cache=True)
+def circle_position_eval(t: float, amp: float, rate: float, R: float, u0: float, v0: float,
+                         out: np.ndarray) -> None:
+    """Position rows of the rolling reference in closed form, into a (15,) reference row.
+
+    The rows ``u_b, v_b`` of eq. (1) do not involve the chart: with
+    ``omega_r = amp (cos(rate t), -sin(rate t), 0)``, ``p_r' = R amp (-sin(rate t), -cos(rate t))``
+    and ``p_r = p_0 + (R amp / rate) (cos(rate t) - 1, -sin(rate t))``. Exact for any ``t``
+    (a tabulated reference ends with its table); the chart rows of ``out`` are set to 0.
+    """
+    for j in range(15):
+        out[j] = 0.0
+    c, s = math.cos(rate * t), math.sin(rate * t)
+    k = R * amp
+    if rate != 0.0:
+        out[0] = u0 + k / rate * (c - 1.0)
+        out[1] = v0 - k / rate * s
+    else:
+        out[0] = u0
+        out[1] = v0 - k * t
+    out[5] = -k * s
+    out[6] = -k * c
+    out[10] = -k * rate * c
+    out[11] = k * rate * s
+
+
+@njit(cache=True)
+def reference_position_eval(t: float, rkind: int, rp: np.ndarray, rtab: np.ndarray,
+                            out: np.ndarray) -> None:
+    """Position rows of the law's reference at ``t`` from its data: ``rkind`` 0 the circle
+    (:func:`circle_position_eval`, ``rp = [amp, rate, R, u0, v0]``), 1 the lemniscate
+    (``rp``, :func:`~firmware_py.control.path_kernels.lemniscate_eval`), 2 a table of
+    polynomial pieces (``rtab``, :func:`~firmware_py.control.path_kernels.pieces_eval`)."""
+    if rkind == 0:
+        circle_position_eval(t, rp[0], rp[1], rp[2], rp[3], rp[4], out)
+    elif rkind == 1:
+        lemniscate_eval(t, rp, out)
+    else:
+        pieces_eval(t, rtab, out)

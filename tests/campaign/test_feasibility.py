@@ -143,7 +143,7 @@ def test_the_wide_spec_loads_over_the_envelope() -> None:
     spec = load_spec("wide")
     by_key = {i.key: i for i in spec.inputs}
     assert spec.campaign.draws >= 500 and spec.campaign.laws == (
-        "adaptive", "nonadaptive", "integral", "adaptive_integral")
+        "adaptive", "nonadaptive", "integral", "adaptive_integral", "adaptive_integral_learnt")
     assert (by_key["plant.params.m"].low, by_key["plant.params.m"].high) == (0.35, 0.65)
     assert (by_key["plant.params.mp"].low, by_key["plant.params.mp"].high) == (0.7, 1.3)
     assert by_key["plant.params.l"].low == 0.11 and by_key["plant.params.l"].high < 0.188

@@ -81,7 +81,8 @@ def test_integral_variants_are_law_variants(tmp_path):
     assert flags == {"adaptive": (True, False), "nonadaptive": (False, False),
                      "integral": (False, True), "adaptive_integral": (True, True)}
     assert load_spec("wide").campaign.laws == ("adaptive", "nonadaptive", "integral",
-                                               "adaptive_integral")
+                                               "adaptive_integral",
+                                               "adaptive_integral_learnt")
     assert load_spec("robot").campaign.laws == ("adaptive", "nonadaptive")
 
 

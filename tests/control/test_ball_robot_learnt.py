@@ -136,7 +136,7 @@ def test_the_fixed_basis_is_taken_when_the_estimate_does_not_converge():
 
 
 def test_the_gate_closes_when_the_lock_is_lost():
-    from firmware_py.control.ball_robot_kernels import _gate_rate
+    from firmware_py.control.ball_robot_learnt_kernels import gate_rate as _gate_rate
 
     assert _gate_rate(1.0, 0.5, 2.0) == 2.0 and _gate_rate(1.0, 1.0, 2.0) == 0.0
     assert _gate_rate(0.0, 0.5, 2.0) == -2.0 and _gate_rate(0.0, 0.0, 2.0) == 0.0
