@@ -13,6 +13,7 @@ import threading
 import time
 from pathlib import Path
 
+from forkserver import spawn
 from guest_kit import CHANNEL, bus, case, sh
 
 # -- the runtime's fault policy on real SocketCAN ------------------------------------------
@@ -200,7 +201,7 @@ class LockstepProcesses:
         self.channel = channel
         self.prefix = prefix
         self.result: dict = {}
-        self.procs: list[subprocess.Popen] = []
+        self.procs: list = []   # subprocess.Popen or forkserver.Child
         self.lockstep_done = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
 
@@ -218,12 +219,12 @@ class LockstepProcesses:
                 open(self.out / (self.prefix + "emulator.txt"), "w") as emu_out:
             dump = subprocess.Popen(["candump", "-L", self.channel], stdout=sink)
             time.sleep(0.5)
-            ctl = subprocess.Popen(
+            ctl = spawn(
                 ["firmware-py", "run", *bus_args, "--idle-timeout", "300",
                  "--record", str(self.out / (self.prefix + "controller_record.log"))],
                 stdout=ctl_out, stderr=subprocess.STDOUT)
             self.procs += [dump, ctl]
-            emu = subprocess.Popen(
+            emu = spawn(
                 ["hil-bench", "emulate", *bus_args, "--duration", self.duration,
                  "--timeout", "300",
                  "--record", str(self.out / (self.prefix + "emulator_record.log"))],
@@ -316,7 +317,7 @@ def realtime_processes(timeout_s: float) -> dict:
         time.sleep(0.5)
         baseline = _receivers(LOCKSTEP_CHANNEL)
         r["wall_start"] = time.time()
-        ctl = subprocess.Popen(
+        ctl = spawn(
             ["firmware-py", "-v", "run", *bus_args, "--record", str(paths["controller"])],
             stdout=ctl_out, stderr=subprocess.STDOUT)
         while ctl.poll() is None and _receivers(LOCKSTEP_CHANNEL) <= baseline \
@@ -327,7 +328,7 @@ def realtime_processes(timeout_s: float) -> dict:
         # controller, still loading its kernels after binding, never arms it in time
         startup = max(60.0, end - time.monotonic() - 60.0)
         r["emulator_startup_timeout_s"] = round(startup, 1)
-        emu = subprocess.Popen(
+        emu = spawn(
             ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
              "--startup-timeout", f"{startup:.0f}", "--record", str(paths["emulator"])],
             stdout=emu_out, stderr=subprocess.STDOUT)

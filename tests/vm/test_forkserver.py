@@ -1,0 +1,79 @@
+"""The guest batch's fork server, on the host: a forked console script gets its own output,
+exit status and signals, as the same command started as a fresh process does."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).parent
+ROOT = HERE.parents[1]
+SCENARIO = ROOT / "hil_bench" / "scenarios" / "ball_robot.toml"
+
+
+@pytest.fixture
+def forkserver(monkeypatch):
+    monkeypatch.syspath_prepend(str(HERE))
+    import forkserver as module
+
+    return module
+
+
+@pytest.fixture
+def server(forkserver, tmp_path: Path, monkeypatch):
+    """A fork server with the two CLIs imported, named in ``$VMCAN_FORKSERVER``."""
+    path = str(tmp_path / "server.sock")
+    pid = forkserver.start(path, ("firmware_py.cli", "hil_bench.cli.main"))
+    monkeypatch.setenv(forkserver.ENV, path)
+    yield pid
+    os.kill(pid, signal.SIGTERM)
+    os.waitpid(pid, 0)
+
+
+def _both(forkserver, argv: list[str], tmp_path: Path, **kw) -> list[tuple[int, str]]:
+    """``argv`` forked by the server and as a fresh process: (exit status, output) of each."""
+    got = []
+    for name, start in (("forked", forkserver.spawn),
+                        ("fresh", lambda a, **k: subprocess.Popen(a, **k))):
+        out = tmp_path / f"{name}.txt"
+        with open(out, "w") as sink:
+            proc = start(argv, stdout=sink, stderr=subprocess.STDOUT, **kw)
+            rc = proc.wait(timeout=120)
+        got.append((rc, out.read_text()))
+    return got
+
+
+def test_a_forked_command_has_the_output_and_status_of_a_fresh_one(forkserver, server,
+                                                                   tmp_path: Path) -> None:
+    forked, fresh = _both(forkserver, ["firmware-py", "--help"], tmp_path)
+    assert forked == fresh and forked[0] == 0 and "usage: firmware-py" in forked[1]
+    forked, fresh = _both(forkserver, ["hil-bench", "no-such-command"], tmp_path)
+    assert forked == fresh and forked[0] == 2 and "invalid choice" in forked[1]
+
+
+def test_a_forked_command_is_its_own_process_and_takes_signals(forkserver, server,
+                                                               tmp_path: Path) -> None:
+    argv = ["firmware-py", "run", "--config", str(SCENARIO), "--interface", "virtual",
+            "--channel", "forkserver-test", "--lockstep", "--idle-timeout", "300"]
+    statuses = []
+    for start in (forkserver.spawn, lambda a, **k: subprocess.Popen(a, **k)):
+        with open(tmp_path / "run.txt", "w") as sink:
+            proc = start(argv, stdout=sink, stderr=subprocess.STDOUT, cwd=str(ROOT))
+            assert proc.pid not in (os.getpid(), server)
+            time.sleep(1.0)
+            assert proc.poll() is None
+            proc.send_signal(signal.SIGKILL)
+            statuses.append(proc.wait(timeout=60))
+    assert statuses == [-signal.SIGKILL, -signal.SIGKILL]
+
+
+def test_without_a_server_spawn_is_popen(forkserver, monkeypatch) -> None:
+    monkeypatch.delenv(forkserver.ENV, raising=False)
+    proc = forkserver.spawn([sys.executable, "-c", "pass"])
+    assert isinstance(proc, subprocess.Popen) and proc.wait(timeout=60) == 0
