@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import argparse
 import errno
-import importlib
-import importlib.util
 import json
 import os
 import signal
@@ -22,13 +20,12 @@ import socket
 import struct
 import subprocess
 import sys
-import tempfile
 import time
 import traceback
 from pathlib import Path
 
+import batch_server
 import can
-import forkserver
 import guest_runtime  # noqa: F401  (registers the runtime cases)
 from guest_kit import BUDGET_S, CASES, CHANNEL, bus, case, drain, percentile, sh
 from guest_runtime import LockstepProcesses, realtime_processes
@@ -380,55 +377,8 @@ def _sequential(name: str, remaining_s: float) -> dict:
     return pair.collect(remaining_s)
 
 
-#: what the fork server imports once for the controller and emulator processes it forks
-#: (``firmware-py run`` and ``hil-bench emulate`` of every drive family): anything left
-#: out is imported by the child itself, only slower
-PRELOAD = (
-    "numpy", "numba", "scipy.stats", "filterpy.kalman", "cantools", "can.interfaces.socketcan",
-    "can_protocol", "can_protocol.shell", "can_protocol.recording", "can_protocol.secoc.node",
-    "can_protocol.odrive", "can_protocol.moteus", "can_protocol.cubemars",
-    "firmware_py.cli", "firmware_py.runtime.process", "firmware_py.runtime.loop",
-    "firmware_py.runtime.core", "firmware_py.runtime.lockstep", "firmware_py.runtime.build",
-    "firmware_py.runtime.supervisor", "firmware_py.control.registry",
-    "firmware_py.estimation.estimator", "firmware_py.drives.odrive", "firmware_py.drives.moteus",
-    "firmware_py.drives.cubemars", "firmware_py.drives.sphere",
-    "hil_bench.cli.main", "hil_bench.cli.emulate", "hil_bench.hil.emulate",
-    "hil_bench.emulator.core", "hil_bench.emulator.lockstep", "hil_bench.emulator.factory",
-    "hil_bench.emulator.odrive", "hil_bench.emulator.moteus", "hil_bench.emulator.cubemars",
-    "hil_bench.emulator.sphere", "hil_bench.scenario",
-)
 #: the cases that start controller and emulator processes
 PROCESS_CASES = ("lockstep_processes", *SEQUENTIAL)
-
-
-def _start_forkserver(cases: list[str]) -> int | None:
-    """With ``$VMCAN_FORK_SERVER`` = 1 and a case that starts processes: the fork server
-    (``forkserver.py``), forked off before any thread, its socket in ``$VMCAN_FORKSERVER``
-    for :func:`forkserver.spawn`; its pid."""
-    if os.environ.get("VMCAN_FORK_SERVER") != "1" or not set(cases) & set(PROCESS_CASES):
-        return None
-    if any(c in CASES and c.startswith("runtime_") for c in cases):
-        # this process needs the same stack for its runtime cases: imported once, here,
-        # and inherited by the server (two imports side by side take each other's CPU)
-        for name in PRELOAD:
-            try:
-                importlib.import_module(name)
-            except Exception:  # noqa: BLE001 - the case that needs it reports it
-                pass
-    path = os.path.join(tempfile.mkdtemp(prefix="vmcan-fork-"), "server.sock")
-    origin = importlib.util.find_spec("firmware_py").origin
-    print(f"forkserver: firmware_py from {origin}", flush=True)
-    pid = forkserver.start(path, PRELOAD)
-    os.environ[forkserver.ENV] = path
-    return pid
-
-
-def _stop_forkserver(pid: int | None) -> None:
-    if pid is None:
-        return
-    os.environ.pop(forkserver.ENV, None)
-    os.kill(pid, signal.SIGTERM)
-    os.waitpid(pid, 0)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -437,11 +387,14 @@ def main(argv: list[str] | None = None) -> int:
     kernel_first = sorted(CASES, key=lambda c: c.startswith("runtime_"))  # stable sort
     parser.add_argument("cases", nargs="*", default=[*kernel_first, "lockstep_processes"])
     args = parser.parse_args(argv)
-    server = _start_forkserver(args.cases)
+    # this process needs the fork server's stack for its own runtime cases: it imports it
+    # first and the server inherits it (two imports side by side take each other's CPU)
+    shares = any(c in CASES and c.startswith("runtime_") for c in args.cases)
+    server = batch_server.start(args.cases, PROCESS_CASES, shares)
     try:
         return _run_cases(args)
     finally:
-        _stop_forkserver(server)
+        batch_server.stop(server)
 
 
 def _run_cases(args: argparse.Namespace) -> int:
