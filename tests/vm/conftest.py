@@ -102,8 +102,9 @@ def _guest_batch(run_dir: Path, cases: list[str], label: str, timeout_s: float,
         "VMCAN_MOTEUS_SCENARIO": str(MOTEUS_SCENARIO),
         "VMCAN_CUBEMARS_SCENARIO": str(CUBEMARS_SCENARIO),
         # the controller and emulator processes forked off one interpreter that imported
-        # their modules once (guest_cases.py, batch_server.py, forkserver.py): an interpreter start that
-        # imports them costs 30-50 s under TCG; "0" starts each one fresh
+        # their modules once (guest_cases.py, batch_server.py, forkserver.py): an
+        # interpreter start that imports them costs 30-50 s under TCG; "0" starts each
+        # one fresh
         "VMCAN_FORK_SERVER": os.environ.get("SPHERE_HIL_VM_FORK_SERVER", "1"),
         # the checkout the host's tests import (a worktree before the editable install's)
         **({"PYTHONPATH": os.environ["PYTHONPATH"]} if os.environ.get("PYTHONPATH") else {}),
