@@ -27,13 +27,28 @@ def forkserver(monkeypatch):
 
 @pytest.fixture
 def server(forkserver, tmp_path: Path, monkeypatch):
-    """A fork server with the two CLIs imported, named in ``$VMCAN_FORKSERVER``."""
+    """A fork server with the two CLIs imported, named in ``$VMCAN_FORKSERVER``.
+
+    Started from a fresh interpreter, as the guest's batch starts it: this test process
+    may hold threads of earlier tests (a Dask cluster's), and a fork of a process with
+    threads can copy a lock one of them holds, hanging the server's children."""
     path = str(tmp_path / "server.sock")
-    pid = forkserver.start(path, ("firmware_py.cli", "hil_bench.cli.main"))
+    code = ("import os, sys; sys.path.insert(0, sys.argv[1]); import forkserver; "
+            "pid = forkserver.start(sys.argv[2], ('firmware_py.cli', 'hil_bench.cli.main')); "
+            "print('pid', pid, flush=True); os.waitpid(pid, 0)")
+    launcher = subprocess.Popen([sys.executable, "-c", code, str(HERE), path],
+                                stdout=subprocess.PIPE, text=True)
+    # the server's own line (the modules it imported) may come first
+    line = ""
+    while not line.startswith("pid "):
+        line = launcher.stdout.readline()
+        assert line, "the fork server's launcher ended without starting it"
+    pid = int(line.split()[1])
     monkeypatch.setenv(forkserver.ENV, path)
     yield pid
     os.kill(pid, signal.SIGTERM)
-    os.waitpid(pid, 0)
+    assert launcher.wait(timeout=60) == 0
+    launcher.stdout.close()
 
 
 def _both(forkserver, argv: list[str], tmp_path: Path, **kw) -> list[tuple[int, str]]:
