@@ -13,14 +13,17 @@ Output, one JSON line per run: the side, the commit, the wall time, pytest's exi
 its summary counts and the number of tests collected; then one line with each side's
 median wall time and ``head_over_base`` (below 1: this commit's suite is faster).
 
-Known limit: the clone comes first on ``PYTHONPATH`` only. A commit whose SocketCAN tests
-do not hand ``PYTHONPATH`` to the guest (``b51e73e`` and others before the guest kept the
-host's checkout) runs the *installed* checkout's code in the guest, and its guest cases
-fail or time out: for such a base, install the clone in a virtual environment of its own
-and run this with that interpreter, or compare its ``-m "not vm"`` part only.
+A side may run under an interpreter of its own (``--base-python``, ``--head-python``: a
+virtual environment's ``python``, with the commit's dependencies installed): its clone is
+then installed in that environment (``pip install --no-deps -e``) before its run and the
+environment's ``bin`` comes first on ``PATH``. A commit whose SocketCAN tests do not hand
+``PYTHONPATH`` to the guest (``b51e73e`` and others before the guest kept the host's
+checkout) needs that: under the host's interpreter its guest runs the *installed*
+checkout's code, and its guest cases fail or time out.
 
 Usage: ``python benchmarks/bench_suite.py --base COMMIT [--rounds 2] [--head COMMIT]
-[--keep DIR]``. The load average at the start and the end of each run is printed with it.
+[--keep DIR] [--base-python PY]``. The load average at the start and the end of each run
+is printed with it.
 """
 
 from __future__ import annotations
@@ -83,17 +86,24 @@ def parse_counts(output: str) -> dict[str, int]:
     return counts
 
 
-def run_suite(clone: Path, vm_cache: Path, log: Path, timeout_s: float) -> dict:
+def run_suite(clone: Path, vm_cache: Path, log: Path, timeout_s: float,
+              python: str = sys.executable) -> dict:
     # a new XDG cache: the kernel cache (keyed on the kernels' sources, not on the clone)
     # and matplotlib's font cache start empty, as on a fresh machine
     env = {**os.environ, "CI": "true", "PYTHONPATH": str(clone),
            "SPHERE_HIL_VM_CACHE": str(vm_cache), "XDG_CACHE_HOME": str(vm_cache / "xdg")}
+    if python != sys.executable:
+        # the clone installed in the side's own environment, its console scripts first
+        subprocess.run([python, "-m", "pip", "install", "--quiet", "--no-deps", "-e",
+                        str(clone)], check=True, capture_output=True)
+        bin_dir = str(Path(python).parent)
+        env.update(PATH=f"{bin_dir}:{env.get('PATH', '')}", VIRTUAL_ENV=str(Path(bin_dir).parent))
     load0 = os.getloadavg()[0]
     start = time.monotonic()
     with open(log, "w") as out:
         try:
             # Ctrl-C as in a terminal, even where this script was started with it ignored
-            rc = subprocess.run([sys.executable, "-m", "pytest"], cwd=clone, env=env,
+            rc = subprocess.run([python, "-m", "pytest"], cwd=clone, env=env,
                                 stdout=out, stderr=subprocess.STDOUT, timeout=timeout_s,
                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)
                                 ).returncode
@@ -115,6 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=5400.0, help="per run, seconds")
     ap.add_argument("--sides", nargs="+", choices=("base", "head"), default=["base", "head"],
                     help="run only these sides (e.g. head alone, to check it first)")
+    for side in ("base", "head"):
+        ap.add_argument(f"--{side}-python", default=sys.executable,
+                        help=f"the {side} side's interpreter (a virtual environment's python)")
     args = ap.parse_args(argv)
     work = args.keep or Path(tempfile.mkdtemp(prefix="bench-suite-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -126,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
             clone = work / f"{side}-{k}"
             sha = clean_clone(rev, clone)
             vm_cache = _fresh_vm_cache(work / f"{side}-{k}-vm-cache")
-            res = run_suite(clone, vm_cache, work / f"{side}-{k}.log", args.timeout)
+            res = run_suite(clone, vm_cache, work / f"{side}-{k}.log", args.timeout,
+                            getattr(args, f"{side}_python"))
             walls[side].append(res["wall_s"])
             print(json.dumps({"round": k, "side": side, "commit": sha[:10], **res,
                               "log": str(work / f"{side}-{k}.log")}), flush=True)
