@@ -56,10 +56,14 @@ def _sub(now: list[str], before: list[str]) -> list[str]:
 
 def _dispatchers() -> dict[int, tuple[str, Dispatcher]]:
     found: dict[int, tuple[str, Dispatcher]] = {}
-    for name, module in list(sys.modules.items()):
+    # copies, not list(d.items()): another thread may import meanwhile (the emulator
+    # beside an in-process controller), and dict.copy() takes the dict in one step where
+    # iterating it can let that thread in (a collector pass) and fail with "dictionary
+    # changed size during iteration"
+    for name, module in sys.modules.copy().items():
         if module is None or not name.startswith(_PACKAGES):
             continue
-        for attr, value in list(vars(module).items()):
+        for attr, value in vars(module).copy().items():
             if isinstance(value, Dispatcher) and value.py_func.__module__ == name:
                 found[id(value)] = (f"{name}.{attr}", value)
     return found
