@@ -144,14 +144,20 @@ def _do_run(args: argparse.Namespace) -> int:
     if args.record_max_bytes is not None and args.record is None:
         print("firmware-py run: error: --record-max-bytes needs --record FILE", file=sys.stderr)
         return 2
+    from can_protocol.recording import recording_target
+    from firmware_py.control.registry import load_controller_config
+
+    if args.record is not None:
+        recording_target(args.record)     # a bad suffix or folder: RecordingError, at once
+    # the config first: a missing or broken file is reported before the runtime's
+    # stacks (the estimator's, the kernels) are imported, in a fraction of the time
+    config = load_controller_config(args.config)
     from can_protocol import BusConfig
     from can_protocol.secoc import FreshnessStateError, KeyFileError
-    from firmware_py.control.registry import load_controller_config
     from firmware_py.runtime.bus import make_bus
     from firmware_py.runtime.core import receive_filters
     from firmware_py.runtime.process import run_controller
 
-    config = load_controller_config(args.config)
     auth = getattr(config, "auth", None)
     filters = receive_filters(getattr(config, "bus", None) or BusConfig(),
                               getattr(config, "drives", None),
