@@ -329,7 +329,7 @@ def realtime_processes(timeout_s: float) -> dict:
         startup = max(60.0, end - time.monotonic() - 60.0)
         r["emulator_startup_timeout_s"] = round(startup, 1)
         emu = spawn(
-            ["hil-bench", "emulate", *bus_args, "--duration", "3.0",
+            ["hil-bench", "-v", "emulate", *bus_args, "--duration", "3.0",
              "--startup-timeout", f"{startup:.0f}", "--record", str(paths["emulator"])],
             stdout=emu_out, stderr=subprocess.STDOUT)
         try:

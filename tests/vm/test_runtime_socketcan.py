@@ -4,6 +4,7 @@ under a broken link, a full transmit queue and delayed sensor frames."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -187,14 +188,29 @@ def _realtime_timings(realtime: dict) -> tuple:
     return ctl, emu
 
 
+_ORDER_BROKEN = re.compile(r"recording: (\d+) own frames written past the bound .*?, "
+                           r"(\d+) written out of order")
+
+
+def _order_broken(output: str) -> int:
+    """Frames the recording itself reports out of order (its ``summary()`` at the end of
+    the process's log): past its bound (``max_hold_s``, a loop more than 10 s behind) a
+    waiting frame is written anyway, and a received one older than it then follows."""
+    found = _ORDER_BROKEN.findall(output)
+    return sum(int(forced) + int(late) for forced, late in found[-1:])
+
+
 def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
     """Each process's recording: both directions, stamps that never go back, all on the
     guest's wall clock. The order does not depend on the guest's speed (the recording
-    writes its own frames by the drained watermark), so this is no xfail."""
+    writes its own frames by the drained watermark), so this is no xfail; only a loop
+    more than the recording's bound behind (a guest under heavy load) breaks it, and the
+    recording then says so in its log: every step back must be one it reported."""
     ctl, emu = _realtime_timings(realtime)
     for name, t in (("controller", ctl), ("emulator", emu)):
         assert t.sent > 20 and t.received > 20, (name, t.as_dict())      # both directions
-        assert t.backwards == 0, (name, t.as_dict())                     # monotone
+        reported = _order_broken(realtime[f"{name}_output"])
+        assert t.backwards <= reported, (name, reported, t.as_dict())   # monotone
         # the guest's wall clock, read around the run
         assert realtime["wall_start"] <= t.first <= t.last <= realtime["wall_end"], name
     # a torque command is not stamped before the sensor frame it follows (a log's stamps
