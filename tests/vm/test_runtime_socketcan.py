@@ -197,7 +197,10 @@ def _order_broken(output: str) -> int:
     the process's log): past its bound (``max_hold_s``, a loop more than 10 s behind) a
     waiting frame is written anyway, and a received one older than it then follows."""
     found = _ORDER_BROKEN.findall(output)
-    return sum(int(forced) + int(late) for forced, late in found[-1:])
+    if not found:
+        return 0
+    forced, late = found[-1]        # the last summary: the whole recording's
+    return int(forced) + int(late)
 
 
 def test_realtime_recordings_are_in_one_wall_clock_base(realtime) -> None:
