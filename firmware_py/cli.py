@@ -330,11 +330,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``firmware-py``; returns the process exit status (130 after
     Ctrl-C before the loop runs or during a command: the loop itself stops cleanly on
     SIGINT, :mod:`can_protocol.shell`)."""
+    from can_protocol.shell import remember_interrupts
+
+    restore = remember_interrupts()   # a Ctrl-C a finaliser swallows still stops the run
     try:
         return _main(argv)
     except KeyboardInterrupt:
         print("firmware-py: interrupted", file=sys.stderr)
         return 130
+    finally:
+        restore()
 
 
 def _main(argv: Sequence[str] | None) -> int:

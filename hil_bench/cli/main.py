@@ -55,12 +55,18 @@ def _unavailable(name: str, exc: ImportError) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``hil-bench``; returns the process exit status."""
+    from can_protocol.shell import remember_interrupts
+
     args = _build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
-    return int(args.func(args) or 0)
+    restore = remember_interrupts()   # a Ctrl-C a finaliser swallows still stops the run
+    try:
+        return int(args.func(args) or 0)
+    finally:
+        restore()
 
 
 if __name__ == "__main__":

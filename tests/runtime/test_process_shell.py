@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -114,3 +116,62 @@ def test_off_the_main_thread_no_handler_is_touched(own_handlers) -> None:
     th.join(5.0)
     assert isinstance(seen.pop("stop"), threading.Event)
     assert seen == {s.name: handler for s in STOP_SIGNALS}
+
+
+# -- a Ctrl-C during start-up that a finaliser swallows --------------------------------
+
+_SWALLOWED = """
+import os, signal, sys
+import can_protocol.shell as shell
+if sys.argv[1] == "remember":
+    shell.remember_interrupts()
+
+class Finalised:
+    def __del__(self):
+        # the handler runs here, inside the finaliser: Python prints "Exception ignored"
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(100000):
+            pass
+
+obj = Finalised()
+del obj
+print("went on")
+with shell.process_shell() as (stop, _):
+    print("stop set", stop.is_set())
+"""
+
+
+@pytest.mark.parametrize("mode, stopped", [("remember", True), ("default", False)])
+def test_an_interrupt_swallowed_by_a_finaliser_still_stops_the_shell(mode: str,
+                                                                     stopped: bool) -> None:
+    proc = subprocess.run([sys.executable, "-c", _SWALLOWED, mode], capture_output=True,
+                          text=True, timeout=60)
+    assert "Exception ignored" in proc.stderr and "KeyboardInterrupt" in proc.stderr
+    assert "went on" in proc.stdout
+    # Python's own handler loses it (the loop would run its whole duration); remembered,
+    # the shell's stop is set on entry and the loop ends at its first check
+    assert f"stop set {stopped}" in proc.stdout, proc.stdout + proc.stderr
+
+
+_IGNORED = """
+import signal
+import subprocess
+import sys
+import can_protocol.shell as shell
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+restore = shell.remember_interrupts()
+print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)
+restore()
+print(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)
+signal.signal(signal.SIGINT, signal.default_int_handler)
+restore = shell.remember_interrupts()
+print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+restore()
+print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+"""
+
+
+def test_remember_interrupts_leaves_another_handler_alone_and_restores_its_own() -> None:
+    out = subprocess.run([sys.executable, "-c", _IGNORED], capture_output=True, text=True,
+                         check=True, timeout=60).stdout.split()
+    assert out == ["True", "True", "False", "True"]
