@@ -28,9 +28,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
 from firmware_py.estimation import kernels as K
+from firmware_py.estimation.filterpy_base import ExtendedKalmanFilter
 from firmware_py.estimation.kernels import N_ERR, N_NOM
 
 __all__ = ["ShellEKF", "SLICE"]

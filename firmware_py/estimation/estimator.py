@@ -20,10 +20,10 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.stats import chi2
 
 from firmware_py.config.sensors import EncoderSpec, EstimatorParams, ImuSpec
 from firmware_py.estimation.ekf import SLICE, ShellEKF
+from firmware_py.estimation.gates import chi2_quantile
 from firmware_py.estimation.kernels import (
     ST_ACCEL_ACCEPTED,
     ST_ACCEL_GATED,
@@ -89,7 +89,7 @@ class ShellEstimator:
         self.dt = float(dt)
         self._mount = np.ascontiguousarray(quat_to_matrix(np.asarray(imu.mount_quat, float)))
         self._mount_T = self._mount.T
-        gate = float(chi2.ppf(self.cfg.gate_probability, 3))
+        gate = chi2_quantile(self.cfg.gate_probability, 3)
         self.ekf = ShellEKF(
             R_shell=params.R * self.cfg.rolling_radius_scale, g=params.g,
             lever_arm=np.asarray(imu.lever_arm, float),

@@ -47,7 +47,6 @@ from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
-from scipy.stats import chi2
 
 from firmware_py.config.localizer import LocalizerParams
 from firmware_py.estimation import fix_kernels as FK
@@ -55,6 +54,7 @@ from firmware_py.estimation.estimator import ShellEstimator
 from firmware_py.estimation.fix_alignment import fit_alignment, procrustes_2d
 from firmware_py.estimation.fix_history import History
 from firmware_py.estimation.fix_replay import SCALE_MAX, SCALE_MIN, replay_kernel
+from firmware_py.estimation.gates import chi2_quantile
 from firmware_py.estimation.kernels import (
     N_ERR,
     ST_ACCEL_ACCEPTED,
@@ -89,7 +89,7 @@ class PositionFixFilter:
         self.replay = replay
         self._R0 = float(base.params.R)
         self._s0 = float(base.cfg.rolling_radius_scale)
-        self._gate = float(chi2.ppf(params.gate_probability, 2))
+        self._gate = chi2_quantile(params.gate_probability, 2)
         self._rw2 = params.radius_scale_rw**2
         self._radius = params.radius_state
         self._h = History(int(math.ceil(params.max_age_s / base.dt)) + 2)

@@ -19,7 +19,9 @@ __all__ = ["PRELOAD", "start", "stop"]
 #: (``firmware-py run`` and ``hil-bench emulate`` of every drive family): anything left
 #: out is imported by the child itself, only slower
 PRELOAD = (
-    "numpy", "numba", "scipy.stats", "filterpy.kalman", "cantools", "can.interfaces.socketcan",
+    # filterpy through the estimator's import of it, which leaves scipy.stats out
+    "numpy", "numba", "firmware_py.estimation.filterpy_base", "cantools",
+    "can.interfaces.socketcan",
     "can_protocol", "can_protocol.shell", "can_protocol.recording", "can_protocol.secoc.node",
     "can_protocol.odrive", "can_protocol.moteus", "can_protocol.cubemars",
     "firmware_py.cli", "firmware_py.runtime.process", "firmware_py.runtime.loop",
