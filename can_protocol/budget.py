@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 from typing import Any, Literal
 
-from can_protocol.codecs import CODECS
 from can_protocol.ids import BusConfig, Function, id_table
 
 __all__ = [
@@ -131,6 +130,8 @@ def busload(rate_hz: float = 500.0, kind: Schedule = "hil", config: BusConfig | 
         data_bitrate = float(config.data_bitrate if data_bitrate is None else data_bitrate)
         if data_bitrate < bitrate:
             raise ValueError("the data bit rate must be at least the nominal bit rate")
+    from can_protocol.codecs import CODECS  # generated from the DBC: only when needed
+
     dlc = {f: codec.dlc for f, codec in CODECS.items()}
     frames = []
     busy = nominal = per_hz = 0.0

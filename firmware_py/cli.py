@@ -342,15 +342,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         restore()
 
 
+def _config_files(args: argparse.Namespace) -> list[str]:
+    """The scenario files the subcommand was given (``--config``, once or repeated)."""
+    value = getattr(args, "config", None)
+    if value is None:
+        return []
+    return [value] if isinstance(value, str | Path) else list(value)
+
+
 def _main(argv: Sequence[str] | None) -> int:
     from can_protocol.recording import RecordingError
-    from firmware_py.config.typed import ConfigError
+    from firmware_py.config.typed import ConfigError, load_toml
     from firmware_py.runtime.bus import BusSpecError
 
     args = _build_parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
+        # a missing, unreadable or malformed config file is reported before the
+        # subcommand imports its stacks (the codecs, the kernels, the estimator): the same
+        # error as the subcommand's own, in a fraction of the time
+        for path in _config_files(args):
+            load_toml(path)
         _configure_cache(args)
         return int(args.func(args) or 0)
     except (ConfigError, BusSpecError, RecordingError, OSError) as exc:
