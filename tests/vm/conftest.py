@@ -151,23 +151,28 @@ def _run_dir(tmp_path_factory: pytest.TempPathFactory, name: str) -> Path:
 
 
 @pytest.fixture(scope="session")
-def vm_batch(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """The kernel cases, the runtime cases and the native lock-step process pair, in one
-    guest; the scenario's in-process reference run on the host first (it also fills the
-    numba cache the guest loads: compiling the kernels under TCG takes many minutes)."""
-    run_dir = _run_dir(tmp_path_factory, "vmcan")
-    reference = _reference_run(run_dir, _numba_env())
-    batch = _guest_batch(run_dir, [], "cases", timeout_s=BATCH_TIMEOUT_S)
-    return {**batch, "reference": reference}
+def vm_reference(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The native scenario's in-process reference run on the host, once for both batches
+    that compare with it (it also fills the numba cache the guest loads: compiling the
+    kernels under TCG takes many minutes)."""
+    return _reference_run(_run_dir(tmp_path_factory, "vmcan_reference"), _numba_env())
 
 
 @pytest.fixture(scope="session")
-def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
+def vm_batch(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict) -> dict:
+    """The kernel cases, the runtime cases and the native lock-step process pair, in one
+    guest, after the reference run."""
+    run_dir = _run_dir(tmp_path_factory, "vmcan")
+    batch = _guest_batch(run_dir, [], "cases", timeout_s=BATCH_TIMEOUT_S)
+    return {**batch, "reference": vm_reference}
+
+
+@pytest.fixture(scope="session")
+def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict) -> dict:
     """The ODrive and moteus lock-step pairs and the real-time process pair, one after the
     other, in a guest of their own (the moteus pair on an FD-MTU vcan): after the first
     batch's cases they ran out of its budget."""
     run_dir = _run_dir(tmp_path_factory, "vmcan_pairs")
-    reference = _reference_run(run_dir, _numba_env())          # fills the cache (native)
     reference_odrive = _reference_run(run_dir, _numba_env(), ODRIVE_SCENARIO,
                                       "reference_odrive")
     reference_moteus = _reference_run(run_dir, _numba_env(), MOTEUS_SCENARIO,
@@ -175,7 +180,7 @@ def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory) -> dict:
     batch = _guest_batch(run_dir, ["lockstep_odrive", "lockstep_moteus", "realtime_processes"],
                          "pairs", timeout_s=PAIRS_TIMEOUT_S,
                          interfaces=("vcan0", "vcan1", "vcan2", "vcan3@fd"))
-    return {**batch, "reference": reference, "reference_odrive": reference_odrive,
+    return {**batch, "reference": vm_reference, "reference_odrive": reference_odrive,
             "reference_moteus": reference_moteus}
 
 
