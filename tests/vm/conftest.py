@@ -26,7 +26,7 @@ CUBEMARS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_cubemars.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
 BOOT_ALLOWANCE_S = 240  # of a batch's host timeout, kept for the boot and the results
 GUEST_NICE = 19  # the guests and their host-side reference runs yield to the other tests
-BATCH_TIMEOUT_S = 1200  # the kernel-cases batch and the CubeMars batch
+BATCH_TIMEOUT_S = 1200  # the kernel-cases batch, the CubeMars pair last in it
 PAIRS_TIMEOUT_S = 2100  # the pairs batch: its cases' caps (guest_cases.py) plus the boot
 
 
@@ -159,12 +159,22 @@ def vm_reference(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 
 @pytest.fixture(scope="session")
-def vm_batch(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict) -> dict:
-    """The kernel cases, the runtime cases and the native lock-step process pair, in one
-    guest, after the reference run."""
+def vm_reference_cubemars(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The CubeMars scenario's in-process reference run on the host (it also compiles that
+    drive family's kernels into the cache the guest loads)."""
+    return _reference_run(_run_dir(tmp_path_factory, "vmcan_reference_cubemars"),
+                          _numba_env(), CUBEMARS_SCENARIO, "reference_cubemars")
+
+
+@pytest.fixture(scope="session")
+def vm_batch(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict,
+             vm_reference_cubemars: dict) -> dict:
+    """The kernel cases, the runtime cases, the native lock-step process pair and then the
+    CubeMars pair, in one guest, after the reference runs. The CubeMars pair had a guest
+    of its own: one boot and one import of the stack more (40-90 s under TCG)."""
     run_dir = _run_dir(tmp_path_factory, "vmcan")
     batch = _guest_batch(run_dir, [], "cases", timeout_s=BATCH_TIMEOUT_S)
-    return {**batch, "reference": vm_reference}
+    return {**batch, "reference": vm_reference, "reference_cubemars": vm_reference_cubemars}
 
 
 @pytest.fixture(scope="session")
@@ -185,13 +195,9 @@ def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict)
 
 
 @pytest.fixture(scope="session")
-def vm_batch_cubemars(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """The CubeMars lock-step pair in a guest of its own (the pairs batch's budget is
-    taken by the other pairs), after its in-process reference run on the host."""
-    run_dir = _run_dir(tmp_path_factory, "vmcan_cubemars")
-    reference = _reference_run(run_dir, _numba_env(), CUBEMARS_SCENARIO, "reference_cubemars")
-    batch = _guest_batch(run_dir, ["lockstep_cubemars"], "cubemars", timeout_s=BATCH_TIMEOUT_S)
-    return {**batch, "reference_cubemars": reference}
+def vm_batch_cubemars(vm_batch: dict) -> dict:
+    """The CubeMars lock-step pair's batch: the cases batch, which runs it last."""
+    return vm_batch
 
 
 def _case_of(batch: dict, name: str) -> dict:

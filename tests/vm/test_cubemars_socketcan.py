@@ -1,6 +1,6 @@
 """The CubeMars profile's controller and emulator as two processes on a real SocketCAN
-interface (vcan2 in a guest of its own): the frames to the drives bit-identical to the
-in-process run."""
+interface (vcan2, last in the kernel-cases batch's guest): the frames to the drives
+bit-identical to the in-process run."""
 
 from __future__ import annotations
 
