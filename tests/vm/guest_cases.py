@@ -1,8 +1,7 @@
 """SocketCAN measurements run as one batch on a kernel with vcan (guest or native).
 
-Run by the session fixture in ``conftest.py`` through :func:`hil_bench.vmcan.run_with_vcan`:
-
-    python tests/vm/guest_cases.py --out RESULTS.json [CASE ...]
+Run by ``conftest.py`` (:func:`hil_bench.vmcan.run_with_vcan`) as ``python
+tests/vm/guest_cases.py --out RESULTS.json [CASE ...]``.
 
 Each case measures (counts, error codes, delays) and returns plain data; the host-side
 tests assert on it, so a wrong kernel behaviour fails a named host test.  Results are
@@ -350,9 +349,8 @@ def _alarm(_signum, _frame):
 
 #: The process pairs that run one after the other, each on what is left of the batch's
 #: budget (``$VMCAN_BATCH_BUDGET_S``): four interpreters at once under TCG would slow
-#: every pair down. The ODrive, moteus and real-time pairs run in a guest of their own
-#: (``vm_batch_pairs``), so the kernel and runtime cases of the first batch do not take
-#: their time; the CubeMars pair runs after those cases, in their guest.
+#: every pair down. The CubeMars pair runs after the kernel cases, in their guest; the
+#: others in a guest of their own (``vm_batch_pairs``).
 SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "lockstep_cubemars", "realtime_processes")
 #: each sequential case's own wall-time cap (s), on top of the batch's budget: a case that
 #: hangs (a real-time emulator that is never released) must leave the others their time
@@ -386,8 +384,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", required=True, type=Path)
     kernel_first = sorted(CASES, key=lambda c: c.startswith("runtime_"))  # stable sort
-    parser.add_argument("cases", nargs="*",
-                        default=[*kernel_first, "lockstep_processes", "lockstep_cubemars"])
+    parser.add_argument("cases", nargs="*", default=[*kernel_first, "lockstep_processes",
+                                                     "lockstep_cubemars"])
     args = parser.parse_args(argv)
     # this process needs the fork server's stack for its own runtime cases: it imports it
     # first and the server inherits it (two imports side by side take each other's CPU)
