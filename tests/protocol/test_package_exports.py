@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import can_protocol as cp
 
 
@@ -30,12 +32,8 @@ def test_the_type_checking_imports_are_the_same_names_from_the_same_modules() ->
 
 
 def test_an_unknown_name_is_an_attribute_error() -> None:
-    try:
+    with pytest.raises(AttributeError, match="no_such_name"):
         cp.no_such_name  # noqa: B018
-    except AttributeError as exc:
-        assert "no_such_name" in str(exc)
-    else:
-        raise AssertionError("an unknown name resolved")
 
 
 def test_the_shell_and_the_frame_times_import_without_the_codecs() -> None:

@@ -155,8 +155,6 @@ def test_an_interrupt_swallowed_by_a_finaliser_still_stops_the_shell(mode: str,
 
 _IGNORED = """
 import signal
-import subprocess
-import sys
 import can_protocol.shell as shell
 signal.signal(signal.SIGINT, signal.SIG_IGN)
 restore = shell.remember_interrupts()
