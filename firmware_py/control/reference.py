@@ -18,7 +18,6 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.integrate import solve_ivp
 
 from firmware_py.model.kinematics import contact_matrix, contact_rates
 
@@ -140,6 +139,10 @@ class RollingReference:
             w = np.array([self.amp * math.cos(self.rate * t), -self.amp * math.sin(self.rate * t),
                           0.0])
             return contact_rates(x, w, self.R)
+
+        # imported here: scipy.integrate (with scipy.optimize and scipy.sparse under it) is a
+        # quarter of the robot controller's import, and only the paper's ball law needs it
+        from scipy.integrate import solve_ivp
 
         sol = solve_ivp(rhs, (0.0, grid[-1]), np.asarray(x0, dtype=float), method="DOP853",
                         t_eval=grid, rtol=1e-12, atol=1e-12)

@@ -26,8 +26,9 @@ CUBEMARS_SCENARIO = ROOT / "hil_bench" / "scenarios" / "hil_demo_cubemars.toml"
 DURATION_S = "0.4"  # plant time of the lock-step runs: 201 control steps at 500 Hz
 BOOT_ALLOWANCE_S = 240  # of a batch's host timeout, kept for the boot and the results
 GUEST_NICE = 19  # the guests and their host-side reference runs yield to the other tests
-BATCH_TIMEOUT_S = 1200  # the kernel-cases batch, the CubeMars pair last in it
-PAIRS_TIMEOUT_S = 2100  # the pairs batch: its cases' caps (guest_cases.py) plus the boot
+# the one batch: its process pairs' caps (guest_cases.py), the kernel and runtime cases and
+# the CubeMars pair on what is left, and the boot
+BATCH_TIMEOUT_S = 3000
 
 
 # With the suite spread over the cores (pytest-xdist), the guest's busy virtual CPUs would
@@ -169,34 +170,31 @@ def vm_reference_cubemars(tmp_path_factory: pytest.TempPathFactory) -> dict:
 @pytest.fixture(scope="session")
 def vm_batch(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict,
              vm_reference_cubemars: dict) -> dict:
-    """The kernel cases, the runtime cases, the native lock-step process pair and then the
-    CubeMars pair, in one guest, after the reference runs. The CubeMars pair had a guest
-    of its own: one boot and one import of the stack more (40-90 s under TCG)."""
+    """Every in-guest case in one guest, after the host's reference runs: the kernel cases,
+    the runtime cases beside the native lock-step process pair, then the ODrive, moteus
+    (on an FD-MTU vcan) and CubeMars pairs and the real-time pair, one after the other.
+    They were two and three guests: each one boot and one import of the whole stack more
+    (100-120 s under TCG)."""
     run_dir = _run_dir(tmp_path_factory, "vmcan")
-    batch = _guest_batch(run_dir, [], "cases", timeout_s=BATCH_TIMEOUT_S)
-    return {**batch, "reference": vm_reference, "reference_cubemars": vm_reference_cubemars}
-
-
-@pytest.fixture(scope="session")
-def vm_batch_pairs(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict) -> dict:
-    """The ODrive and moteus lock-step pairs and the real-time process pair, one after the
-    other, in a guest of their own (the moteus pair on an FD-MTU vcan): after the first
-    batch's cases they ran out of its budget."""
-    run_dir = _run_dir(tmp_path_factory, "vmcan_pairs")
     reference_odrive = _reference_run(run_dir, _numba_env(), ODRIVE_SCENARIO,
                                       "reference_odrive")
     reference_moteus = _reference_run(run_dir, _numba_env(), MOTEUS_SCENARIO,
                                       "reference_moteus")
-    batch = _guest_batch(run_dir, ["lockstep_odrive", "lockstep_moteus", "realtime_processes"],
-                         "pairs", timeout_s=PAIRS_TIMEOUT_S,
+    batch = _guest_batch(run_dir, [], "cases", timeout_s=BATCH_TIMEOUT_S,
                          interfaces=("vcan0", "vcan1", "vcan2", "vcan3@fd"))
-    return {**batch, "reference": vm_reference, "reference_odrive": reference_odrive,
-            "reference_moteus": reference_moteus}
+    return {**batch, "reference": vm_reference, "reference_cubemars": vm_reference_cubemars,
+            "reference_odrive": reference_odrive, "reference_moteus": reference_moteus}
+
+
+@pytest.fixture(scope="session")
+def vm_batch_pairs(vm_batch: dict) -> dict:
+    """The drive profiles' and the real-time process pairs: the one batch's."""
+    return vm_batch
 
 
 @pytest.fixture(scope="session")
 def vm_batch_cubemars(vm_batch: dict) -> dict:
-    """The CubeMars lock-step pair's batch: the cases batch, which runs it last."""
+    """The CubeMars lock-step pair's batch: the one batch's."""
     return vm_batch
 
 
@@ -211,7 +209,8 @@ def _case_of(batch: dict, name: str) -> dict:
 
 @pytest.fixture
 def vm_pair_case(vm_batch_pairs: dict):
-    """``vm_pair_case(name)`` -> that case's data from the process-pair batch."""
+    """``vm_pair_case(name)`` -> that process pair's data (:func:`vm_case` under its
+    other name)."""
     return lambda name: _case_of(vm_batch_pairs, name)
 
 

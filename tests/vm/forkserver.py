@@ -36,7 +36,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from importlib.metadata import entry_points
 
-__all__ = ["ENV", "Child", "start", "spawn", "console_script"]
+__all__ = ["ENV", "Child", "start", "spawn", "console_script", "run_preload"]
 
 #: the environment variable naming the server's socket
 ENV = "VMCAN_FORKSERVER"
@@ -55,8 +55,9 @@ def start(path: str, preload: Sequence[str] = ()) -> int:
     """Fork the server off this process, listening on ``path``; return its pid.
 
     The socket listens before this returns, so requests can be sent at once: they are
-    answered once ``preload`` (module names; one that fails to import is reported and
-    skipped) is imported. Call it before this process starts any thread."""
+    answered once ``preload`` (module names, or ``module:function`` for a warm-up to call
+    too: :func:`run_preload`; one that fails is reported and skipped) is imported. Call it
+    before this process starts any thread."""
     if os.path.exists(path):
         os.unlink(path)
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
@@ -78,6 +79,15 @@ def start(path: str, preload: Sequence[str] = ()) -> int:
         os._exit(code)
 
 
+def run_preload(name: str) -> None:
+    """Import one entry of a preload list: ``module``, or ``module:function``, which is
+    also called (work every child would otherwise repeat, done once in the server)."""
+    module, _, function = name.partition(":")
+    loaded = importlib.import_module(module)
+    if function:
+        getattr(loaded, function)()
+
+
 def _serve(listener: socket.socket, preload: Sequence[str]) -> None:
     # the handlers a fresh interpreter starts with, restored in every child
     initial = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGPIPE,
@@ -87,7 +97,7 @@ def _serve(listener: socket.socket, preload: Sequence[str]) -> None:
     failed = []
     for name in preload:
         try:
-            importlib.import_module(name)
+            run_preload(name)
         except Exception as exc:  # noqa: BLE001 - a child importing it reports it itself
             failed.append(f"{name} ({type(exc).__name__}: {exc})")
     print(f"forkserver: {len(sys.modules)} modules imported in {time.monotonic() - t0:.1f} s"

@@ -348,16 +348,14 @@ def _alarm(_signum, _frame):
 
 
 #: The process pairs that run one after the other, each on what is left of the batch's
-#: budget (``$VMCAN_BATCH_BUDGET_S``): four interpreters at once under TCG would slow
-#: every pair down. The CubeMars pair runs after the kernel cases, in their guest; the
-#: others in a guest of their own (``vm_batch_pairs``).
+#: budget (``$VMCAN_BATCH_BUDGET_S``), after the kernel and runtime cases: four
+#: interpreters at once under TCG would slow every pair down.
 SEQUENTIAL = ("lockstep_odrive", "lockstep_moteus", "lockstep_cubemars", "realtime_processes")
 #: each sequential case's own wall-time cap (s), on top of the batch's budget: a case that
 #: hangs (a real-time emulator that is never released) must leave the others their time
 #: and the batch its results. Seen: ODrive 141-226 s quiet, 428 s at load 4.5; moteus 202 s;
 #: the real-time controller alone took 240 s to bind its socket at load 6-7.
-#: A case without a cap here (the CubeMars pair, last in the kernel-cases batch) has what
-#: is left of its batch's budget.
+#: A case without a cap here (the CubeMars pair) has what is left of the batch's budget.
 SEQUENTIAL_CAP_S = {"lockstep_odrive": 660.0, "lockstep_moteus": 660.0,
                     "realtime_processes": 480.0}
 #: drive profile -> (scenario variable, interface): moteus speaks CAN FD on an FD-MTU vcan
@@ -385,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", required=True, type=Path)
     kernel_first = sorted(CASES, key=lambda c: c.startswith("runtime_"))  # stable sort
     parser.add_argument("cases", nargs="*", default=[*kernel_first, "lockstep_processes",
-                                                     "lockstep_cubemars"])
+                                                     *SEQUENTIAL])
     args = parser.parse_args(argv)
     # this process needs the fork server's stack for its own runtime cases: it imports it
     # first and the server inherits it (two imports side by side take each other's CPU)

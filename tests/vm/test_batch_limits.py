@@ -47,10 +47,10 @@ def test_each_sequential_case_gets_its_own_cap(tmp_path: Path, monkeypatch,
                                           "seconds": results["lockstep_moteus"]["seconds"]}
 
 
-def test_the_caps_fit_in_the_pairs_batch(guest_cases) -> None:
+def test_the_caps_fit_in_the_batch(guest_cases) -> None:
     conftest = _load_conftest()
     assert sum(guest_cases.SEQUENTIAL_CAP_S.values()) + conftest.BOOT_ALLOWANCE_S \
-        <= conftest.PAIRS_TIMEOUT_S
+        <= conftest.BATCH_TIMEOUT_S
 
 
 def _load_conftest():

@@ -92,3 +92,38 @@ def test_without_a_server_spawn_is_popen(forkserver, monkeypatch) -> None:
     monkeypatch.delenv(forkserver.ENV, raising=False)
     proc = forkserver.spawn([sys.executable, "-c", "pass"])
     assert isinstance(proc, subprocess.Popen) and proc.wait(timeout=60) == 0
+
+
+_PRELOAD_PROBE = """
+import contextlib, io, sys
+sys.path.insert(0, sys.argv[1])
+import batch_server, forkserver
+for name in batch_server.PRELOAD:
+    forkserver.run_preload(name)
+before = set(sys.modules)
+from firmware_py.cli import main as firmware_main
+from firmware_py.control.registry import load_controller_config
+from hil_bench.cli.main import main as bench_main
+from hil_bench.scenario import load_scenario
+for argv, main in ((["run", "--help"], firmware_main), (["emulate", "--help"], bench_main)):
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+        main(argv)
+for scenario in sys.argv[2:]:
+    load_controller_config(scenario)
+    load_scenario(scenario)
+print(" ".join(sorted(set(sys.modules) - before)))
+print("numba_target_built", "numba.cpython.mathimpl" in before)
+"""
+
+
+def test_the_batch_preload_leaves_the_forked_processes_nothing_to_import() -> None:
+    """What the guest's children would import after the fork (each module costs a tenth
+    of a second and more under TCG): the two parsers, the four drive profiles' configs and
+    laws, and numba's CPU target are all in the server already."""
+    scenarios = [ROOT / "hil_bench" / "scenarios" / f"{name}.toml" for name in
+                 ("ball_robot", "hil_demo_odrive", "hil_demo_moteus", "hil_demo_cubemars")]
+    out = subprocess.run([sys.executable, "-c", _PRELOAD_PROBE, str(HERE), *map(str, scenarios)],
+                         capture_output=True, text=True, timeout=300, check=True).stdout
+    new, built = out.splitlines()[-2:]
+    assert new == "", f"imported after the preload: {new}"
+    assert built == "numba_target_built True"

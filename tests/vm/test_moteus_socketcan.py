@@ -11,8 +11,9 @@ import pytest
 
 from tests.drives.test_moteus_cli import servo_commands
 
-# In the pairs batch after the ODrive pair: 202 s in the guest on a quiet 2-core host
-# under TCG (controller bound at 60 s, emulator done at 197 s).
+# In the one guest batch after the ODrive pair: 202 s in the guest on a quiet 2-core host
+# under TCG (controller bound at 60 s, emulator done at 197 s) in a batch of its own before
+# the fork server; 51 s after it.
 pytestmark = pytest.mark.vm
 
 

@@ -10,8 +10,9 @@ import pytest
 
 from tests.drives.test_odrive_cli import drive_commands
 
-# In a guest of its own (the pairs batch, first): 226 s of its 1440 s budget on a quiet
-# 2-core host under TCG (controller bound at 97 s, emulator done at 221 s).
+# In the one guest batch, the first pair after the kernel and runtime cases: 226 s on a
+# quiet 2-core host under TCG (controller bound at 97 s, emulator done at 221 s) in a batch
+# of its own before the fork server; 68 s after it.
 pytestmark = pytest.mark.vm
 
 
