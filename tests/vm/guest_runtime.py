@@ -101,8 +101,11 @@ def case_runtime_enobufs() -> dict:
     flood_sent = []
 
     def fill():
-        sh("tc", "qdisc", "add", "dev", CHANNEL, "root", "tbf",
-           "rate", "10kbit", "burst", "200", "limit", "400")
+        # 100 bit/s: one 16-byte frame leaves the full queue every 1.3 s, so the queue is
+        # still full when the reply comes (at 10 kbit/s one left every 13 ms, and a guest
+        # descheduled that long between the two under load got its reply out)
+        sh("tc", "qdisc", "replace", "dev", CHANNEL, "root", "tbf",
+           "rate", "100bit", "burst", "200", "limit", "400")
         flooder = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
         flooder.bind((CHANNEL,))
         frame = struct.pack("=IB3x8s", 0x7FF, 8, bytes(8))
@@ -117,8 +120,12 @@ def case_runtime_enobufs() -> dict:
         flood_sent.append(n)
 
     def inject(pair, limit):
-        row = pair.step(before_reply=fill)
-        return row if row["fault"] else pair.run_until(lambda r: r["fault"], 5)
+        # filled again before each reply until the fault (the first fill's count is kept)
+        for _ in range(6):
+            row = pair.step(before_reply=fill)
+            if row["fault"]:
+                return row
+        return None
 
     try:
         out = _fault_and_rearm(inject, lambda: sh("tc", "qdisc", "del", "dev", CHANNEL, "root"))
