@@ -26,7 +26,7 @@ from pathlib import Path
 import batch_server
 import can
 import guest_runtime  # noqa: F401  (registers the runtime cases)
-from guest_kit import BUDGET_S, CASES, CHANNEL, bus, case, drain, percentile, sh
+from guest_kit import BUDGET_S, CANDUMP_LOG, CASES, CHANNEL, bus, case, drain, percentile, sh
 from guest_runtime import LockstepProcesses, realtime_processes
 
 
@@ -299,8 +299,7 @@ def case_candump_log() -> dict:
     frames = _dbc_frames(rounds=3)
     before = _receivers(CHANNEL)
     with open(log_path, "w") as sink:
-        dump = subprocess.Popen(["candump", "-L", "-n", str(len(frames)), CHANNEL],
-                                stdout=sink)
+        dump = subprocess.Popen([*CANDUMP_LOG, "-n", str(len(frames)), CHANNEL], stdout=sink)
         bound = _wait_for_receiver(CHANNEL, before, dump)
         tx = bus()
         for msg in frames:

@@ -10,6 +10,10 @@ from collections.abc import Callable
 import can
 
 CHANNEL = "vcan0"
+#: candump writing a log (-L) with a socket receive buffer for a whole run (-r; as root it
+#: is set past rmem_max): with the default 208 KiB it dropped frames when a fast lock-step
+#: pair outran it on a loaded machine (the processes' own records were bit-identical)
+CANDUMP_LOG = ("candump", "-L", "-r", str(8 << 20))
 CASES: dict[str, Callable[[], dict]] = {}
 BUDGET_S: dict[str, int] = {}
 

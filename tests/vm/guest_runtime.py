@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from forkserver import spawn
-from guest_kit import CHANNEL, bus, case, sh
+from guest_kit import CANDUMP_LOG, CHANNEL, bus, case, sh
 
 # -- the runtime's fault policy on real SocketCAN ------------------------------------------
 
@@ -224,7 +224,7 @@ class LockstepProcesses:
         with open(log_path, "w") as sink, \
                 open(self.out / (self.prefix + "controller.txt"), "w") as ctl_out, \
                 open(self.out / (self.prefix + "emulator.txt"), "w") as emu_out:
-            dump = subprocess.Popen(["candump", "-L", self.channel], stdout=sink)
+            dump = subprocess.Popen([*CANDUMP_LOG, self.channel], stdout=sink)
             time.sleep(0.5)
             ctl = spawn(
                 ["firmware-py", "run", *bus_args, "--idle-timeout", "300",
@@ -320,7 +320,7 @@ def realtime_processes(timeout_s: float) -> dict:
     with open(paths["candump"], "w") as sink, \
             open(out / "rt_controller.txt", "w") as ctl_out, \
             open(out / "rt_emulator.txt", "w") as emu_out:
-        dump = subprocess.Popen(["candump", "-L", LOCKSTEP_CHANNEL], stdout=sink)
+        dump = subprocess.Popen([*CANDUMP_LOG, LOCKSTEP_CHANNEL], stdout=sink)
         time.sleep(0.5)
         baseline = _receivers(LOCKSTEP_CHANNEL)
         r["wall_start"] = time.time()
