@@ -4,7 +4,6 @@ cases (``guest_cases.py``)."""
 
 from __future__ import annotations
 
-import importlib
 import importlib.util
 import os
 import signal
@@ -73,11 +72,7 @@ def start(cases: Sequence[str], process_cases: Sequence[str], shares: bool) -> i
     if os.environ.get("VMCAN_FORK_SERVER") != "1" or not set(cases) & set(process_cases):
         return None
     if shares:
-        for name in PRELOAD:
-            try:
-                forkserver.run_preload(name)
-            except Exception:  # noqa: BLE001 - the case that needs it reports it
-                pass
+        forkserver.run_preloads(PRELOAD)   # what failed, the server reports
     path = os.path.join(tempfile.mkdtemp(prefix="vmcan-fork-"), "server.sock")
     origin = importlib.util.find_spec("firmware_py").origin
     print(f"forkserver: firmware_py from {origin}", flush=True)

@@ -186,18 +186,6 @@ def vm_batch(tmp_path_factory: pytest.TempPathFactory, vm_reference: dict,
             "reference_odrive": reference_odrive, "reference_moteus": reference_moteus}
 
 
-@pytest.fixture(scope="session")
-def vm_batch_pairs(vm_batch: dict) -> dict:
-    """The drive profiles' and the real-time process pairs: the one batch's."""
-    return vm_batch
-
-
-@pytest.fixture(scope="session")
-def vm_batch_cubemars(vm_batch: dict) -> dict:
-    """The CubeMars lock-step pair's batch: the one batch's."""
-    return vm_batch
-
-
 def _case_of(batch: dict, name: str) -> dict:
     entry = batch["cases"].get(name)
     if entry is None:
@@ -205,13 +193,6 @@ def _case_of(batch: dict, name: str) -> dict:
     if not entry["ok"]:
         pytest.fail(f"case {name!r} raised in the guest:\n{entry['error']}")
     return entry["data"]
-
-
-@pytest.fixture
-def vm_pair_case(vm_batch_pairs: dict):
-    """``vm_pair_case(name)`` -> that process pair's data (:func:`vm_case` under its
-    other name)."""
-    return lambda name: _case_of(vm_batch_pairs, name)
 
 
 @pytest.fixture

@@ -36,7 +36,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from importlib.metadata import entry_points
 
-__all__ = ["ENV", "Child", "start", "spawn", "console_script", "run_preload"]
+__all__ = ["ENV", "Child", "start", "spawn", "console_script", "run_preload", "run_preloads"]
 
 #: the environment variable naming the server's socket
 ENV = "VMCAN_FORKSERVER"
@@ -88,18 +88,25 @@ def run_preload(name: str) -> None:
         getattr(loaded, function)()
 
 
+def run_preloads(names: Sequence[str]) -> list[str]:
+    """:func:`run_preload` of each of ``names``, in order; the ones that failed, with why
+    (a child that needs one imports it itself and reports it)."""
+    failed = []
+    for name in names:
+        try:
+            run_preload(name)
+        except Exception as exc:  # noqa: BLE001 - reported, not fatal
+            failed.append(f"{name} ({type(exc).__name__}: {exc})")
+    return failed
+
+
 def _serve(listener: socket.socket, preload: Sequence[str]) -> None:
     # the handlers a fresh interpreter starts with, restored in every child
     initial = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGPIPE,
                                                 signal.SIGCHLD, signal.SIGHUP)}
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # the batch's Ctrl-C is for the batch
     t0 = time.monotonic()
-    failed = []
-    for name in preload:
-        try:
-            run_preload(name)
-        except Exception as exc:  # noqa: BLE001 - a child importing it reports it itself
-            failed.append(f"{name} ({type(exc).__name__}: {exc})")
+    failed = run_preloads(preload)
     print(f"forkserver: {len(sys.modules)} modules imported in {time.monotonic() - t0:.1f} s"
           + (f"; not importable: {', '.join(failed)}" if failed else ""), flush=True)
     wake_r, wake_w = os.pipe()

@@ -15,14 +15,11 @@ pytestmark = pytest.mark.vm
 
 
 @pytest.fixture
-def cubemars_lockstep(vm_batch_cubemars) -> dict:
-    data = vm_batch_cubemars["cases"].get("lockstep_cubemars")
-    if data is None:
-        pytest.fail(f"case lockstep_cubemars did not run:\n{vm_batch_cubemars['output']}")
-    assert data["ok"], data.get("error")
-    ref = vm_batch_cubemars["reference_cubemars"]
+def cubemars_lockstep(vm_case, vm_batch) -> dict:
+    data = vm_case("lockstep_cubemars")
+    ref = vm_batch["reference_cubemars"]
     assert ref["rc"] == 0, ref["output"][-3000:]
-    return {"vcan": Path(data["data"]["log"]), "virtual": ref["trace"], "data": data["data"]}
+    return {"vcan": Path(data["log"]), "virtual": ref["trace"], "data": data}
 
 
 def test_cubemars_processes_ran_to_the_end(cubemars_lockstep) -> None:

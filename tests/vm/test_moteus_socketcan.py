@@ -18,9 +18,9 @@ pytestmark = pytest.mark.vm
 
 
 @pytest.fixture
-def moteus_lockstep(vm_pair_case, vm_batch_pairs) -> dict:
-    data = vm_pair_case("lockstep_moteus")
-    ref = vm_batch_pairs["reference_moteus"]
+def moteus_lockstep(vm_case, vm_batch) -> dict:
+    data = vm_case("lockstep_moteus")
+    ref = vm_batch["reference_moteus"]
     assert ref["rc"] == 0, ref["output"][-3000:]
     return {"vcan": Path(data["log"]), "virtual": ref["trace"], "data": data}
 

@@ -17,9 +17,9 @@ pytestmark = pytest.mark.vm
 
 
 @pytest.fixture
-def odrive_lockstep(vm_pair_case, vm_batch_pairs) -> dict:
-    data = vm_pair_case("lockstep_odrive")
-    ref = vm_batch_pairs["reference_odrive"]
+def odrive_lockstep(vm_case, vm_batch) -> dict:
+    data = vm_case("lockstep_odrive")
+    ref = vm_batch["reference_odrive"]
     assert ref["rc"] == 0, ref["output"][-3000:]
     return {"vcan": Path(data["log"]), "virtual": ref["trace"], "data": data}
 

@@ -170,8 +170,8 @@ REALTIME_UNDER_TCG = (
 
 
 @pytest.fixture
-def realtime(vm_pair_case) -> dict:
-    data = vm_pair_case("realtime_processes")
+def realtime(vm_case) -> dict:
+    data = vm_case("realtime_processes")
     assert data["emulator_rc"] == 0, data["emulator_output"]
     assert data["controller_rc"] == 0, data["controller_output"]
     return data
