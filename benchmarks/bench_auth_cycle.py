@@ -6,17 +6,27 @@ authentication: every frame admitted by the secure node, the stream authenticato
 checked), the estimator, the law, its send path (MACs, windows, authenticators). It is
 measured on the frames of a real run: a lock-step run of the demo scenario
 (``hil_demo.toml``, in-process on the virtual bus, :func:`hil_bench.hil.run.run_hil`)
-per variant records the frames each period delivered to the controller; then, per round
-and interleaved, a fresh controller core of each variant takes them again period by
-period (:class:`firmware_py.runtime.lockstep.LockstepServer.feed_all`, what the lock-step
-shell calls), timed with ``perf_counter`` around each period, with the collector's passes
-between periods, not in them (as the real-time loop runs them). The variants: without
-authentication (``plain``), with it on classic CAN (``classic``: in-frame ArmCmd, stream
-windows, cryptographic PDUs) and on CAN FD (``fd``: a MAC in every frame).
+per variant records the frames each period delivered to the controller; then, per round,
+a fresh controller core of each variant takes them again period by period
+(:class:`firmware_py.runtime.lockstep.LockstepServer.feed_all`, what the lock-step shell
+calls), the variants taking turns period by period so that a slow spell of a shared
+machine falls on all of them, timed with ``perf_counter`` around each period, with the
+collector's passes between periods, not in them (as the real-time loop runs them). The
+variants: without authentication on classic CAN (``plain``) and on CAN FD
+(``plain_fd``); with it on classic CAN (``classic``: in-frame ArmCmd, stream windows,
+cryptographic PDUs) and on CAN FD (``fd``: a MAC in every frame).
 
-Per variant, over the periods after the first 100 (start-up: the freshness files'
+Two shells take the frames: the lock-step shell's ``feed_all`` (the core alone: its
+receive path, estimator, law and send path) and the real-time loop's period with the
+bus's own work in it (:class:`BusShell`: each frame taken from python-can's virtual bus
+with ``recv`` and handed to ``core.handle``, the tick, each frame it returns sent with
+``send``; what :func:`firmware_py.runtime.loop.run_realtime` does per period). The
+second is the control cycle a robot runs; the first shows the core's share of it.
+
+Per shell and variant, over the periods after the first 100 (start-up: the freshness files'
 fsync), the median over the rounds of p50, p90, p99 and the mean, and each one's ratio to
-the plain cycle's; also the run's ``rms_e_tail`` (the outcome must not change).
+the cycle without authentication on the same bus (``against``); also the run's
+``rms_e_tail`` (the outcome must not change).
 
 Run: ``nice -n 5 python benchmarks/bench_auth_cycle.py [--rounds 5] [--seconds 4]``
 """
@@ -32,6 +42,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import can
 import numpy as np
 
 import can_protocol as cp
@@ -43,13 +54,18 @@ from hil_bench.hil.auth import throwaway_auth
 from hil_bench.hil.run import run_hil
 from hil_bench.hil.setup import default_scenario
 
-VARIANTS = ("plain", "classic", "fd")
+VARIANTS = ("plain", "classic", "plain_fd", "fd")
+#: the lock-step shell's period (the core alone) and the real-time loop's (with the bus)
+SHELLS = ("lockstep", "realtime")
+#: each variant's cycle is compared with the one without authentication on its own bus
+BASELINE = {"plain": "plain", "classic": "plain", "plain_fd": "plain_fd", "fd": "plain_fd"}
 SKIP = 100
 
 
 def _scenario(variant: str):
     sc = default_scenario()
-    return dataclasses.replace(sc, bus=cp.BusConfig(fd=True)) if variant == "fd" else sc
+    fd = variant in ("fd", "plain_fd")
+    return dataclasses.replace(sc, bus=cp.BusConfig(fd=True)) if fd else sc
 
 
 def record(variant: str, seconds: float, folder: Path) -> tuple[list, float, Path | None]:
@@ -61,7 +77,7 @@ def record(variant: str, seconds: float, folder: Path) -> tuple[list, float, Pat
         batches.append(list(msgs))
         return original(self, msgs)
 
-    auth = None if variant == "plain" else throwaway_auth(folder / variant)
+    auth = None if variant.startswith("plain") else throwaway_auth(folder / variant)
     LockstepServer.feed_all = recording
     try:
         res = run_hil(_scenario(variant), duration_s=seconds, auth=auth)
@@ -72,30 +88,88 @@ def record(variant: str, seconds: float, folder: Path) -> tuple[list, float, Pat
     return batches, tail, (Path(auth.key_file) if auth else None)
 
 
-def replay(variant: str, batches: list, key: Path | None) -> np.ndarray:
-    """Per period the time [us] a fresh core of ``variant`` takes for its frames."""
+def server_for(variant: str, key: Path | None) -> LockstepServer:
+    """A fresh lock-step server around a fresh controller core of ``variant``."""
     sc = _scenario(variant)
     node = None
     if key is not None:
         node = SecureNode(["Controller"], sc.bus or cp.BusConfig(), load_key_file(key),
                           tempfile.mkdtemp(prefix="bench-auth-"), create=True)
-    server = LockstepServer(ControllerCore(sc.controller, auth=node))
+    return LockstepServer(ControllerCore(sc.controller, auth=node))
+
+
+class BusShell:
+    """The real-time loop's period on python-can's virtual bus: the period's frames
+    received one by one (``bus.recv``), each handed to the core (``core.handle``), the
+    tick, its frames sent (``bus.send``), as :func:`firmware_py.runtime.loop.run_realtime`
+    does; a feeder puts the period's frames on the bus before the period (not timed)."""
+
+    def __init__(self, core: ControllerCore, channel: str) -> None:
+        self.core = core
+        self.feeder = can.Bus(interface="virtual", channel=channel)
+        self.bus = can.Bus(interface="virtual", channel=channel)
+
+    def load(self, batch: list) -> None:
+        for m in batch:
+            self.feeder.send(m)
+        while self.feeder.recv(0) is not None:     # what the last period sent
+            pass
+
+    def period(self, n: int, now: float) -> None:
+        recv, handle, send = self.bus.recv, self.core.handle, self.bus.send
+        for _ in range(n):
+            handle(recv(0), now)
+        for frame in self.core.tick(now):
+            send(frame)
+
+    def close(self) -> None:
+        self.feeder.shutdown()
+        self.bus.shutdown()
+
+
+def replay(recorded: dict[str, tuple[list, float, Path | None]],
+           shell: str = "lockstep") -> dict[str, np.ndarray]:
+    """Per variant and period the time [us] a fresh core takes for that period's frames:
+    its lock-step shell's ``feed_all`` (``shell="lockstep"``) or the real-time loop's
+    period with the bus's receive and send (``"realtime"``, :class:`BusShell`).
+
+    The variants take turns period by period (the order rotating), so that a slower
+    spell of a shared machine falls on all of them alike."""
+    names = list(recorded)
+    shells = {v: (BusShell(server_for(v, rec[2]).core, f"bench-auth-{v}")
+                  if shell == "realtime" else server_for(v, rec[2]))
+              for v, rec in recorded.items()}
+    n = min(len(rec[0]) for rec in recorded.values())
+    times = {v: np.empty(n) for v in names}
     clock = time.perf_counter
-    times = np.empty(len(batches))
     gc.collect()
     # as in the real-time loop ([runtime] collector = "frozen", can_protocol.collector):
     # no automatic collector pass inside a period; the young passes run in its slack
     gc.disable()
     try:
-        for i, batch in enumerate(batches):
-            t0 = clock()
-            server.feed_all(batch)
-            times[i] = clock() - t0
-            if gc.get_count()[0] > 2000:
-                gc.collect(0)
+        for i in range(n):
+            k = i % len(names)
+            for v in names[k:] + names[:k]:
+                batch = recorded[v][0][i]
+                if shell == "realtime":
+                    bus_shell = shells[v]
+                    bus_shell.load(batch)
+                    now = 0.002 * i
+                    t0 = clock()
+                    bus_shell.period(len(batch), now)
+                else:
+                    feed_all = shells[v].feed_all
+                    t0 = clock()
+                    feed_all(batch)
+                times[v][i] = clock() - t0
+                if gc.get_count()[0] > 2000:
+                    gc.collect(0)
     finally:
         gc.enable()
-    return times * 1e6
+        if shell == "realtime":
+            for bus_shell in shells.values():
+                bus_shell.close()
+    return {v: t * 1e6 for v, t in times.items()}
 
 
 def main() -> None:
@@ -105,23 +179,29 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         recorded = {v: record(v, args.seconds, Path(tmp)) for v in VARIANTS}
-        stats: dict[str, list[dict]] = {v: [] for v in VARIANTS}
+        stats = {(sh, v): [] for sh in SHELLS for v in VARIANTS}
         for _ in range(args.rounds):
-            for v in VARIANTS:
-                t = replay(v, recorded[v][0], recorded[v][2])[SKIP:]
-                stats[v].append({"p50": np.percentile(t, 50), "p90": np.percentile(t, 90),
-                                 "p99": np.percentile(t, 99), "mean": float(t.mean())})
+            for sh in SHELLS:
+                for v, t in replay(recorded, sh).items():
+                    t = t[SKIP:]
+                    stats[sh, v].append({"p50": np.percentile(t, 50),
+                                         "p90": np.percentile(t, 90),
+                                         "p99": np.percentile(t, 99),
+                                         "mean": float(t.mean())})
     keys = ("p50", "p90", "p99", "mean")
-    plain = {k: statistics.median(r[k] for r in stats["plain"]) for k in keys}
-    for v in VARIANTS:
-        med = {k: statistics.median(r[k] for r in stats[v]) for k in keys}
-        per_round = [round(r["mean"] / p["mean"], 3)
-                     for r, p in zip(stats[v], stats["plain"], strict=True)]
-        print(json.dumps({
-            "variant": v, "rounds": args.rounds, "periods": len(recorded[v][0]) - SKIP,
-            **{f"cycle_{k}_us": round(med[k], 2) for k in keys},
-            **{f"ratio_{k}": round(med[k] / plain[k], 3) for k in keys},
-            "ratio_mean_per_round": per_round, "rms_e_tail": recorded[v][1]}))
+    for sh in SHELLS:
+        for v in VARIANTS:
+            base = BASELINE[v]
+            ref = {k: statistics.median(r[k] for r in stats[sh, base]) for k in keys}
+            med = {k: statistics.median(r[k] for r in stats[sh, v]) for k in keys}
+            per_round = [round(r["mean"] / p["mean"], 3)
+                         for r, p in zip(stats[sh, v], stats[sh, base], strict=True)]
+            print(json.dumps({
+                "shell": sh, "variant": v, "against": base, "rounds": args.rounds,
+                "periods": len(recorded[v][0]) - SKIP,
+                **{f"cycle_{k}_us": round(med[k], 2) for k in keys},
+                **{f"ratio_{k}": round(med[k] / ref[k], 3) for k in keys},
+                "ratio_mean_per_round": per_round, "rms_e_tail": recorded[v][1]}))
 
 
 if __name__ == "__main__":

@@ -23,11 +23,13 @@ functions (no loops over signals, no dicts per call), compiled once at import:
   scattered into the same unsigned items, the CRC from them by the same table lookups,
   one ``struct`` pack.
 
-Two variants serve the hot paths: ``message(counters, fid, node, timestamp, fd, *values)``,
+Three variants serve the hot paths: ``message(counters, fid, node, timestamp, fd, *values)``,
 the checked encode of the stream's next counter returning the ``can.Message`` itself, and
 ``stream_decoder(node, st, acc, fd)``, one stream's decoder of a whole ``can.Message``
 (frame format, DLC, checks, alive counter) that returns None (and changes nothing) for any
-frame the full path would reject.
+frame the full path would reject; ``secured_decoder(node, st, acc, fd, size)`` is that
+decoder for an authenticated frame of ``size`` bytes, reading the payload where it lies in
+front of the frame's freshness value and MAC (:mod:`can_protocol.secoc.admission`).
 
 The generated source is kept on the codec (``Codec.decode_source``, ``encode_source``,
 ``message_source``, ``stream_source``) for review. The expressions it is written from and
@@ -86,6 +88,8 @@ class Codec(NamedTuple):
     message_source: str = ""
     stream_decoder: Callable[..., Callable[[Any], Any]] = None  # type: ignore[assignment]
     stream_source: str = ""
+    secured_decoder: Callable[..., Callable[[Any], Any]] = None  # type: ignore[assignment]
+    secured_source: str = ""
 
 
 def _reject(reason: RejectReason, function: Function) -> Callable[..., FrameRejected]:
@@ -114,7 +118,7 @@ def _clip_raw(value: Any, sig: SignalLayout) -> int:
 
 
 def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
-                   stream: bool = False) -> str:
+                   stream: bool = False, in_place: bool = False) -> str:
     """``tables[i]``: the index expression of signal i's value table, if it has one, and
     whether the table rejects any raw pattern (holds None).
 
@@ -125,11 +129,27 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
     acceptance table and the stream's last counter, set when the frame is accepted, and
     ``st[5]`` the stream's count of accepted frames); any frame that fails a check gives
     None and changes nothing (the receiver's full path then finds and counts the
-    rejection)."""
+    rejection).
+
+    ``in_place=True`` (with ``stream``): the source of ``secured_decoder(node, st, acc,
+    fd, size)``, the same decoder for a frame of ``size`` data bytes whose leading DLC
+    bytes are the payload (a secured frame: the payload, then its FV and MAC), read where
+    they are (``struct.unpack_from``); the trailer is the caller's (it checked the MAC)."""
     n = layout.dlc
     fmt, items = payload_items(layout)
     names = ", ".join(["c"] + [item.var for item in items])
-    if stream:
+    unpack = "_unpack"
+    if stream and in_place:
+        pad = "    "
+        unpack = "_unpack_from"
+        lines = ["def secured_decoder(node, st, acc, fd, size):", *_HEAD,
+                 "    def decode(msg):",
+                 "        data = msg.data",
+                 "        if (msg.dlc != size or len(data) != size or msg.is_extended_id",
+                 "                or msg.is_remote_frame or msg.is_error_frame",
+                 "                or (msg.is_fd and not fd)):",
+                 "            return None"]
+    elif stream:
         pad = "    "
         lines = ["def stream_decoder(node, st, acc, fd):", *_HEAD,
                  "    def decode(msg):",
@@ -146,7 +166,7 @@ def _decode_source(layout: MessageLayout, tables: dict[int, tuple[str, bool]],
 
     lines += [
         f"{pad}    try:",
-        f"{pad}        {names} = _unpack(data)",
+        f"{pad}        {names} = {unpack}(data)",
         f"{pad}    except (_StructError, TypeError):",
         fail(f"_DLC(node, f'{{data!r}} is not {n} bytes') from None"),
         *([] if stream else _HEAD),
@@ -328,6 +348,7 @@ def build_codec(layout: MessageLayout) -> Codec:
             index = byte.var if byte is not None else gather_expr(items, sig.start, sig.length)
             tables[i] = (index, None in table)
     namespace["_unpack"] = struct.Struct(fmt).unpack
+    namespace["_unpack_from"] = struct.Struct(fmt).unpack_from
     namespace["_pack"] = struct.Struct(fmt).pack
     namespace["_StructError"] = struct.error
     for item in items[1:]:
@@ -346,7 +367,9 @@ def build_codec(layout: MessageLayout) -> Codec:
     exec(compile(enc_src, f"<can_protocol encode {function.name}>", "exec"), namespace)
     exec(compile(msg_src, f"<can_protocol message {function.name}>", "exec"), namespace)
     exec(compile(stream_src, f"<can_protocol stream {function.name}>", "exec"), namespace)
+    secured_src = _decode_source(layout, tables, stream=True, in_place=True)
+    exec(compile(secured_src, f"<can_protocol secured {function.name}>", "exec"), namespace)
     assert data_id(function, 0) == (int(function) & 0x0F) << 4  # crc_head_table's data ID
     return Codec(function, layout.dlc, namespace["decode"], namespace["encode"], dec_src,
                  enc_src, namespace["message"], msg_src, namespace["stream_decoder"],
-                 stream_src)
+                 stream_src, namespace["secured_decoder"], secured_src)

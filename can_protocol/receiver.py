@@ -106,6 +106,15 @@ class Receiver:
         return {fid: (self._fast[fid], handler_for(FRAME_TYPES[stream[_FUNCTION]]))
                 for fid, stream in self._streams.items()}
 
+    def secured_route_decoder(self, fid: int, size: int) -> Callable[[can.Message], Any]:
+        """The accepting decoder of stream ``fid`` (as in :meth:`routes`) for its secured
+        frames of ``size`` data bytes, the payload in front of the authentication trailer
+        (read in place; the trailer is the caller's). Same stream state as :meth:`routes`'
+        decoder: a frame accepted by either advances the counter for both."""
+        stream = self._streams[fid]
+        return CODECS[stream[_FUNCTION]].secured_decoder(stream[_NODE], stream, self._accept,
+                                                         self._fd, size)
+
     @property
     def rejections(self) -> dict[RejectReason, int]:
         """Rejected frames per reason since construction (a copy)."""

@@ -13,6 +13,10 @@ Ids of a framing outside the contract (a drive family's own frames) can be route
 raw handler before the receiver sees them: ``raw_ids`` with ``raw_extended`` (a frame
 with the same number but the other id length is not theirs).
 
+On an authenticated bus a ``gate`` (the secure node) puts its admission into the routes
+(:mod:`can_protocol.secoc.routes`: verify and decode in the one call) and its general
+path in front of the receiver's.
+
 >>> import can_protocol as cp
 >>> bus = cp.BusConfig()
 >>> seen, rejected = [], []
@@ -32,7 +36,7 @@ with the same number but the other id length is not theirs).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -40,12 +44,26 @@ from can_protocol.dispatch import Dispatcher, Handler
 from can_protocol.errors import FrameRejected
 from can_protocol.receiver import Receiver
 
-__all__ = ["RawHandler", "RejectHandler", "Router"]
+__all__ = ["Gate", "RawHandler", "RejectHandler", "Router"]
 
 #: ``on_reject(exc, now)``: an integrity rejection found by the receiver's general path.
 RejectHandler = Callable[[FrameRejected, float], None]
 #: ``raw(msg, now)``: a frame of ``raw_ids``, not decoded by the receiver.
 RawHandler = Callable[[can.Message, float], None]
+
+
+class Gate(Protocol):
+    """What a router's gate does (an authenticated bus's secure node,
+    :class:`can_protocol.secoc.node.SecureNode`): its admission folded into the routes,
+    and its general path in front of the receiver's."""
+
+    def secure_routes(self, routes: dict[int, Any], receiver: Receiver) -> dict[int, Any]:
+        """``routes`` with the gate's admission in them (a route's None: general path)."""
+        ...
+
+    def admit_checked(self, msg: can.Message) -> can.Message | None:
+        """The frame the receiver should take for ``msg`` (None: refused or held)."""
+        ...
 
 
 class Router:
@@ -65,18 +83,23 @@ class Router:
     """
 
     __slots__ = ("routes", "_dispatch", "_decode", "_on_reject", "_raw_ids", "_raw_ext",
-                 "_raw", "handle")
+                 "_raw", "_admit", "handle")
 
     def __init__(self, receiver: Receiver, handlers: Mapping[type, Handler],
                  on_reject: RejectHandler, *, raw_ids: Iterable[int] = (),
-                 raw_extended: bool = False, raw: RawHandler | None = None) -> None:
+                 raw_extended: bool = False, raw: RawHandler | None = None,
+                 gate: Gate | None = None) -> None:
         dispatcher = Dispatcher(handlers)
         self._dispatch = dispatcher.route
         self._decode = receiver.decode
         self._on_reject = on_reject
+        routes = receiver.routes(dispatcher.handler_for)
+        self._admit: Callable[[can.Message], can.Message | None] | None = None
+        if gate is not None:
+            routes = gate.secure_routes(routes, receiver)
+            self._admit = gate.admit_checked
         #: per id of the contract: (accepting decoder, handler or None), see the module
-        self.routes: dict[int, tuple[Callable[[can.Message], Any], Handler | None]] = \
-            receiver.routes(dispatcher.handler_for)
+        self.routes: dict[int, tuple[Callable[[can.Message], Any], Handler | None]] = routes
         self._raw_ids = frozenset(raw_ids)
         self._raw_ext = bool(raw_extended)
         if self._raw_ids and raw is None:
@@ -124,7 +147,13 @@ class Router:
         self._handle_contract(msg, now)
 
     def _checked(self, msg: can.Message, now: float) -> None:
-        # the receiver's general path: the value, or the rejection found and counted
+        # the gate's and then the receiver's general path: the value, or the refusal or
+        # the rejection found and counted
+        admit = self._admit
+        if admit is not None:
+            msg = admit(msg)
+            if msg is None:
+                return
         try:
             value = self._decode(msg)
         except FrameRejected as exc:

@@ -12,12 +12,14 @@ reports the outcome.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 import can
 
 from can_protocol.secoc.freshness import COUNTER_BITS
 from can_protocol.secoc.node_parts import AuthEvent, Remote, make_message
 from can_protocol.secoc.pdu import RxStream
+from can_protocol.secoc.routes import secure_routes
 from can_protocol.secoc.status import AuthStatus
 
 __all__ = ["Admission"]
@@ -65,8 +67,7 @@ class Admission:
 
     def _window_handler(self, remote: Remote, spec):
         inner = remote.window._window
-        covered_stream = inner.data[spec.data_id]
-        extend, lengths = covered_stream.payloads.extend, covered_stream.lengths
+        add = inner.data[spec.data_id].chunks.append
         freshness = remote.window.freshness
         bound = remote.window.max_frames
         name = remote.name
@@ -75,9 +76,7 @@ class Admission:
         def covered(msg: can.Message) -> can.Message | None:
             if inner.frames >= bound or freshness.latest is None or msg.is_extended_id:
                 return slow(msg)
-            data = msg.data
-            extend(data)
-            lengths.append(len(data))
+            add(bytes(msg.data))
             inner.frames += 1
             self.last_status = _PENDING
             self.last_sender = name
@@ -160,6 +159,16 @@ class Admission:
             if plain is not None:
                 append(plain)
         return out
+
+    def secure_routes(self, routes: dict[int, Any], receiver: Any) -> dict[int, Any]:
+        """A router's ``routes`` with this node's admission folded in
+        (:func:`can_protocol.secoc.routes.secure_routes`; the router's gate)."""
+        return secure_routes(self, routes, receiver)
+
+    def admit_checked(self, msg: can.Message) -> can.Message | None:
+        """:meth:`admit`'s general path (every outcome found, counted and reported): the
+        router's gate for the frames its routes did not take."""
+        return self._admit(msg)
 
     def _admit(self, msg: can.Message) -> can.Message | None:
         entry = self._rx.get(msg.arbitration_id)

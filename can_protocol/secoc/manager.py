@@ -49,6 +49,9 @@ class FreshnessManager:
         self._tx: list[TxStream | WindowSender] = []
         self._rx: dict[int, list[RxStream | WindowReceiver]] = {}
         self._rx_key: dict[int, int] = {}
+        #: per other node the MAC engine of the key its current trip uses (set by its
+        #: accepted sync; read per frame by the receive path)
+        self.rx_engines: dict[int, MacEngine] = {}
         #: the trip begun by this process (0: none yet; the persisted one is never reused)
         self.current_trip = 0
 
@@ -74,6 +77,11 @@ class FreshnessManager:
         self.state.accepted[node] = result.trip
         save_state(self.state_path, self.state)
         self._rx_key[node] = result.key_id
+        engine = self.engines.get(result.key_id)
+        if engine is None:
+            self.rx_engines.pop(node, None)
+        else:
+            self.rx_engines[node] = engine
         for stream in self._rx.get(node, ()):
             _start(stream, result.trip)
         return result
@@ -81,8 +89,7 @@ class FreshnessManager:
     def engine_for(self, node: int) -> MacEngine | None:
         """The MAC engine of the key node ``node``'s current trip uses (None before its
         first accepted sync)."""
-        key_id = self._rx_key.get(node)
-        return None if key_id is None else self.engines.get(key_id)
+        return self.rx_engines.get(node)
 
     def add_tx(self, stream: TxStream | WindowSender) -> TxStream | WindowSender:
         """Register a stream this node sends (it follows this node's trips; before the

@@ -228,8 +228,13 @@ class SecureNode(Admission):
         return out
 
     # -- sending ------------------------------------------------------------------------
-    def protect(self, frames: Iterable[can.Message]) -> list[can.Message]:
-        """The frames to put on the bus for ``frames`` (in order), secured."""
+    def protect(self, frames: Iterable[can.Message], *,
+                in_place: bool = False) -> list[can.Message]:
+        """The frames to put on the bus for ``frames`` (in order), secured.
+
+        ``in_place``: an in-frame frame gets its secured data in the frame itself rather
+        than in a new one (for a sender whose frames were just made for this and are held
+        by nobody else: the controller's own)."""
         out: list[can.Message] = []
         if self._answer:
             out += self._answer_request(0.0)
@@ -243,9 +248,7 @@ class SecureNode(Admission):
                 continue
             scheme, stream, data_id, pdu_id = entry
             if scheme is _WINDOW:            # (the window, this message's stream in it)
-                data = msg.data
-                data_id.payloads += data
-                data_id.lengths.append(len(data))
+                data_id.chunks.append(bytes(msg.data))  # as sent, whatever the frame
                 stream.frames += 1
                 out.append(msg)
                 continue
@@ -259,7 +262,13 @@ class SecureNode(Admission):
                     data = payload + _LOW[fv & 0xFF] + tag[:data_id] + pdu_id
                 else:
                     data = stream.secure(engine, payload)
-                out.append(make_message(msg.arbitration_id, data, fd, msg.timestamp))
+                if in_place:
+                    msg.data = bytearray(data)
+                    msg.dlc = len(data)
+                    msg.is_fd = msg.bitrate_switch = fd
+                    out.append(msg)
+                else:
+                    out.append(make_message(msg.arbitration_id, data, fd, msg.timestamp))
             else:  # SEPARATE: the frame, then its cryptographic PDU
                 out.append(msg)
                 link = bytes((msg.arbitration_id >> 6,))

@@ -42,18 +42,16 @@ class WindowResult(NamedTuple):
 
 
 class _Stream:
-    """One covered stream's frames in the open window: their payloads end to end and
-    their lengths (what the MAC takes, built as the frames arrive)."""
+    """One covered stream's frames in the open window: their payloads in arrival order
+    (what the MAC takes is built from them at the authenticator: one append per frame)."""
 
-    __slots__ = ("lengths", "payloads")
+    __slots__ = ("chunks",)
 
     def __init__(self) -> None:
-        self.payloads = bytearray()
-        self.lengths = bytearray()
+        self.chunks: list[bytes | bytearray] = []
 
-    def add(self, payload: bytes) -> None:
-        self.payloads += payload
-        self.lengths.append(len(payload))
+    def add(self, payload: bytes | bytearray) -> None:
+        self.chunks.append(payload)
 
 
 class _Window:
@@ -74,17 +72,16 @@ class _Window:
         parts = [self._head]
         extend = parts.extend
         for sid, stream in self._lists:
-            lengths = stream.lengths
-            n = len(lengths)
-            extend((sid, _COUNTS[n] if n < 256 else n.to_bytes(2, "big"), lengths,
-                    stream.payloads))
+            chunks = stream.chunks
+            n = len(chunks)
+            extend((sid, _COUNTS[n] if n < 256 else n.to_bytes(2, "big"),
+                    bytes(map(len, chunks)), *chunks))
         parts.append(fv.to_bytes(8, "big"))
         return b"".join(parts)
 
     def clear(self) -> None:
         for _, stream in self._lists:
-            stream.payloads.clear()
-            stream.lengths.clear()
+            stream.chunks.clear()
         self.frames = 0
 
 

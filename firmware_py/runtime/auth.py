@@ -85,20 +85,18 @@ class ControllerAuth:
         self.node = node
         self._rejected = rejected
         self._fault = fault
-        self._admit = node.admit
         self._restart = True           # the first frames out start this node's trip
         self._last_log = -1e9
         self.dropped_before_sync = 0
 
     def receive(self, handle: Callable[[can.Message, float], None]
                 ) -> Callable[[can.Message, float], None]:
-        """``handle`` behind the node's admission."""
-        admit, node = self._admit, self.node
+        """``handle`` (a router whose gate is the node: the admission is in its routes),
+        then what the node reported acted on."""
+        node = self.node
 
         def secured(msg: can.Message, now: float) -> None:
-            plain = admit(msg)
-            if plain is not None:
-                handle(plain, now)
+            handle(msg, now)
             if node.events:
                 self.act(now)
 
@@ -106,11 +104,12 @@ class ControllerAuth:
 
     def receive_all(self, handle_all: Callable[[list[can.Message], float], None]
                     ) -> Callable[[list[can.Message], float], None]:
-        """``handle_all`` behind the node's admission."""
-        admit_all, node = self.node.admit_all, self.node
+        """``handle_all`` (as :meth:`receive`'s ``handle``) for a batch, then what the node
+        reported acted on."""
+        node = self.node
 
         def secured(msgs: list[can.Message], now: float) -> None:
-            handle_all(admit_all(msgs), now)
+            handle_all(msgs, now)
             if node.events:
                 self.act(now)
 
@@ -144,7 +143,8 @@ class ControllerAuth:
         node = self.node
         out = node.start(now) if self._restart else []
         self._restart = False
-        out += node.protect(frames)
+        # the core's frames were made for this send and are held by nobody else
+        out += node.protect(frames, in_place=True)
         if period_end:
             out += node.end_period(now)
         return out

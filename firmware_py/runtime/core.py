@@ -115,7 +115,9 @@ class ControllerCore:
         intake = self.intake
         self.joint_sample = intake.joint_sample
         self.drives = make_drives(config, self)
-        intake.connect(self.drives)
+        # the secure node's admission goes into the intake's routes (verify and decode in
+        # one call per frame); what it reports is acted on after each frame or batch
+        intake.connect(self.drives, gate=auth)
         self.handle = intake.handle
         self.handle_all = intake.handle_all
         self.step_of = intake.step_of
@@ -195,11 +197,10 @@ class ControllerCore:
         # CAN FD: the step frame carries its trailer; its time is read before it is
         # verified (the bench's sync may be among the frames the step delivers), and the
         # step is served only once the intake took it (LockstepServer)
-        if len(msg.data) <= 8:
+        data = msg.data
+        if len(data) <= 8:
             return None
-        plain = can.Message(arbitration_id=msg.arbitration_id, data=msg.data[:8],
-                            is_extended_id=msg.is_extended_id, is_fd=True)
-        return self.intake.step_of(plain)
+        return self.intake.step_of(msg, data[:8])
 
     @property
     def step_frame_id(self) -> int:

@@ -132,14 +132,16 @@ class FrameIntake:
         self._rx = rx
         self._table = table
 
-    def connect(self, drives: Any) -> None:
+    def connect(self, drives: Any, gate: Any = None) -> None:
         """Route to the drive family too: its contract handlers (the contract's motor
-        frames are consumed only by a family that speaks them) and its own ids first."""
+        frames are consumed only by a family that speaks them) and its own ids first.
+        ``gate``: the secure node of an authenticated bus, its admission in the routes."""
         table = dict(self._table)
         table.update(drives.contract_handlers())
         #: the routed receive (can_protocol.routing)
         self.router = cp.Router(self._rx, table, self._rejected, raw_ids=drives.raw_ids,
-                                raw_extended=drives.raw_extended, raw=drives.handle_raw)
+                                raw_extended=drives.raw_extended, raw=drives.handle_raw,
+                                gate=gate)
         self.handle = self.router.handle
         self.handle_all = self.router.handle_all
 
@@ -149,16 +151,18 @@ class FrameIntake:
         """Identifier of the bench's lock-step frame (the only id :meth:`step_of` accepts)."""
         return self._step_id
 
-    def step_of(self, msg: can.Message) -> tuple[int, float] | None:
+    def step_of(self, msg: can.Message, payload: bytes | bytearray | None = None
+                ) -> tuple[int, float] | None:
         """(step index, virtual time [s]) if ``msg`` is a valid lock-step frame, else None.
 
         Stateless (no counter check): the shell uses it to learn a step's time before
-        handing the step's frames to :attr:`handle`.
+        handing the step's frames to :attr:`handle`. ``payload``: the contract's payload
+        when it is not the frame's whole data (a secured CAN FD frame's leading bytes).
         """
         if msg.arbitration_id != self._step_id or msg.is_extended_id:
             return None
         try:
-            step = _decode_step(self._bench, msg.data)
+            step = _decode_step(self._bench, msg.data if payload is None else payload)
         except cp.FrameRejected:
             return None
         return step.step_index, step.virtual_time_us * 1e-6
