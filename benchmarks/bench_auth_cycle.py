@@ -4,28 +4,34 @@ it, in one run (JSON lines).
 The cycle is what the controller does per period: its receive path (with
 authentication: every frame admitted by the secure node, the stream authenticators
 checked), the estimator, the law, its send path (MACs, windows, authenticators). It is
-measured on the frames of a real run: a lock-step run of the demo scenario
-(``hil_demo.toml``, in-process on the virtual bus, :func:`hil_bench.hil.run.run_hil`)
-per variant records the frames each period delivered to the controller; then, per round,
-a fresh controller core of each variant takes them again period by period
-(:class:`firmware_py.runtime.lockstep.LockstepServer.feed_all`, what the lock-step shell
-calls), the variants taking turns period by period so that a slow spell of a shared
-machine falls on all of them, timed with ``perf_counter`` around each period, with the
-collector's passes between periods, not in them (as the real-time loop runs them). The
-variants: without authentication on classic CAN (``plain``) and on CAN FD
-(``plain_fd``); with it on classic CAN (``classic``: in-frame ArmCmd, stream windows,
-cryptographic PDUs) and on CAN FD (``fd``: a MAC in every frame).
+measured on the frames of real runs of the demo scenario (``hil_demo.toml``, in-process
+on the virtual bus, :func:`hil_bench.hil.run.run_hil`), one per variant and shell, which
+record the frames each period delivered to the controller; then, per round, a fresh
+controller core of each variant takes them again period by period, the variants taking
+turns period by period so that a slow spell of a shared machine falls on all of them,
+timed with ``perf_counter`` around each period, with the collector's passes between
+periods, not in them (as the real-time loop runs them). The variants: without
+authentication on classic CAN (``plain``) and on CAN FD (``plain_fd``); with it on
+classic CAN (``classic``: in-frame ArmCmd, stream windows, cryptographic PDUs) and on CAN
+FD (``fd``: a MAC in every frame).
 
-Two shells take the frames: the lock-step shell's ``feed_all`` (the core alone: its
-receive path, estimator, law and send path) and the real-time loop's period with the
-bus's own work in it (:class:`BusShell`: each frame taken from python-can's virtual bus
-with ``recv`` and handed to ``core.handle``, the tick, each frame it returns sent with
-``send``; what :func:`firmware_py.runtime.loop.run_realtime` does per period). The
-second is the control cycle a robot runs; the first shows the core's share of it.
+Two shells take the frames:
+
+* ``lockstep``: a lock-step run's frames (each step's, ``LockstepServer.feed_all``'s
+  input, the bench's Step frame among them) into the lock-step shell's ``feed_all``: the
+  core alone (its receive path, estimator, law and send path, the StepDone answer);
+* ``realtime``: a real-time run's frames (what the controller's loop received between two
+  ticks: the robot's streams, no Step frames) into the real-time loop's period with the
+  bus's own work in it (:class:`BusShell`: each frame taken from python-can's virtual bus
+  with ``recv`` and handed to ``core.handle``, the tick, each frame it returns sent with
+  ``send``; what :func:`firmware_py.runtime.loop.run_realtime` does per period, without
+  its waiting and its statistics). This is the control cycle a robot runs; the first
+  shows the core's share of it.
 
 Per shell and variant, over the periods after the first 100 (start-up: the freshness files'
 fsync), the median over the rounds of p50, p90, p99 and the mean, and each one's ratio to
-the cycle without authentication on the same bus (``against``); also the run's
+the cycle without authentication on the same bus (``against``); also the frames per
+period, each core's state at the end (``running``: the law ran) and the recorded run's
 ``rms_e_tail`` (the outcome must not change).
 
 Run: ``nice -n 5 python benchmarks/bench_auth_cycle.py [--rounds 5] [--seconds 4]``
@@ -34,6 +40,7 @@ Run: ``nice -n 5 python benchmarks/bench_auth_cycle.py [--rounds 5] [--seconds 4
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import gc
 import json
@@ -46,6 +53,7 @@ import can
 import numpy as np
 
 import can_protocol as cp
+import firmware_py.runtime.loop as loop_module
 from can_protocol.secoc import load_key_file
 from can_protocol.secoc.node import SecureNode
 from firmware_py.runtime.core import ControllerCore
@@ -68,21 +76,47 @@ def _scenario(variant: str):
     return dataclasses.replace(sc, bus=cp.BusConfig(fd=True)) if fd else sc
 
 
-def record(variant: str, seconds: float, folder: Path) -> tuple[list, float, Path | None]:
-    """The periods' input frames of one run, its rms_e_tail, its key file."""
+def record(variant: str, seconds: float, folder: Path, realtime: bool = False
+           ) -> tuple[list, float, Path | None]:
+    """The periods' input frames of one run, its rms_e_tail, its key file.
+
+    Lock-step: the frames each step delivered (``LockstepServer.feed_all``). Real time
+    (``realtime``): the frames the controller's loop received between two ticks
+    (:func:`firmware_py.runtime.loop.run_realtime`'s ``receive_until``), so the
+    real-time shell takes a real-time run's frames, without the lock-step protocol's
+    Step frames (and the StepDone answers)."""
     batches: list[list] = []
-    original = LockstepServer.feed_all
-
-    def recording(self, msgs):
-        batches.append(list(msgs))
-        return original(self, msgs)
-
     auth = None if variant.startswith("plain") else throwaway_auth(folder / variant)
-    LockstepServer.feed_all = recording
-    try:
-        res = run_hil(_scenario(variant), duration_s=seconds, auth=auth)
-    finally:
-        LockstepServer.feed_all = original
+    if realtime:
+        original_wait = loop_module.receive_until
+
+        def waiting(bus, deadline, now, handle, **kw):
+            batch: list = []
+            batches.append(batch)
+
+            def take(msg, t):
+                batch.append(copy.copy(msg))
+                handle(msg, t)
+
+            return original_wait(bus, deadline, now, take, **kw)
+
+        loop_module.receive_until = waiting
+        try:
+            res = run_hil(_scenario(variant), duration_s=seconds, auth=auth, realtime=True)
+        finally:
+            loop_module.receive_until = original_wait
+    else:
+        original = LockstepServer.feed_all
+
+        def recording(self, msgs):
+            batches.append(list(msgs))
+            return original(self, msgs)
+
+        LockstepServer.feed_all = recording
+        try:
+            res = run_hil(_scenario(variant), duration_s=seconds, auth=auth)
+        finally:
+            LockstepServer.feed_all = original
     e = res.pos_err
     tail = float(np.sqrt(np.mean(e[3 * len(e) // 4:] ** 2))) if e.size else float("nan")
     return batches, tail, (Path(auth.key_file) if auth else None)
@@ -128,10 +162,11 @@ class BusShell:
 
 
 def replay(recorded: dict[str, tuple[list, float, Path | None]],
-           shell: str = "lockstep") -> dict[str, np.ndarray]:
+           shell: str = "lockstep") -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """Per variant and period the time [us] a fresh core takes for that period's frames:
     its lock-step shell's ``feed_all`` (``shell="lockstep"``) or the real-time loop's
-    period with the bus's receive and send (``"realtime"``, :class:`BusShell`).
+    period with the bus's receive and send (``"realtime"``, :class:`BusShell`); and each
+    core's state at the end (the runs must have run the law: ``running``).
 
     The variants take turns period by period (the order rotating), so that a slower
     spell of a shared machine falls on all of them alike."""
@@ -169,7 +204,8 @@ def replay(recorded: dict[str, tuple[list, float, Path | None]],
         if shell == "realtime":
             for bus_shell in shells.values():
                 bus_shell.close()
-    return {v: t * 1e6 for v, t in times.items()}
+    cores = {v: sh.core for v, sh in shells.items()}
+    return {v: t * 1e6 for v, t in times.items()}, {v: c.state for v, c in cores.items()}
 
 
 def main() -> None:
@@ -178,16 +214,21 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=4.0)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        recorded = {v: record(v, args.seconds, Path(tmp)) for v in VARIANTS}
+        # each shell takes the frames of a run of its own kind
+        recorded = {sh: {v: record(v, args.seconds, Path(tmp) / sh, sh == "realtime")
+                         for v in VARIANTS} for sh in SHELLS}
         stats = {(sh, v): [] for sh in SHELLS for v in VARIANTS}
+        states = {(sh, v): set() for sh in SHELLS for v in VARIANTS}
         for _ in range(args.rounds):
             for sh in SHELLS:
-                for v, t in replay(recorded, sh).items():
+                times, ends = replay(recorded[sh], sh)
+                for v, t in times.items():
                     t = t[SKIP:]
                     stats[sh, v].append({"p50": np.percentile(t, 50),
                                          "p90": np.percentile(t, 90),
                                          "p99": np.percentile(t, 99),
                                          "mean": float(t.mean())})
+                    states[sh, v].add(ends[v])
     keys = ("p50", "p90", "p99", "mean")
     for sh in SHELLS:
         for v in VARIANTS:
@@ -196,12 +237,15 @@ def main() -> None:
             med = {k: statistics.median(r[k] for r in stats[sh, v]) for k in keys}
             per_round = [round(r["mean"] / p["mean"], 3)
                          for r, p in zip(stats[sh, v], stats[sh, base], strict=True)]
+            batches = recorded[sh][v][0][SKIP:]
             print(json.dumps({
                 "shell": sh, "variant": v, "against": base, "rounds": args.rounds,
-                "periods": len(recorded[v][0]) - SKIP,
+                "periods": len(batches),
+                "frames_per_period": round(sum(map(len, batches)) / max(len(batches), 1), 2),
                 **{f"cycle_{k}_us": round(med[k], 2) for k in keys},
                 **{f"ratio_{k}": round(med[k] / ref[k], 3) for k in keys},
-                "ratio_mean_per_round": per_round, "rms_e_tail": recorded[v][1]}))
+                "ratio_mean_per_round": per_round, "final_states": sorted(states[sh, v]),
+                "rms_e_tail": recorded[sh][v][1]}))
 
 
 if __name__ == "__main__":

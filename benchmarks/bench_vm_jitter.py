@@ -108,8 +108,10 @@ def _inner(rates: list[float], seconds: float, backend: str,
     return out
 
 
+# the loop's log line (firmware_py.runtime.loop); fields between these may come and go
 _JITTER_LOG = re.compile(r"loop: jitter p50/p99/max (\d+)/(\d+)/(\d+) us, compute "
-                         r"p50/p99/max (\d+)/(\d+)/(\d+) us, overruns (\d+), state (\w+)")
+                         r"p50/p99/max (\d+)/(\d+)/(\d+) us, [^\n]*?overruns (\d+), "
+                         r"[^\n]*?state (\w+)")
 
 
 def _controller_inner(rates: list[float], seconds: float, backend: str) -> list[dict]:

@@ -16,7 +16,9 @@ and counted (``LoopStats.pauses``, ``pause_max_us``).
 
 With a :class:`can_protocol.collector.RealtimeCollector` the garbage collector's
 passes run in the period's slack, after the frames are sent, and only young ones while
-torque is applied; their count and longest pause reach the statistics too.
+torque is applied; their count and longest pause reach the statistics too, as does
+the loop's own CPU time per period (``time.thread_time``: what the control cycle costs
+this computer, the receive included, whatever else runs beside it).
 """
 
 from __future__ import annotations
@@ -99,6 +101,7 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
     next_log = log_period_s
     report_every = max(1, int(round(0.1 / period_s)))
     summary = LoopStats()
+    cpu_prev = time.thread_time()
     while True:
         if stop is not None and stop.is_set():
             break
@@ -133,7 +136,9 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
                             "%d pauses so far, state %s)", 1e3 * (start - prev_start), start,
                             1e3 * period_s, stats.pauses, core.state)
         prev_start = start
-        stats.add(jitter, end - start)
+        cpu = time.thread_time()
+        stats.add(jitter, end - start, cpu - cpu_prev)
+        cpu_prev = cpu
         k += 1
         deadline = k * period_s
         overran = end > deadline
@@ -152,12 +157,13 @@ def run_realtime(core: Any, bus: can.BusABC, period_s: float, *,
         if end >= next_log:
             next_log += log_period_s
             log.info("loop: jitter p50/p99/max %.0f/%.0f/%.0f us, compute p50/p99/max "
-                     "%.0f/%.0f/%.0f us, overruns %d, pauses %d (max %.1f ms), collector "
-                     "passes while running %d (max %.0f us), state %s", summary.jitter_p50_us,
-                     summary.jitter_p99_us, summary.jitter_max_us, summary.compute_p50_us,
-                     summary.compute_p99_us, summary.compute_max_us, summary.overruns,
-                     summary.pauses, summary.pause_max_us / 1e3, summary.gc_running_passes,
-                     summary.gc_running_pause_max_us, core.state)
+                     "%.0f/%.0f/%.0f us, cpu per period p50/mean %.0f/%.0f us, overruns %d, "
+                     "pauses %d (max %.1f ms), collector passes while running %d (max %.0f "
+                     "us), state %s", summary.jitter_p50_us, summary.jitter_p99_us,
+                     summary.jitter_max_us, summary.compute_p50_us, summary.compute_p99_us,
+                     summary.compute_max_us, summary.cpu_p50_us, summary.cpu_mean_us,
+                     summary.overruns, summary.pauses, summary.pause_max_us / 1e3,
+                     summary.gc_running_passes, summary.gc_running_pause_max_us, core.state)
     summary = stats.summary()
     core.report_loop(summary)
     return summary

@@ -109,10 +109,12 @@ def run_controller(config: ControllerConfig, bus: can.BusABC, *, lockstep: bool 
                         if collector is not None:
                             collector.release()
                     log.info("controller: %d ticks, jitter p50/p99/max %.0f/%.0f/%.0f us, compute "
-                             "p50/p99/max %.0f/%.0f/%.0f us, overruns %d, pauses %d (max %.1f ms), "
-                             "collector passes %s (while running %d, max %.0f us)", stats.ticks,
+                             "p50/p99/max %.0f/%.0f/%.0f us, cpu per period p50/mean %.0f/%.0f "
+                             "us, overruns %d, pauses %d (max %.1f ms), collector passes %s "
+                             "(while running %d, max %.0f us)", stats.ticks,
                              stats.jitter_p50_us, stats.jitter_p99_us, stats.jitter_max_us,
                              stats.compute_p50_us, stats.compute_p99_us, stats.compute_max_us,
+                             stats.cpu_p50_us, stats.cpu_mean_us,
                              stats.overruns, stats.pauses, stats.pause_max_us / 1e3,
                              "/".join(map(str, stats.gc_passes)), stats.gc_running_passes,
                              stats.gc_running_pause_max_us)

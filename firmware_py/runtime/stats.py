@@ -21,7 +21,10 @@ class LoopStats:
     generation, gc_running_passes / gc_running_pause_max_us : those that ran while torque
     was applied, how many of those were of the older generations (0 under the policy, unless
     something else called ``gc.collect``) and the longest of them (all zero without a
-    collector policy).
+    collector policy); cpu_p50_us / cpu_mean_us : the loop thread's CPU time per period
+    (``time.thread_time`` from one tick's end to the next: the period's whole work, each
+    frame's receive included, not the time the loop slept or waited for the interpreter;
+    0 when the loop does not measure it).
     """
 
     jitter_p50_us: float = 0.0
@@ -39,14 +42,17 @@ class LoopStats:
     gc_running_passes: int = 0
     gc_running_old_passes: int = 0
     gc_running_pause_max_us: float = 0.0
+    cpu_p50_us: float = 0.0
+    cpu_mean_us: float = 0.0
 
 
 class LoopStatsWindow:
-    """Ring buffer of the last ``size`` periods' jitter and compute time [s]."""
+    """Ring buffer of the last ``size`` periods' jitter, compute time and CPU time [s]."""
 
     def __init__(self, size: int = 1000) -> None:
         self._jitter = np.zeros(size)
         self._compute = np.zeros(size)
+        self._cpu = np.zeros(size)
         self._n = 0
         self.overruns = 0
         self.missed = 0
@@ -74,11 +80,12 @@ class LoopStatsWindow:
                        gc_running_pause_max_us=gcs.running_pause_max_us)
         return out
 
-    def add(self, jitter_s: float, compute_s: float) -> None:
-        """Record one period: |period error| and compute time [s]."""
+    def add(self, jitter_s: float, compute_s: float, cpu_s: float = 0.0) -> None:
+        """Record one period: |period error|, compute time and the loop's CPU time [s]."""
         i = self._n % self._jitter.size
         self._jitter[i] = abs(jitter_s)
         self._compute[i] = compute_s
+        self._cpu[i] = cpu_s
         self._n += 1
 
     @property
@@ -92,11 +99,13 @@ class LoopStatsWindow:
             return LoopStats(**self._totals())
         j = self._jitter[:n] * 1e6
         c = self._compute[:n] * 1e6
+        cpu = self._cpu[:n] * 1e6
         jp = np.percentile(j, [50, 99])
         cp = np.percentile(c, [50, 99])
         return LoopStats(
             jitter_p50_us=float(jp[0]), jitter_p99_us=float(jp[1]), jitter_max_us=float(j.max()),
             compute_p50_us=float(cp[0]), compute_p99_us=float(cp[1]),
             compute_max_us=float(c.max()),
+            cpu_p50_us=float(np.median(cpu)), cpu_mean_us=float(cpu.mean()),
             ticks=self._n, **self._totals(),
         )

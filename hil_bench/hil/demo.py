@@ -62,6 +62,12 @@ def metrics(res: HilResult, sim: Any | None, scenario: Scenario) -> dict[str, An
         "realtime_factor": res.realtime_factor,
         "realtime_factor_cpu": res.realtime_factor_cpu,
     }
+    if res.mode == "realtime" and res.loop is not None:
+        loop = res.loop   # the controller loop's last window (firmware_py.runtime.stats)
+        out["loop"] = {k: getattr(loop, k) for k in (
+            "ticks", "overruns", "missed", "pauses", "jitter_p50_us", "jitter_p99_us",
+            "jitter_max_us", "compute_p50_us", "compute_p99_us", "compute_max_us",
+            "cpu_p50_us", "cpu_mean_us")}
     if res.fix_status is not None:
         out["localizer"] = _localizer_metrics(res, est)
     if sim is not None:
@@ -287,6 +293,17 @@ def native_comparison(scenario: Scenario, m: dict[str, Any], *, duration_s: floa
     return {"native_profile": {k: nm[k] for k in keep}, "rms_e_tail_ratio_vs_native": ratio}
 
 
+def _loop_rows(loop: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """A real-time run's controller loop (its last 2000 periods)."""
+    if loop is None:
+        return []
+    return [("controller loop (last 2000 periods)",
+             f"jitter p50/p99/max {loop['jitter_p50_us']:.0f}/{loop['jitter_p99_us']:.0f}/"
+             f"{loop['jitter_max_us']:.0f} us, compute p50/p99 {loop['compute_p50_us']:.0f}/"
+             f"{loop['compute_p99_us']:.0f} us, CPU per period p50 {loop['cpu_p50_us']:.0f} us; "
+             f"{loop['overruns']} overruns, {loop['pauses']} pauses in {loop['ticks']} ticks")]
+
+
 def _localizer_rows(loc: dict[str, Any] | None, mm: Any) -> list[tuple[str, str]]:
     if loc is None:
         return []
@@ -329,6 +346,7 @@ def _markdown(m: dict[str, Any]) -> str:
         *_localizer_rows(m.get("localizer"), mm),
         ("speed", f"{m['realtime_factor']:.1f}x real time (wall), "
                   f"{m['realtime_factor_cpu']:.1f}x per CPU second"),
+        *_loop_rows(m.get("loop")),
     ]
     lines = ["# HIL demo report", "",
              "Controller (`firmware_py.runtime`) and plant emulator (`hil_bench.emulator`) "

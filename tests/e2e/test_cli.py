@@ -60,3 +60,23 @@ def test_bad_config_is_a_clear_error(config_file: Path, tmp_path: Path,
     assert bench_cli.main(["emulate", "--config", str(tmp_path / "missing.toml"),
                            "--interface", "virtual", "--channel", "x"]) == 2
     assert "no such config file" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_realtime_demo_reports_its_controller_loop(tmp_path: Path) -> None:
+    """A real-time demo's metrics and report carry the controller loop's figures (jitter,
+    compute, CPU per period, overruns); a lock-step one's have none (its loop is the
+    bench's steps)."""
+    out = tmp_path / "rt"
+    assert bench_cli.main(["demo", "--realtime", "--no-auth", "--out", str(out),
+                           "--duration", "1.0"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    loop = metrics["loop"]
+    assert metrics["mode"] == "realtime" and loop["ticks"] > 300
+    assert 0 < loop["compute_p50_us"] <= loop["compute_p99_us"]
+    assert loop["cpu_p50_us"] > 0 and loop["cpu_mean_us"] > 0
+    assert "controller loop (last 2000 periods)" in (out / "report.md").read_text()
+    lockstep = tmp_path / "ls"
+    assert bench_cli.main(["demo", "--no-auth", "--out", str(lockstep), "--duration",
+                           "0.2"]) == 0
+    assert "loop" not in json.loads((lockstep / "metrics.json").read_text())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections import deque
 
 import can
@@ -133,6 +134,25 @@ def test_no_pause_without_a_stall() -> None:
     core, stats = _run(lambda k: 0.0019)               # 95 % of the period, never late
     assert stats.pauses == 0 and stats.pause_max_us == 0.0
     assert core.pauses == []
+
+
+def _spin(cpu_s: float) -> float:
+    # burns ``cpu_s`` of this thread's CPU time; no simulated time passes
+    end = time.thread_time() + cpu_s
+    while time.thread_time() < end:
+        pass
+    return 0.0005
+
+
+def test_the_loop_reports_its_cpu_time_per_period() -> None:
+    """``cpu_p50_us`` / ``cpu_mean_us``: the loop thread's CPU time per period. A tick that
+    burns 1 ms of CPU reports at least that; a loop whose ticks burn nothing reports far
+    less (the fake clock's waits cost no CPU)."""
+    _, busy = _run(lambda k: _spin(0.001), duration=0.05)
+    assert busy.ticks == 26
+    assert busy.cpu_p50_us >= 1000.0 and busy.cpu_mean_us >= 1000.0
+    _, idle = _run(lambda k: 0.0005, duration=0.05)
+    assert 0.0 < idle.cpu_p50_us < 1000.0
 
 
 class CountingCollector:

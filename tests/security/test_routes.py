@@ -115,3 +115,37 @@ def test_routed_admission_agrees_with_the_nodes_admission(tmp_path, fd, one_by_o
     assert len(plain[0]) > 500                 # most genuine frames got through
     assert plain[2].get(AuthStatus.BAD_MAC, 0) + plain[2].get(AuthStatus.STALE, 0) > 10
     assert gated == plain
+
+
+@pytest.mark.parametrize("fd", [False, True], ids=["classic", "fd"])
+def test_protect_in_place_sends_what_the_copying_form_sends(tmp_path, fd):
+    """The controller's frames get their trailer in the frame itself (``in_place``): the
+    same frames on the bus as new ones made for them, a frame whose data is ``bytes``
+    (not python-can's bytearray) included, and the copying form leaves its input alone."""
+    key = tmp_path / "bus.key"
+    generate_key_file(key)
+    ring = load_key_file(key)
+    bus = cp.BusConfig(fd=fd)
+    nodes = [SecureNode(["Controller"], bus, ring, tmp_path / name, create=True)
+             for name in ("copying", "in_place")]
+    tx = cp.Sender(bus, own_node=bus.controller)
+
+    sent = [[], []]
+    for k in range(40):
+        made = [tx.torque_cmd(bus.motors[0], 0.01 * k), tx.torque_cmd(bus.motors[1], -0.01 * k),
+                tx.arm_cmd(bus.motors[0], cp.ArmCommand.ARM)]
+        if k % 5 == 0:
+            made[1].data = bytes(made[1].data)
+        twin = [_copy(m) for m in made]
+        before = [bytes(m.data) for m in twin]
+        copied = nodes[0].protect(twin)
+        assert [bytes(m.data) for m in twin] == before
+        sent[0].append([(m.arbitration_id, bytes(m.data), m.dlc, m.is_fd) for m in copied])
+        placed = nodes[1].protect(made, in_place=True)
+        assert all(a is b for a, b in zip(placed, made, strict=False))
+        sent[1].append([(m.arbitration_id, bytes(m.data), m.dlc, m.is_fd) for m in placed])
+    assert sent[0] == sent[1]
+    # the trailers were added: every frame's on CAN FD, the ArmCmd's on classic CAN (the
+    # torque streams are covered by their window there)
+    grown = [len(f[1]) > len(b) for f, b in zip(sent[0][-1], before, strict=True)]
+    assert grown == [fd, fd, True]
