@@ -14,6 +14,7 @@ the cryptographic PDUs (``AuthPdu_<node>``) and the freshness syncs
 from __future__ import annotations
 
 import enum
+import functools
 from pathlib import Path
 from typing import NamedTuple
 
@@ -130,6 +131,15 @@ def auth_table(db: cantools.database.can.Database | None = None,
 
 
 def window_periods(db: cantools.database.can.Database | None = None) -> int:
-    """Control periods per stream authenticator on classic CAN (``SecOCWindowPeriods``)."""
-    db = load_database() if db is None else db
+    """Control periods per stream authenticator on classic CAN (``SecOCWindowPeriods``);
+    of the shipped ``sphere.dbc`` when ``db`` is None (read once per process)."""
+    if db is None:
+        return _shipped_window_periods()
     return int(db.dbc.attributes["SecOCWindowPeriods"].value)
+
+
+@functools.cache
+def _shipped_window_periods() -> int:
+    # every secure node asks; loading the DBC is most of a node's construction (19 of
+    # 20 ms), and the shipped contract does not change while a process runs
+    return window_periods(load_database())

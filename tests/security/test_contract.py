@@ -95,3 +95,25 @@ def test_the_added_frames() -> None:
     assert sync == {"KeyId": 1, "Request": 1, "Trip": 3, "Mac": 0xDEADBEEF}
     assert {n.split("_", 1)[1] for n in names if n.startswith("AuthPdu")} == {
         "Bench", "Localizer"}
+
+
+def test_the_shipped_window_length_is_read_once(monkeypatch) -> None:
+    """Each secure node asks for the window's length; the shipped DBC is loaded for it
+    once per process, and a database given is read as it is."""
+    import can_protocol.secoc.contract as contract
+
+    contract._shipped_window_periods.cache_clear()
+    loads = []
+    real = contract.load_database
+
+    def counting():
+        loads.append(1)
+        return real()
+
+    monkeypatch.setattr(contract, "load_database", counting)
+    assert [window_periods() for _ in range(3)] == [6, 6, 6]
+    assert len(loads) == 1
+    db = real()
+    db.dbc.attributes["SecOCWindowPeriods"].value = 4
+    assert window_periods(db) == 4 and window_periods() == 6
+    contract._shipped_window_periods.cache_clear()
