@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -33,6 +36,39 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 if os.environ.get("PYTEST_XDIST_WORKER"):
     for _var in ("COLUMNS", "LINES"):
         os.environ.pop(_var, None)
+
+
+CHECKOUT = Path(__file__).resolve().parents[1]
+PACKAGES = ("can_protocol", "firmware_py", "hil_bench")
+
+
+def installed_packages(env: dict[str, str] | None = None) -> dict[str, Path]:
+    """Where a new process started by a test (a CLI, the SocketCAN guest's cases) imports
+    the project's packages from: a child started outside the checkout, with ``env``
+    (default: this process's environment)."""
+    code = ("import importlib.util as u\n"
+            f"for n in {PACKAGES!r}:\n"
+            "    s = u.find_spec(n)\n"
+            "    print(n, s.origin if s else '')")
+    out = subprocess.run([sys.executable, "-c", code], cwd="/", capture_output=True,
+                         text=True, timeout=60, check=True, env=env).stdout
+    return {name: Path(origin).resolve().parents[1] if origin else Path()
+            for name, _, origin in (line.partition(" ") for line in out.splitlines())}
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    # The tests start the installed CLIs and a guest that imports the installed packages:
+    # installed from another checkout, they would test that one's code (and the guest,
+    # finding no compiled kernels for it, would compile them under emulation for many
+    # minutes). Checked once, by the process that runs the session.
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    other = {n: p for n, p in installed_packages().items() if p != CHECKOUT}
+    if other:
+        where = ", ".join(f"{n} from {p or 'nowhere'}" for n, p in sorted(other.items()))
+        pytest.exit(f"a process started here imports {where}, not this checkout "
+                    f"({CHECKOUT}): install it with `python3 -m pip install -e "
+                    f"'.[dev]'` here (or set PYTHONPATH={CHECKOUT})", returncode=4)
 
 
 @pytest.fixture
