@@ -4,7 +4,8 @@ reported as an :class:`~can_protocol.secoc.node_parts.AuthEvent`.
 
 Per identifier of a covered, in-frame or authenticator frame a handler does only what an
 accepted frame needs (the hot path: a MAC per frame on CAN FD, a covered frame per stream
-and period on classic CAN); anything else takes the general path, which finds and
+and period on classic CAN): the router's route of :mod:`can_protocol.secoc.routes`, with
+the admitted frame as its value; anything else takes the general path, which finds and
 reports the outcome.
 """
 
@@ -16,13 +17,17 @@ from typing import Any
 
 import can
 
-from can_protocol.secoc.freshness import COUNTER_BITS
 from can_protocol.secoc.node_parts import AuthEvent, Remote, make_message
 from can_protocol.secoc.pdu import RxStream
-from can_protocol.secoc.routes import secure_routes
+from can_protocol.secoc.routes import covered_route, in_frame_route, secure_routes
 from can_protocol.secoc.status import AuthStatus
 
 __all__ = ["Admission"]
+
+
+def _contract_frame(msg: can.Message) -> can.Message | None:
+    # a covered frame is the contract's as it came (its other id length is not)
+    return None if msg.is_extended_id else msg
 
 _OK, _PENDING = AuthStatus.OK, AuthStatus.PENDING
 _UNAUTHENTICATED = AuthStatus.UNAUTHENTICATED
@@ -47,47 +52,45 @@ class Admission:
         return fast
 
     def _authenticator_handler(self, remote: Remote):
-        manager, node, name = self._rx_manager, remote.node, remote.name
-        check, slow = remote.window.check, self._admit
+        name, slow = remote.name, self._admit
 
         def authenticator(msg: can.Message) -> None:
             if msg.is_extended_id:
                 return slow(msg)
-            result = check(manager.engine_for(node), bytes(msg.data))
-            status = result[0]
-            self.last_status, self.last_sender = status, name
-            if status is _OK:
-                self._n_ok += 1
-                return None
-            self._counts[status] += 1
-            self._event(status, remote, f"AuthWindow_{name}", result[1])
+            self.last_status = self.authenticator_checked(remote, bytes(msg.data))
+            self.last_sender = name
             return None
 
         return authenticator
 
+    def authenticator_checked(self, remote: Remote, data: bytes) -> AuthStatus:
+        """A stream authenticator from ``remote`` checked against its window: the outcome
+        counted, and reported unless OK."""
+        result = remote.window.check(self._rx_manager.engine_for(remote.node), data)
+        status = result.status
+        if status is _OK:
+            self._n_ok += 1
+        else:
+            self._counts[status] += 1
+            self._event(status, remote, f"AuthWindow_{remote.name}", result.frames)
+        return status
+
     def _window_handler(self, remote: Remote, spec):
-        inner = remote.window._window
-        add = inner.data[spec.data_id].chunks.append
-        freshness = remote.window.freshness
-        bound = remote.window.max_frames
-        name = remote.name
-        slow = self._admit
+        # the router's route (can_protocol.secoc.routes) with the frame as its value
+        route = covered_route(self, remote, spec, _contract_frame)
+        name, slow = remote.name, self._admit
 
         def covered(msg: can.Message) -> can.Message | None:
-            if inner.frames >= bound or freshness.latest is None or msg.is_extended_id:
+            if route(msg) is None:
                 return slow(msg)
-            add(bytes(msg.data))
-            inner.frames += 1
-            self.last_status = _PENDING
-            self.last_sender = name
-            self._n_pending += 1
+            self.last_status, self.last_sender = _PENDING, name
             return msg
 
         return covered
 
     def _in_frame_handler(self, remote: Remote, stream: RxStream):
-        # RxStream.verify for the contract's 8-bit FV, inline (a MAC per frame on CAN FD:
-        # the calls around the CMAC cost more than the CMAC); anything but an accepted
+        # the router's route for the contract's 8-bit FV (can_protocol.secoc.routes) with
+        # the authentic payload in a new frame as its value; anything but an accepted
         # frame takes the general path, which finds and reports the outcome
         manager = self._rx_manager
         node, name, fd, slow = remote.node, remote.name, self.fd, self._admit
@@ -106,32 +109,22 @@ class Admission:
                 return make_message(msg.arbitration_id, verified[1], fd, msg.timestamp)
 
             return general
-        rx = stream.freshness
-        size, dlc, end = stream.size, stream.dlc, stream.dlc + 1 + stream.mac_bits // 8
-        prefix, padded = stream._prefix, end != stream.size
-        counter_bits = COUNTER_BITS
+        dlc = stream.dlc
+
+        def plain_frame(msg: can.Message) -> can.Message | None:
+            # a new frame, not the received one changed: a recorder may still hold that
+            if msg.is_extended_id:
+                return None
+            return make_message(msg.arbitration_id, bytes(msg.data[:dlc]), fd, msg.timestamp)
+
+        route = in_frame_route(self, remote, stream, plain_frame)
 
         def in_frame(msg: can.Message) -> can.Message | None:
-            engine = manager.engine_for(node)
-            data = msg.data
-            latest = rx.latest
-            if (engine is None or latest is None or len(data) != size or msg.is_extended_id
-                    or (padded and any(data[end:]))):
+            plain = route(msg)
+            if plain is None:
                 return slow(msg)
-            fv = (latest & -256) | data[dlc]
-            if fv <= latest:
-                fv += 256
-            if fv - latest > rx.window or fv >> counter_bits != rx.trip:
-                return slow(msg)
-            payload = bytes(data[:dlc])
-            if engine.tag(prefix + payload + fv.to_bytes(8, "big"))[:end - dlc - 1] \
-                    != data[dlc + 1:end]:
-                return slow(msg)
-            rx.latest = fv
             self.last_status, self.last_sender = _OK, name
-            self._n_ok += 1
-            # a new frame, not the received one changed: a recorder may still hold that
-            return make_message(msg.arbitration_id, payload, fd, msg.timestamp)
+            return plain
 
         return in_frame
 
@@ -232,13 +225,7 @@ class Admission:
             self._event(verified.status, remote, f"AuthPdu_{remote.name}")
             return None
         if kind == "window_auth":
-            result = remote.window.check(self._rx_manager.engine_for(remote.node),
-                                         bytes(msg.data))
-            self.last_status = counted = result.status
-            counts[counted] += 1
-            if result.status is not _OK:
-                self._event(result.status, remote, f"AuthWindow_{remote.name}",
-                            result.frames)
+            self.last_status = self.authenticator_checked(remote, bytes(msg.data))
             return None
         # a freshness sync
         result = self._rx_manager.on_sync(remote.node, bytes(msg.data))

@@ -34,11 +34,9 @@ import can
 from can_protocol.secoc.freshness import COUNTER_BITS
 from can_protocol.secoc.node_parts import Remote
 from can_protocol.secoc.pdu import RxStream
-from can_protocol.secoc.status import AuthStatus
 
-__all__ = ["HANDLED", "secure_routes"]
+__all__ = ["HANDLED", "covered_route", "in_frame_route", "secure_routes"]
 
-_OK = AuthStatus.OK
 Decoder = Callable[[can.Message], Any]
 Route = tuple[Decoder, Any]
 
@@ -62,9 +60,9 @@ def secure_routes(node: Any, routes: dict[int, Route], receiver: Any) -> dict[in
         elif kind == "in_frame" and spec[1].fv_bits == 8:
             stream = spec[1]
             decode = receiver.secured_route_decoder(fid, stream.size)
-            out[fid] = (_in_frame(node, remote, stream, decode), route[1])
+            out[fid] = (in_frame_route(node, remote, stream, decode), route[1])
         elif kind == "window":
-            out[fid] = (_covered(node, remote, spec, route[0]), route[1])
+            out[fid] = (covered_route(node, remote, spec, route[0]), route[1])
         elif kind == "none":
             out[fid] = (_plain(node, remote, route[0]), route[1])
         else:
@@ -74,8 +72,11 @@ def secure_routes(node: Any, routes: dict[int, Route], receiver: Any) -> dict[in
     return out
 
 
-def _in_frame(node: Any, remote: Remote, stream: RxStream, decode: Decoder) -> Decoder:
-    # RxStream.verify for the contract's 8-bit FV written out, then the in-place decode
+def in_frame_route(node: Any, remote: Remote, stream: RxStream, decode: Decoder) -> Decoder:
+    """The accepting check of an in-frame stream with the contract's 8-bit FV
+    (:meth:`RxStream.verify` written out: the calls around the CMAC cost more than the
+    CMAC), then ``decode(msg)``: its value, the freshness value accepted and the frame
+    counted OK; None with nothing changed when either refuses."""
     engines, peer = node._rx_manager.rx_engines, remote.node
     rx = stream.freshness
     size, dlc = stream.size, stream.dlc
@@ -109,7 +110,10 @@ def _in_frame(node: Any, remote: Remote, stream: RxStream, decode: Decoder) -> D
     return in_frame
 
 
-def _covered(node: Any, remote: Remote, spec: Any, decode: Decoder) -> Decoder:
+def covered_route(node: Any, remote: Remote, spec: Any, decode: Decoder) -> Decoder:
+    """A covered frame of a stream window: ``decode(msg)``'s value, the frame added to
+    the window and counted PENDING; None with nothing changed when the window is full,
+    its sender's trip unknown, or ``decode`` refuses."""
     window = remote.window
     inner = window._window
     add = inner.data[spec.data_id].chunks.append
@@ -140,19 +144,10 @@ def _plain(node: Any, remote: Remote, decode: Decoder) -> Decoder:
 
 
 def _authenticator(node: Any, remote: Remote) -> Decoder:
-    engines, peer, name = node._rx_manager.rx_engines, remote.node, remote.name
-    check = remote.window.check
-
     def authenticator(msg: can.Message) -> Any:
         if msg.is_extended_id:
             return None
-        result = check(engines.get(peer), bytes(msg.data))
-        status = result[0]
-        if status is _OK:
-            node._n_ok += 1
-            return HANDLED
-        node._counts[status] += 1
-        node._event(status, remote, f"AuthWindow_{name}", result[1])
+        node.authenticator_checked(remote, bytes(msg.data))
         return HANDLED
 
     return authenticator
