@@ -70,7 +70,8 @@ BASELINE = {"plain": "plain", "classic": "plain", "plain_fd": "plain_fd", "fd": 
 SKIP = 100
 
 
-def _scenario(variant: str):
+def scenario_for(variant: str):
+    """The demo scenario on the variant's bus (classic CAN, or CAN FD for ``*fd``)."""
     sc = default_scenario()
     fd = variant in ("fd", "plain_fd")
     return dataclasses.replace(sc, bus=cp.BusConfig(fd=True)) if fd else sc
@@ -102,7 +103,7 @@ def record(variant: str, seconds: float, folder: Path, realtime: bool = False
 
         loop_module.receive_until = waiting
         try:
-            res = run_hil(_scenario(variant), duration_s=seconds, auth=auth, realtime=True)
+            res = run_hil(scenario_for(variant), duration_s=seconds, auth=auth, realtime=True)
         finally:
             loop_module.receive_until = original_wait
     else:
@@ -114,17 +115,21 @@ def record(variant: str, seconds: float, folder: Path, realtime: bool = False
 
         LockstepServer.feed_all = recording
         try:
-            res = run_hil(_scenario(variant), duration_s=seconds, auth=auth)
+            res = run_hil(scenario_for(variant), duration_s=seconds, auth=auth)
         finally:
             LockstepServer.feed_all = original
+    return batches, rms_e_tail(res), (Path(auth.key_file) if auth else None)
+
+
+def rms_e_tail(res) -> float:
+    """The run's RMS position error over its last quarter [m] (the demo's ``rms_e_tail``)."""
     e = res.pos_err
-    tail = float(np.sqrt(np.mean(e[3 * len(e) // 4:] ** 2))) if e.size else float("nan")
-    return batches, tail, (Path(auth.key_file) if auth else None)
+    return float(np.sqrt(np.mean(e[3 * len(e) // 4:] ** 2))) if e.size else float("nan")
 
 
 def server_for(variant: str, key: Path | None) -> LockstepServer:
     """A fresh lock-step server around a fresh controller core of ``variant``."""
-    sc = _scenario(variant)
+    sc = scenario_for(variant)
     node = None
     if key is not None:
         node = SecureNode(["Controller"], sc.bus or cp.BusConfig(), load_key_file(key),

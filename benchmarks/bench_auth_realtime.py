@@ -29,39 +29,27 @@ Run: ``nice -n 5 python benchmarks/bench_auth_realtime.py [--rounds 5] [--second
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import statistics
 import tempfile
 from pathlib import Path
 
-import numpy as np
+from bench_auth_cycle import BASELINE, VARIANTS, rms_e_tail, scenario_for
 
-import can_protocol as cp
 from hil_bench.hil.auth import throwaway_auth
 from hil_bench.hil.run import run_hil
-from hil_bench.hil.setup import default_scenario
-
-VARIANTS = ("plain", "classic", "plain_fd", "fd")
-BASELINE = {"plain": "plain", "classic": "plain", "plain_fd": "plain_fd", "fd": "plain_fd"}
 
 
 def run_variant(variant: str, seconds: float, folder: Path) -> dict:
     """One real-time run of the demo: the loop's figures and the outcome."""
-    sc = default_scenario()
-    if variant.endswith("fd"):
-        sc = dataclasses.replace(sc, bus=cp.BusConfig(fd=True))
     auth = None if variant.startswith("plain") else throwaway_auth(folder / variant)
-    res = run_hil(sc, duration_s=seconds, realtime=True, auth=auth)
-    e = res.pos_err
+    res = run_hil(scenario_for(variant), duration_s=seconds, realtime=True, auth=auth)
     loop = res.loop
     return {"cpu_mean_us": loop.cpu_mean_us, "cpu_p50_us": loop.cpu_p50_us,
             "compute_p50_us": loop.compute_p50_us, "compute_p99_us": loop.compute_p99_us,
             "overruns": loop.overruns,
             "ticks": loop.ticks, "final_state": res.final_state,
-            "fault_reason": res.fault_reason,
-            "rms_e_tail": float(np.sqrt(np.mean(e[3 * len(e) // 4:] ** 2))) if e.size
-            else float("nan")}
+            "fault_reason": res.fault_reason, "rms_e_tail": rms_e_tail(res)}
 
 
 def main() -> None:

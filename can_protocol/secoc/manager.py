@@ -48,7 +48,6 @@ class FreshnessManager:
         self.tx_engine: MacEngine = self.engines[keys.current.key_id]
         self._tx: list[TxStream | WindowSender] = []
         self._rx: dict[int, list[RxStream | WindowReceiver]] = {}
-        self._rx_key: dict[int, int] = {}
         #: per other node the MAC engine of the key its current trip uses (set by its
         #: accepted sync; read per frame by the receive path)
         self.rx_engines: dict[int, MacEngine] = {}
@@ -76,7 +75,6 @@ class FreshnessManager:
             return result
         self.state.accepted[node] = result.trip
         save_state(self.state_path, self.state)
-        self._rx_key[node] = result.key_id
         engine = self.engines.get(result.key_id)
         if engine is None:
             self.rx_engines.pop(node, None)
